@@ -1,0 +1,27 @@
+# Set-up and main jobs. Everything is installed through pyproject.toml.
+PYTHON ?= python3
+VENV   := .venv
+PIP    := $(VENV)/bin/python -m pip
+
+.PHONY: run test bench clean
+
+$(VENV)/bin/python:
+	$(PYTHON) -m venv $(VENV)
+	$(PIP) install --upgrade pip
+
+# The main job: the quick Monte Carlo study into results/quick.
+run: $(VENV)/bin/python
+	$(PIP) install -e .
+	$(VENV)/bin/momentmatch reproduce --preset quick --out results/quick
+
+test: $(VENV)/bin/python
+	$(PIP) install -e ".[test]"
+	$(VENV)/bin/python -m pytest
+
+bench: $(VENV)/bin/python
+	$(PIP) install -e ".[bench]"
+	$(VENV)/bin/python benchmarks/m2_fit_time.py
+	$(VENV)/bin/python benchmarks/simulation_time.py
+
+clean:
+	rm -rf $(VENV) results

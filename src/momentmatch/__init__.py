@@ -1,0 +1,54 @@
+"""momentmatch: data-driven model order reduction of nonlinear systems by moment matching.
+
+Learn the moment ``W`` of a nonlinear system (1) driven by a signal generator (2)
+from noisy steady-state data (9), build the reduced model (8), and score it with
+the Fit index (17). Reference: Scandella, Previtali & Moreschini, "Are Artificial
+Neural Networks suitable for data-driven moment matching?".
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from . import benchmarks
+from .benchmarks import Benchmark
+from .data import Dataset, collect_data, moment_input
+from .errors import (
+    DivergenceError,
+    GridBoundaryWarning,
+    MomentMatchError,
+    SimulationError,
+    ValidationError,
+)
+from .estimators import KernelMoment, MomentEstimator, PolynomialMoment
+from .metrics import fit_index
+from .rom import Attractivity, ReducedModel, ReducedTrajectory
+from .simulate import Trajectory, simulate
+from .systems import NonlinearSystem, SignalGenerator
+
+try:
+    __version__ = version("momentmatch")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0+unknown"
+
+__all__ = [
+    "Attractivity",
+    "Benchmark",
+    "Dataset",
+    "DivergenceError",
+    "GridBoundaryWarning",
+    "KernelMoment",
+    "MomentEstimator",
+    "MomentMatchError",
+    "NonlinearSystem",
+    "PolynomialMoment",
+    "ReducedModel",
+    "ReducedTrajectory",
+    "SignalGenerator",
+    "SimulationError",
+    "Trajectory",
+    "ValidationError",
+    "benchmarks",
+    "collect_data",
+    "fit_index",
+    "moment_input",
+    "simulate",
+]

@@ -1,0 +1,90 @@
+"""Input checks shared by the modules: each failure names the field and what was expected."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from .errors import ValidationError
+
+
+def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.ndarray:
+    """Return ``value`` as a finite float64 array with ``ndim`` dimensions.
+
+    Raises
+    ------
+    ValidationError
+        If it cannot be converted, has the wrong number of dimensions, or holds
+        NaN or infinite entries.
+    """
+    try:
+        arr = np.array(value, dtype=float)  # a copy: callers may freeze it
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name}: expected an array of numbers, got {type(value).__name__}") from exc
+    allowed = (ndim,) if isinstance(ndim, int) else ndim
+    if arr.ndim not in allowed:
+        want = " or ".join(f"{d}-D" for d in allowed)
+        raise ValidationError(f"{name}: expected a {want} array, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
+        raise ValidationError(f"{name}: expected finite values, found {bad} NaN or infinite entries")
+    return arr
+
+
+def strictly_increasing(name: str, t: np.ndarray) -> None:
+    """Raise unless the 1-D array ``t`` is strictly increasing."""
+    if t.size > 1:
+        steps = np.diff(t)
+        if np.any(steps <= 0):
+            i = int(np.argmax(steps <= 0))
+            raise ValidationError(
+                f"{name}: expected strictly increasing times, but {name}[{i + 1}]={t[i + 1]!r} "
+                f"does not exceed {name}[{i}]={t[i]!r}"
+            )
+
+
+def positive_int(name: str, value: Any, minimum: int = 1) -> int:
+    """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValidationError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+    if value < minimum:
+        raise ValidationError(f"{name}: expected an integer >= {minimum}, got {value}")
+    return int(value)
+
+
+def nonnegative_float(name: str, value: Any) -> float:
+    """Return ``value`` as a float, raising unless it is finite and >= 0."""
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"{name}: expected a non-negative number, got {value!r}") from exc
+    if not np.isfinite(out) or out < 0:
+        raise ValidationError(f"{name}: expected a finite number >= 0, got {value!r}")
+    return out
+
+
+def as_rng(name: str, rng: Any) -> np.random.Generator:
+    """Return a :class:`numpy.random.Generator` from a Generator or an integer seed."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) and rng >= 0:
+        return np.random.default_rng(int(rng))
+    raise ValidationError(
+        f"{name}: expected a numpy.random.Generator or a non-negative integer seed, got {rng!r}"
+    )
+
+
+def call_checked(
+    name: str, func: Any, args: tuple, shape: tuple[int, ...], where: str = "at the origin"
+) -> np.ndarray:
+    """Call a user function once and check that it returns a finite array of ``shape``."""
+    try:
+        out = np.asarray(func(*args), dtype=float)
+    except Exception as exc:  # a user callback: report which one failed and why
+        raise ValidationError(f"{name}: calling it {where} raised {type(exc).__name__}: {exc}") from exc
+    if out.shape != shape:
+        raise ValidationError(f"{name}: expected a result of shape {shape} {where}, got shape {out.shape}")
+    if not np.all(np.isfinite(out)):
+        raise ValidationError(f"{name}: returned non-finite values {out} {where}")
+    return out

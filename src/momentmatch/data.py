@@ -1,0 +1,223 @@
+"""Steady-state data (9): the Dataset, its collection by simulation, and CSV I/O."""
+
+from __future__ import annotations
+
+import csv
+import os
+from typing import Optional
+
+import numpy as np
+
+from ._checks import as_float_array, as_rng, nonnegative_float, positive_int, strictly_increasing
+from .errors import ValidationError
+from .simulate import Trajectory, simulate
+from .systems import NonlinearSystem, SignalGenerator
+
+
+def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strictly_proper: bool) -> np.ndarray:
+    """The regressor ``q(w)`` of (10): ``w`` if strictly proper, else ``(w, l(w))``.
+
+    Parameters
+    ----------
+    omega : ndarray, shape (n, d_omega)
+    generator : SignalGenerator or None
+        Needed only when ``strictly_proper`` is False.
+    strictly_proper : bool
+
+    Returns
+    -------
+    ndarray, shape (n, d_q)
+    """
+    if strictly_proper:
+        return omega
+    if generator is None:
+        raise ValidationError("generator: needed to build q(w) = (w, l(w)) for a system that is not strictly proper")
+    return np.hstack((omega, generator.input(omega)))
+
+
+class Dataset:
+    """The dataset ``D = {(t_i, w_i, z_i)}`` of (9), with ``q_i = q(w_i)`` of (10).
+
+    Parameters
+    ----------
+    t : array_like, shape (n,)
+        Sample times, strictly increasing.
+    omega : array_like, shape (n, d_omega)
+        Generator states at ``t``.
+    z : array_like, shape (n,) or (n, d_y)
+        Measured (noisy) outputs.
+    generator : SignalGenerator, optional
+        The generator that produced ``omega``; required when not strictly proper.
+    strictly_proper : bool
+        Whether the measured system's output ignores ``u`` (selects ``q``).
+
+    Raises
+    ------
+    ValidationError
+        On non-finite values, inconsistent lengths, times that do not strictly
+        increase, or an ``omega`` whose width differs from the generator's.
+    """
+
+    def __init__(self, t, omega, z, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True):
+        t = as_float_array("t", t, 1)
+        omega = as_float_array("omega", omega, (1, 2))
+        z = as_float_array("z", z, (1, 2))
+        if t.size == 0:
+            raise ValidationError("t: expected at least one sample, got none")
+        strictly_increasing("t", t)
+        if omega.ndim == 1:
+            omega = omega[:, None]
+        if z.ndim == 1:
+            z = z[:, None]
+        for name, arr in (("omega", omega), ("z", z)):
+            if arr.shape[0] != t.size:
+                raise ValidationError(f"{name}: expected {t.size} rows (one per entry of t), got {arr.shape[0]}")
+        if generator is not None:
+            if not isinstance(generator, SignalGenerator):
+                raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+            if omega.shape[1] != generator.d_omega:
+                raise ValidationError(
+                    f"omega: expected {generator.d_omega} columns (the generator's d_omega), got {omega.shape[1]}"
+                )
+        for arr in (t, omega, z):
+            arr.setflags(write=False)
+        self.t, self.omega, self.z = t, omega, z
+        self.generator = generator
+        self.strictly_proper = bool(strictly_proper)
+        q = moment_input(omega, generator, self.strictly_proper)
+        q.setflags(write=False)
+        self.q = q
+
+    @property
+    def n_samples(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def d_omega(self) -> int:
+        return int(self.omega.shape[1])
+
+    @property
+    def n_outputs(self) -> int:
+        return int(self.z.shape[1])
+
+    def __len__(self) -> int:
+        return self.n_samples
+
+    def __repr__(self) -> str:
+        return (
+            f"Dataset(n_samples={self.n_samples}, d_omega={self.d_omega}, n_outputs={self.n_outputs}, "
+            f"t=[{self.t[0]:.6g}, {self.t[-1]:.6g}], strictly_proper={self.strictly_proper})"
+        )
+
+    @classmethod
+    def from_trajectory(
+        cls,
+        trajectory: Trajectory,
+        noise_variance: float = 0.0,
+        rng=None,
+        generator: Optional[SignalGenerator] = None,
+        strictly_proper: bool = True,
+    ) -> "Dataset":
+        """Measure a trajectory: ``z = y + e`` with ``e ~ N(0, noise_variance I)``.
+
+        ``rng`` (a Generator or seed) is required when ``noise_variance > 0``.
+        """
+        noise_variance = nonnegative_float("noise_variance", noise_variance)
+        z = trajectory.y
+        if noise_variance > 0:
+            if rng is None:
+                raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
+            z = z + np.sqrt(noise_variance) * as_rng("rng", rng).standard_normal(z.shape)
+        return cls(trajectory.t, trajectory.omega, z, generator=generator, strictly_proper=strictly_proper)
+
+    def to_csv(self, path: str | os.PathLike) -> None:
+        """Write columns ``t, omega_1..omega_d, z_1..z_m`` with a header row."""
+        header = ["t"] + [f"omega_{i + 1}" for i in range(self.d_omega)] + [f"z_{i + 1}" for i in range(self.n_outputs)]
+        table = np.column_stack((self.t, self.omega, self.z))
+        with open(path, "w", newline="") as fh:
+            writer = csv.writer(fh)
+            writer.writerow(header)
+            writer.writerows([repr(float(v)) for v in row] for row in table)
+
+    @classmethod
+    def from_csv(
+        cls, path: str | os.PathLike, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True
+    ) -> "Dataset":
+        """Read measured data written by :meth:`to_csv` (or by hand, same header).
+
+        Raises
+        ------
+        ValidationError
+            If the header lacks ``t``, ``omega_*`` or ``z_*`` columns, a cell is not a
+            number, or the data fail the :class:`Dataset` checks.
+        """
+        with open(path, newline="") as fh:
+            rows = list(csv.reader(fh))
+        if not rows:
+            raise ValidationError(f"{path}: expected a header row 't,omega_1,...,z_1,...', the file is empty")
+        header = [name.strip() for name in rows[0]]
+        if "t" not in header:
+            raise ValidationError(f"{path}: header has no 't' column (got {header})")
+        omega_cols = [i for i, name in enumerate(header) if name.startswith("omega_")]
+        z_cols = [i for i, name in enumerate(header) if name.startswith("z_")]
+        for name, cols in (("omega_*", omega_cols), ("z_*", z_cols)):
+            if not cols:
+                raise ValidationError(f"{path}: header has no {name} column (got {header})")
+        body = [row for row in rows[1:] if row]
+        values = np.empty((len(body), len(header)))
+        for line, row in enumerate(body, start=2):
+            if len(row) != len(header):
+                raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
+            try:
+                values[line - 2] = [float(cell) for cell in row]
+            except ValueError as exc:
+                raise ValidationError(f"{path}, line {line}: {exc}") from exc
+        t = values[:, header.index("t")]
+        return cls(t, values[:, omega_cols], values[:, z_cols], generator=generator, strictly_proper=strictly_proper)
+
+
+def collect_data(
+    system: NonlinearSystem,
+    generator: SignalGenerator,
+    window: tuple[float, float],
+    n_samples: int = 1500,
+    noise_variance: float = 0.0,
+    x0=None,
+    rng=None,
+    **solver_options,
+) -> Dataset:
+    """Simulate (3) and sample ``n_samples`` uniform noisy measurements in ``window``.
+
+    Parameters
+    ----------
+    system, generator
+        The interconnection (3).
+    window : (float, float)
+        Time window ``[t0, t1]``, ``0 <= t0 < t1``.
+    n_samples : int
+        Number N of samples, at least 2.
+    noise_variance : float
+        Variance of the additive noise ``e`` (``z = y + e``).
+    x0 : array_like, optional
+        Initial system state; zero by default.
+    rng : numpy.random.Generator or int, optional
+        Source of the noise; required when ``noise_variance > 0``.
+    **solver_options
+        Passed to :func:`momentmatch.simulate` (``method``, ``rtol``, ``atol``).
+
+    Returns
+    -------
+    Dataset
+    """
+    try:
+        t0, t1 = (float(v) for v in window)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"window: expected two numbers (t0, t1), got {window!r}") from exc
+    if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1):
+        raise ValidationError(f"window: expected finite 0 <= t0 < t1, got ({t0}, {t1})")
+    n_samples = positive_int("n_samples", n_samples, minimum=2)
+    noise_variance = nonnegative_float("noise_variance", noise_variance)
+    if noise_variance > 0 and rng is None:
+        raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
+    trajectory = simulate(system, generator, np.linspace(t0, t1, n_samples), x0, **solver_options)
+    return Dataset.from_trajectory(trajectory, noise_variance, rng, generator, system.strictly_proper)

@@ -1,0 +1,210 @@
+"""The reduced model (8) built from an estimated moment."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._checks import as_float_array, as_rng, strictly_increasing
+from .errors import DivergenceError, SimulationError, ValidationError
+from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS
+from .systems import SignalGenerator
+
+#: Default bound on |xi|, relative to max(1, |omega0|), beyond which a reduced model
+#: counts as divergent.
+DEFAULT_BOUND = 1e6
+
+
+@dataclass(frozen=True, eq=False)
+class ReducedTrajectory:
+    """Samples of a simulated reduced model: ``t (n,)``, ``xi (n, d)``, ``u (n, m)``, ``y (n, d_y)``."""
+
+    t: np.ndarray
+    xi: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+
+
+@dataclass(frozen=True)
+class Attractivity:
+    """Outcome of :meth:`ReducedModel.attractivity`; true when the manifold ``xi = w`` attracts."""
+
+    attractive: bool
+    initial_error: float
+    final_error: float
+    t_end: float
+    diverged_at: Optional[float] = None
+
+    def __bool__(self) -> bool:
+        return self.attractive
+
+
+class ReducedModel:
+    """Model (8): ``xi' = s(xi) - delta(xi) l(xi) + delta(xi) u``, ``y = W_hat(xi)``.
+
+    Parameters
+    ----------
+    generator : SignalGenerator
+        Supplies ``s`` and ``l``.
+    moment : estimator or callable
+        A fitted estimator (its ``predict``) or a function ``W_hat(omega) -> (n, d_y)``.
+    delta : callable or array_like
+        ``delta(xi)`` of shape ``(d_omega,)`` or ``(d_omega, n_inputs)``; a constant
+        array is accepted too.
+
+    Notes
+    -----
+    ``xi = w`` is invariant, so the steady-state output is ``W_hat(w(t))``
+    (:meth:`steady_state_output`). Whether that manifold attracts depends on
+    ``delta`` only (the state equation does not involve ``W_hat``); check it with
+    :meth:`is_attractive`.
+    """
+
+    def __init__(self, generator: SignalGenerator, moment, delta):
+        if not isinstance(generator, SignalGenerator):
+            raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+        predict = getattr(moment, "predict", moment)
+        if not callable(predict):
+            raise ValidationError("moment: expected a fitted estimator or a callable W_hat(omega)")
+        if callable(delta):
+            delta_fn = delta
+        else:
+            constant = as_float_array("delta", delta, (1, 2))
+            delta_fn = lambda _xi: constant  # noqa: E731
+        d, m = generator.d_omega, generator.n_inputs
+        try:
+            value = np.asarray(delta_fn(generator.omega0), dtype=float)
+        except Exception as exc:  # a user callback: say which one failed
+            raise ValidationError(f"delta: calling it at omega0 raised {type(exc).__name__}: {exc}") from exc
+        if value.shape not in ((d,), (d, m)):
+            raise ValidationError(f"delta: expected shape ({d},) or ({d}, {m}) at omega0, got {value.shape}")
+        if not np.all(np.isfinite(value)):
+            raise ValidationError(f"delta: returned non-finite values {value} at omega0")
+        self.generator = generator
+        self.moment = moment
+        self.delta = delta_fn
+        self._predict = predict
+
+    def steady_state_output(self, omega) -> np.ndarray:
+        """``W_hat(w)``, shape ``(n, d_y)``: the output on the invariant manifold ``xi = w``."""
+        omega = as_float_array("omega", omega, (1, 2))
+        out = np.asarray(self._predict(omega if omega.ndim == 2 else omega[None, :]), dtype=float)
+        return out.reshape(out.shape[0], -1)
+
+    def vector_field(self, xi: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """Right-hand side of (8)."""
+        gain = np.asarray(self.delta(xi), dtype=float).reshape(self.generator.d_omega, -1)
+        return self.generator.s(xi) + gain @ (np.atleast_1d(u) - self.generator.input(xi))
+
+    def _integrate(self, rhs, t_span, y0, t_eval, bound, n_xi, method, rtol, atol, offset=0):
+        def escape(_t, z):
+            return bound - np.linalg.norm(z[offset:offset + n_xi])
+
+        escape.terminal = True  # type: ignore[attr-defined]
+        with np.errstate(over="ignore", invalid="ignore"):
+            sol = solve_ivp(rhs, t_span, y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=escape)
+        if sol.status == 1 or (sol.y.size and not np.all(np.isfinite(sol.y))):
+            t_hit = float(sol.t_events[0][0]) if sol.t_events[0].size else float(sol.t[-1])
+            raise DivergenceError(f"reduced model state left |xi| <= {bound:.3g} at t={t_hit:.6g}", t_hit)
+        if sol.status < 0:
+            reached = float(sol.t[-1]) if sol.t.size else float(t_span[0])
+            raise DivergenceError(f"reduced model integration stopped at t={reached:.6g}: {sol.message}", reached)
+        return sol
+
+    def _bound(self, bound: Optional[float]) -> float:
+        return DEFAULT_BOUND * max(1.0, float(np.linalg.norm(self.generator.omega0))) if bound is None else float(bound)
+
+    def simulate(
+        self, t, u, xi0, *, method: str = "LSODA", rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
+        bound: Optional[float] = None,
+    ) -> ReducedTrajectory:
+        """Simulate (8) from ``xi(t[0]) = xi0``.
+
+        Parameters
+        ----------
+        t : array_like, shape (n,)
+            Strictly increasing sample times.
+        u : callable or array_like
+            ``u(t) -> (n_inputs,)``, or samples at ``t`` of shape ``(n,)`` or
+            ``(n, n_inputs)``, linearly interpolated in between.
+        xi0 : array_like, shape (d_omega,)
+        bound : float, optional
+            Divergence threshold on ``|xi|``; default 1e6 max(1, |omega0|).
+
+        Raises
+        ------
+        DivergenceError
+            When ``|xi|`` exceeds ``bound`` or turns non-finite.
+        """
+        if method not in METHODS:
+            raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        t = as_float_array("t", t, 1)
+        if t.size < 2:
+            raise ValidationError("t: expected at least two sample times")
+        strictly_increasing("t", t)
+        d, m = self.generator.d_omega, self.generator.n_inputs
+        xi0 = as_float_array("xi0", xi0, 1)
+        if xi0.shape != (d,):
+            raise ValidationError(f"xi0: expected shape ({d},), got {xi0.shape}")
+        if callable(u):
+            u_of_t: Callable[[float], np.ndarray] = u
+        else:
+            samples = as_float_array("u", u, (1, 2))
+            if samples.shape not in ((t.size, m),) + (((t.size,),) if m == 1 else ()):
+                raise ValidationError(
+                    f"u: expected a callable or samples of shape ({t.size}, {m}), got shape {samples.shape}"
+                )
+            samples = samples.reshape(t.size, m)
+            u_of_t = lambda tau: np.array([np.interp(tau, t, col) for col in samples.T])  # noqa: E731
+        sol = self._integrate(
+            lambda tau, xi: self.vector_field(xi, u_of_t(tau)), (t[0], t[-1]), xi0, t,
+            self._bound(bound), d, method, rtol, atol,
+        )
+        xi = sol.y.T
+        inputs = np.array([np.atleast_1d(u_of_t(tau)) for tau in t]).reshape(t.size, m)
+        return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self.steady_state_output(xi))
+
+    def attractivity(
+        self, t_end: float, *, perturbation: float = 1e-3, seed=0, contraction: float = 0.1,
+        method: str = "LSODA", rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, bound: Optional[float] = None,
+    ) -> Attractivity:
+        """Drive (8) by the generator from a perturbed ``xi0`` and measure ``|xi - w|``.
+
+        ``xi0 = omega0 + perturbation * max(1, |omega0|) * d`` with ``d`` a random
+        unit vector drawn from ``seed``. The manifold counts as attractive when
+        ``|xi(t_end) - w(t_end)| <= contraction * |xi0 - omega0|`` without divergence.
+        """
+        if not (np.isfinite(t_end) and t_end > 0):
+            raise ValidationError(f"t_end: expected a positive time, got {t_end!r}")
+        if not (np.isfinite(perturbation) and perturbation > 0):
+            raise ValidationError(f"perturbation: expected a positive number, got {perturbation!r}")
+        if method not in METHODS:
+            raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        gen = self.generator
+        d = gen.d_omega
+        direction = as_rng("seed", seed).standard_normal(d)
+        direction /= np.linalg.norm(direction)
+        w0 = gen.omega0
+        xi0 = w0 + perturbation * max(1.0, float(np.linalg.norm(w0))) * direction
+        initial = float(np.linalg.norm(xi0 - w0))
+
+        def rhs(_t, z):
+            w, xi = z[:d], z[d:]
+            return np.concatenate((gen.s(w), self.vector_field(xi, gen.input(w))))
+
+        try:
+            sol = self._integrate(
+                rhs, (0.0, float(t_end)), np.concatenate((w0, xi0)), None, self._bound(bound), d,
+                method, rtol, atol, offset=d,
+            )
+        except SimulationError as exc:
+            return Attractivity(False, initial, float("inf"), float(t_end), diverged_at=exc.t_reached)
+        final = float(np.linalg.norm(sol.y[d:, -1] - sol.y[:d, -1]))
+        return Attractivity(final <= contraction * initial, initial, final, float(t_end))
+
+    def is_attractive(self, t_end: float, **options) -> bool:
+        """Whether ``xi`` returns to ``w`` from a perturbed start; see :meth:`attractivity`."""
+        return bool(self.attractivity(t_end, **options))

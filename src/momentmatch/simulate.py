@@ -1,0 +1,172 @@
+"""Simulation of the interconnection (3) of a system with its signal generator."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Optional
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._checks import as_float_array, strictly_increasing
+from .errors import SimulationError, ValidationError
+from .systems import NonlinearSystem, SignalGenerator
+
+#: Default tolerances of :func:`simulate`. They keep the simulation error orders of
+#: magnitude below the benchmarks' noise (standard deviations 0.016 and 0.12) and
+#: conserve the S1 generator's radius to better than 1e-6 over the test windows.
+DEFAULT_RTOL = 1e-9
+DEFAULT_ATOL = 1e-11
+
+#: Methods of :func:`scipy.integrate.solve_ivp`.
+METHODS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+#: Methods of :func:`scipy.integrate.solve_ivp` that use a Jacobian.
+IMPLICIT_METHODS = ("Radau", "BDF", "LSODA")
+
+#: Relative step of the central differences for the Jacobian's generator columns.
+_FD_STEP = 1e-7
+
+
+@dataclass(frozen=True, eq=False)
+class Trajectory:
+    """Samples of a simulated interconnection (3).
+
+    Attributes
+    ----------
+    t : ndarray, shape (n,)
+    omega : ndarray, shape (n, d_omega)
+        Generator state ``w(t)``.
+    x : ndarray, shape (n, n_states)
+        System state ``x(t)``.
+    u : ndarray, shape (n, n_inputs)
+        Input ``u(t) = l(w(t))``.
+    y : ndarray, shape (n, n_outputs)
+        Noise-free output ``y(t) = h(x(t), u(t))``.
+    """
+
+    t: np.ndarray
+    omega: np.ndarray
+    x: np.ndarray
+    u: np.ndarray
+    y: np.ndarray
+
+    def at(self, index: np.ndarray) -> "Trajectory":
+        """The samples selected by ``index`` (a mask or integer indices)."""
+        return Trajectory(self.t[index], self.omega[index], self.x[index], self.u[index], self.y[index])
+
+
+def _interconnection(system: NonlinearSystem, generator: SignalGenerator):
+    """Right-hand side and, when ``system.jac`` is given, Jacobian of (3) in z = (w, x)."""
+    d = generator.d_omega
+    s, l, f = generator.s, generator.l, system.f
+
+    def rhs(_t: float, z: np.ndarray) -> np.ndarray:
+        w, x = z[:d], z[d:]
+        return np.concatenate((s(w), f(x, np.atleast_1d(l(w)))))
+
+    if system.jac is None:
+        return rhs, None
+    jac_x = system.jac
+
+    def jac(t: float, z: np.ndarray) -> np.ndarray:
+        w, x = z[:d], z[d:]
+        out = np.zeros((z.size, z.size))
+        out[d:, d:] = jac_x(x, np.atleast_1d(l(w)))
+        # The w-columns couple through the user's s and l, for which no Jacobian is
+        # asked; there are only d_omega of them, so central differences are cheap.
+        for j in range(d):
+            step = _FD_STEP * max(1.0, abs(w[j]))
+            zp, zm = z.copy(), z.copy()
+            zp[j] += step
+            zm[j] -= step
+            out[:, j] = (rhs(t, zp) - rhs(t, zm)) / (2 * step)
+        return out
+
+    return rhs, jac
+
+
+def simulate(
+    system: NonlinearSystem,
+    generator: SignalGenerator,
+    t,
+    x0=None,
+    *,
+    method: str = "LSODA",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    max_step: float = np.inf,
+) -> Trajectory:
+    """Simulate the interconnection (3) from ``w(0) = omega0``, ``x(0) = x0``.
+
+    Parameters
+    ----------
+    system : NonlinearSystem
+    generator : SignalGenerator
+    t : array_like, shape (n,)
+        Sample times, strictly increasing, ``t[0] >= 0``. Integration starts at 0.
+    x0 : array_like, shape (n_states,), optional
+        Initial system state; zero by default.
+    method : str
+        A :func:`scipy.integrate.solve_ivp` method. ``"LSODA"`` (default) switches
+        between Adams and BDF by itself; ``"Radau"`` and ``"BDF"`` are implicit.
+        The implicit methods use ``system.jac`` when it is given.
+    rtol, atol : float
+        Solver tolerances, by default 1e-9 and 1e-11.
+    max_step : float
+        Largest step the solver may take.
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    ValidationError
+        If ``t`` or ``x0`` is malformed, or ``system`` and ``generator`` disagree on
+        the number of inputs.
+    SimulationError
+        If the solver fails; the message gives the time reached and its reason.
+    """
+    if method not in METHODS:
+        raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    t = as_float_array("t", t, 1)
+    if t.size == 0:
+        raise ValidationError("t: expected at least one sample time, got an empty array")
+    strictly_increasing("t", t)
+    if t[0] < 0:
+        raise ValidationError(f"t: expected times >= 0 (the generator starts at t=0), got t[0]={t[0]}")
+    if generator.n_inputs != system.n_inputs:
+        raise ValidationError(
+            f"generator: l(w) has {generator.n_inputs} inputs but the system expects n_inputs={system.n_inputs}"
+        )
+    x0 = np.zeros(system.n_states) if x0 is None else as_float_array("x0", x0, 1)
+    if x0.shape != (system.n_states,):
+        raise ValidationError(f"x0: expected shape ({system.n_states},), got {x0.shape}")
+
+    rhs, jac = _interconnection(system, generator)
+    options = {"jac": jac} if (jac is not None and method in IMPLICIT_METHODS) else {}
+    z0 = np.concatenate((generator.omega0, x0))
+    t_end = float(t[-1])
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            sol = solve_ivp(
+                rhs, (0.0, t_end), z0, method=method, t_eval=t, rtol=rtol, atol=atol,
+                max_step=max_step, **options,
+            )
+        except (ValueError, ArithmeticError) as exc:
+            raise SimulationError(f"solver {method!r} could not run: {exc}") from exc
+    if sol.status < 0:
+        reached = float(sol.t[-1]) if sol.t.size else 0.0
+        raise SimulationError(
+            f"solver {method!r} failed at t={reached:.6g} of {t_end:.6g}: {sol.message}", reached
+        )
+    z = sol.y.T
+    if not np.all(np.isfinite(z)):
+        first = int(np.argmax(~np.all(np.isfinite(z), axis=1)))
+        raise SimulationError(f"state became non-finite at t={t[first]:.6g}", float(t[first]))
+    d = generator.d_omega
+    omega, x = z[:, :d], z[:, d:]
+    u = generator.input(omega)
+    y = np.array([np.asarray(system.h(xi, ui), dtype=float).reshape(system.n_outputs) for xi, ui in zip(x, u)])
+    return Trajectory(t=t, omega=omega, x=x, u=u, y=y.reshape(len(t), system.n_outputs))

@@ -1,0 +1,187 @@
+"""The system (1) to be reduced and the signal generator (2) that drives it."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Optional
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ._checks import as_float_array, call_checked, positive_int
+from .errors import SimulationError, ValidationError
+
+#: Largest magnitude accepted for f(0,0), h(0,0), s(0) and l(0); the origin must be
+#: an equilibrium, so anything above rounding level is a modelling error.
+ORIGIN_TOLERANCE = 1e-12
+
+Array = np.ndarray
+
+
+def _check_vanishes(name: str, value: Array) -> None:
+    if np.max(np.abs(value), initial=0.0) > ORIGIN_TOLERANCE:
+        raise ValidationError(
+            f"{name}: expected 0 at the origin (the origin must be an equilibrium), got {value}"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class NonlinearSystem:
+    """The nonlinear system (1): ``x' = f(x, u)``, ``y = h(x, u)``.
+
+    Parameters
+    ----------
+    f : callable
+        ``f(x, u) -> dx`` with ``x`` of shape ``(n_states,)`` and ``u`` of shape
+        ``(n_inputs,)``; returns shape ``(n_states,)``. Must satisfy ``f(0, 0) = 0``.
+    h : callable
+        ``h(x, u) -> y`` of shape ``(n_outputs,)``. Must satisfy ``h(0, 0) = 0``.
+    n_states, n_inputs, n_outputs : int
+        Dimensions ``d_x``, ``d_u`` and ``d_y``.
+    strictly_proper : bool
+        True when ``h`` does not depend on ``u``; this selects ``q(w)`` in (10).
+    jac : callable, optional
+        ``jac(x, u) -> df/dx`` of shape ``(n_states, n_states)``. Used by the
+        implicit solvers; stiff systems such as the RC ladder need it.
+
+    Raises
+    ------
+    ValidationError
+        If a dimension is not a positive integer, a function returns the wrong
+        shape, ``f(0,0)`` or ``h(0,0)`` is not zero, or ``strictly_proper`` is
+        claimed while ``h`` depends on ``u`` at the origin.
+    """
+
+    f: Callable[[Array, Array], Array]
+    h: Callable[[Array, Array], Array]
+    n_states: int
+    n_inputs: int = 1
+    n_outputs: int = 1
+    strictly_proper: bool = True
+    jac: Optional[Callable[[Array, Array], Array]] = None
+
+    def __post_init__(self) -> None:
+        for field_name in ("n_states", "n_inputs", "n_outputs"):
+            object.__setattr__(self, field_name, positive_int(field_name, getattr(self, field_name)))
+        for field_name in ("f", "h"):
+            if not callable(getattr(self, field_name)):
+                raise ValidationError(f"{field_name}: expected a callable {field_name}(x, u)")
+        if self.jac is not None and not callable(self.jac):
+            raise ValidationError("jac: expected a callable jac(x, u) -> df/dx, or None")
+        x0, u0 = np.zeros(self.n_states), np.zeros(self.n_inputs)
+        _check_vanishes("f(0, 0)", call_checked("f", self.f, (x0, u0), (self.n_states,)))
+        h0 = call_checked("h", self.h, (x0, u0), (self.n_outputs,))
+        _check_vanishes("h(0, 0)", h0)
+        if self.jac is not None:
+            call_checked("jac", self.jac, (x0, u0), (self.n_states, self.n_states))
+        if self.strictly_proper:
+            h_u = call_checked("h", self.h, (x0, np.ones(self.n_inputs)), (self.n_outputs,), "at x=0, u=1")
+            if np.max(np.abs(h_u - h0)) > ORIGIN_TOLERANCE:
+                raise ValidationError(
+                    "strictly_proper: h depends on u (h(0, 1) != h(0, 0)); "
+                    "pass strictly_proper=False so that q(w) = (w, l(w)) as in (10)"
+                )
+
+
+@dataclass(frozen=True, eq=False)
+class SignalGenerator:
+    """The signal generator (2): ``w' = s(w)``, ``u = l(w)``, ``w(0) = omega0``.
+
+    Parameters
+    ----------
+    s : callable
+        ``s(w) -> dw`` of shape ``(d_omega,)``, with ``s(0) = 0``.
+    l : callable
+        ``l(w) -> u`` of shape ``(n_inputs,)`` (a scalar is read as one input),
+        with ``l(0) = 0``.
+    omega0 : array_like
+        Initial state ``w(0)``, shape ``(d_omega,)``.
+
+    Raises
+    ------
+    ValidationError
+        If ``omega0`` is not a finite vector, a function returns the wrong shape,
+        or ``s(0)`` or ``l(0)`` is not zero.
+    """
+
+    s: Callable[[Array], Array]
+    l: Callable[[Array], Array]  # noqa: E741 - the paper's name
+    omega0: Array
+
+    def __post_init__(self) -> None:
+        omega0 = as_float_array("omega0", self.omega0, 1)
+        if omega0.size == 0:
+            raise ValidationError("omega0: expected at least one generator state, got an empty array")
+        omega0.setflags(write=False)
+        object.__setattr__(self, "omega0", omega0)
+        for field_name in ("s", "l"):
+            if not callable(getattr(self, field_name)):
+                raise ValidationError(f"{field_name}: expected a callable {field_name}(w)")
+        d = omega0.size
+        _check_vanishes("s(0)", call_checked("s", self.s, (np.zeros(d),), (d,)))
+        u0 = np.atleast_1d(np.asarray(self.l(np.zeros(d)), dtype=float))
+        if u0.ndim != 1:
+            raise ValidationError(f"l: expected a scalar or 1-D result, got shape {u0.shape}")
+        _check_vanishes("l(0)", u0)
+        call_checked("s", self.s, (omega0,), (d,), "at omega0")
+        object.__setattr__(self, "_n_inputs", u0.size)
+
+    @property
+    def d_omega(self) -> int:
+        """Dimension of the generator state."""
+        return int(self.omega0.size)
+
+    @property
+    def n_inputs(self) -> int:
+        """Dimension of ``u = l(w)``."""
+        return int(self._n_inputs)  # type: ignore[attr-defined]
+
+    def input(self, omega: Array) -> Array:
+        """Evaluate ``u = l(w)`` (2b) for one state ``(d_omega,)`` or many ``(n, d_omega)``."""
+        omega = np.asarray(omega, dtype=float)
+        if omega.ndim == 1:
+            return np.atleast_1d(np.asarray(self.l(omega), dtype=float))
+        return np.array([np.atleast_1d(np.asarray(self.l(w), dtype=float)) for w in omega]).reshape(
+            len(omega), self.n_inputs
+        )
+
+    def period(self, t_max: float = 1000.0, rtol: float = 1e-12, atol: float = 1e-14) -> float:
+        """Time of the first return of ``w(t)`` to ``omega0``.
+
+        The generator is integrated with DOP853 and the return is located as the
+        first crossing, in the starting direction, of the hyperplane through
+        ``omega0`` normal to ``s(omega0)`` at which ``w`` is back near ``omega0``.
+
+        Raises
+        ------
+        ValidationError
+            If ``omega0`` is an equilibrium or no return happens before ``t_max``.
+        """
+        w0 = self.omega0
+        v0 = np.asarray(self.s(w0), dtype=float)
+        if not np.any(v0):
+            raise ValidationError("omega0: is an equilibrium of s, so the generator has no period")
+
+        def section(_t: float, w: Array) -> float:
+            return float(np.dot(w - w0, v0))
+
+        def section_down(t: float, w: Array) -> float:
+            return section(t, w)
+
+        # w starts on the section moving up, so a return is an upward crossing that
+        # follows a downward one (the orbit has left to the other side first).
+        section.direction = 1.0  # type: ignore[attr-defined]
+        section_down.direction = -1.0  # type: ignore[attr-defined]
+        sol = solve_ivp(
+            lambda _t, w: self.s(w), (0.0, t_max), w0, method="DOP853",
+            rtol=rtol, atol=atol, events=(section, section_down),
+        )
+        if sol.status < 0:
+            raise SimulationError(f"generator integration failed at t={sol.t[-1]:.6g}: {sol.message}", sol.t[-1])
+        if sol.t_events[1].size:
+            first_down = sol.t_events[1][0]
+            scale = max(float(np.linalg.norm(w0)), 1.0)
+            for t_event, w_event in zip(sol.t_events[0], sol.y_events[0]):
+                if t_event > first_down and np.linalg.norm(w_event - w0) < 1e-6 * scale:
+                    return float(t_event)
+        raise ValidationError(f"generator: w(t) does not return to omega0 within t_max={t_max}")
