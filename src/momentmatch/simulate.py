@@ -144,8 +144,16 @@ def simulate(
     if x0.shape != (system.n_states,):
         raise ValidationError(f"x0: expected shape ({system.n_states},), got {x0.shape}")
 
-    rhs, jac = _interconnection(system, generator)
+    field, jac = _interconnection(system, generator)
     options = {"jac": jac} if (jac is not None and method in IMPLICIT_METHODS) else {}
+    # With t_eval, solve_ivp reports only sample times; the latest time the vector
+    # field was evaluated at is where the solver actually got to.
+    reached = [0.0]
+
+    def rhs(t_now: float, z: np.ndarray) -> np.ndarray:
+        reached[0] = max(reached[0], t_now)
+        return field(t_now, z)
+
     z0 = np.concatenate((generator.omega0, x0))
     t_end = float(t[-1])
     with np.errstate(over="ignore", invalid="ignore"):
@@ -157,9 +165,8 @@ def simulate(
         except (ValueError, ArithmeticError) as exc:
             raise SimulationError(f"solver {method!r} could not run: {exc}") from exc
     if sol.status < 0:
-        reached = float(sol.t[-1]) if sol.t.size else 0.0
         raise SimulationError(
-            f"solver {method!r} failed at t={reached:.6g} of {t_end:.6g}: {sol.message}", reached
+            f"solver {method!r} failed at t={reached[0]:.6g} of {t_end:.6g}: {sol.message}", reached[0]
         )
     z = sol.y.T
     if not np.all(np.isfinite(z)):

@@ -72,6 +72,12 @@ def low_rank_factor(kernel_matrix: np.ndarray) -> np.ndarray:
     return factor
 
 
+def monte_carlo_folds(n: int, n_folds: int, n_repeats: int, seed: int) -> list[np.ndarray]:
+    """Held-out index sets of Monte Carlo k-fold CV: ``n_repeats`` random partitions into ``n_folds``."""
+    rng = np.random.default_rng(seed)
+    return [fold for _ in range(n_repeats) for fold in np.array_split(rng.permutation(n), n_folds)]
+
+
 def _check_grid(name: str, values) -> np.ndarray:
     if values is None:
         return None
@@ -150,7 +156,7 @@ class KernelMoment(MomentEstimator):
                         f"KernelMoment: cross-validation chose {name}={grid[k]:.3g}, the {edge} end of "
                         f"its grid [{grid[0]:.3g}, {grid[-1]:.3g}]; the optimum may lie outside it",
                         GridBoundaryWarning,
-                        stacklevel=4,
+                        stacklevel=3,  # _fit -> fit -> the caller
                     )
         n = q.shape[0]
         gram = vanishing_gaussian_kernel(q, q, sigma)
@@ -161,12 +167,7 @@ class KernelMoment(MomentEstimator):
 
     def _cross_validate(self, q: np.ndarray, z: np.ndarray, sigmas: np.ndarray, gammas: np.ndarray) -> dict:
         n = q.shape[0]
-        rng = np.random.default_rng(self.seed)
-        folds = [
-            fold
-            for _ in range(self.n_repeats)
-            for fold in np.array_split(rng.permutation(n), self.n_folds)
-        ]
+        folds = monte_carlo_folds(n, self.n_folds, self.n_repeats, self.seed)
         fold_mse = np.empty((sigmas.size, gammas.size, len(folds)))
         ranks = np.empty(sigmas.size, dtype=int)
         for i, sigma in enumerate(sigmas):

@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+
+import momentmatch as mm
+
+
+def test_steady_state_output_is_w_hat(lti, lti_data):
+    est = mm.PolynomialMoment(1).fit(lti_data)
+    rom = mm.ReducedModel(lti.generator, est, np.array([1.0, 0.0]))
+    omega = np.array([[0.3, -0.4], [1.0, 2.0]])
+    np.testing.assert_array_equal(rom.steady_state_output(omega), est.predict(omega))
+    np.testing.assert_allclose(rom.steady_state_output(omega[0]), est.predict(omega[:1]))
+
+
+def test_manifold_is_invariant(lti, lti_data):
+    """Driven by u = l(w) from xi0 = w0, (8) stays on xi = w and outputs W_hat(w)."""
+    est = mm.PolynomialMoment(1).fit(lti_data)
+    rom = mm.ReducedModel(lti.generator, est, np.array([1.0, 0.0]))
+    t = np.linspace(0.0, 10.0, 101)
+    traj = mm.simulate(lti.system, lti.generator, t)
+    out = rom.simulate(t, lambda tau: np.array([np.cos(0.7 * tau) + 0.5 * np.sin(0.7 * tau)]), lti.generator.omega0)
+    np.testing.assert_allclose(out.xi, traj.omega, atol=1e-6)
+    np.testing.assert_allclose(out.y, est.predict(traj.omega), atol=1e-6)
+    sampled = rom.simulate(t, traj.u, lti.generator.omega0)  # input samples, interpolated
+    np.testing.assert_allclose(sampled.xi, traj.omega, atol=5e-3)
+
+
+def test_harmonic_rom_with_damping_is_attractive(lti):
+    """With l(w) = w1 and delta = (2, 0), e' = (S - delta L) e is stable: the manifold attracts."""
+    rom = mm.ReducedModel(lti.generator, lambda w: np.zeros((len(w), 1)), np.array([2.0, 0.0]))
+    report = rom.attractivity(30.0, perturbation=0.1, seed=1)
+    assert report.attractive and report.final_error < 1e-3 * report.initial_error
+    assert rom.is_attractive(30.0)
+    # delta = 0 leaves the harmonic error undamped: it neither grows nor returns.
+    neutral = mm.ReducedModel(lti.generator, lambda w: np.zeros((len(w), 1)), np.zeros(2))
+    assert not neutral.is_attractive(30.0)
+
+
+def test_f2_s2_reduced_model_is_not_attractive_and_diverges():
+    """SPEC F2: with delta2 = [7/3, 1] the manifold repels; from xi0 = 0 the ROM diverges at once."""
+    b = mm.benchmarks.get("s2")
+    rom = mm.ReducedModel(b.generator, lambda w: np.zeros((len(w), 1)), b.delta)
+    report = rom.attractivity(700.0, seed=0)
+    assert not report.attractive and report.diverged_at is not None and report.diverged_at < 600
+    carrier = mm.NonlinearSystem(lambda x, u: -x + 0 * u, lambda x, u: x, 1)
+    t = np.linspace(0.0, 20.0, 4001)
+    drive = mm.simulate(carrier, b.generator, t, method="DOP853", rtol=1e-12, atol=1e-14)
+    with pytest.raises(mm.DivergenceError, match=r"left \|xi\| <= 1.41e\+06 at t=") as info:
+        rom.simulate(t, drive.u, np.zeros(2))
+    assert info.value.t_reached < 10.0
+
+
+def test_s1_reduced_model_is_locally_attractive():
+    b = mm.benchmarks.get("s1")
+    rom = mm.ReducedModel(b.generator, lambda w: np.zeros((len(w), 1)), b.delta)
+    assert all(rom.is_attractive(15.0, seed=s) for s in range(3))
+
+
+def test_bad_inputs(lti):
+    with pytest.raises(mm.ValidationError, match=r"delta: expected shape \(2,\) or \(2, 1\)"):
+        mm.ReducedModel(lti.generator, lambda w: w[:, :1], np.ones(3))
+    with pytest.raises(mm.ValidationError, match="moment: expected a fitted estimator"):
+        mm.ReducedModel(lti.generator, 3.0, np.ones(2))
+    with pytest.raises(mm.ValidationError, match="generator: expected a SignalGenerator"):
+        mm.ReducedModel(None, lambda w: w, np.ones(2))
+    rom = mm.ReducedModel(lti.generator, lambda w: w[:, :1], np.ones(2))
+    with pytest.raises(mm.ValidationError, match=r"xi0: expected shape \(2,\)"):
+        rom.simulate([0.0, 1.0], lambda t: np.zeros(1), np.zeros(3))
+    with pytest.raises(mm.ValidationError, match=r"u: expected a callable or samples of shape \(2, 1\)"):
+        rom.simulate([0.0, 1.0], np.zeros(5), np.zeros(2))
+    with pytest.raises(mm.ValidationError, match="t_end: expected a positive time"):
+        rom.attractivity(-1.0)
+    with pytest.raises(mm.ValidationError, match="perturbation: expected a positive number"):
+        rom.attractivity(1.0, perturbation=0.0)
