@@ -41,7 +41,7 @@ def test_s1_as_printed():
     np.testing.assert_allclose(b.test_times[[0, 1, -1]], [10.0, 10.0 + 5.0 / 9999, 15.0])
     np.testing.assert_allclose(b.delta(np.array([0.5, 0.2])), [2.5, 10.0])
     np.testing.assert_allclose(b.generator.input(np.array([0.1, 0.3])), [1.5])
-    assert b.solver["method"] in ("BDF", "Radau")  # stiff
+    assert b.solver["method"] in ("LSODA", "BDF", "Radau")  # stiff: an implicit method
 
 
 def test_s2_as_printed():

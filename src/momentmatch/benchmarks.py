@@ -135,8 +135,10 @@ def _s1_benchmark() -> Benchmark:
         data_window=(2.0, 7.0),
         n_samples=1500,
         test_times=np.linspace(10.0, 15.0, N_TEST),
-        # Stiff (g' reaches 40 e^{40 v}): BDF with the analytic Jacobian.
-        solver={"method": "BDF"},
+        # Stiff (g' reaches 40 e^{40 v}). LSODA runs BDF with the analytic Jacobian
+        # once it detects stiffness; at rtol 1e-9 it is 3x faster than scipy's BDF
+        # and at least as accurate (benchmarks/simulation_time.py).
+        solver={"method": "LSODA"},
     )
 
 
