@@ -18,7 +18,8 @@ def test_presets():
     quick, paper = load_preset("quick"), load_preset("paper")
     assert quick.runs == 5 and paper.runs == 51
     assert quick.benchmarks == ("s1", "s1-periodic", "s2")
-    assert set(quick.methods) == {"m1", "m2"}
+    assert set(quick.methods) == set(paper.methods) == {"m1", "m2", "m3", "m4"}
+    assert paper.methods["m3"] == {} and quick.methods["m3"]["budget"] == 10
 
 
 def test_overrides():

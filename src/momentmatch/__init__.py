@@ -18,7 +18,7 @@ from .errors import (
     SimulationError,
     ValidationError,
 )
-from .estimators import KernelMoment, MomentEstimator, PolynomialMoment
+from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 from .metrics import fit_index
 from .rom import Attractivity, ReducedModel, ReducedTrajectory
 from .simulate import Trajectory, simulate
@@ -38,6 +38,7 @@ __all__ = [
     "KernelMoment",
     "MomentEstimator",
     "MomentMatchError",
+    "NeuralMoment",
     "NonlinearSystem",
     "PolynomialMoment",
     "ReducedModel",

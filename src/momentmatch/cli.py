@@ -100,7 +100,7 @@ def _list() -> int:
     for name in benchmarks.names():
         print(f"  {name:12s} {benchmarks.get(name).description}")
     print("methods:")
-    for name, (_, text) in METHODS.items():
+    for name, (_, _, text) in METHODS.items():
         print(f"  {name:12s} {text}")
     print("presets:")
     for name in preset_names():

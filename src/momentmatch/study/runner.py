@@ -20,12 +20,19 @@ from ..errors import MomentMatchError
 from ..metrics import fit_index
 from ..rom import ReducedModel
 from ..simulate import simulate
+from ..tuning.trainer import SINGLE_THREAD_XLA_FLAGS
 from .config import StudyConfig
 from .methods import build_estimator
 
-#: Worker processes get one BLAS thread each: one process per core is faster than
-#: threads fighting over the cores.
-_SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+#: Worker processes get one BLAS thread, one XLA thread and one trainer thread each:
+#: one process per core is faster than threads fighting over the cores.
+_SINGLE_THREAD_ENV = {
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "MOMENTMATCH_THREADS": "1",
+    "XLA_FLAGS": SINGLE_THREAD_XLA_FLAGS,
+}
 
 
 def run_seed(study_seed: int, benchmark: str, run: int) -> int:
@@ -99,7 +106,7 @@ def _describe(exc: BaseException) -> str:
 def _learned(estimator) -> dict:
     """The chosen hyperparameters of a fitted estimator, JSON-ready."""
     out = {}
-    for key in ("sigma_", "gamma_", "degree", "hyperparameters_"):
+    for key in ("sigma_", "gamma_", "degree", "hyperparameters_", "val_mse_"):
         if hasattr(estimator, key):
             value = getattr(estimator, key)
             out[key.rstrip("_")] = value.item() if isinstance(value, np.generic) else value

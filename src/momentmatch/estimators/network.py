@@ -1,0 +1,83 @@
+"""The bias-free feed-forward network (11)-(12) of the neural moment estimator.
+
+Pure functions on plain arrays, shared by the JAX trainer and by prediction:
+layer widths from the hyperparameters, Glorot-uniform initialization, and the
+forward pass. There are no biases anywhere (Proposition 1, C3): they are never
+created, so they cannot be trained.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from scipy.special import erf
+
+from ..errors import ValidationError
+
+#: Activations that satisfy Proposition 1 (phi(0) = 0 and smooth): name -> numpy function.
+ACTIVATIONS = {
+    "gelu": lambda p: p * 0.5 * (1.0 + erf(p / math.sqrt(2.0))),  # exact p Phi(p), Table 1
+    "tanh": np.tanh,
+}
+
+#: Table 1 activations that violate Proposition 1, with the condition they break.
+_REJECTED = {
+    "relu": "it is not smooth at 0 (condition C2)",
+    "sigmoid": "sigmoid(0) = 1/2, not 0 (condition C1)",
+    "softplus": "softplus(0) = log 2, not 0 (condition C1)",
+    "elu": "it is not smooth at 0 (condition C2)",
+    "leaky_relu": "it is not smooth at 0 (condition C2)",
+}
+
+
+def check_activation(activation: str) -> str:
+    """Return ``activation`` if it yields a valid moment, else raise citing Proposition 1."""
+    if activation in ACTIVATIONS:
+        return activation
+    reason = _REJECTED.get(activation, "it is not one of the supported smooth activations with phi(0) = 0")
+    raise ValidationError(
+        f"activation: {activation!r} cannot give a valid moment by Proposition 1: {reason}; "
+        f"expected one of {', '.join(ACTIVATIONS)}"
+    )
+
+
+def layer_widths(d_in: int, d_out: int, n_layers: int, n1: int, rho: float) -> list[int]:
+    """Widths ``[n_0, ..., n_L]``: ``n_0 = d_q``, ``n_1``, ``n_l = ceil(rho n_{l-1})``, ``n_L = d_y``.
+
+    ``n_layers`` is L: L - 1 hidden layers and the linear output layer (Section 5.2).
+    """
+    if n_layers < 2:
+        raise ValidationError(f"L: expected at least 2 layers (one hidden layer and the output), got {n_layers}")
+    if n1 < 1:
+        raise ValidationError(f"n1: expected at least 1 unit, got {n1}")
+    if not 0.0 < rho <= 1.0:
+        raise ValidationError(f"rho: expected a value in (0, 1], got {rho}")
+    hidden = [int(n1)]
+    for _ in range(n_layers - 2):
+        # The epsilon keeps e.g. ceil(0.5 * 30) at 15 despite rounding of rho.
+        hidden.append(max(1, math.ceil(rho * hidden[-1] - 1e-9)))
+    return [int(d_in), *hidden, int(d_out)]
+
+
+def glorot_uniform(rng: np.random.Generator, widths: Sequence[int]) -> list[np.ndarray]:
+    """Weights ``Xi_l`` of shape ``(n_l, n_{l-1})``, uniform in ``+-sqrt(6 / (n_{l-1} + n_l))``."""
+    weights = []
+    for fan_in, fan_out in zip(widths[:-1], widths[1:]):
+        limit = math.sqrt(6.0 / (fan_in + fan_out))
+        weights.append(rng.uniform(-limit, limit, size=(fan_out, fan_in)).astype(np.float32))
+    return weights
+
+
+def forward(weights: Sequence[np.ndarray], x: np.ndarray, activation: str) -> np.ndarray:
+    """The network (11): ``zeta_l = phi(Xi_l zeta_{l-1})`` for hidden layers, linear output.
+
+    ``x`` has shape ``(n, n_0)``; returns ``(n, n_L)``. With no biases and
+    ``phi(0) = 0``, an input of 0 gives exactly 0.
+    """
+    phi = ACTIVATIONS[activation]
+    h = np.asarray(x, dtype=float)
+    for w in weights[:-1]:
+        h = phi(h @ np.asarray(w, dtype=float).T)
+    return h @ np.asarray(weights[-1], dtype=float).T

@@ -1,0 +1,295 @@
+"""Batched training of bias-free networks (Section 5.1) in JAX.
+
+Many configurations train in one compiled call: ``lax.scan`` over epochs (and the
+mini-batches inside each epoch), ``vmap`` over configurations. Configurations of
+one *shape bucket* (same depth, padded widths) share a compiled program: each
+network is embedded in the bucket's padded shape, and a mask zeroes the padding.
+A padded unit has no incoming or outgoing weight, so it outputs phi(0) = 0 and
+gets zero gradients: the padded network computes exactly the unpadded function,
+and its padding stays zero under RMSProp (the gradients are masked as well, so
+that this holds by construction and not only in exact arithmetic).
+
+On a CPU, each compiled call runs on one core; a thread pool keeps every core
+busy with its own calls (measured faster than XLA's intra-op threads for these
+small matrices). On a GPU, whole buckets go to the device in one call.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from functools import partial
+from typing import Sequence
+
+import numpy as np
+
+from ..estimators.network import glorot_uniform, layer_widths
+
+#: Width levels of the shape buckets: a configuration with scaling rho is padded
+#: as if its rho were the next level up. Four levels bound both the padding waste
+#: and the number of compiled programs.
+RHO_LEVELS = (0.25, 0.5, 0.75, 1.0)
+
+#: RMSProp constants of MATLAB's trainingOptions, which the paper used.
+RMSPROP_DECAY = 0.9
+RMSPROP_EPSILON = 1e-8
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """Hyperparameters gamma = {L, n1, rho, lambda, eps} of one training, and its seed."""
+
+    L: int
+    n1: int
+    rho: float
+    lam: float
+    eps: float
+    seed: int
+
+    def widths(self, d_in: int, d_out: int) -> list[int]:
+        return layer_widths(d_in, d_out, self.L, self.n1, self.rho)
+
+
+@dataclass
+class TrainingResult:
+    """Best-validation outcome (15) of one training."""
+
+    config: TrainingConfig
+    val_mse: float
+    best_epoch: int
+    weights: list[np.ndarray]
+
+
+def padded_widths(config: TrainingConfig, d_in: int, d_out: int) -> tuple[int, ...]:
+    """The shape bucket of a configuration: its widths with rho rounded up to a level."""
+    level = next(level for level in RHO_LEVELS if config.rho <= level + 1e-12)
+    return tuple(layer_widths(d_in, d_out, config.L, config.n1, level))
+
+
+def _embed(weights: Sequence[np.ndarray], shape: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Zero-pad weights into the bucket's shapes; return them with their 0/1 masks."""
+    padded, masks = [], []
+    for w, fan_in, fan_out in zip(weights, shape[:-1], shape[1:]):
+        p = np.zeros((fan_out, fan_in), np.float32)
+        m = np.zeros((fan_out, fan_in), np.float32)
+        p[: w.shape[0], : w.shape[1]] = w
+        m[: w.shape[0], : w.shape[1]] = 1.0
+        padded.append(p)
+        masks.append(m)
+    return padded, masks
+
+
+def initial_weights(config: TrainingConfig, d_in: int, d_out: int) -> list[np.ndarray]:
+    """Glorot-uniform weights of the unpadded network, from the configuration's seed."""
+    return glorot_uniform(np.random.default_rng(config.seed), config.widths(d_in, d_out))
+
+
+# --- the compiled core ------------------------------------------------------------
+
+#: XLA CPU settings for one computation per core: the trainer runs one compiled call
+#: per core itself, and XLA's intra-op threads only slow these small products down.
+SINGLE_THREAD_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+
+def _jax():
+    if "jax" not in sys.modules and "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
+        # Only effective before JAX starts; a user who imported JAX first keeps their settings.
+        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + SINGLE_THREAD_XLA_FLAGS).strip()
+    import jax
+    import jax.numpy as jnp
+    import optax
+
+    _enable_compilation_cache(jax)
+    return jax, jnp, optax
+
+
+def _enable_compilation_cache(jax) -> None:
+    """Keep compiled trainers on disk (each takes ~1 s to compile), unless the user chose.
+
+    ``MOMENTMATCH_CACHE_DIR`` names the folder (empty: no cache); the default is
+    ``~/.cache/momentmatch/jax``. A cache the user configured in JAX is left alone.
+    """
+    if jax.config.jax_compilation_cache_dir is not None:
+        return
+    folder = os.environ.get("MOMENTMATCH_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "momentmatch", "jax"))
+    if folder:
+        jax.config.update("jax_compilation_cache_dir", folder)
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+
+
+def network_forward(weights, x, activation: str):
+    """JAX forward pass of (11)-(12), no biases: hidden ``phi(Xi h)``, linear output."""
+    jax, jnp, _ = _jax()
+    phi = {"gelu": partial(jax.nn.gelu, approximate=False), "tanh": jnp.tanh}[activation]
+    h = x
+    for w in weights[:-1]:
+        h = phi(h @ w.T)
+    return h @ weights[-1].T
+
+
+def _train_one(w0, masks, lam, eps, key, x_tr, y_tr, x_val, y_val, *, activation, n_epochs, batch_size):
+    """Train one (padded) network; returns its best-validation weights, MSE and epoch."""
+    jax, jnp, optax = _jax()
+    n_train = x_tr.shape[0]
+    n_batches = -(-n_train // batch_size)
+    pad = n_batches * batch_size - n_train
+    sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
+    optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, eps_in_sqrt=False)
+
+    def loss(w, xb, yb, wb):
+        err = jnp.sum((network_forward(w, xb, activation) - yb) ** 2, axis=1)
+        return jnp.sum(wb * err) / jnp.sum(wb) + lam * sum(jnp.sum(wi * wi) for wi in w)  # (13)
+
+    grad = jax.grad(loss)
+
+    def epoch(carry, epoch_key):
+        w, state, best_w, best_val, best_epoch, k = carry
+        # Reshuffled every epoch; the last mini-batch is short, padded with weight 0.
+        order = jnp.concatenate((jax.random.permutation(epoch_key, n_train), jnp.zeros(pad, jnp.int32)))
+
+        def step(inner, b):
+            w, state = inner
+            idx = jax.lax.dynamic_slice(order, (b * batch_size,), (batch_size,))
+            wb = jax.lax.dynamic_slice(sample_weight, (b * batch_size,), (batch_size,))
+            g = jax.tree.map(jnp.multiply, grad(w, x_tr[idx], y_tr[idx], wb), masks)
+            updates, state = optimizer.update(g, state, w)
+            return (optax.apply_updates(w, updates), state), None
+
+        (w, state), _ = jax.lax.scan(step, (w, state), jnp.arange(n_batches))
+        val = jnp.mean(jnp.sum((network_forward(w, x_val, activation) - y_val) ** 2, axis=1))
+        better = val < best_val  # NaN (a diverged training) is never better
+        best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
+        return (w, state, best_w, jnp.where(better, val, best_val), jnp.where(better, k + 1, best_epoch), k + 1), None
+
+    init = (w0, optimizer.init(w0), w0, jnp.asarray(jnp.inf, jnp.float32), jnp.asarray(0, jnp.int32), jnp.asarray(0, jnp.int32))
+    (_, _, best_w, best_val, best_epoch, _), _ = jax.lax.scan(epoch, init, jax.random.split(key, n_epochs))
+    return best_w, best_val, best_epoch
+
+
+_COMPILED: dict = {}
+_COMPILE_LOCK = threading.Lock()
+
+
+def _compiled(key, example_args, activation, n_epochs, batch_size):
+    """The compiled batch trainer for one (bucket, batch size, data shape); built once per process."""
+    with _COMPILE_LOCK:
+        event = _COMPILED.get(key)
+        if event is None:
+            _COMPILED[key] = event = [threading.Event(), None]
+            owner = True
+        else:
+            owner = False
+    if owner:
+        jax, _, _ = _jax()
+        fn = jax.jit(jax.vmap(partial(_train_one, activation=activation, n_epochs=n_epochs, batch_size=batch_size),
+                              in_axes=(0, 0, 0, 0, 0, None, None, None, None)))
+        try:
+            event[1] = fn.lower(*example_args).compile()
+        except BaseException:
+            with _COMPILE_LOCK:
+                del _COMPILED[key]  # let a later call try again
+            raise
+        finally:
+            event[0].set()
+    else:
+        event[0].wait()
+        if event[1] is None:
+            raise RuntimeError("compilation of the batched trainer failed in another thread")
+    return event[1]
+
+
+class BatchedTrainer:
+    """Trains many network configurations on one dataset split, bucket by bucket.
+
+    Parameters
+    ----------
+    x_train, y_train, x_val, y_val : ndarray
+        The 80/20 split of the scaled inputs q and outputs z.
+    activation : {"gelu", "tanh"}
+    max_iter : int
+        K_max; rounded up to whole epochs of ``ceil(n_train / batch_size)`` mini-batches.
+    batch_size : int
+    n_threads : int, optional
+        Concurrent compiled calls; default: the ``MOMENTMATCH_THREADS`` environment
+        variable, else the number of cores (1 on a GPU).
+    configs_per_call : int, optional
+        Largest vmap batch of one call; default 4 on a CPU, 64 on a GPU. Batches are
+        padded to a power of two so that few programs get compiled.
+    """
+
+    def __init__(self, x_train, y_train, x_val, y_val, activation: str, max_iter: int = 5000, batch_size: int = 256,
+                 n_threads: int | None = None, configs_per_call: int | None = None):
+        jax, jnp, _ = _jax()
+        self.activation = activation
+        self.batch_size = int(min(batch_size, len(x_train)))
+        self.n_batches = -(-len(x_train) // self.batch_size)
+        self.n_epochs = max(1, -(-int(max_iter) // self.n_batches))
+        on_cpu = jax.default_backend() == "cpu"
+        default_threads = int(os.environ.get("MOMENTMATCH_THREADS", os.cpu_count() or 1))
+        self.n_threads = n_threads or (default_threads if on_cpu else 1)
+        self.configs_per_call = configs_per_call or (4 if on_cpu else 64)
+        self.data = tuple(jnp.asarray(a, jnp.float32) for a in (x_train, y_train, x_val, y_val))
+        self.d_in, self.d_out = int(np.shape(x_train)[1]), int(np.shape(y_train)[1])
+
+    @property
+    def iterations(self) -> int:
+        """Iterations actually run per training (whole epochs)."""
+        return self.n_epochs * self.n_batches
+
+    def _calls(self, configs: Sequence[TrainingConfig]):
+        """Group configurations into (bucket, indices) calls, largest work first."""
+        buckets: dict[tuple[int, ...], list[int]] = {}
+        for i, c in enumerate(configs):
+            buckets.setdefault(padded_widths(c, self.d_in, self.d_out), []).append(i)
+        calls = []
+        for shape, idx in buckets.items():
+            for start in range(0, len(idx), self.configs_per_call):
+                calls.append((shape, idx[start:start + self.configs_per_call]))
+        cost = lambda call: len(call[1]) * sum(a * b for a, b in zip(call[0][:-1], call[0][1:]))  # noqa: E731
+        return sorted(calls, key=cost, reverse=True)
+
+    def _run(self, shape, members: list[TrainingConfig]):
+        jax, jnp, _ = _jax()
+        size = 1 << (len(members) - 1).bit_length()  # pad to a power of two: few programs
+        padded = members + [members[-1]] * (size - len(members))
+        layers = [_embed(initial_weights(c, self.d_in, self.d_out), shape) for c in padded]
+        w0 = tuple(jnp.asarray(np.stack([w[0][l] for w in layers])) for l in range(len(shape) - 1))
+        masks = tuple(jnp.asarray(np.stack([w[1][l] for w in layers])) for l in range(len(shape) - 1))
+        lam = jnp.asarray([c.lam for c in padded], jnp.float32)
+        eps = jnp.asarray([c.eps for c in padded], jnp.float32)
+        keys = jnp.stack([jax.random.PRNGKey(c.seed) for c in padded])
+        args = (w0, masks, lam, eps, keys, *self.data)
+        key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
+        best_w, best_val, best_epoch = _compiled(key, args, self.activation, self.n_epochs, self.batch_size)(*args)
+        best_w = [np.asarray(w) for w in best_w]
+        best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)
+        results = []
+        for j, c in enumerate(members):
+            true = c.widths(self.d_in, self.d_out)
+            weights = [best_w[l][j, : true[l + 1], : true[l]].copy() for l in range(len(true) - 1)]
+            val = float(best_val[j])
+            results.append(TrainingResult(c, val if math.isfinite(val) else math.inf, int(best_epoch[j]), weights))
+        return results
+
+    def train(self, configs: Sequence[TrainingConfig]) -> list[TrainingResult]:
+        """Train every configuration; results come back in the order given."""
+        configs = list(configs)
+        calls = self._calls(configs)
+        out: list[TrainingResult | None] = [None] * len(configs)
+
+        def run(call):
+            shape, idx = call
+            for i, result in zip(idx, self._run(shape, [configs[i] for i in idx])):
+                out[i] = result
+
+        if self.n_threads == 1 or len(calls) == 1:
+            for call in calls:
+                run(call)
+        else:
+            with ThreadPoolExecutor(self.n_threads) as pool:
+                list(pool.map(run, calls))
+        return out  # type: ignore[return-value]
