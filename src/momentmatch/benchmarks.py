@@ -7,6 +7,7 @@ one generator period later, onto the arc the data cover (SPEC finding F1).
 
 from __future__ import annotations
 
+import importlib
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Callable, Mapping
@@ -219,6 +220,22 @@ def _get_cached(name: str) -> Benchmark:
     return _FACTORIES[name]()
 
 
+@lru_cache(maxsize=None)
+def _import_benchmark(spec: str) -> Benchmark:
+    module_name, _, attribute = spec.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValidationError(f"benchmark: cannot import module {module_name!r} of {spec!r}: {exc}") from exc
+    try:
+        value = getattr(module, attribute)
+    except AttributeError as exc:
+        raise ValidationError(f"benchmark: module {module_name!r} has no attribute {attribute!r}") from exc
+    if not isinstance(value, Benchmark):
+        raise ValidationError(f"benchmark: {spec!r} is a {type(value).__name__}, expected a momentmatch.Benchmark")
+    return value
+
+
 def names() -> list[str]:
     """Names of the registered benchmarks."""
     return list(_FACTORIES)
@@ -227,11 +244,16 @@ def names() -> list[str]:
 def get(name: str) -> Benchmark:
     """The registered benchmark ``name`` (``"s1"``, ``"s1-periodic"`` or ``"s2"``).
 
+    A name of the form ``"module:attribute"`` imports a user's own
+    :class:`Benchmark` (the module must be importable by every worker).
+
     Raises
     ------
     ValidationError
-        If no benchmark of that name is registered.
+        If no benchmark of that name is registered or importable.
     """
+    if ":" in name:
+        return _import_benchmark(name)
     if name not in _FACTORIES:
         raise ValidationError(f"benchmark: unknown name {name!r}; expected one of {', '.join(_FACTORIES)}")
     return _get_cached(name)

@@ -1,19 +1,25 @@
-"""Command-line interface: ``momentmatch reproduce`` and ``momentmatch list``."""
+"""Command-line interface: ``momentmatch reproduce | status | export | report | list``."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
 from typing import Sequence
 
 from . import __version__, benchmarks
-from .errors import MomentMatchError
-from .study.config import load_preset, preset_names
+from .errors import MomentMatchError, ValidationError
+from .study.config import StudyConfig, load_config, load_preset, preset_names
+from .study.executor import run_dask, run_serial
 from .study.methods import METHODS
-from .study.report import plot_boxplots, plot_time_histories, print_table, summarize, write_fits_csv
-from .study.runner import TaskResult, plan, run_local
+from .study.report import copy_figures, export_csv, print_table, summarize, write_report
+from .study.runner import TaskResult, plan
+from .study.store import ResultStore, start_over
+
+#: Seconds between plain progress lines when the output is not a terminal.
+PLAIN_PROGRESS_EVERY = 5.0
 
 
 def _names(text: str) -> list[str]:
@@ -31,67 +37,164 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"momentmatch {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    rep = sub.add_parser("reproduce", help="run a Monte Carlo study and write its table and figures")
-    rep.add_argument("--preset", default="quick", choices=preset_names(), help="study preset (default: quick)")
-    rep.add_argument("--out", type=Path, default=None, help="output folder (default: results/PRESET)")
+    rep = sub.add_parser("reproduce", help="run (or resume) a Monte Carlo study, then write its report")
+    source = rep.add_mutually_exclusive_group()
+    source.add_argument("--preset", default=None, choices=preset_names(), help="study preset (default: quick)")
+    source.add_argument("--config", type=Path, default=None, help="a study of your own, in TOML")
+    rep.add_argument("--out", type=Path, default=None, help="output folder (default: results/NAME)")
     rep.add_argument("--runs", type=int, default=None, help="number of Monte Carlo runs per benchmark")
-    rep.add_argument("--benchmarks", type=_names, default=None, help="comma-separated benchmark names, e.g. s1,s2")
+    rep.add_argument("--benchmarks", type=_names, default=None,
+                     help="comma-separated benchmark names (s1,s1-periodic,s2 or module:attribute)")
     rep.add_argument("--methods", type=_names, default=None, help="comma-separated method names among m1..m4")
     rep.add_argument("--seed", type=int, default=None, help="study seed (each run's seed derives from it)")
-    rep.add_argument("--workers", type=int, default=None, help="local worker processes (default: one per core)")
+    rep.add_argument("--workers", type=int, default=None,
+                     help="local Dask worker processes (default: one per core; 1 runs in this process)")
+    rep.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
+    rep.add_argument("--new", action="store_true", help="start over in a folder that holds another study")
+
+    status = sub.add_parser("status", help="planned, done, failed and running counts of a study")
+    status.add_argument("dir", type=Path)
+    status.add_argument("--json", action="store_true", help="print one JSON object")
+
+    export = sub.add_parser("export", help="write one CSV row per (benchmark, method, run)")
+    export.add_argument("dir", type=Path)
+    export.add_argument("--csv", type=Path, required=True)
+
+    report = sub.add_parser("report", help="write DIR/report/ (figures, table, index.html) from the store")
+    report.add_argument("dir", type=Path)
 
     sub.add_parser("list", help="list the benchmarks, methods and presets")
     return parser
 
 
+class _Progress:
+    """A rich progress bar on a terminal; elsewhere a plain line every few seconds."""
+
+    def __init__(self, console, total: int, done_before: int):
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        self.console, self.total, self.done, self.done_before = console, total, done_before, done_before
+        self.failed, self.start, self.last_line = 0, time.perf_counter(), 0.0
+        self.bar = Progress(TextColumn("tasks"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("failed {task.fields[failed]}"), TimeElapsedColumn(), TimeRemainingColumn(),
+                            console=console, disable=not console.is_terminal)
+        self.task = self.bar.add_task("tasks", total=total, completed=done_before, failed=0)
+
+    def __enter__(self):
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.bar.__exit__(*exc)
+
+    def advance(self, failed: bool) -> None:
+        self.done += 1
+        self.failed += failed
+        self.bar.update(self.task, advance=1, failed=self.failed)
+        now = time.perf_counter()
+        if not self.console.is_terminal and (now - self.last_line >= PLAIN_PROGRESS_EVERY or self.done == self.total):
+            self.last_line = now
+            elapsed = now - self.start
+            eta = elapsed / (self.done - self.done_before) * (self.total - self.done)
+            print(f"[{self.done}/{self.total}] failed {self.failed}, elapsed {elapsed:.0f} s, ETA {eta:.0f} s", flush=True)
+
+
+def _study_config(args: argparse.Namespace) -> StudyConfig:
+    base = load_config(args.config) if args.config else load_preset(args.preset or "quick")
+    return base.with_overrides(runs=args.runs, benchmarks=args.benchmarks, methods=args.methods, seed=args.seed)
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-    config = load_preset(args.preset).with_overrides(
-        runs=args.runs, benchmarks=args.benchmarks, methods=args.methods, seed=args.seed
-    )
     if args.workers is not None and args.workers < 1:
-        raise MomentMatchError(f"--workers: expected an integer >= 1, got {args.workers}")
+        raise ValidationError(f"--workers: expected an integer >= 1, got {args.workers}")
+    config = _study_config(args)
     out = args.out or Path("results") / config.name
-    out.mkdir(parents=True, exist_ok=True)
     console = Console()
     if not console.is_terminal:
         console = Console(width=120)  # logs and CI: do not squeeze the table to 80 columns
+    if args.new:
+        backup = start_over(out)
+        if backup:
+            console.print(f"--new: the previous study is kept as {backup}")
     tasks = plan(config)
-    methods = list(config.methods)
-    console.print(
-        f"[bold]{config.name}[/]: {len(config.benchmarks)} benchmark(s) x {len(methods)} method(s) x "
-        f"{config.runs} run(s), seed {config.seed} -> {out}"
-    )
-    finished: list[TaskResult] = []
-    csv_path = out / "fits.csv"
-    start = time.perf_counter()
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TextColumn("failed {task.fields[failed]}"),
-               TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=False, disable=not console.is_terminal) as progress:
-        bar = progress.add_task("runs", total=len(tasks), failed=0)
+    with ResultStore(out) as store:
+        store.begin_study(config.to_dict(), config.hash, [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
+        pending = set(store.pending())
+        todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
+        console.print(f"[bold]{config.name}[/]: {len(config.benchmarks)} benchmark(s) x {len(config.methods)} "
+                      f"method(s) x {config.runs} run(s) = {len(tasks)} tasks, {len(tasks) - len(todo)} already done, "
+                      f"seed {config.seed} -> {out}")
+        store.mark_running([t.key for t in todo])
+        compute, timing = [0.0], {"workers": 1, "start": time.perf_counter()}
 
-        def on_result(result: TaskResult) -> None:
-            finished.append(result)
-            # Rewritten after every run, so a stopped study keeps what finished.
-            write_fits_csv(csv_path, [m for r in finished for m in r.methods])
-            n_failed = sum(m.status != "ok" for r in finished for m in r.methods)
-            progress.update(bar, advance=1, failed=n_failed)
-            if not console.is_terminal:
-                print(f"[{len(finished)}/{len(tasks)}] {result.task.benchmark} run {result.task.run} done, "
-                      f"{n_failed} failed so far, {time.perf_counter() - start:.0f} s", flush=True)
+        def on_start(client) -> None:
+            timing["workers"] = sum(client.nthreads().values())
+            timing["start"] = time.perf_counter()
 
-        results = run_local(tasks, workers=args.workers, on_result=on_result)
-    rows = [m for r in results for m in r.methods]
-    print_table(summarize(rows, config.benchmarks, methods), console)
-    plot_boxplots(out / "boxplots.png", rows, config.benchmarks, methods)
-    plot_time_histories(out / "time_histories.png", results, config.benchmarks, methods)
-    failures = [m for m in rows if m.status != "ok"]
-    for m in failures[:10]:
-        console.print(f"[red]failed[/] {m.benchmark} {m.method} run {m.run}: {m.error}")
-    console.print(f"wrote {csv_path}, {out / 'boxplots.png'}, {out / 'time_histories.png'} "
-                  f"in {time.perf_counter() - start:.1f} s")
+        interrupted = False
+        with _Progress(console, len(tasks), len(tasks) - len(todo)) as progress:
+            def on_result(result: TaskResult) -> None:
+                store.record(result.result, result.t_test, result.y_test)
+                compute[0] += result.result.seconds
+                progress.advance(result.result.status != "ok")
+
+            try:
+                if todo and args.scheduler is None and args.workers == 1:
+                    run_serial(todo, on_result)
+                elif todo:
+                    run_dask(todo, on_result, scheduler=args.scheduler, workers=args.workers, on_start=on_start)
+            except KeyboardInterrupt:
+                interrupted = True
+        wall = time.perf_counter() - timing["start"]
+        if todo and not interrupted:
+            capacity = wall * timing["workers"]
+            overhead = 1.0 - compute[0] / capacity if capacity > 0 else 0.0
+            store.set_meta("last_session", json.dumps({"tasks": len(todo), "task_seconds": compute[0],
+                                                       "wall_seconds": wall, "workers": timing["workers"],
+                                                       "overhead": overhead}))
+            console.print(f"{len(todo)} tasks: {compute[0]:.1f} s of task compute in {wall:.1f} s on "
+                          f"{timing['workers']} worker(s); orchestration overhead {100 * overhead:.1f}%")
+        rows = store.rows()
+        export_csv(out / "fits.csv", rows)
+        write_report(out, store)
+        copy_figures(out)
+    print_table(summarize(rows, config.benchmarks, list(config.methods)), console)
+    for r in [r for r in rows if r.status == "failed"][:10]:
+        console.print(f"[red]failed[/] {r.benchmark} {r.method} run {r.run}: {r.error}")
+    if interrupted:
+        console.print("[yellow]interrupted[/]: finished tasks are stored; run the same command again to resume")
+        return 130
+    console.print(f"wrote {out / 'fits.csv'} and {out / 'report' / 'index.html'}")
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    with ResultStore.open_existing(args.dir) as store:
+        counts = store.counts()
+        config = store.config() or {}
+        config_hash = store.meta("config_hash")
+    if args.json:
+        print(json.dumps(counts | {"name": config.get("name"), "config_hash": config_hash}))
+        return 0
+    print(f"study {config.get('name')} in {args.dir}: planned {counts['planned']}, done {counts['done']}, "
+          f"failed {counts['failed']}, running {counts['running']}, not started {counts['pending']}")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    with ResultStore.open_existing(args.dir) as store:
+        rows = store.rows()
+    export_csv(args.csv, rows)
+    print(f"wrote {len(rows)} rows to {args.csv}")
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    with ResultStore.open_existing(args.dir) as store:
+        out = write_report(args.dir, store)
+    print(f"wrote {out / 'index.html'}")
     return 0
 
 
@@ -104,18 +207,16 @@ def _list() -> int:
         print(f"  {name:12s} {text}")
     print("presets:")
     for name in preset_names():
-        cfg = load_preset(name)
-        print(f"  {name:12s} {cfg.description}")
+        print(f"  {name:12s} {load_preset(name).description}")
     return 0
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``momentmatch`` command."""
     args = _parser().parse_args(argv)
+    commands = {"reproduce": _reproduce, "status": _status, "export": _export, "report": _report}
     try:
-        if args.command == "reproduce":
-            return _reproduce(args)
-        return _list()
+        return commands[args.command](args) if args.command in commands else _list()
     except MomentMatchError as exc:
         print(f"momentmatch: error: {exc}", file=sys.stderr)
         return 2

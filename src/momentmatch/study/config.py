@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 import tomllib
 from dataclasses import dataclass, replace
 from importlib import resources
@@ -10,7 +13,7 @@ from typing import Any, Mapping, Sequence
 from .. import benchmarks
 from .._checks import positive_int
 from ..errors import ValidationError
-from .methods import check_method
+from .methods import build_estimator, check_method
 
 _KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods"}
 
@@ -41,6 +44,23 @@ class StudyConfig:
             if not isinstance(params, Mapping):
                 raise ValidationError(f"methods.{name}: expected a table of parameters, got {params!r}")
             check_method(name, params)
+            try:  # values of the wrong type or out of range, named by the estimator
+                build_estimator(name, params, seed=0)
+            except ValidationError as exc:
+                raise ValidationError(f"methods.{name}.{exc}") from exc
+            except (TypeError, ValueError) as exc:
+                raise ValidationError(f"methods.{name}: {exc}") from exc
+
+    def to_dict(self) -> dict[str, Any]:
+        """The configuration as plain JSON-ready data."""
+        return {"name": self.name, "description": self.description, "runs": self.runs, "seed": self.seed,
+                "benchmarks": list(self.benchmarks), "methods": {k: dict(v) for k, v in self.methods.items()}}
+
+    @property
+    def hash(self) -> str:
+        """SHA-256 of what determines the results: runs, seed, benchmarks, methods."""
+        core = {k: v for k, v in self.to_dict().items() if k not in ("name", "description")}
+        return hashlib.sha256(json.dumps(core, sort_keys=True).encode()).hexdigest()
 
     @classmethod
     def from_dict(cls, table: Mapping[str, Any], source: str = "config") -> "StudyConfig":
@@ -57,14 +77,20 @@ class StudyConfig:
         methods = table["methods"]
         if not isinstance(methods, Mapping):
             raise ValidationError(f"{source}: methods: expected a table of method tables, got {methods!r}")
-        return cls(
-            name=str(table.get("name", source)),
-            description=str(table.get("description", "")),
-            runs=table["runs"],
-            seed=table.get("seed", 0),
-            benchmarks=tuple(bench),
-            methods={name: dict(params) if isinstance(params, Mapping) else params for name, params in methods.items()},
-        )
+        for key in ("name", "description"):
+            if key in table and not isinstance(table[key], str):
+                raise ValidationError(f"{source}: {key}: expected a string, got {table[key]!r}")
+        try:
+            return cls(
+                name=str(table.get("name", source)),
+                description=str(table.get("description", "")),
+                runs=table["runs"],
+                seed=table.get("seed", 0),
+                benchmarks=tuple(bench),
+                methods={name: dict(params) if isinstance(params, Mapping) else params for name, params in methods.items()},
+            )
+        except ValidationError as exc:
+            raise ValidationError(f"{source}: {exc}") from exc
 
     def with_overrides(
         self,
@@ -98,3 +124,16 @@ def load_preset(name: str) -> StudyConfig:
         raise ValidationError(f"preset: unknown preset {name!r}; expected one of {', '.join(preset_names())}")
     text = resources.files("momentmatch.study").joinpath("presets", f"{name}.toml").read_text()
     return StudyConfig.from_dict(tomllib.loads(text), source=f"preset {name}")
+
+
+def load_config(path: str | os.PathLike) -> StudyConfig:
+    """A user's study from a TOML file (same keys as the presets); every error names the key."""
+    try:
+        with open(path, "rb") as fh:
+            table = tomllib.load(fh)
+    except FileNotFoundError as exc:
+        raise ValidationError(f"--config: no such file {path}") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ValidationError(f"{path}: not valid TOML: {exc}") from exc
+    table.setdefault("name", os.path.splitext(os.path.basename(os.fspath(path)))[0])
+    return StudyConfig.from_dict(table, source=os.fspath(path))

@@ -1,21 +1,27 @@
-"""The study's outputs: the Fit table, fits.csv, and the Fig. 4 and Fig. 5 style figures."""
+"""The study's report: Fit table, box plots (Fig. 4 style), time histories (Fig. 5 style).
+
+Everything is drawn from the results store, so ``momentmatch report DIR`` rebuilds
+the report of any study, finished or not.
+"""
 
 from __future__ import annotations
 
 import csv
+import html
 import os
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Sequence
 
 import numpy as np
 
 from .methods import method_label
-from .runner import MethodResult, TaskResult
+from .store import ResultStore, Row
 
-CSV_COLUMNS = [
-    "benchmark", "method", "run", "seed", "status", "fit", "rom_attractive",
-    "seconds", "hyperparameters", "warnings", "error",
+EXPORT_COLUMNS = [
+    "benchmark", "method", "run", "seed", "status", "fit", "rom_attractive", "hyperparameters",
+    "wall_seconds", "cpu_seconds", "worker", "attempts", "warnings", "error",
 ]
 
 #: Fig. 4/5 colours: state-of-the-art methods red, neural ones blue.
@@ -27,47 +33,54 @@ _FIT_FLOOR = -1.0
 
 @dataclass(frozen=True)
 class FitSummary:
-    """Median, min and max Fit of one (benchmark, method) over its successful runs."""
+    """Median, min and max Fit of one (benchmark, method) over its finished runs."""
 
     benchmark: str
     method: str
     median: float
     minimum: float
     maximum: float
-    ok: int
+    done: int
     failed: int
     attractive: int
 
 
-def summarize(results: Iterable[MethodResult], benchmarks: Sequence[str], methods: Sequence[str]) -> list[FitSummary]:
+def _fits(rows: Sequence[Row], benchmark: str, method: str) -> np.ndarray:
+    return np.array([r.fit for r in rows if r.benchmark == benchmark and r.method == method and r.status == "done"],
+                    dtype=float)
+
+
+def summarize(rows: Sequence[Row], benchmarks: Sequence[str], methods: Sequence[str]) -> list[FitSummary]:
     """One :class:`FitSummary` per (benchmark, method), in the study's order."""
-    results = list(results)
     out = []
     for bench in benchmarks:
         for method in methods:
-            rows = [r for r in results if r.benchmark == bench and r.method == method]
-            fits = np.array([r.fit for r in rows if r.status == "ok"], dtype=float)
+            mine = [r for r in rows if r.benchmark == bench and r.method == method]
+            fits = _fits(rows, bench, method)
             nan = float("nan")
             out.append(FitSummary(
                 bench, method,
                 float(np.median(fits)) if fits.size else nan,
                 float(fits.min()) if fits.size else nan,
                 float(fits.max()) if fits.size else nan,
-                int(fits.size), sum(r.status != "ok" for r in rows),
-                sum(bool(r.rom_attractive) for r in rows if r.status == "ok"),
+                int(fits.size), sum(r.status == "failed" for r in mine),
+                sum(bool(r.rom_attractive) for r in mine if r.status == "done"),
             ))
     return out
 
 
-def write_fits_csv(path: str | os.PathLike, results: Iterable[MethodResult]) -> None:
-    """Write ``fits.csv``: one row per (benchmark, method, run), failures with their message."""
-    rows = sorted((r.row() for r in results), key=lambda r: (r["benchmark"], r["method"], r["run"]))
-    tmp = Path(f"{path}.tmp")
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS)
-        writer.writeheader()
-        writer.writerows(rows)
-    os.replace(tmp, path)  # atomic: a reader never sees a half-written file
+def _best(summaries: Sequence[FitSummary]) -> dict[str, float]:
+    best: dict[str, float] = {}
+    for s in summaries:
+        if np.isfinite(s.median) and s.median > best.get(s.benchmark, -np.inf):
+            best[s.benchmark] = s.median
+    return best
+
+
+def _fmt(value: float) -> str:
+    if value is None or not np.isfinite(value):
+        return "-"
+    return f"{value:.4f}" if abs(value) < 1e4 else f"{value:.3e}"
 
 
 def print_table(summaries: Sequence[FitSummary], console=None) -> None:
@@ -77,25 +90,35 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
 
     console = console or Console()
     table = Table(title="Fit index (17) over the Monte Carlo runs")
-    for column in ("benchmark", "method", "median", "min", "max", "runs ok", "failed", "ROM attractive"):
+    for column in ("benchmark", "method", "median", "min", "max", "runs done", "failed", "ROM attractive"):
         table.add_column(column, justify="left" if column in ("benchmark", "method") else "right")
-    best = {}
+    best = _best(summaries)
     for s in summaries:
-        if np.isfinite(s.median) and (s.benchmark not in best or s.median > best[s.benchmark]):
-            best[s.benchmark] = s.median
-    for s in summaries:
-        style = "bold" if np.isfinite(s.median) and s.median == best.get(s.benchmark) else None
-        table.add_row(
-            s.benchmark, method_label(s.method), _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
-            str(s.ok), str(s.failed), f"{s.attractive}/{s.ok}", style=style,
-        )
+        table.add_row(s.benchmark, method_label(s.method), _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
+                      str(s.done), str(s.failed), f"{s.attractive}/{s.done}",
+                      style="bold" if s.median == best.get(s.benchmark) else None)
     console.print(table)
 
 
-def _fmt(value: float) -> str:
-    if not np.isfinite(value):
-        return "-"
-    return f"{value:.4f}" if abs(value) < 1e4 else f"{value:.3e}"
+def export_csv(path: str | os.PathLike, rows: Sequence[Row]) -> None:
+    """One row per (benchmark, method, run); a failed run has its error and no Fit."""
+    import json
+
+    tmp = Path(f"{path}.tmp")
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=EXPORT_COLUMNS)
+        writer.writeheader()
+        for r in rows:
+            writer.writerow({
+                "benchmark": r.benchmark, "method": r.method, "run": r.run, "seed": r.seed, "status": r.status,
+                "fit": "" if r.fit is None else repr(r.fit),
+                "rom_attractive": "" if r.rom_attractive is None else str(r.rom_attractive).lower(),
+                "hyperparameters": json.dumps(r.hyperparameters, sort_keys=True),
+                "wall_seconds": "" if r.wall_seconds is None else f"{r.wall_seconds:.3f}",
+                "cpu_seconds": "" if r.cpu_seconds is None else f"{r.cpu_seconds:.3f}",
+                "worker": r.worker or "", "attempts": r.attempts, "warnings": r.warnings or "", "error": r.error or "",
+            })
+    os.replace(tmp, path)  # atomic: a reader never sees a half-written file
 
 
 def _pyplot():
@@ -107,8 +130,8 @@ def _pyplot():
     return plt
 
 
-def plot_boxplots(path: str | os.PathLike, results: Sequence[MethodResult], benchmarks: Sequence[str], methods: Sequence[str]) -> None:
-    """Fig. 4 style: per benchmark, one box of Fits per method, the median written on it.
+def plot_boxplots(paths: Sequence[Path], rows: Sequence[Row], benchmarks: Sequence[str], methods: Sequence[str]) -> None:
+    """Fig. 4 style: per benchmark, one box of Fits per method, side by side, the median written on it.
 
     A benchmark whose Fits fall below -1 (S1 as printed extrapolates) gets a
     symmetric-log axis, so that every run stays visible.
@@ -116,8 +139,7 @@ def plot_boxplots(path: str | os.PathLike, results: Sequence[MethodResult], benc
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(benchmarks), figsize=(4.2 * len(benchmarks), 4.2), squeeze=False)
     for ax, bench in zip(axes[0], benchmarks):
-        fits = [np.array([r.fit for r in results if r.benchmark == bench and r.method == m and r.status == "ok"], dtype=float)
-                for m in methods]
+        fits = [_fits(rows, bench, m) for m in methods]
         boxes = ax.boxplot([f if f.size else np.array([np.nan]) for f in fits], patch_artist=True, widths=0.6,
                            medianprops={"color": "black"})
         ax.set_xticks(range(1, len(methods) + 1), [method_label(m) for m in methods])
@@ -135,47 +157,159 @@ def plot_boxplots(path: str | os.PathLike, results: Sequence[MethodResult], benc
             ax.set_ylabel("Fit (17)")
         for k, f in enumerate(fits, start=1):
             if f.size:
-                ax.annotate(_fmt(float(np.median(f))), (k, float(np.median(f))), xytext=(0, 4), textcoords="offset points",
-                            ha="center", va="bottom", fontsize=8, fontweight="bold",
-                            bbox={"fc": "white", "alpha": 0.8, "lw": 0})
+                median = float(np.median(f))
+                ax.annotate(_fmt(median), (k, median), xytext=(0, 4), textcoords="offset points", ha="center",
+                            va="bottom", fontsize=8, fontweight="bold", bbox={"fc": "white", "alpha": 0.8, "lw": 0})
         ax.set_title(bench)
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("Fit over the Monte Carlo runs (median on each box)")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
+    for path in paths:
+        fig.savefig(path, dpi=130)
     plt.close(fig)
 
 
-def plot_time_histories(path: str | os.PathLike, tasks: Sequence[TaskResult], benchmarks: Sequence[str], methods: Sequence[str]) -> None:
+def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequence[Row], benchmarks: Sequence[str],
+                        methods: Sequence[str]) -> None:
     """Fig. 5 style: true output dashed, the median-Fit model solid, the min-max band shaded."""
     plt = _pyplot()
     fig, axes = plt.subplots(len(benchmarks), len(methods), figsize=(4.0 * len(methods), 2.8 * len(benchmarks)),
                              squeeze=False, sharex="row")
     for i, bench in enumerate(benchmarks):
-        truth = next((t for t in tasks if t.task.benchmark == bench and t.y_test is not None), None)
+        truth = store.truth(bench)
         for j, method in enumerate(methods):
             ax = axes[i][j]
             ax.set_title(f"{bench} - {method_label(method)}", fontsize=9)
             if truth is None:
-                ax.text(0.5, 0.5, "no successful run", transform=ax.transAxes, ha="center")
+                ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
                 continue
-            t, y = truth.t_test, truth.y_test[:, 0]
-            runs = [r for task in tasks if task.task.benchmark == bench for r in task.methods
-                    if r.method == method and r.status == "ok" and r.y_hat is not None]
+            t, y = truth
+            done = [r for r in rows if r.benchmark == bench and r.method == method and r.status == "done"]
+            outputs = [(r, store.output(bench, method, r.run)) for r in done]
+            outputs = [(r, o) for r, o in outputs if o is not None]
             colour = _COLOURS.get(method, "grey")
-            if runs:
-                stack = np.array([r.y_hat[:, 0] for r in runs])
+            median_out = None
+            if outputs:
+                stack = np.array([o for _, o in outputs])
                 ax.fill_between(t, stack.min(axis=0), stack.max(axis=0), color=colour, alpha=0.25, lw=0, label="min-max")
-                fits = np.array([r.fit for r in runs])
-                median_run = runs[int(np.argmin(np.abs(fits - np.median(fits))))]
-                ax.plot(t, median_run.y_hat[:, 0], color=colour, lw=1.4, label=f"median Fit {_fmt(median_run.fit)}")
+                fits = np.array([r.fit for r, _ in outputs])
+                median_row, median_out = outputs[int(np.argmin(np.abs(fits - np.median(fits))))]
+                ax.plot(t, median_out, color=colour, lw=1.4, label=f"median Fit {_fmt(median_row.fit)}")
             ax.plot(t, y, "k--", lw=1.0, label="true y")
             # Keep the truth readable when an extrapolating model leaves its range.
             pad = 0.5 * max(float(np.ptp(y)), 1e-6)
-            ax.set_ylim(float(y.min()) - pad, float(y.max()) + pad)
+            low, high = float(y.min()) - pad, float(y.max()) + pad
+            ax.set_ylim(low, high)
+            if median_out is not None and (median_out.min() < low or median_out.max() > high):
+                ax.text(0.02, 0.04, "median model leaves this range", transform=ax.transAxes, fontsize=7, color=colour)
             ax.legend(fontsize=6, loc="best")
             if i == len(benchmarks) - 1:
                 ax.set_xlabel("t [s]")
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    for path in paths:
+        fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _markdown_table(summaries: Sequence[FitSummary]) -> str:
+    best = _best(summaries)
+    lines = ["| benchmark | method | median | min | max | runs done | failed | ROM attractive |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    for s in summaries:
+        median = _fmt(s.median)
+        if s.median == best.get(s.benchmark):
+            median = f"**{median}**"
+        lines.append(f"| {s.benchmark} | {method_label(s.method)} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
+                     f"| {s.done} | {s.failed} | {s.attractive}/{s.done} |")
+    return "\n".join(lines) + "\n"
+
+
+def _write_table_csv(path: Path, summaries: Sequence[FitSummary]) -> None:
+    best = _best(summaries)
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["benchmark", "method", "median", "min", "max", "runs_done", "failed", "rom_attractive", "best"])
+        for s in summaries:
+            writer.writerow([s.benchmark, s.method, repr(s.median), repr(s.minimum), repr(s.maximum), s.done, s.failed,
+                             s.attractive, str(s.median == best.get(s.benchmark)).lower()])
+
+
+def _attractivity(rows: Sequence[Row], benchmarks: Sequence[str]) -> list[tuple[str, int, int]]:
+    out = []
+    for bench in benchmarks:
+        checked = [r for r in rows if r.benchmark == bench and r.rom_attractive is not None]
+        out.append((bench, sum(r.rom_attractive for r in checked), len(checked)))
+    return out
+
+
+def write_report(folder: str | os.PathLike, store: ResultStore) -> Path:
+    """Write ``folder/report/``: figures (PNG, SVG), the table (Markdown, CSV), index.html."""
+    config = store.config() or {}
+    rows = store.rows()
+    benchmarks = list(config.get("benchmarks") or dict.fromkeys(r.benchmark for r in rows))
+    methods = list(config.get("methods") or dict.fromkeys(r.method for r in rows))
+    out = Path(folder) / "report"
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = summarize(rows, benchmarks, methods)
+    plot_boxplots([out / "boxplots.png", out / "boxplots.svg"], rows, benchmarks, methods)
+    plot_time_histories([out / "time_histories.png", out / "time_histories.svg"], store, rows, benchmarks, methods)
+    table = _markdown_table(summaries)
+    failed = [r for r in rows if r.status == "failed"]
+    attract = _attractivity(rows, benchmarks)
+    md = [f"# Study {config.get('name', '')}\n", table, "\n## ROM attractivity\n"]
+    md += [f"- {b}: {a}/{n} runs attractive\n" for b, a, n in attract]
+    md.append("\n## Failed runs\n")
+    md += [f"- {r.benchmark} {r.method} run {r.run}: {r.error}\n" for r in failed] or ["- none\n"]
+    (out / "fit_table.md").write_text(table)
+    _write_table_csv(out / "fit_table.csv", summaries)
+    (out / "report.md").write_text("".join(md))
+    (out / "index.html").write_text(_html(config, summaries, attract, failed))
+    return out
+
+
+def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequence[Row]) -> str:
+    best = _best(summaries)
+    esc = html.escape
+    body = []
+    for s in summaries:
+        cell = _fmt(s.median)
+        cell = f"<b>{cell}</b>" if s.median == best.get(s.benchmark) else cell
+        body.append(f"<tr><td>{esc(s.benchmark)}</td><td>{method_label(s.method)}</td><td>{cell}</td>"
+                    f"<td>{_fmt(s.minimum)}</td><td>{_fmt(s.maximum)}</td><td>{s.done}</td><td>{s.failed}</td>"
+                    f"<td>{s.attractive}/{s.done}</td></tr>")
+    attract_items = "".join(f"<li>{esc(b)}: {a}/{n} runs attractive</li>" for b, a, n in attract)
+    failed_items = "".join(f"<li>{esc(r.benchmark)} {esc(r.method)} run {r.run}: {esc(r.error or '')}</li>"
+                           for r in failed) or "<li>none</li>"
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>momentmatch study {esc(str(config.get('name', '')))}</title>
+<style>body{{font-family:sans-serif;margin:2em;max-width:1400px}}table{{border-collapse:collapse}}
+td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child,td:nth-child(2){{text-align:left}}
+img{{max-width:100%;border:1px solid #eee}}</style></head>
+<body>
+<h1>Study {esc(str(config.get('name', '')))}</h1>
+<p>{esc(str(config.get('description', '')))} &mdash; {config.get('runs', '?')} runs, seed {config.get('seed', '?')}.
+Fit index (17): median, min and max over the finished runs; the best median per benchmark in bold.</p>
+<table><tr><th>benchmark</th><th>method</th><th>median</th><th>min</th><th>max</th><th>runs done</th><th>failed</th>
+<th>ROM attractive</th></tr>
+{''.join(body)}
+</table>
+<h2>Box plots</h2><img src="boxplots.png" alt="Fit box plots">
+<h2>Time histories</h2><img src="time_histories.png" alt="time histories">
+<h2>ROM attractivity</h2><ul>{attract_items}</ul>
+<h2>Failed runs</h2><ul>{failed_items}</ul>
+<script>
+window.addEventListener("load", function () {{
+  var imgs = Array.from(document.images);
+  var ok = imgs.filter(function (i) {{ return i.complete && i.naturalWidth > 0; }}).length;
+  document.body.setAttribute("data-images-loaded", ok + "/" + imgs.length);
+}});
+</script>
+</body></html>
+"""
+
+
+def copy_figures(folder: str | os.PathLike) -> None:
+    """Also put the PNG figures at the top of the output folder, next to fits.csv."""
+    report = Path(folder) / "report"
+    for name in ("boxplots.png", "time_histories.png"):
+        shutil.copyfile(report / name, Path(folder) / name)

@@ -1,16 +1,19 @@
-"""One Monte Carlo run of one benchmark against every method, and the study's local execution."""
+"""One task of a Monte Carlo study: one run of one benchmark against one method.
+
+A task simulates its run (x0 and noise from the run's seed, so every method of a
+run sees the same data), fits the method, and scores the reduced model. It never
+raises for a failure inside the run: the failure becomes the row's error text.
+"""
 
 from __future__ import annotations
 
-import json
-import multiprocessing
 import os
+import socket
 import time
 import warnings
 import zlib
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
-from typing import Any, Callable, Mapping, Optional
+from typing import Any, Mapping, Optional
 
 import numpy as np
 
@@ -26,7 +29,7 @@ from .methods import build_estimator
 
 #: Worker processes get one BLAS thread, one XLA thread and one trainer thread each:
 #: one process per core is faster than threads fighting over the cores.
-_SINGLE_THREAD_ENV = {
+SINGLE_THREAD_ENV = {
     "OMP_NUM_THREADS": "1",
     "OPENBLAS_NUM_THREADS": "1",
     "MKL_NUM_THREADS": "1",
@@ -34,30 +37,39 @@ _SINGLE_THREAD_ENV = {
     "XLA_FLAGS": SINGLE_THREAD_XLA_FLAGS,
 }
 
+#: Relative cost of the methods, to start the long tasks first (less idle tail).
+_COST = {"m1": 1, "m2": 10, "m3": 100, "m4": 100}
+
 
 def run_seed(study_seed: int, benchmark: str, run: int) -> int:
     """Seed of one Monte Carlo run, derived from the study's seed with SeedSequence.
 
     It depends only on (study seed, benchmark name, run index), so a run gives the
-    same data whatever else the study contains or in which order it runs.
+    same data whatever else the study contains, in which order or on which worker.
     """
     key = (zlib.crc32(benchmark.encode()), run)
-    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1, dtype=np.uint64)[0])
+    # 63 bits, so that the seed is a signed 64-bit integer in SQLite and CSV readers.
+    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1, dtype=np.uint64)[0] >> 1)
 
 
 @dataclass(frozen=True)
 class Task:
-    """One Monte Carlo run of one benchmark against every method of the study."""
+    """One (benchmark, method, run) of a study."""
 
     benchmark: str
+    method: str
     run: int
     seed: int
-    methods: Mapping[str, Mapping[str, Any]]
+    params: Mapping[str, Any] = field(default_factory=dict)
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.benchmark, self.method, self.run)
 
 
 @dataclass
 class MethodResult:
-    """The outcome of one (benchmark, method, run)."""
+    """The outcome of one task."""
 
     benchmark: str
     method: str
@@ -67,34 +79,20 @@ class MethodResult:
     fit: Optional[float] = None
     rom_attractive: Optional[bool] = None
     seconds: float = 0.0
+    cpu_seconds: float = 0.0
     hyperparameters: dict = field(default_factory=dict)
     warnings: str = ""
     error: str = ""
+    worker: str = ""
     y_hat: Optional[np.ndarray] = None
-
-    def row(self) -> dict[str, Any]:
-        """The CSV row (no arrays)."""
-        return {
-            "benchmark": self.benchmark,
-            "method": self.method,
-            "run": self.run,
-            "seed": self.seed,
-            "status": self.status,
-            "fit": "" if self.fit is None else repr(self.fit),
-            "rom_attractive": "" if self.rom_attractive is None else str(self.rom_attractive).lower(),
-            "seconds": f"{self.seconds:.3f}",
-            "hyperparameters": json.dumps(self.hyperparameters, sort_keys=True),
-            "warnings": self.warnings,
-            "error": self.error,
-        }
 
 
 @dataclass
 class TaskResult:
-    """All methods' results of one task, with the test-window truth for the figures."""
+    """A task's result, with the test-window truth for the time-history figure."""
 
     task: Task
-    methods: list[MethodResult]
+    result: MethodResult
     t_test: Optional[np.ndarray] = None
     y_test: Optional[np.ndarray] = None
 
@@ -113,19 +111,28 @@ def _learned(estimator) -> dict:
     return out
 
 
+def _worker_name() -> str:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()}:{os.getpid()}"
+
+
 def run_task(task: Task) -> TaskResult:
-    """Simulate one run, fit every method on its data, and score each reduced model.
+    """Simulate the task's run, fit its method, and score the reduced model (8) by (17)."""
+    start_wall, start_cpu = time.perf_counter(), time.process_time()
+    result = MethodResult(task.benchmark, task.method, task.run, task.seed, "failed", worker=_worker_name())
 
-    Never raises for a failure inside the run: a failed simulation fails every
-    method's row, a failed method fails its own row, each with the error message.
-    """
-    bench = benchmarks.get(task.benchmark)
-    rng = np.random.default_rng(task.seed)
-
-    def failed(method: str, message: str, seconds: float = 0.0) -> MethodResult:
-        return MethodResult(task.benchmark, method, task.run, task.seed, "failed", seconds=seconds, error=message)
+    def finish(out: TaskResult) -> TaskResult:
+        out.result.seconds = time.perf_counter() - start_wall
+        out.result.cpu_seconds = time.process_time() - start_cpu
+        return out
 
     try:
+        bench = benchmarks.get(task.benchmark)
+        rng = np.random.default_rng(task.seed)
         x0 = bench.sample_x0(rng)
         times = np.union1d(bench.data_times, bench.test_times)
         trajectory = simulate(bench.system, bench.generator, times, x0, **bench.solver)
@@ -135,88 +142,34 @@ def run_task(task: Task) -> TaskResult:
         )
         test = trajectory.at(np.isin(times, bench.test_times))
     except MomentMatchError as exc:
-        return TaskResult(task, [failed(m, f"simulation: {_describe(exc)}") for m in task.methods])
+        result.error = f"simulation: {_describe(exc)}"
+        return finish(TaskResult(task, result))
 
-    # The state equation of (8) does not involve W_hat, so attractivity is the same
-    # for every method of this run: check it once.
-    attractive: Optional[bool]
-    try:
-        probe = ReducedModel(bench.generator, lambda w: np.zeros((len(w), 1)), bench.delta)
-        attractive = probe.is_attractive(float(bench.test_times[-1]), seed=task.seed)
-    except MomentMatchError:
-        attractive = None
-
-    results = []
-    for method, params in task.methods.items():
-        start = time.perf_counter()
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            try:
-                estimator = build_estimator(method, params, seed=task.seed % 2**32).fit(data)
-                rom = ReducedModel(bench.generator, estimator, bench.delta)
-                y_hat = rom.steady_state_output(test.omega)
-                fit = fit_index(test.y, y_hat)
-            except Exception as exc:  # a study never stops for one method's failure
-                results.append(failed(method, _describe(exc), time.perf_counter() - start))
-                continue
-        results.append(MethodResult(
-            task.benchmark, method, task.run, task.seed, "ok", fit=fit, rom_attractive=attractive,
-            seconds=time.perf_counter() - start, hyperparameters=_learned(estimator),
-            warnings=" | ".join(sorted({str(w.message) for w in caught})), y_hat=y_hat,
-        ))
-    return TaskResult(task, results, t_test=test.t, y_test=test.y)
+    out = TaskResult(task, result, t_test=test.t, y_test=test.y)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            estimator = build_estimator(task.method, task.params, seed=task.seed % 2**32).fit(data)
+            rom = ReducedModel(bench.generator, estimator, bench.delta)
+            y_hat = rom.steady_state_output(test.omega)
+            result.fit = fit_index(test.y, y_hat)
+            result.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
+        except Exception as exc:  # a study never stops for one method's failure
+            result.error = _describe(exc)
+            result.fit = None
+            return finish(out)
+    result.status, result.y_hat = "ok", y_hat
+    result.hyperparameters = _learned(estimator)
+    result.warnings = " | ".join(sorted({str(w.message) for w in caught}))
+    return finish(out)
 
 
 def plan(config: StudyConfig) -> list[Task]:
-    """The study's tasks, one per (benchmark, run)."""
-    return [
-        Task(name, run, run_seed(config.seed, name, run), config.methods)
-        for name in config.benchmarks
+    """Every (benchmark, method, run) of the study, the most expensive methods first."""
+    tasks = [
+        Task(bench, method, run, run_seed(config.seed, bench, run), config.methods[method])
+        for bench in config.benchmarks
+        for method in config.methods
         for run in range(config.runs)
     ]
-
-
-def run_local(
-    tasks: list[Task], workers: int | None = None, on_result: Callable[[TaskResult], None] | None = None
-) -> list[TaskResult]:
-    """Run the tasks on local worker processes; results come back in task order.
-
-    ``on_result`` is called in the parent as each task finishes (to save and report
-    progress). With ``workers=1`` the tasks run in this process.
-    """
-    workers = max(1, min(workers or os.cpu_count() or 1, len(tasks)))
-    results: dict[int, TaskResult] = {}
-    if workers == 1:
-        for i, task in enumerate(tasks):
-            results[i] = run_task(task)
-            if on_result:
-                on_result(results[i])
-        return [results[i] for i in range(len(tasks))]
-    # Spawned children inherit the environment and read the thread settings at import.
-    saved = {k: os.environ.get(k) for k in _SINGLE_THREAD_ENV}
-    os.environ.update(_SINGLE_THREAD_ENV)
-    try:
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context) as pool:
-            pending = {pool.submit(run_task, task): i for i, task in enumerate(tasks)}
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    i = pending.pop(future)
-                    try:
-                        results[i] = future.result()
-                    except Exception as exc:  # the worker died; keep the study going
-                        task = tasks[i]
-                        results[i] = TaskResult(task, [
-                            MethodResult(task.benchmark, m, task.run, task.seed, "failed", error=f"worker: {_describe(exc)}")
-                            for m in task.methods
-                        ])
-                    if on_result:
-                        on_result(results[i])
-    finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
-    return [results[i] for i in range(len(tasks))]
+    return sorted(tasks, key=lambda t: -_COST.get(t.method, 1))

@@ -1,0 +1,87 @@
+"""Running a study's tasks: in this process, on a local Dask cluster, or on a remote one.
+
+The client (this process) submits the tasks and hands each finished result to a
+callback, which stores it; workers only compute. Dask re-runs the task of a worker
+that dies (up to ``distributed.scheduler.allowed-failures`` times), and a nanny
+replaces the dead worker.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from typing import Callable, Iterator, Optional, Sequence
+
+from .runner import SINGLE_THREAD_ENV, MethodResult, Task, TaskResult, run_task
+
+OnResult = Callable[[TaskResult], None]
+
+
+@contextmanager
+def _worker_environment() -> Iterator[None]:
+    """Spawned worker processes inherit these settings (the client's libraries are loaded already)."""
+    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
+    os.environ.update(SINGLE_THREAD_ENV)
+    try:
+        yield
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def run_serial(tasks: Sequence[Task], on_result: OnResult) -> None:
+    """Run the tasks one after the other in this process."""
+    for task in tasks:
+        on_result(run_task(task))
+
+
+def _lost(task: Task, exc: BaseException) -> TaskResult:
+    result = MethodResult(task.benchmark, task.method, task.run, task.seed, "failed",
+                          error=f"worker: {type(exc).__name__}: {exc}")
+    return TaskResult(task, result)
+
+
+def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str] = None,
+             workers: Optional[int] = None, on_start: Callable[[object], None] | None = None) -> None:
+    """Run the tasks on Dask: an existing cluster at ``scheduler``, else a LocalCluster.
+
+    The LocalCluster has ``workers`` processes (default: one per core) of one thread
+    each. Results reach ``on_result`` in the order they finish. Ctrl-C cancels what
+    is still running and returns after closing the cluster; finished results are
+    already with ``on_result``.
+    """
+    from distributed import Client, LocalCluster, as_completed
+
+    with _worker_environment():
+        if scheduler:
+            cluster, client = None, Client(scheduler, timeout="20s")
+        else:
+            n = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+    try:
+        if on_start:
+            on_start(client)
+        futures = {
+            client.submit(run_task, task, key=f"{task.benchmark}-{task.method}-{task.run}-{task.seed}",
+                          pure=False, priority=len(tasks) - i): task
+            for i, task in enumerate(tasks)
+        }
+        try:
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    result = future.result()
+                except Exception as exc:  # e.g. KilledWorker once Dask's retries are spent
+                    result = _lost(task, exc)
+                on_result(result)
+        except KeyboardInterrupt:
+            client.cancel(list(futures))
+            raise
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()

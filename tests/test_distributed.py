@@ -1,0 +1,132 @@
+"""Real processes on loopback: a Dask scheduler with two workers, and kill-and-resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from momentmatch.study.store import ResultStore
+
+pytestmark = pytest.mark.slow
+BIN = Path(sys.executable).parent
+TESTS = Path(__file__).parent
+CONFIG = """name = "kill"
+runs = {runs}
+seed = 5
+benchmarks = ["s2"]
+[methods.m1]
+degree = 5
+[methods.m2]
+n_folds = 10
+n_repeats = {repeats}
+"""
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(TESTS), env.get("PYTHONPATH")]))
+    return env
+
+
+def _wait(predicate, timeout, what):
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        if predicate():
+            return
+        time.sleep(0.2)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+def _done(out: Path) -> int:
+    if not (out / "study.sqlite").exists():
+        return 0
+    try:
+        with ResultStore(out) as store:
+            return store.counts()["done"]
+    except Exception:  # the database is being created
+        return 0
+
+
+def _fits(out: Path) -> dict:
+    with ResultStore(out) as store:
+        rows = store.rows()
+    keys = [(r.benchmark, r.method, r.run) for r in rows]
+    assert len(keys) == len(set(keys))
+    return {(r.benchmark, r.method, r.run): (r.status, r.fit) for r in rows}
+
+
+def _reproduce(config: Path, out: Path, *extra):
+    return [str(BIN / "momentmatch"), "reproduce", "--config", str(config), "--out", str(out), *extra]
+
+
+def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
+    from distributed import Client
+
+    config = tmp_path / "kill.toml"
+    config.write_text(CONFIG.format(runs=4, repeats=5))
+    scheduler_file = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                               "--no-dashboard", "--scheduler-file", str(scheduler_file)],
+                              env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        _wait(scheduler_file.exists, 30, "the scheduler")
+        address = json.loads(scheduler_file.read_text())["address"]
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                           "--no-dashboard", "--host", "127.0.0.1"],
+                                          env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        client = Client(address, timeout="30s")
+        client.wait_for_workers(2, timeout=60)
+        out = tmp_path / "out"
+        study = subprocess.Popen(_reproduce(config, out, "--scheduler", address), env=_env(),
+                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+        def busy_worker():
+            return next((w for w, keys in client.processing().items() if keys), None)
+
+        _wait(busy_worker, 60, "a worker running a task")
+        victim = busy_worker()
+        pid = client.run(os.getpid, workers=[victim])[victim]
+        os.kill(pid, signal.SIGKILL)  # the nanny replaces the worker; the scheduler reruns its task
+        output, _ = study.communicate(timeout=300)
+        assert study.returncode == 0, output
+        client.wait_for_workers(2, timeout=60)
+        assert victim not in client.scheduler_info()["workers"]
+        fits = _fits(out)
+        assert len(fits) == 8 and all(status == "done" for status, _ in fits.values())
+        client.close()
+    finally:
+        for p in procs:
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
+def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
+    config = tmp_path / "kill.toml"
+    config.write_text(CONFIG.format(runs=4, repeats=2))
+    clean = tmp_path / "clean"
+    subprocess.run(_reproduce(config, clean, "--workers", "2"), env=_env(), check=True, capture_output=True)
+
+    out = tmp_path / "killed"
+    study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(), start_new_session=True,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait(lambda: _done(out) >= 2, 120, "two finished tasks")
+    finally:
+        os.killpg(study.pid, signal.SIGKILL)  # the client and its local cluster, at once
+        study.wait()
+    partial = _fits(out)
+    assert 2 <= sum(status == "done" for status, _ in partial.values()) < 8
+    resumed = subprocess.run(_reproduce(config, out, "--workers", "2"), env=_env(), capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stdout + resumed.stderr
+    assert "already done" in resumed.stdout
+    assert _fits(out) == _fits(clean)
