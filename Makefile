@@ -18,10 +18,14 @@ test: $(VENV)/bin/python
 	$(PIP) install -e ".[test]"
 	$(VENV)/bin/python -m pytest
 
+# Performance scripts; the PyTorch baseline of train_throughput.py needs
+# `pip install torch==2.13.0` (a CPU build) and is skipped without it.
 bench: $(VENV)/bin/python
 	$(PIP) install -e ".[bench]"
 	$(VENV)/bin/python benchmarks/m2_fit_time.py
 	$(VENV)/bin/python benchmarks/simulation_time.py
+	$(VENV)/bin/python benchmarks/findings.py
+	$(VENV)/bin/python benchmarks/train_throughput.py
 
 clean:
 	rm -rf $(VENV) results

@@ -22,7 +22,6 @@ import argparse
 import copy
 import math
 import os
-import statistics
 import sys
 import time
 
@@ -117,7 +116,7 @@ def torch_trainings_per_second(split, configs, iterations, repeats):
                 val = torch.mean(torch.sum((net(x_val) - y_val) ** 2, 1)).item()
             if val < best:
                 best, best_state = val, copy.deepcopy(net.state_dict())
-        return best
+        return best, best_state
 
     seconds, samples = median_seconds(lambda: [train(c) for c in configs], repeats)
     return len(configs) / seconds, samples

@@ -168,6 +168,7 @@ def test_reproduce_stores_exports_and_reports(study_file, capsys):
     assert _reproduce(out) == 0
     printed = capsys.readouterr().out
     assert "Fit index (17)" in printed and "M1" in printed and "6 tasks" in printed
+    assert "[6/6] failed 0, elapsed" in printed  # not a terminal: plain progress lines
     with open(out / "fits.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert [(r["method"], r["run"]) for r in rows] == [("m1", "0"), ("m1", "1"), ("m1", "2"), ("m2", "0"), ("m2", "1"), ("m2", "2")]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Sequence
@@ -74,29 +75,41 @@ class _Progress:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
         self.console, self.total, self.done, self.done_before = console, total, done_before, done_before
-        self.failed, self.start, self.last_line = 0, time.perf_counter(), 0.0
+        self.failed, self.start = 0, time.perf_counter()
         self.bar = Progress(TextColumn("tasks"), BarColumn(), MofNCompleteColumn(),
                             TextColumn("failed {task.fields[failed]}"), TimeElapsedColumn(), TimeRemainingColumn(),
                             console=console, disable=not console.is_terminal)
         self.task = self.bar.add_task("tasks", total=total, completed=done_before, failed=0)
+        self._stop = threading.Event()
+        self._ticker = None if console.is_terminal else threading.Thread(target=self._tick, daemon=True)
 
     def __enter__(self):
         self.bar.__enter__()
+        if self._ticker:
+            self._ticker.start()
         return self
 
     def __exit__(self, *exc):
+        self._stop.set()
+        if self._ticker:
+            self._ticker.join()
         self.bar.__exit__(*exc)
+
+    def _line(self) -> None:
+        elapsed = time.perf_counter() - self.start
+        new = self.done - self.done_before
+        eta = f"{elapsed / new * (self.total - self.done):.0f} s" if new else "?"
+        print(f"[{self.done}/{self.total}] failed {self.failed}, elapsed {elapsed:.0f} s, ETA {eta}", flush=True)
+
+    def _tick(self) -> None:
+        while not self._stop.wait(PLAIN_PROGRESS_EVERY):
+            self._line()
+        self._line()
 
     def advance(self, failed: bool) -> None:
         self.done += 1
         self.failed += failed
         self.bar.update(self.task, advance=1, failed=self.failed)
-        now = time.perf_counter()
-        if not self.console.is_terminal and (now - self.last_line >= PLAIN_PROGRESS_EVERY or self.done == self.total):
-            self.last_line = now
-            elapsed = now - self.start
-            eta = elapsed / (self.done - self.done_before) * (self.total - self.done)
-            print(f"[{self.done}/{self.total}] failed {self.failed}, elapsed {elapsed:.0f} s, ETA {eta:.0f} s", flush=True)
 
 
 def _study_config(args: argparse.Namespace) -> StudyConfig:
@@ -179,7 +192,8 @@ def _status(args: argparse.Namespace) -> int:
         print(json.dumps(counts | {"name": config.get("name"), "config_hash": config_hash}))
         return 0
     print(f"study {config.get('name')} in {args.dir}: planned {counts['planned']}, done {counts['done']}, "
-          f"failed {counts['failed']}, running {counts['running']}, not started {counts['pending']}")
+          f"failed {counts['failed']}, running {counts['running']} (or interrupted: the next run retries them), "
+          f"not started {counts['pending']}")
     return 0
 
 

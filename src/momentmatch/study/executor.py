@@ -12,6 +12,7 @@ import os
 from contextlib import contextmanager
 from typing import Callable, Iterator, Optional, Sequence
 
+from ..errors import MomentMatchError
 from .runner import SINGLE_THREAD_ENV, MethodResult, Task, TaskResult, run_task
 
 OnResult = Callable[[TaskResult], None]
@@ -57,7 +58,11 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
 
     with _worker_environment():
         if scheduler:
-            cluster, client = None, Client(scheduler, timeout="20s")
+            cluster = None
+            try:
+                client = Client(scheduler, timeout="20s")
+            except (OSError, TimeoutError) as exc:
+                raise MomentMatchError(f"--scheduler: cannot connect to {scheduler}: {exc}") from exc
         else:
             n = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
