@@ -13,9 +13,8 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy.stats import qmc
-
-from .glisr import GLISr
+from ..errors import ValidationError
+from .glisr import GLISr, SearchBox, latin_hypercube
 from .trainer import BatchedTrainer, TrainingConfig, TrainingResult
 
 TUNERS = ("glisr", "random")
@@ -56,10 +55,10 @@ class RandomSearch:
     """Baseline tuner with GLIS-r's interface: a Latin hypercube, then uniform draws."""
 
     def __init__(self, lower, upper, log_scale, budget: int, n_initial: int, seed: int):
-        self._glis = GLISr(lower, upper, log_scale, budget, n_initial, seed)  # for bounds and design
+        self.box = SearchBox(lower, upper, log_scale)
         self._rng = np.random.default_rng(seed)
         self.budget, self._asked = budget, 0
-        self._design = 2 * qmc.LatinHypercube(d=len(lower), seed=self._rng).random(n_initial) - 1
+        self._design = latin_hypercube(self.box.dimension, n_initial, self._rng)
 
     @property
     def done(self) -> bool:
@@ -71,9 +70,9 @@ class RandomSearch:
             unit = self._design[self._asked:self._asked + k]
         else:
             k = min(n or 1, self.budget - self._asked)
-            unit = self._rng.uniform(-1, 1, (k, self._design.shape[1]))
+            unit = self._rng.uniform(-1, 1, (k, self.box.dimension))
         self._asked += k
-        return self._glis.from_unit(unit)
+        return self.box.from_unit(unit)
 
     def tell(self, x, f) -> None:  # random search learns nothing
         return None
@@ -114,8 +113,6 @@ def gamma_search(trainer: BatchedTrainer, space: SearchSpace, budget: int, n_ini
 
 def validate_space(space: SearchSpace) -> None:
     """Raise a ValidationError naming the first malformed field of ``space``."""
-    from ..errors import ValidationError
-
     for name in ("layers", "widths"):
         values: Sequence = getattr(space, name)
         minimum = 2 if name == "layers" else 1
