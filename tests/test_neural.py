@@ -156,7 +156,6 @@ def test_same_seed_same_network(lti_data):
 
 def test_defaults_are_the_paper_protocol():
     params = mm.NeuralMoment().get_params()
-    assert params | {} == params
     expected = dict(activation="gelu", layers=(2, 3, 4, 5), widths=(20, 30, 40), rho_bounds=(0.1, 1.0),
                     lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1), budget=100, n_initial=50, max_iter=5000,
                     batch_size=256, val_fraction=0.2, tuner="glisr", hyperparameters=None, seed=0)
