@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from ._checks import as_float_array, as_rng, strictly_increasing
 from .errors import DivergenceError, SimulationError, ValidationError
-from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, METHODS
+from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method
 from .systems import SignalGenerator
 
 #: Default bound on |xi|, relative to max(1, |omega0|), beyond which a reduced model
@@ -139,8 +139,7 @@ class ReducedModel:
         DivergenceError
             When ``|xi|`` exceeds ``bound`` or turns non-finite.
         """
-        if method not in METHODS:
-            raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        check_solver_method(method)
         t = as_float_array("t", t, 1)
         if t.size < 2:
             raise ValidationError("t: expected at least two sample times")
@@ -181,8 +180,7 @@ class ReducedModel:
             raise ValidationError(f"t_end: expected a positive time, got {t_end!r}")
         if not (np.isfinite(perturbation) and perturbation > 0):
             raise ValidationError(f"perturbation: expected a positive number, got {perturbation!r}")
-        if method not in METHODS:
-            raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        check_solver_method(method)
         gen = self.generator
         d = gen.d_omega
         direction = as_rng("seed", seed).standard_normal(d)

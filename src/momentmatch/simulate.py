@@ -27,6 +27,12 @@ IMPLICIT_METHODS = ("Radau", "BDF", "LSODA")
 _FD_STEP = 1e-7
 
 
+def check_solver_method(method: str) -> None:
+    """Raise unless ``method`` is a :func:`scipy.integrate.solve_ivp` method."""
+    if method not in METHODS:
+        raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+
+
 @dataclass(frozen=True, eq=False)
 class Trajectory:
     """Samples of a simulated interconnection (3).
@@ -127,8 +133,7 @@ def simulate(
     SimulationError
         If the solver fails; the message gives the time reached and its reason.
     """
-    if method not in METHODS:
-        raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+    check_solver_method(method)
     t = as_float_array("t", t, 1)
     if t.size == 0:
         raise ValidationError("t: expected at least one sample time, got an empty array")
