@@ -1,4 +1,4 @@
-"""Re-measure the SPEC findings F1-F3 on the benchmarks as printed.
+"""Re-measure the findings F1-F3 of docs/design.md on the benchmarks as printed.
 
     python benchmarks/findings.py
 
@@ -14,20 +14,15 @@ import numpy as np
 import momentmatch as mm
 
 
-def trajectory(b: mm.Benchmark, seed: int = 0) -> tuple[mm.Trajectory, np.ndarray]:
-    times = np.union1d(b.data_times, b.test_times)
-    traj = mm.simulate(b.system, b.generator, times, b.sample_x0(seed), **b.solver)
-    return traj, np.isin(times, b.data_times)
-
-
 def main() -> None:
+    mm.runtime.configure()
     s1 = mm.benchmarks.get("s1")
-    traj, data = trajectory(s1)
-    radius = np.hypot(*traj.omega.T)
+    _, test, clean = s1.sample_run(0)
+    radius = np.hypot(*np.vstack((clean.omega, test.omega)).T)
     print("F1  S1 generator")
     print(f"    radius {radius[0]:.6f}, drift over [0, 15] s {np.ptp(radius):.1e}; period {s1.generator.period():.4f} s")
-    for label, mask in (("data [2, 7]", data), ("test [10, 15]", ~data)):
-        w, y = traj.omega[mask], traj.y[mask, 0]
+    for label, part in (("data [2, 7]", clean), ("test [10, 15]", test)):
+        w, y = part.omega, part.y[:, 0]
         print(f"    {label:14s} w1 in [{w[:, 0].min():+.3f}, {w[:, 0].max():+.3f}], "
               f"w2 in [{w[:, 1].min():+.3f}, {w[:, 1].max():+.3f}], y in [{y.min():+.4f}, {y.max():+.4f}]")
 
@@ -44,8 +39,8 @@ def main() -> None:
     print("F3  variance of y on the data window / noise variance")
     for name in ("s1", "s2"):
         b = mm.benchmarks.get(name)
-        traj, data = trajectory(b)
-        print(f"    {name}: {traj.y[data].var() / b.noise_variance:.1f}")
+        clean = b.sample_run(0).clean
+        print(f"    {name}: {clean.y.var() / b.noise_variance:.1f}")
 
 
 if __name__ == "__main__":

@@ -25,31 +25,12 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--cold", action="store_true", help="no persistent compilation cache")
     args = parser.parse_args()
-    if args.cold:
-        os.environ["MOMENTMATCH_CACHE_DIR"] = ""
-
     import momentmatch as mm
-    from momentmatch.tuning import trainer
+    from momentmatch.estimators.neural import trainer
 
+    mm.runtime.configure(jax_cache=False if args.cold else None)
     b = mm.benchmarks.get(args.benchmark)
-    rng = np.random.default_rng(args.seed)
-    times = np.union1d(b.data_times, b.test_times)
-    traj = mm.simulate(b.system, b.generator, times, b.sample_x0(rng), **b.solver)
-    data = mm.Dataset.from_trajectory(traj.at(np.isin(times, b.data_times)), b.noise_variance, rng, b.generator)
-    test = traj.at(np.isin(times, b.test_times))
-
-    compile_seconds = [0.0]
-    original = trainer._compiled
-
-    def timed(key, *rest):
-        fresh = key not in trainer._COMPILED
-        start = time.perf_counter()
-        out = original(key, *rest)
-        if fresh:
-            compile_seconds[0] += time.perf_counter() - start
-        return out
-
-    trainer._compiled = timed
+    data, test, _ = b.sample_run(np.random.default_rng(args.seed))
     est = mm.NeuralMoment(activation=args.activation, seed=args.seed)
     start = time.perf_counter()
     est.fit(data)
@@ -57,8 +38,9 @@ def main() -> None:
     fit = mm.fit_index(test.y, est.predict(test.omega))
     print(f"{args.benchmark}, NeuralMoment(activation={args.activation!r}) at the paper's protocol: "
           f"{len(est.trials_)} trainings of {est.iterations_} iterations on {os.cpu_count()} cores")
-    print(f"wall time {wall:.1f} s ({wall / 60:.2f} min); compiling {compile_seconds[0]:.1f} s "
-          f"({len(trainer._COMPILED)} programs, summed over threads)")
+    programs, compile_seconds = trainer.compilation_summary()
+    print(f"wall time {wall:.1f} s ({wall / 60:.2f} min); compiling {compile_seconds:.1f} s "
+          f"({programs} programs, summed over threads)")
     print(f"chosen {est.hyperparameters_}, validation MSE {est.val_mse_:.5f}, Fit (17) {fit:.4f}")
 
 

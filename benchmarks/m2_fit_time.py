@@ -34,6 +34,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
+    mm.runtime.configure()
     print(f"M2 default grids: {DEFAULT_SIGMAS.size} sigmas x {DEFAULT_GAMMAS.size} gammas, 10 folds x 5 repetitions; "
           f"{os.cpu_count()} cores, OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}")
     warnings.simplefilter("ignore", mm.GridBoundaryWarning)

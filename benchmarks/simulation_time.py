@@ -25,6 +25,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
+    mm.runtime.configure()
     for name in ("s1", "s1-periodic", "s2"):
         b = mm.benchmarks.get(name)
         times = np.union1d(b.data_times, b.test_times)

@@ -33,8 +33,9 @@ from _timing import median_seconds  # noqa: E402
 
 import momentmatch as mm  # noqa: E402
 from momentmatch.estimators.base import input_scale  # noqa: E402
-from momentmatch.tuning.search import SearchSpace, training_seed  # noqa: E402
-from momentmatch.tuning.trainer import BatchedTrainer, TrainingConfig  # noqa: E402
+from momentmatch.estimators.neural.search import SearchSpace, training_seed  # noqa: E402
+from momentmatch.estimators.neural.trainer import BatchedTrainer  # noqa: E402
+from momentmatch.estimators.neural.training import TrainingConfig  # noqa: E402
 
 WIDEST = TrainingConfig(5, 40, 1.0, 1e-4, 1e-3, seed=0)
 
@@ -129,6 +130,7 @@ def main() -> None:
     parser.add_argument("--configs", type=int, default=24)
     parser.add_argument("--skip-torch", action="store_true")
     args = parser.parse_args()
+    mm.runtime.configure()
     split = s2_split()
     configs = lhd_configs(args.configs)
     print(f"{args.configs} LHD configurations from Gamma, {args.iterations} iterations each, "

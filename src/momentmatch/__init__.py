@@ -8,20 +8,21 @@ Neural Networks suitable for data-driven moment matching?".
 
 from importlib.metadata import PackageNotFoundError, version
 
-from . import benchmarks
-from .benchmarks import Benchmark
+from . import benchmarks, runtime
+from .benchmarks import Benchmark, SampledRun
 from .data import Dataset, collect_data, moment_input
 from .errors import (
     DivergenceError,
     GridBoundaryWarning,
     MomentMatchError,
+    NotFittedError,
     SimulationError,
     ValidationError,
 )
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 from .metrics import fit_index
 from .rom import Attractivity, ReducedModel, ReducedTrajectory
-from .simulate import Trajectory, simulate
+from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
 
 try:
@@ -40,9 +41,11 @@ __all__ = [
     "MomentMatchError",
     "NeuralMoment",
     "NonlinearSystem",
+    "NotFittedError",
     "PolynomialMoment",
     "ReducedModel",
     "ReducedTrajectory",
+    "SampledRun",
     "SignalGenerator",
     "SimulationError",
     "Trajectory",
@@ -51,5 +54,6 @@ __all__ = [
     "collect_data",
     "fit_index",
     "moment_input",
+    "runtime",
     "simulate",
 ]

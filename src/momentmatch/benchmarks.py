@@ -2,7 +2,7 @@
 
 ``get("s1")`` is the nonlinear RC ladder exactly as printed, ``get("s2")`` the
 spring-mass-damper, and ``get("s1-periodic")`` is S1 with its test window moved
-one generator period later, onto the arc the data cover (SPEC finding F1).
+one generator period later, onto the arc the data cover (docs/design.md, "F1").
 """
 
 from __future__ import annotations
@@ -10,16 +10,29 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
-from typing import Callable, Mapping
+from typing import Callable, Mapping, NamedTuple
 
 import numpy as np
 
 from ._checks import as_rng
+from .data import Dataset
 from .errors import ValidationError
+from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
 
 #: Number of test points, N_test in (17).
 N_TEST = 10_000
+
+
+class SampledRun(NamedTuple):
+    """One Monte Carlo run of a benchmark: what an estimator sees, and what it is scored on."""
+
+    #: The noisy dataset (9) on the data window.
+    data: Dataset
+    #: The noise-free trajectory on the test window, for the Fit index (17).
+    test: Trajectory
+    #: The noise-free trajectory at the data times (``data.z`` without the noise).
+    clean: Trajectory
 
 
 @dataclass(frozen=True, eq=False)
@@ -68,6 +81,21 @@ class Benchmark:
         """Draw an initial state ``x0 ~ N(0, x0_variance I)`` from ``rng`` (a Generator or seed)."""
         rng = as_rng("rng", rng)
         return np.sqrt(self.x0_variance) * rng.standard_normal(self.system.n_states)
+
+    def sample_run(self, seed) -> SampledRun:
+        """Simulate one Monte Carlo run and split it into data and test samples.
+
+        From ``seed`` (a Generator or an integer) it draws ``x0`` first, then the
+        measurement noise, so a seed always gives the same run. The system is
+        simulated once, from ``t = 0`` over the union of the data and test times.
+        """
+        rng = as_rng("seed", seed)
+        x0 = self.sample_x0(rng)
+        times = np.union1d(self.data_times, self.test_times)
+        trajectory = simulate(self.system, self.generator, times, x0, **self.solver)
+        clean = trajectory.at(np.isin(times, self.data_times))
+        data = Dataset.from_trajectory(clean, self.noise_variance, rng, self.generator, self.system.strictly_proper)
+        return SampledRun(data, trajectory.at(np.isin(times, self.test_times)), clean)
 
 
 # --- S1: nonlinear RC ladder (MORwiki model 1) -------------------------------------

@@ -10,7 +10,7 @@ import numpy as np
 
 from ._checks import as_float_array, as_rng, nonnegative_float, positive_int, strictly_increasing
 from .errors import ValidationError
-from .simulate import Trajectory, simulate
+from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
 
 

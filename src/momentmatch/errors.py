@@ -15,6 +15,10 @@ class ValidationError(MomentMatchError, ValueError):
     """Invalid user input; the message names the field and what was expected."""
 
 
+class NotFittedError(ValidationError):
+    """An estimator was used before ``fit``."""
+
+
 class SimulationError(MomentMatchError, RuntimeError):
     """The ODE solver failed; the message gives the time reached and the solver's message."""
 

@@ -10,7 +10,7 @@ from scipy.integrate import solve_ivp
 
 from ._checks import as_float_array, as_rng, strictly_increasing
 from .errors import DivergenceError, SimulationError, ValidationError
-from .simulate import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method
+from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method
 from .systems import SignalGenerator
 
 #: Default bound on |xi|, relative to max(1, |omega0|), beyond which a reduced model
@@ -174,7 +174,8 @@ class ReducedModel:
 
         ``xi0 = omega0 + perturbation * max(1, |omega0|) * d`` with ``d`` a random
         unit vector drawn from ``seed``. The manifold counts as attractive when
-        ``|xi(t_end) - w(t_end)| <= contraction * |xi0 - omega0|`` without divergence.
+        ``|xi(t_end) - w(t_end)| <= contraction * |xi0 - omega0|`` without divergence
+        (docs/design.md, "Attractivity rule").
         """
         if not (np.isfinite(t_end) and t_end > 0):
             raise ValidationError(f"t_end: expected a positive time, got {t_end!r}")

@@ -1,4 +1,10 @@
-"""The estimator interface shared by M1-M4: ``fit(dataset) -> self``, ``predict(omega)``."""
+"""The estimator interface shared by M1-M4: ``fit(dataset) -> self``, ``predict(omega)``.
+
+Estimators follow scikit-learn's contract: ``__init__`` stores its arguments
+verbatim, ``fit`` validates them (so that changing an attribute, or
+:meth:`~MomentEstimator.set_params`, takes effect at the next fit), learned state
+ends in ``_``, and ``sklearn.base.clone`` works.
+"""
 
 from __future__ import annotations
 
@@ -9,14 +15,14 @@ import numpy as np
 
 from .._checks import as_float_array
 from ..data import Dataset, moment_input
-from ..errors import ValidationError
+from ..errors import NotFittedError, ValidationError
 
 
 def input_scale(q: np.ndarray) -> np.ndarray:
     """Per-column scale of ``q``: its standard deviation (RMS where that is zero, else 1).
 
     Inputs are divided by it and never shifted, so the origin stays the origin and
-    ``W_hat(0) = 0`` survives the standardization (SPEC section 4.1).
+    ``W_hat(0) = 0`` survives the standardization (docs/design.md, "Scale, never shift").
     """
     scale = q.std(axis=0)
     rms = np.sqrt(np.mean(q**2, axis=0))
@@ -27,16 +33,45 @@ def input_scale(q: np.ndarray) -> np.ndarray:
 class MomentEstimator:
     """Base class of the moment estimators.
 
-    A subclass implements ``_fit(q, z)`` on scaled inputs and ``_predict(q)``,
-    and may override ``min_samples(d_q)``. Hyperparameters are the ``__init__``
-    arguments; learned state ends in ``_``.
+    A subclass lists its hyperparameters as ``__init__`` arguments and stores
+    them unchanged. It implements ``_validated()``, which checks them and returns
+    the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs and
+    ``_predict(q)``, and may override ``_min_samples(d_q, params)``.
     """
 
-    #: Short label used in tables and figures.
-    label = "estimator"
+    @classmethod
+    def _param_names(cls) -> list[str]:
+        return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
 
-    def min_samples(self, d_q: int) -> int:
-        """Fewest samples ``fit`` accepts for inputs of dimension ``d_q``."""
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """Hyperparameters, as passed to ``__init__`` (no nested estimators, so ``deep`` changes nothing)."""
+        return {name: getattr(self, name) for name in self._param_names()}
+
+    def set_params(self, **params) -> "MomentEstimator":
+        """Set hyperparameters by name; they are checked, and take effect, at the next ``fit``.
+
+        Raises
+        ------
+        ValidationError
+            If a name is not a hyperparameter of this estimator.
+        """
+        names = self._param_names()
+        for key, value in params.items():
+            if key not in names:
+                raise ValidationError(
+                    f"{key}: not a parameter of {type(self).__name__}; expected one of {', '.join(names)}"
+                )
+            setattr(self, key, value)
+        return self
+
+    def check_params(self) -> None:
+        """Raise a ValidationError naming the first invalid hyperparameter; ``fit`` does the same."""
+        self._validated()
+
+    def _validated(self) -> dict[str, Any]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _min_samples(self, d_q: int, params: dict[str, Any]) -> int:
         return 1
 
     def fit(self, dataset: Dataset) -> "MomentEstimator":
@@ -45,11 +80,13 @@ class MomentEstimator:
         Raises
         ------
         ValidationError
-            If ``dataset`` is not a :class:`Dataset` or has too few samples.
+            If a hyperparameter is invalid, ``dataset`` is not a :class:`Dataset`,
+            or it has too few samples.
         """
+        params = self._validated()
         if not isinstance(dataset, Dataset):
             raise ValidationError(f"dataset: expected a momentmatch.Dataset, got {type(dataset).__name__}")
-        needed = self.min_samples(dataset.q.shape[1])
+        needed = self._min_samples(dataset.q.shape[1], params)
         if dataset.n_samples < needed:
             raise ValidationError(
                 f"dataset: has {dataset.n_samples} samples, but {self!r} needs at least {needed}"
@@ -59,7 +96,7 @@ class MomentEstimator:
         self.d_omega_ = dataset.d_omega
         self.n_outputs_ = dataset.n_outputs
         self.input_scale_ = input_scale(dataset.q)
-        self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z))
+        self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
         return self
 
     def predict(self, omega) -> np.ndarray:
@@ -69,9 +106,14 @@ class MomentEstimator:
         ----------
         omega : array_like, shape (n, d_omega) or (d_omega,)
             Generator states; ``q(w)`` of (10) is built here when needed.
+
+        Raises
+        ------
+        NotFittedError
+            Before ``fit``.
         """
         if not hasattr(self, "input_scale_"):
-            raise ValidationError(f"{type(self).__name__}: call fit(dataset) before predict")
+            raise NotFittedError(f"{type(self).__name__}: not fitted yet; call fit(dataset) before predict")
         omega = as_float_array("omega", omega, (1, 2))
         if omega.ndim == 1:
             omega = omega[None, :]
@@ -80,16 +122,11 @@ class MomentEstimator:
         q = moment_input(omega, self.generator_, self.strictly_proper_)
         return self._predict(q / self.input_scale_)
 
-    def get_params(self) -> dict[str, Any]:
-        """Hyperparameters, as passed to ``__init__``."""
-        names = [p for p in inspect.signature(type(self).__init__).parameters if p != "self"]
-        return {name: getattr(self, name) for name in names}
-
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())
         return f"{type(self).__name__}({args})"
 
-    def _fit(self, q: np.ndarray, z: np.ndarray) -> None:  # pragma: no cover - abstract
+    def _fit(self, q: np.ndarray, z: np.ndarray, params: dict[str, Any]) -> None:  # pragma: no cover - abstract
         raise NotImplementedError
 
     def _predict(self, q: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract

@@ -1,8 +1,8 @@
 """M2: regularized kernel regression in an RKHS of functions vanishing at 0.
 
 The kernel of Moreschini, Scandella et al. (2024) is not in our references; we use
-the standard construction (SPEC section 3) that conditions a Gaussian kernel on
-the origin:
+the standard construction (docs/design.md, "The M2 kernel") that conditions a
+Gaussian kernel on the origin:
 
     k(a, b) = k0(a, b) - k0(a, 0) k0(0, b) / k0(0, 0)
             = exp(-|a - b|^2 / (2 sigma^2)) * (1 - exp(-a.b / sigma^2)),
@@ -78,9 +78,9 @@ def monte_carlo_folds(n: int, n_folds: int, n_repeats: int, seed: int) -> list[n
     return [fold for _ in range(n_repeats) for fold in np.array_split(rng.permutation(n), n_folds)]
 
 
-def _check_grid(name: str, values) -> np.ndarray:
+def _check_grid(name: str, values, default: np.ndarray) -> np.ndarray:
     if values is None:
-        return None
+        return default
     grid = as_float_array(name, np.atleast_1d(values), 1)
     if grid.size == 0 or np.any(grid <= 0):
         raise ValidationError(f"{name}: expected a non-empty grid of positive values, got {values!r}")
@@ -95,7 +95,8 @@ class KernelMoment(MomentEstimator):
     held-out MSE over the grids. The CV is exact up to rounding and fast: per
     sigma, one pivoted Cholesky ``K = F F^T``; per (sigma, fold), one
     eigendecomposition of the small matrix ``F_S^T F_S`` serves every gamma
-    through ``K_VS (K_SS + lambda I)^-1 z_S = F_V (F_S^T F_S + lambda I)^-1 F_S^T z_S``.
+    through ``K_VS (K_SS + lambda I)^-1 z_S = F_V (F_S^T F_S + lambda I)^-1 F_S^T z_S``
+    (docs/design.md, "The cross-validation fast path").
 
     Parameters
     ----------
@@ -125,28 +126,32 @@ class KernelMoment(MomentEstimator):
         When a chosen value lies on the edge of its grid.
     """
 
-    label = "M2"
-
     def __init__(self, sigmas=None, gammas=None, n_folds: int = 10, n_repeats: int = 5, seed: int = 0):
         self.sigmas = sigmas
         self.gammas = gammas
-        self.n_folds = positive_int("n_folds", n_folds, minimum=2)
-        self.n_repeats = positive_int("n_repeats", n_repeats)
-        self.seed = positive_int("seed", seed, minimum=0)
-        self._sigma_grid = _check_grid("sigmas", sigmas)
-        self._gamma_grid = _check_grid("gammas", gammas)
+        self.n_folds = n_folds
+        self.n_repeats = n_repeats
+        self.seed = seed
 
-    def min_samples(self, d_q: int) -> int:
-        return self.n_folds
+    def _validated(self) -> dict:
+        return {
+            "sigmas": _check_grid("sigmas", self.sigmas, DEFAULT_SIGMAS),
+            "gammas": _check_grid("gammas", self.gammas, DEFAULT_GAMMAS),
+            "n_folds": positive_int("n_folds", self.n_folds, minimum=2),
+            "n_repeats": positive_int("n_repeats", self.n_repeats),
+            "seed": positive_int("seed", self.seed, minimum=0),
+        }
 
-    def _fit(self, q: np.ndarray, z: np.ndarray) -> None:
-        sigmas = DEFAULT_SIGMAS if self._sigma_grid is None else self._sigma_grid
-        gammas = DEFAULT_GAMMAS if self._gamma_grid is None else self._gamma_grid
+    def _min_samples(self, d_q: int, params: dict) -> int:
+        return params["n_folds"]
+
+    def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
+        sigmas, gammas = params["sigmas"], params["gammas"]
         if sigmas.size == 1 and gammas.size == 1:
             self.cv_results_ = {}
             sigma, gamma = float(sigmas[0]), float(gammas[0])
         else:
-            self.cv_results_ = self._cross_validate(q, z, sigmas, gammas)
+            self.cv_results_ = self._cross_validate(q, z, sigmas, gammas, params)
             i, j = self.cv_results_["best_index"]
             sigma, gamma = float(sigmas[i]), float(gammas[j])
             for name, grid, k in (("sigma", sigmas, i), ("gamma", gammas, j)):
@@ -165,9 +170,10 @@ class KernelMoment(MomentEstimator):
         self.centers_ = q
         self.sigma_, self.gamma_ = sigma, gamma
 
-    def _cross_validate(self, q: np.ndarray, z: np.ndarray, sigmas: np.ndarray, gammas: np.ndarray) -> dict:
+    def _cross_validate(self, q: np.ndarray, z: np.ndarray, sigmas: np.ndarray, gammas: np.ndarray,
+                        params: dict) -> dict:
         n = q.shape[0]
-        folds = monte_carlo_folds(n, self.n_folds, self.n_repeats, self.seed)
+        folds = monte_carlo_folds(n, params["n_folds"], params["n_repeats"], params["seed"])
         fold_mse = np.empty((sigmas.size, gammas.size, len(folds)))
         ranks = np.empty(sigmas.size, dtype=int)
         for i, sigma in enumerate(sigmas):

@@ -32,7 +32,8 @@ class PolynomialMoment(MomentEstimator):
     """M1: ``W_hat(w) = Theta^T phi(q(w))`` with monomials ``phi`` of degree 1..``degree``.
 
     ``Theta`` minimizes ``sum_i ||z_i - Theta^T phi(q_i)||^2``: the minimum-norm
-    least-squares solution, by SVD. Inputs are scaled, never shifted (SPEC 4.1).
+    least-squares solution, by SVD. Inputs are scaled, never shifted
+    (docs/design.md, "Scale, never shift").
 
     Parameters
     ----------
@@ -52,19 +53,20 @@ class PolynomialMoment(MomentEstimator):
     coef_ : ndarray, shape (n_features, d_y)
     """
 
-    label = "M1"
-
     def __init__(self, degree: int = 5, rcond: float = 1e-10):
-        self.degree = positive_int("degree", degree)
-        self.rcond = nonnegative_float("rcond", rcond)
+        self.degree = degree
+        self.rcond = rcond
 
-    def min_samples(self, d_q: int) -> int:
-        return len(monomial_exponents(d_q, self.degree))
+    def _validated(self) -> dict:
+        return {"degree": positive_int("degree", self.degree), "rcond": nonnegative_float("rcond", self.rcond)}
 
-    def _fit(self, q: np.ndarray, z: np.ndarray) -> None:
-        self.exponents_ = monomial_exponents(q.shape[1], self.degree)
+    def _min_samples(self, d_q: int, params: dict) -> int:
+        return len(monomial_exponents(d_q, params["degree"]))
+
+    def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
+        self.exponents_ = monomial_exponents(q.shape[1], params["degree"])
         phi = polynomial_features(q, self.exponents_)
-        self.coef_, *_ = np.linalg.lstsq(phi, z, rcond=self.rcond)
+        self.coef_, *_ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_

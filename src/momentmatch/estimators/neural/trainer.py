@@ -9,25 +9,30 @@ gets zero gradients: the padded network computes exactly the unpadded function,
 and its padding stays zero under RMSProp (the gradients are masked as well, so
 that this holds by construction and not only in exact arithmetic).
 
-On a CPU, each compiled call runs on one core; a thread pool keeps every core
-busy with its own calls (measured faster than XLA's intra-op threads for these
-small matrices). On a GPU, whole buckets go to the device in one call.
+On a CPU, a thread pool keeps every core busy with its own compiled calls. After
+:func:`momentmatch.runtime.configure` (the command line and the study call it),
+each call runs on one XLA thread, which measured faster than XLA's intra-op
+threads for these small matrices. On a GPU, whole buckets go to the device in one call.
 """
 
 from __future__ import annotations
 
 import math
-import os
-import sys
 import threading
+import time
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
 from functools import partial
 from typing import Sequence
 
+import jax
+import jax.numpy as jnp
+import jax.scipy.special
 import numpy as np
+import optax
 
-from ..estimators.network import glorot_uniform, layer_widths
+from ...runtime import trainer_threads
+from .network import forward, glorot_uniform, layer_widths
+from .training import TrainingConfig, TrainingResult
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
 #: as if its rho were the next level up. Four levels bound both the padding waste
@@ -39,38 +44,13 @@ RMSPROP_DECAY = 0.9
 RMSPROP_EPSILON = 1e-8
 
 
-@dataclass(frozen=True)
-class TrainingConfig:
-    """Hyperparameters gamma = {L, n1, rho, lambda, eps} of one training, and its seed."""
-
-    L: int
-    n1: int
-    rho: float
-    lam: float
-    eps: float
-    seed: int
-
-    def widths(self, d_in: int, d_out: int) -> list[int]:
-        return layer_widths(d_in, d_out, self.L, self.n1, self.rho)
-
-
-@dataclass
-class TrainingResult:
-    """Best-validation outcome (15) of one training."""
-
-    config: TrainingConfig
-    val_mse: float
-    best_epoch: int
-    weights: list[np.ndarray]
-
-
 def padded_widths(config: TrainingConfig, d_in: int, d_out: int) -> tuple[int, ...]:
     """The shape bucket of a configuration: its widths with rho rounded up to a level."""
     level = next(level for level in RHO_LEVELS if config.rho <= level + 1e-12)
     return tuple(layer_widths(d_in, d_out, config.L, config.n1, level))
 
 
-def _embed(weights: Sequence[np.ndarray], shape: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+def embed(weights: Sequence[np.ndarray], shape: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Zero-pad weights into the bucket's shapes; return them with their 0/1 masks."""
     padded, masks = [], []
     for w, fan_in, fan_out in zip(weights, shape[:-1], shape[1:]):
@@ -90,50 +70,13 @@ def initial_weights(config: TrainingConfig, d_in: int, d_out: int) -> list[np.nd
 
 # --- the compiled core ------------------------------------------------------------
 
-#: XLA CPU settings for one computation per core: the trainer runs one compiled call
-#: per core itself, and XLA's intra-op threads only slow these small products down.
-SINGLE_THREAD_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
-
-
-def _jax():
-    if "jax" not in sys.modules and "xla_cpu_multi_thread_eigen" not in os.environ.get("XLA_FLAGS", ""):
-        # Only effective before JAX starts; a user who imported JAX first keeps their settings.
-        os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " " + SINGLE_THREAD_XLA_FLAGS).strip()
-    import jax
-    import jax.numpy as jnp
-    import optax
-
-    _enable_compilation_cache(jax)
-    return jax, jnp, optax
-
-
-def _enable_compilation_cache(jax) -> None:
-    """Keep compiled trainers on disk (each takes ~1 s to compile), unless the user chose.
-
-    ``MOMENTMATCH_CACHE_DIR`` names the folder (empty: no cache); the default is
-    ``~/.cache/momentmatch/jax``. A cache the user configured in JAX is left alone.
-    """
-    if jax.config.jax_compilation_cache_dir is not None:
-        return
-    folder = os.environ.get("MOMENTMATCH_CACHE_DIR", os.path.join(os.path.expanduser("~"), ".cache", "momentmatch", "jax"))
-    if folder:
-        jax.config.update("jax_compilation_cache_dir", folder)
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-
-
 def network_forward(weights, x, activation: str):
-    """JAX forward pass of (11)-(12), no biases: hidden ``phi(Xi h)``, linear output."""
-    jax, jnp, _ = _jax()
-    phi = {"gelu": partial(jax.nn.gelu, approximate=False), "tanh": jnp.tanh}[activation]
-    h = x
-    for w in weights[:-1]:
-        h = phi(h @ w.T)
-    return h @ weights[-1].T
+    """JAX forward pass of (11)-(12): :func:`~.network.forward` traced with ``jax.numpy``."""
+    return forward(weights, x, activation, jnp, jax.scipy.special)
 
 
 def _train_one(w0, masks, lam, eps, key, x_tr, y_tr, x_val, y_val, *, activation, n_epochs, batch_size):
     """Train one (padded) network; returns its best-validation weights, MSE and epoch."""
-    jax, jnp, optax = _jax()
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
     pad = n_batches * batch_size - n_train
@@ -174,21 +117,29 @@ _COMPILED: dict = {}
 _COMPILE_LOCK = threading.Lock()
 
 
-def _compiled(key, example_args, activation, n_epochs, batch_size):
+def compilation_summary() -> tuple[int, float]:
+    """Programs compiled in this process so far, and the seconds spent compiling them (summed over threads)."""
+    with _COMPILE_LOCK:
+        seconds = [entry[2] for entry in _COMPILED.values()]
+    return len(seconds), float(sum(seconds))
+
+
+def compiled_program(key, example_args, activation, n_epochs, batch_size):
     """The compiled batch trainer for one (bucket, batch size, data shape); built once per process."""
     with _COMPILE_LOCK:
         event = _COMPILED.get(key)
         if event is None:
-            _COMPILED[key] = event = [threading.Event(), None]
+            _COMPILED[key] = event = [threading.Event(), None, 0.0]
             owner = True
         else:
             owner = False
     if owner:
-        jax, _, _ = _jax()
+        start = time.perf_counter()
         fn = jax.jit(jax.vmap(partial(_train_one, activation=activation, n_epochs=n_epochs, batch_size=batch_size),
                               in_axes=(0, 0, 0, 0, 0, None, None, None, None)))
         try:
             event[1] = fn.lower(*example_args).compile()
+            event[2] = time.perf_counter() - start
         except BaseException:
             with _COMPILE_LOCK:
                 del _COMPILED[key]  # let a later call try again
@@ -214,8 +165,8 @@ class BatchedTrainer:
         K_max; rounded up to whole epochs of ``ceil(n_train / batch_size)`` mini-batches.
     batch_size : int
     n_threads : int, optional
-        Concurrent compiled calls; default: the ``MOMENTMATCH_THREADS`` environment
-        variable, else the number of cores (1 on a GPU).
+        Concurrent compiled calls; default :func:`momentmatch.runtime.trainer_threads`
+        on a CPU (``MOMENTMATCH_THREADS``, else the number of cores), 1 on a GPU.
     configs_per_call : int, optional
         Largest vmap batch of one call; default 4 on a CPU, 64 on a GPU. Batches are
         padded to a power of two so that few programs get compiled.
@@ -223,14 +174,12 @@ class BatchedTrainer:
 
     def __init__(self, x_train, y_train, x_val, y_val, activation: str, max_iter: int = 5000, batch_size: int = 256,
                  n_threads: int | None = None, configs_per_call: int | None = None):
-        jax, jnp, _ = _jax()
         self.activation = activation
         self.batch_size = int(min(batch_size, len(x_train)))
         self.n_batches = -(-len(x_train) // self.batch_size)
         self.n_epochs = max(1, -(-int(max_iter) // self.n_batches))
         on_cpu = jax.default_backend() == "cpu"
-        default_threads = int(os.environ.get("MOMENTMATCH_THREADS", os.cpu_count() or 1))
-        self.n_threads = n_threads or (default_threads if on_cpu else 1)
+        self.n_threads = n_threads or (trainer_threads() if on_cpu else 1)
         self.configs_per_call = configs_per_call or (4 if on_cpu else 64)
         self.data = tuple(jnp.asarray(a, jnp.float32) for a in (x_train, y_train, x_val, y_val))
         self.d_in, self.d_out = int(np.shape(x_train)[1]), int(np.shape(y_train)[1])
@@ -253,10 +202,9 @@ class BatchedTrainer:
         return sorted(calls, key=cost, reverse=True)
 
     def _run(self, shape, members: list[TrainingConfig]):
-        jax, jnp, _ = _jax()
         size = 1 << (len(members) - 1).bit_length()  # pad to a power of two: few programs
         padded = members + [members[-1]] * (size - len(members))
-        layers = [_embed(initial_weights(c, self.d_in, self.d_out), shape) for c in padded]
+        layers = [embed(initial_weights(c, self.d_in, self.d_out), shape) for c in padded]
         w0 = tuple(jnp.asarray(np.stack([w[0][l] for w in layers])) for l in range(len(shape) - 1))
         masks = tuple(jnp.asarray(np.stack([w[1][l] for w in layers])) for l in range(len(shape) - 1))
         lam = jnp.asarray([c.lam for c in padded], jnp.float32)
@@ -264,7 +212,7 @@ class BatchedTrainer:
         keys = jnp.stack([jax.random.PRNGKey(c.seed) for c in padded])
         args = (w0, masks, lam, eps, keys, *self.data)
         key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
-        best_w, best_val, best_epoch = _compiled(key, args, self.activation, self.n_epochs, self.batch_size)(*args)
+        best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.n_epochs, self.batch_size)(*args)
         best_w = [np.asarray(w) for w in best_w]
         best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)
         results = []

@@ -1,6 +1,7 @@
 """GLIS-r: surrogate-based global optimization (Previtali 2024, Ch 5), reconstructed.
 
-No public code of GLIS-r exists; this follows SPEC section 3. Bemporad's GLIS is
+No public code of GLIS-r exists; docs/design.md ("GLIS-r") gives the reconstruction
+and its two additions beyond the source. Bemporad's GLIS is
 the ancestor (radial-basis surrogate plus inverse-distance exploration); GLIS-r
 adds the min-max rescaling of both terms and the cycle of exploitation weights.
 
@@ -27,10 +28,9 @@ from typing import Optional, Sequence
 
 import numpy as np
 from scipy.optimize import differential_evolution
-from scipy.stats import qmc
 
-from .._checks import as_float_array, positive_int
 from ..errors import ValidationError
+from .box import SearchBox, check_budget, latin_hypercube
 
 DELTA_CYCLE = (0.95, 0.7, 0.35, 0.0)
 
@@ -39,11 +39,6 @@ _SHAPE_GRID = np.logspace(-1.0, 1.5, 26)
 
 #: Size of the random reference set over which fbar and zbar are min-max rescaled.
 _REFERENCE_POINTS = 2000
-
-
-def latin_hypercube(dimension: int, n: int, rng: np.random.Generator) -> np.ndarray:
-    """``n`` points of a Latin hypercube design in [-1, 1]^dimension."""
-    return 2.0 * qmc.LatinHypercube(d=dimension, seed=rng).random(n) - 1.0
 
 
 def plog(f: np.ndarray) -> np.ndarray:
@@ -94,36 +89,6 @@ class RBFSurrogate:
         return self.offset + self.spread * (_inverse_quadratic(_distances(x, self.x), self.shape) @ self.coef)
 
 
-class SearchBox:
-    """A box with some log-scaled coordinates, mapped affinely onto [-1, 1]^n."""
-
-    def __init__(self, lower, upper, log_scale: Optional[Sequence[bool]] = None):
-        lower, upper = as_float_array("lower", lower, 1), as_float_array("upper", upper, 1)
-        if lower.shape != upper.shape or np.any(lower >= upper):
-            raise ValidationError(f"bounds: expected lower < upper of equal length, got {lower} and {upper}")
-        self.log_scale = np.zeros(lower.size, bool) if log_scale is None else np.asarray(log_scale, bool)
-        if self.log_scale.shape != lower.shape:
-            raise ValidationError(f"log_scale: expected {lower.size} flags, got {self.log_scale.size}")
-        if np.any(self.log_scale & (lower <= 0)):
-            raise ValidationError("bounds: log-scaled dimensions need positive bounds")
-        self._lo, self._hi = lower.copy(), upper.copy()
-        self._lo[self.log_scale] = np.log(lower[self.log_scale])
-        self._hi[self.log_scale] = np.log(upper[self.log_scale])
-
-    @property
-    def dimension(self) -> int:
-        return int(self._lo.size)
-
-    def to_unit(self, x: np.ndarray) -> np.ndarray:
-        x = np.array(x, dtype=float)
-        x[..., self.log_scale] = np.log(x[..., self.log_scale])
-        return 2.0 * (x - self._lo) / (self._hi - self._lo) - 1.0
-
-    def from_unit(self, u: np.ndarray) -> np.ndarray:
-        x = self._lo + (np.asarray(u, float) + 1.0) * (self._hi - self._lo) / 2.0
-        return np.where(self.log_scale, np.exp(x), x)
-
-
 class GLISr:
     """Ask/tell GLIS-r minimizer over a box.
 
@@ -153,10 +118,7 @@ class GLISr:
     def __init__(self, lower, upper, log_scale: Optional[Sequence[bool]] = None, budget: int = 100,
                  n_initial: int = 50, seed: int = 0, delta_cycle: Sequence[float] = DELTA_CYCLE):
         self.box = SearchBox(lower, upper, log_scale)
-        self.budget = positive_int("budget", budget, minimum=2)
-        self.n_initial = positive_int("n_initial", n_initial)
-        if self.n_initial >= self.budget:
-            raise ValidationError(f"n_initial: expected fewer than budget={self.budget}, got {self.n_initial}")
+        self.budget, self.n_initial = check_budget(budget, n_initial)
         self.delta_cycle = tuple(float(d) for d in delta_cycle)
         self._rng = np.random.default_rng(seed)
         self._design = list(latin_hypercube(self.box.dimension, self.n_initial, self._rng))

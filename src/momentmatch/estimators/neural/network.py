@@ -1,26 +1,45 @@
 """The bias-free feed-forward network (11)-(12) of the neural moment estimator.
 
-Pure functions on plain arrays, shared by the JAX trainer and by prediction:
-layer widths from the hyperparameters, Glorot-uniform initialization, and the
-forward pass. There are no biases anywhere (Proposition 1, C3): they are never
-created, so they cannot be trained.
+Pure functions on plain arrays: layer widths from the hyperparameters,
+Glorot-uniform initialization, and the forward pass. There are no biases
+anywhere (Proposition 1, C3): they are never created, so they cannot be trained.
+
+One activation table and one forward pass serve NumPy (prediction) and JAX
+(training): each takes the array namespace ``xp`` and the matching module of
+special functions, ``numpy`` with ``scipy.special`` or ``jax.numpy`` with
+``jax.scipy.special``. Adding an activation is one entry of :data:`ACTIVATIONS`.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from types import ModuleType
+from typing import Callable, Sequence
 
 import numpy as np
-from scipy.special import erf
+import scipy.special
 
-from ..errors import ValidationError
+from ...errors import ValidationError
 
-#: Activations that satisfy Proposition 1 (phi(0) = 0 and smooth): name -> numpy function.
-ACTIVATIONS = {
-    "gelu": lambda p: p * 0.5 * (1.0 + erf(p / math.sqrt(2.0))),  # exact p Phi(p), Table 1
-    "tanh": np.tanh,
-}
+_SQRT_HALF = math.sqrt(0.5)
+
+
+def gelu(p, xp: ModuleType = np, special: ModuleType = scipy.special):
+    """Exact GeLU ``p Phi(p) = p erfc(-p / sqrt 2) / 2`` (Table 1).
+
+    Written as ``jax.nn.gelu(approximate=False)`` writes it, so that training in
+    JAX and prediction in NumPy evaluate the same formula.
+    """
+    return 0.5 * p * special.erfc(-p * _SQRT_HALF)
+
+
+def tanh(p, xp: ModuleType = np, special: ModuleType = scipy.special):
+    """Hyperbolic tangent (Table 1)."""
+    return xp.tanh(p)
+
+
+#: Activations that satisfy Proposition 1 (phi(0) = 0 and smooth): name -> phi(p, xp, special).
+ACTIVATIONS: dict[str, Callable] = {"gelu": gelu, "tanh": tanh}
 
 #: Table 1 activations that violate Proposition 1, with the condition they break.
 _REJECTED = {
@@ -32,9 +51,9 @@ _REJECTED = {
 }
 
 
-def check_activation(activation: str) -> str:
+def check_activation(activation) -> str:
     """Return ``activation`` if it yields a valid moment, else raise citing Proposition 1."""
-    if activation in ACTIVATIONS:
+    if isinstance(activation, str) and activation in ACTIVATIONS:
         return activation
     reason = _REJECTED.get(activation, "it is not one of the supported smooth activations with phi(0) = 0")
     raise ValidationError(
@@ -62,7 +81,10 @@ def layer_widths(d_in: int, d_out: int, n_layers: int, n1: int, rho: float) -> l
 
 
 def glorot_uniform(rng: np.random.Generator, widths: Sequence[int]) -> list[np.ndarray]:
-    """Weights ``Xi_l`` of shape ``(n_l, n_{l-1})``, uniform in ``+-sqrt(6 / (n_{l-1} + n_l))``."""
+    """Weights ``Xi_l`` of shape ``(n_l, n_{l-1})``, uniform in ``+-sqrt(6 / (n_{l-1} + n_l))``.
+
+    The MATLAB default that the paper implies (docs/design.md, "Weight initialization").
+    """
     weights = []
     for fan_in, fan_out in zip(widths[:-1], widths[1:]):
         limit = math.sqrt(6.0 / (fan_in + fan_out))
@@ -70,14 +92,15 @@ def glorot_uniform(rng: np.random.Generator, widths: Sequence[int]) -> list[np.n
     return weights
 
 
-def forward(weights: Sequence[np.ndarray], x: np.ndarray, activation: str) -> np.ndarray:
+def forward(weights: Sequence, x, activation: str, xp: ModuleType = np, special: ModuleType = scipy.special):
     """The network (11): ``zeta_l = phi(Xi_l zeta_{l-1})`` for hidden layers, linear output.
 
     ``x`` has shape ``(n, n_0)``; returns ``(n, n_L)``. With no biases and
-    ``phi(0) = 0``, an input of 0 gives exactly 0.
+    ``phi(0) = 0``, an input of 0 gives exactly 0. Pass ``xp=jax.numpy`` and
+    ``special=jax.scipy.special`` to trace it in JAX.
     """
     phi = ACTIVATIONS[activation]
-    h = np.asarray(x, dtype=float)
+    h = x
     for w in weights[:-1]:
-        h = phi(h @ np.asarray(w, dtype=float).T)
-    return h @ np.asarray(weights[-1], dtype=float).T
+        h = phi(h @ w.T, xp, special)
+    return h @ weights[-1].T

@@ -1,0 +1,6 @@
+"""M3/M4: the bias-free network (network.py), its batched JAX trainer (trainer.py), the
+Gamma search (search.py) and the estimator that ties them together (estimator.py)."""
+
+from .estimator import NeuralMoment
+
+__all__ = ["NeuralMoment"]

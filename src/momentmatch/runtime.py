@@ -1,0 +1,144 @@
+"""Process-wide runtime set-up: XLA flags, thread counts and the JAX compilation cache.
+
+This is the one module that changes lasting process state, and only when
+:func:`configure` is called. Importing momentmatch or fitting an estimator
+changes nothing of the kind: a library user who never calls it keeps JAX's and
+the BLAS's defaults. The command line, the study's Dask workers and the scripts
+in ``benchmarks/`` call it. docs/design.md ("Runtime set-up") explains each setting.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Optional, Union
+
+from ._checks import positive_int
+from .errors import ValidationError
+
+#: XLA CPU flags for one computation per core: the trainer runs one compiled call per
+#: core itself, and XLA's intra-op threads only slow these small products down.
+SINGLE_THREAD_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+#: Environment variables read by :func:`configure` (and by :func:`trainer_threads`).
+THREADS_VARIABLE = "MOMENTMATCH_THREADS"
+CACHE_VARIABLE = "MOMENTMATCH_CACHE_DIR"
+
+
+def default_cache_dir() -> Path:
+    """``~/.cache/momentmatch/jax``: where the on-disk cache of compiled trainers lives by default."""
+    return Path.home() / ".cache" / "momentmatch" / "jax"
+
+
+@dataclass(frozen=True)
+class RuntimeSettings:
+    """What :func:`configure` applied."""
+
+    threads: int
+    jax_cache: Optional[str]
+    xla_flags: str
+    blas_threads: Optional[int]
+
+
+_settings: Optional[RuntimeSettings] = None
+
+
+def _env_threads() -> Optional[int]:
+    text = os.environ.get(THREADS_VARIABLE, "").strip()
+    if not text:
+        return None
+    try:
+        return positive_int(THREADS_VARIABLE, int(text))
+    except ValueError as exc:
+        raise ValidationError(f"{THREADS_VARIABLE}: expected a positive integer, got {text!r}") from exc
+
+
+def _cache_folder(jax_cache: Union[str, os.PathLike, bool, None]) -> Optional[str]:
+    if jax_cache is None:
+        if CACHE_VARIABLE in os.environ:
+            return os.environ[CACHE_VARIABLE] or None  # empty: no cache
+        return str(default_cache_dir())
+    if jax_cache is True:
+        return str(default_cache_dir())
+    if jax_cache is False:
+        return None
+    if isinstance(jax_cache, (str, os.PathLike)):
+        return os.fspath(jax_cache) or None
+    raise ValidationError(f"jax_cache: expected a folder, True, False or None, got {jax_cache!r}")
+
+
+def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, bool, None] = None,
+              blas_threads: Optional[int] = None) -> RuntimeSettings:
+    """Opt in to the runtime settings that the command line and the study workers use.
+
+    Call it before the first JAX computation: XLA reads its flags when its CPU
+    backend starts.
+
+    Parameters
+    ----------
+    threads : int, optional
+        Concurrent trainings of the neural trainer in this process (one compiled
+        call per core). Default: ``MOMENTMATCH_THREADS``, else the number of cores.
+    jax_cache : str, path, bool or None
+        Folder of JAX's persistent compilation cache. ``None`` (default):
+        ``MOMENTMATCH_CACHE_DIR`` if set (empty turns the cache off), else
+        ``~/.cache/momentmatch/jax``; ``True``: that default; ``False``: no cache.
+    blas_threads : int, optional
+        Limit the BLAS and OpenMP thread pools to this many threads
+        (threadpoolctl); default: leave them alone.
+
+    Returns
+    -------
+    RuntimeSettings
+    """
+    global _settings
+    threads = positive_int("threads", threads) if threads is not None else (_env_threads() or os.cpu_count() or 1)
+    folder = _cache_folder(jax_cache)
+    if blas_threads is not None:
+        from threadpoolctl import threadpool_limits
+
+        threadpool_limits(positive_int("blas_threads", blas_threads))
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_cpu_multi_thread_eigen" not in flags:  # a user's own choice wins
+        flags = f"{flags} {SINGLE_THREAD_XLA_FLAGS}".strip()
+        os.environ["XLA_FLAGS"] = flags
+    if folder is not None or "jax" in sys.modules:
+        import jax
+
+        if jax_cache is None and CACHE_VARIABLE not in os.environ and jax.config.jax_compilation_cache_dir:
+            folder = jax.config.jax_compilation_cache_dir  # a cache the user set in JAX is kept
+
+        jax.config.update("jax_compilation_cache_dir", folder)
+        if folder is not None:
+            # Each trainer compiles in about a second: below JAX's default threshold.
+            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    _settings = RuntimeSettings(threads, folder, flags, blas_threads)
+    return _settings
+
+
+def settings() -> Optional[RuntimeSettings]:
+    """What :func:`configure` last applied in this process, or None."""
+    return _settings
+
+
+def trainer_threads() -> int:
+    """Concurrent trainings on a CPU: :func:`configure`'s value, else ``MOMENTMATCH_THREADS``, else the cores."""
+    if _settings is not None:
+        return _settings.threads
+    return _env_threads() or os.cpu_count() or 1
+
+
+def worker_environment() -> dict[str, str]:
+    """Environment for study worker processes: one BLAS, OpenMP, XLA and trainer thread each.
+
+    One process per core is faster than threads fighting over the cores.
+    """
+    return {
+        "OMP_NUM_THREADS": "1",
+        "OPENBLAS_NUM_THREADS": "1",
+        "MKL_NUM_THREADS": "1",
+        THREADS_VARIABLE: "1",
+        "XLA_FLAGS": SINGLE_THREAD_XLA_FLAGS,
+    }
