@@ -10,17 +10,32 @@ import time
 from pathlib import Path
 from typing import Sequence
 
-from . import __version__, benchmarks
+from . import __version__, benchmarks, runtime
 from .errors import MomentMatchError, ValidationError
 from .study.config import StudyConfig, load_config, load_preset, preset_names
 from .study.executor import run_dask, run_serial
 from .study.methods import METHODS
 from .study.report import copy_figures, export_csv, print_table, summarize, write_report
 from .study.runner import TaskResult, plan
-from .study.store import ResultStore, start_over
+from .study.store import ResultStore, StudyMismatchError, start_over
 
 #: Seconds between plain progress lines when the output is not a terminal.
 PLAIN_PROGRESS_EVERY = 5.0
+
+
+class _FlagError(MomentMatchError):
+    """A library error re-worded for the command line: it names the flag."""
+
+
+def _as_flags(exc: MomentMatchError, flags: dict[str, str], hint: str = "") -> _FlagError:
+    """Name the command-line flag instead of the library parameter that a message starts with.
+
+    Library messages start with the parameter's name (``"scheduler: cannot connect"``);
+    only this module knows which flag set it.
+    """
+    field, sep, rest = str(exc).partition(": ")
+    text = f"{flags[field]}: {rest}" if sep and field in flags else str(exc)
+    return _FlagError(f"{text}{hint}")
 
 
 def _names(text: str) -> list[str]:
@@ -112,9 +127,28 @@ class _Progress:
         self.bar.update(self.task, advance=1, failed=self.failed)
 
 
+#: Study fields that a flag of `reproduce` overrides.
+_OVERRIDE_FLAGS = {"runs": "--runs", "seed": "--seed", "benchmarks": "--benchmarks", "benchmark": "--benchmarks",
+                   "methods": "--methods"}
+
+
 def _study_config(args: argparse.Namespace) -> StudyConfig:
-    base = load_config(args.config) if args.config else load_preset(args.preset or "quick")
-    return base.with_overrides(runs=args.runs, benchmarks=args.benchmarks, methods=args.methods, seed=args.seed)
+    try:
+        base = load_config(args.config) if args.config else load_preset(args.preset or "quick")
+    except ValidationError as exc:
+        raise _as_flags(exc, {"path": "--config"}) from exc
+    try:
+        return base.with_overrides(runs=args.runs, benchmarks=args.benchmarks, methods=args.methods, seed=args.seed)
+    except ValidationError as exc:
+        raise _as_flags(exc, _OVERRIDE_FLAGS) from exc
+
+
+def _open_study(folder: Path) -> ResultStore:
+    try:
+        return ResultStore.open_existing(folder)
+    except ValidationError as exc:
+        raise _as_flags(exc, {"folder": "DIR"}, hint="; run `momentmatch reproduce` first"
+                        if "holds no study" in str(exc) else "") from exc
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -123,6 +157,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValidationError(f"--workers: expected an integer >= 1, got {args.workers}")
     config = _study_config(args)
+    runtime.configure()  # XLA flags, trainer threads and the on-disk JAX cache, for this process
     out = args.out or Path("results") / config.name
     console = Console()
     if not console.is_terminal:
@@ -132,8 +167,15 @@ def _reproduce(args: argparse.Namespace) -> int:
         if backup:
             console.print(f"--new: the previous study is kept as {backup}")
     tasks = plan(config)
-    with ResultStore(out) as store:
-        store.begin_study(config.to_dict(), config.hash, [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
+    try:
+        store = ResultStore(out)
+    except ValidationError as exc:
+        raise _as_flags(exc, {"folder": "--out"}) from exc
+    with store:
+        try:
+            store.begin_study(config.to_dict(), config.hash, [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
+        except StudyMismatchError as exc:
+            raise _as_flags(exc, {"folder": "--out"}, hint=" (--new does that, keeping the old database as a backup)") from exc
         pending = set(store.pending())
         todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
         console.print(f"[bold]{config.name}[/]: {len(config.benchmarks)} benchmark(s) x {len(config.methods)} "
@@ -149,9 +191,9 @@ def _reproduce(args: argparse.Namespace) -> int:
         interrupted = False
         with _Progress(console, len(tasks), len(tasks) - len(todo)) as progress:
             def on_result(result: TaskResult) -> None:
-                store.record(result.result, result.t_test, result.y_test)
-                compute[0] += result.result.seconds
-                progress.advance(result.result.status != "ok")
+                store.record(result.record, result.y_hat, result.t_test, result.y_test)
+                compute[0] += result.record.wall_seconds or 0.0
+                progress.advance(result.record.status != "done")
 
             try:
                 if todo and args.scheduler is None and args.workers == 1:
@@ -160,6 +202,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                     run_dask(todo, on_result, scheduler=args.scheduler, workers=args.workers, on_start=on_start)
             except KeyboardInterrupt:
                 interrupted = True
+            except MomentMatchError as exc:
+                raise _as_flags(exc, {"scheduler": "--scheduler"}) from exc
         wall = time.perf_counter() - timing["start"]
         if todo and not interrupted:
             capacity = wall * timing["workers"]
@@ -184,7 +228,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _status(args: argparse.Namespace) -> int:
-    with ResultStore.open_existing(args.dir) as store:
+    with _open_study(args.dir) as store:
         counts = store.counts()
         config = store.config() or {}
         config_hash = store.meta("config_hash")
@@ -198,7 +242,7 @@ def _status(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    with ResultStore.open_existing(args.dir) as store:
+    with _open_study(args.dir) as store:
         rows = store.rows()
     export_csv(args.csv, rows)
     print(f"wrote {len(rows)} rows to {args.csv}")
@@ -206,7 +250,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    with ResultStore.open_existing(args.dir) as store:
+    with _open_study(args.dir) as store:
         out = write_report(args.dir, store)
     print(f"wrote {out / 'index.html'}")
     return 0
@@ -217,8 +261,8 @@ def _list() -> int:
     for name in benchmarks.names():
         print(f"  {name:12s} {benchmarks.get(name).description}")
     print("methods:")
-    for name, (_, _, text) in METHODS.items():
-        print(f"  {name:12s} {text}")
+    for name, method in METHODS.items():
+        print(f"  {name:12s} {method.description}")
     print("presets:")
     for name in preset_names():
         print(f"  {name:12s} {load_preset(name).description}")

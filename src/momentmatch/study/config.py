@@ -13,7 +13,7 @@ from typing import Any, Mapping, Sequence
 from .. import benchmarks
 from .._checks import positive_int
 from ..errors import ValidationError
-from .methods import build_estimator, check_method
+from .methods import get_method
 
 _KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods"}
 
@@ -43,9 +43,10 @@ class StudyConfig:
         for name, params in self.methods.items():
             if not isinstance(params, Mapping):
                 raise ValidationError(f"methods.{name}: expected a table of parameters, got {params!r}")
-            check_method(name, params)
+            method = get_method(name)
+            method.check(params)
             try:  # values of the wrong type or out of range, named by the estimator
-                build_estimator(name, params, seed=0)
+                method.build(params, seed=0).check_params()
             except ValidationError as exc:
                 raise ValidationError(f"methods.{name}.{exc}") from exc
             except (TypeError, ValueError) as exc:
@@ -132,7 +133,7 @@ def load_config(path: str | os.PathLike) -> StudyConfig:
         with open(path, "rb") as fh:
             table = tomllib.load(fh)
     except FileNotFoundError as exc:
-        raise ValidationError(f"--config: no such file {path}") from exc
+        raise ValidationError(f"path: no such study file {path}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ValidationError(f"{path}: not valid TOML: {exc}") from exc
     table.setdefault("name", os.path.splitext(os.path.basename(os.fspath(path)))[0])

@@ -12,17 +12,19 @@ import os
 from contextlib import contextmanager
 from typing import Callable, Iterator, Optional, Sequence
 
+from .. import runtime
 from ..errors import MomentMatchError
-from .runner import SINGLE_THREAD_ENV, MethodResult, Task, TaskResult, run_task
+from .runner import Task, TaskResult, run_task
 
 OnResult = Callable[[TaskResult], None]
 
 
 @contextmanager
 def _worker_environment() -> Iterator[None]:
-    """Spawned worker processes inherit these settings (the client's libraries are loaded already)."""
-    saved = {k: os.environ.get(k) for k in SINGLE_THREAD_ENV}
-    os.environ.update(SINGLE_THREAD_ENV)
+    """Spawned worker processes inherit these settings; this process's are restored on exit."""
+    settings = runtime.worker_environment()
+    saved = {k: os.environ.get(k) for k in settings}
+    os.environ.update(settings)
     try:
         yield
     finally:
@@ -40,9 +42,7 @@ def run_serial(tasks: Sequence[Task], on_result: OnResult) -> None:
 
 
 def _lost(task: Task, exc: BaseException) -> TaskResult:
-    result = MethodResult(task.benchmark, task.method, task.run, task.seed, "failed",
-                          error=f"worker: {type(exc).__name__}: {exc}")
-    return TaskResult(task, result)
+    return TaskResult(task, task.record(status="failed", error=f"worker: {type(exc).__name__}: {exc}"))
 
 
 def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str] = None,
@@ -56,18 +56,21 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
     """
     from distributed import Client, LocalCluster, as_completed
 
+    from .workers import RuntimeSetup
+
     with _worker_environment():
         if scheduler:
             cluster = None
             try:
                 client = Client(scheduler, timeout="20s")
             except (OSError, TimeoutError) as exc:
-                raise MomentMatchError(f"--scheduler: cannot connect to {scheduler}: {exc}") from exc
+                raise MomentMatchError(f"scheduler: cannot connect to {scheduler}: {exc}") from exc
         else:
             n = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
     try:
+        client.register_plugin(RuntimeSetup())
         if on_start:
             on_start(client)
         futures = {

@@ -1,47 +1,99 @@
-"""The comparison's methods M1-M4 by name, and how a study builds their estimators."""
+"""The comparison's methods M1-M4: one registry of what a study needs to know of each."""
 
 from __future__ import annotations
 
 import inspect
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 from ..errors import ValidationError
 from ..estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 
-#: Method name -> (estimator class, fixed arguments, description).
-METHODS: dict[str, tuple[type[MomentEstimator], dict[str, Any], str]] = {
-    "m1": (PolynomialMoment, {}, "M1: least squares on monomials of degree 1..5"),
-    "m2": (KernelMoment, {}, "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV"),
-    "m3": (NeuralMoment, {"activation": "gelu"}, "M3: bias-free GeLU network tuned by GLIS-r"),
-    "m4": (NeuralMoment, {"activation": "tanh"}, "M4: bias-free tanh network tuned by GLIS-r"),
-}
+
+@dataclass(frozen=True)
+class Method:
+    """A method of the comparison: how to build its estimator, and how to show it.
+
+    Attributes
+    ----------
+    name : str
+        The key in study files and on the command line, e.g. ``"m2"``.
+    label : str
+        The paper's name, shown in tables and figures, e.g. ``"M2"``.
+    description : str
+    estimator : type
+        The :class:`~momentmatch.estimators.base.MomentEstimator` subclass.
+    fixed : mapping
+        Arguments the method fixes (a study may not override them).
+    cost : int
+        Relative cost, so that a study starts its long tasks first (less idle tail).
+    colour : str
+        Colour in the figures: state-of-the-art methods red, neural ones blue (Fig. 4/5).
+    """
+
+    name: str
+    label: str
+    description: str
+    estimator: type[MomentEstimator]
+    fixed: Mapping[str, Any] = field(default_factory=dict)
+    cost: int = 1
+    colour: str = "grey"
+
+    @property
+    def parameters(self) -> set[str]:
+        """The estimator arguments a study may set."""
+        return set(inspect.signature(self.estimator.__init__).parameters) - {"self"} - set(self.fixed)
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        """Raise unless every key of ``params`` is an argument of the estimator that is not fixed."""
+        for key in params:
+            if key in self.fixed:
+                raise ValidationError(f"methods.{self.name}.{key}: fixed to {self.fixed[key]!r} by the method {self.name}")
+            if key not in self.parameters:
+                raise ValidationError(
+                    f"methods.{self.name}.{key}: not a parameter of {self.estimator.__name__}; "
+                    f"expected one of {', '.join(sorted(self.parameters))}"
+                )
+
+    def build(self, params: Mapping[str, Any], seed: int) -> MomentEstimator:
+        """A fresh estimator; ``seed`` is used unless ``params`` sets one."""
+        self.check(params)
+        kwargs = dict(params) | dict(self.fixed)
+        if "seed" in self.parameters:
+            kwargs.setdefault("seed", seed)
+        return self.estimator(**kwargs)
 
 
-def method_label(name: str) -> str:
-    """Display label, e.g. ``"M2"``."""
-    return name.upper()
+METHODS: dict[str, Method] = {m.name: m for m in (
+    Method("m1", "M1", "M1: least squares on monomials of degree 1..5", PolynomialMoment,
+           cost=1, colour="#c0392b"),
+    Method("m2", "M2", "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV", KernelMoment,
+           cost=10, colour="#e74c3c"),
+    Method("m3", "M3", "M3: bias-free GeLU network tuned by GLIS-r", NeuralMoment, {"activation": "gelu"},
+           cost=100, colour="#1f4e9c"),
+    Method("m4", "M4", "M4: bias-free tanh network tuned by GLIS-r", NeuralMoment, {"activation": "tanh"},
+           cost=100, colour="#3f7fd6"),
+)}
 
 
-def check_method(name: str, params: Mapping[str, Any]) -> None:
-    """Raise unless ``name`` is a method and ``params`` are arguments of its estimator."""
+def get_method(name: str) -> Method:
+    """The registered method ``name``.
+
+    Raises
+    ------
+    ValidationError
+        If there is none of that name.
+    """
     if name not in METHODS:
         raise ValidationError(f"methods: unknown method {name!r}; expected one of {', '.join(METHODS)}")
-    cls, fixed, _ = METHODS[name]
-    accepted = set(inspect.signature(cls.__init__).parameters) - {"self"} - set(fixed)
-    for key in params:
-        if key in fixed:
-            raise ValidationError(f"methods.{name}.{key}: fixed to {fixed[key]!r} by the method {name}")
-        if key not in accepted:
-            raise ValidationError(
-                f"methods.{name}.{key}: not a parameter of {cls.__name__}; expected one of {', '.join(sorted(accepted))}"
-            )
+    return METHODS[name]
 
 
-def build_estimator(name: str, params: Mapping[str, Any], seed: int) -> MomentEstimator:
-    """A fresh estimator for method ``name``; ``seed`` is used unless ``params`` fixes one."""
-    check_method(name, params)
-    cls, fixed, _ = METHODS[name]
-    kwargs = dict(params) | fixed
-    if "seed" in inspect.signature(cls.__init__).parameters:
-        kwargs.setdefault("seed", seed)
-    return cls(**kwargs)
+def label(name: str) -> str:
+    """Display label of a method, e.g. ``"M2"``; a name the registry lacks is shown upper-cased."""
+    return METHODS[name].label if name in METHODS else name.upper()
+
+
+def colour(name: str) -> str:
+    """Figure colour of a method (grey for a name the registry lacks)."""
+    return METHODS[name].colour if name in METHODS else "grey"

@@ -16,16 +16,9 @@ from typing import Sequence
 
 import numpy as np
 
-from .methods import method_label
-from .store import ResultStore, Row
-
-EXPORT_COLUMNS = [
-    "benchmark", "method", "run", "seed", "status", "fit", "rom_attractive", "hyperparameters",
-    "wall_seconds", "cpu_seconds", "worker", "attempts", "warnings", "error",
-]
-
-#: Fig. 4/5 colours: state-of-the-art methods red, neural ones blue.
-_COLOURS = {"m1": "#c0392b", "m2": "#e74c3c", "m3": "#1f4e9c", "m4": "#3f7fd6"}
+from . import methods as registry
+from .records import COLUMNS, TaskRecord, to_csv
+from .store import ResultStore
 
 #: Below this Fit, box plots switch to a symmetric-log axis.
 _FIT_FLOOR = -1.0
@@ -45,12 +38,12 @@ class FitSummary:
     attractive: int
 
 
-def _fits(rows: Sequence[Row], benchmark: str, method: str) -> np.ndarray:
+def _fits(rows: Sequence[TaskRecord], benchmark: str, method: str) -> np.ndarray:
     return np.array([r.fit for r in rows if r.benchmark == benchmark and r.method == method and r.status == "done"],
                     dtype=float)
 
 
-def summarize(rows: Sequence[Row], benchmarks: Sequence[str], methods: Sequence[str]) -> list[FitSummary]:
+def summarize(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]) -> list[FitSummary]:
     """One :class:`FitSummary` per (benchmark, method), in the study's order."""
     out = []
     for bench in benchmarks:
@@ -94,30 +87,19 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
         table.add_column(column, justify="left" if column in ("benchmark", "method") else "right")
     best = _best(summaries)
     for s in summaries:
-        table.add_row(s.benchmark, method_label(s.method), _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
+        table.add_row(s.benchmark, registry.label(s.method), _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
                       str(s.done), str(s.failed), f"{s.attractive}/{s.done}",
                       style="bold" if s.median == best.get(s.benchmark) else None)
     console.print(table)
 
 
-def export_csv(path: str | os.PathLike, rows: Sequence[Row]) -> None:
-    """One row per (benchmark, method, run); a failed run has its error and no Fit."""
-    import json
-
+def export_csv(path: str | os.PathLike, rows: Sequence[TaskRecord]) -> None:
+    """One row per (benchmark, method, run), one column per record field; a failed run has its error and no Fit."""
     tmp = Path(f"{path}.tmp")
     with open(tmp, "w", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=EXPORT_COLUMNS)
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
         writer.writeheader()
-        for r in rows:
-            writer.writerow({
-                "benchmark": r.benchmark, "method": r.method, "run": r.run, "seed": r.seed, "status": r.status,
-                "fit": "" if r.fit is None else repr(r.fit),
-                "rom_attractive": "" if r.rom_attractive is None else str(r.rom_attractive).lower(),
-                "hyperparameters": json.dumps(r.hyperparameters, sort_keys=True),
-                "wall_seconds": "" if r.wall_seconds is None else f"{r.wall_seconds:.3f}",
-                "cpu_seconds": "" if r.cpu_seconds is None else f"{r.cpu_seconds:.3f}",
-                "worker": r.worker or "", "attempts": r.attempts, "warnings": r.warnings or "", "error": r.error or "",
-            })
+        writer.writerows(to_csv(r) for r in rows)
     os.replace(tmp, path)  # atomic: a reader never sees a half-written file
 
 
@@ -130,7 +112,7 @@ def _pyplot():
     return plt
 
 
-def plot_boxplots(paths: Sequence[Path], rows: Sequence[Row], benchmarks: Sequence[str], methods: Sequence[str]) -> None:
+def plot_boxplots(paths: Sequence[Path], rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]) -> None:
     """Fig. 4 style: per benchmark, one box of Fits per method, side by side, the median written on it.
 
     A benchmark whose Fits fall below -1 (S1 as printed extrapolates) gets a
@@ -142,9 +124,9 @@ def plot_boxplots(paths: Sequence[Path], rows: Sequence[Row], benchmarks: Sequen
         fits = [_fits(rows, bench, m) for m in methods]
         boxes = ax.boxplot([f if f.size else np.array([np.nan]) for f in fits], patch_artist=True, widths=0.6,
                            medianprops={"color": "black"})
-        ax.set_xticks(range(1, len(methods) + 1), [method_label(m) for m in methods])
+        ax.set_xticks(range(1, len(methods) + 1), [registry.label(m) for m in methods])
         for patch, method in zip(boxes["boxes"], methods):
-            patch.set_facecolor(_COLOURS.get(method, "grey"))
+            patch.set_facecolor(registry.colour(method))
             patch.set_alpha(0.55)
         finite = np.concatenate([f for f in fits if f.size] or [np.array([0.0])])
         if finite.min() < _FIT_FLOOR:
@@ -169,7 +151,7 @@ def plot_boxplots(paths: Sequence[Path], rows: Sequence[Row], benchmarks: Sequen
     plt.close(fig)
 
 
-def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequence[Row], benchmarks: Sequence[str],
+def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequence[str],
                         methods: Sequence[str]) -> None:
     """Fig. 5 style: true output dashed, the median-Fit model solid, the min-max band shaded."""
     plt = _pyplot()
@@ -179,7 +161,7 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
         truth = store.truth(bench)
         for j, method in enumerate(methods):
             ax = axes[i][j]
-            ax.set_title(f"{bench} - {method_label(method)}", fontsize=9)
+            ax.set_title(f"{bench} - {registry.label(method)}", fontsize=9)
             if truth is None:
                 ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
                 continue
@@ -187,7 +169,7 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
             done = [r for r in rows if r.benchmark == bench and r.method == method and r.status == "done"]
             outputs = [(r, store.output(bench, method, r.run)) for r in done]
             outputs = [(r, o) for r, o in outputs if o is not None]
-            colour = _COLOURS.get(method, "grey")
+            colour = registry.colour(method)
             median_out = None
             if outputs:
                 stack = np.array([o for _, o in outputs])
@@ -219,7 +201,7 @@ def _markdown_table(summaries: Sequence[FitSummary]) -> str:
         median = _fmt(s.median)
         if s.median == best.get(s.benchmark):
             median = f"**{median}**"
-        lines.append(f"| {s.benchmark} | {method_label(s.method)} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
+        lines.append(f"| {s.benchmark} | {registry.label(s.method)} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
                      f"| {s.done} | {s.failed} | {s.attractive}/{s.done} |")
     return "\n".join(lines) + "\n"
 
@@ -234,7 +216,7 @@ def _write_table_csv(path: Path, summaries: Sequence[FitSummary]) -> None:
                              s.attractive, str(s.median == best.get(s.benchmark)).lower()])
 
 
-def _attractivity(rows: Sequence[Row], benchmarks: Sequence[str]) -> list[tuple[str, int, int]]:
+def _attractivity(rows: Sequence[TaskRecord], benchmarks: Sequence[str]) -> list[tuple[str, int, int]]:
     out = []
     for bench in benchmarks:
         checked = [r for r in rows if r.benchmark == bench and r.rom_attractive is not None]
@@ -267,14 +249,14 @@ def write_report(folder: str | os.PathLike, store: ResultStore) -> Path:
     return out
 
 
-def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequence[Row]) -> str:
+def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequence[TaskRecord]) -> str:
     best = _best(summaries)
     esc = html.escape
     body = []
     for s in summaries:
         cell = _fmt(s.median)
         cell = f"<b>{cell}</b>" if s.median == best.get(s.benchmark) else cell
-        body.append(f"<tr><td>{esc(s.benchmark)}</td><td>{method_label(s.method)}</td><td>{cell}</td>"
+        body.append(f"<tr><td>{esc(s.benchmark)}</td><td>{registry.label(s.method)}</td><td>{cell}</td>"
                     f"<td>{_fmt(s.minimum)}</td><td>{_fmt(s.maximum)}</td><td>{s.done}</td><td>{s.failed}</td>"
                     f"<td>{s.attractive}/{s.done}</td></tr>")
     attract_items = "".join(f"<li>{esc(b)}: {a}/{n} runs attractive</li>" for b, a, n in attract)

@@ -2,7 +2,7 @@
 
 A task simulates its run (x0 and noise from the run's seed, so every method of a
 run sees the same data), fits the method, and scores the reduced model. It never
-raises for a failure inside the run: the failure becomes the row's error text.
+raises for a failure inside the run: the failure becomes the record's error text.
 """
 
 from __future__ import annotations
@@ -18,27 +18,12 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from .. import benchmarks
-from ..data import Dataset
 from ..errors import MomentMatchError
 from ..metrics import fit_index
 from ..rom import ReducedModel
-from ..simulate import simulate
-from ..tuning.trainer import SINGLE_THREAD_XLA_FLAGS
 from .config import StudyConfig
-from .methods import build_estimator
-
-#: Worker processes get one BLAS thread, one XLA thread and one trainer thread each:
-#: one process per core is faster than threads fighting over the cores.
-SINGLE_THREAD_ENV = {
-    "OMP_NUM_THREADS": "1",
-    "OPENBLAS_NUM_THREADS": "1",
-    "MKL_NUM_THREADS": "1",
-    "MOMENTMATCH_THREADS": "1",
-    "XLA_FLAGS": SINGLE_THREAD_XLA_FLAGS,
-}
-
-#: Relative cost of the methods, to start the long tasks first (less idle tail).
-_COST = {"m1": 1, "m2": 10, "m3": 100, "m4": 100}
+from .methods import METHODS, get_method
+from .records import TaskRecord
 
 
 def run_seed(study_seed: int, benchmark: str, run: int) -> int:
@@ -66,33 +51,18 @@ class Task:
     def key(self) -> tuple[str, str, int]:
         return (self.benchmark, self.method, self.run)
 
-
-@dataclass
-class MethodResult:
-    """The outcome of one task."""
-
-    benchmark: str
-    method: str
-    run: int
-    seed: int
-    status: str
-    fit: Optional[float] = None
-    rom_attractive: Optional[bool] = None
-    seconds: float = 0.0
-    cpu_seconds: float = 0.0
-    hyperparameters: dict = field(default_factory=dict)
-    warnings: str = ""
-    error: str = ""
-    worker: str = ""
-    y_hat: Optional[np.ndarray] = None
+    def record(self, **values) -> TaskRecord:
+        """A record of this task with the given outcome fields."""
+        return TaskRecord(self.benchmark, self.method, self.run, self.seed, **values)
 
 
 @dataclass
 class TaskResult:
-    """A task's result, with the test-window truth for the time-history figure."""
+    """A task's record, its test-window output, and the test-window truth for the figures."""
 
     task: Task
-    result: MethodResult
+    record: TaskRecord
+    y_hat: Optional[np.ndarray] = None
     t_test: Optional[np.ndarray] = None
     y_test: Optional[np.ndarray] = None
 
@@ -123,44 +93,37 @@ def _worker_name() -> str:
 def run_task(task: Task) -> TaskResult:
     """Simulate the task's run, fit its method, and score the reduced model (8) by (17)."""
     start_wall, start_cpu = time.perf_counter(), time.process_time()
-    result = MethodResult(task.benchmark, task.method, task.run, task.seed, "failed", worker=_worker_name())
+    record = task.record(status="failed", worker=_worker_name())
 
     def finish(out: TaskResult) -> TaskResult:
-        out.result.seconds = time.perf_counter() - start_wall
-        out.result.cpu_seconds = time.process_time() - start_cpu
+        out.record.wall_seconds = time.perf_counter() - start_wall
+        out.record.cpu_seconds = time.process_time() - start_cpu
+        out.record.finished_at = time.time()
         return out
 
     try:
         bench = benchmarks.get(task.benchmark)
-        rng = np.random.default_rng(task.seed)
-        x0 = bench.sample_x0(rng)
-        times = np.union1d(bench.data_times, bench.test_times)
-        trajectory = simulate(bench.system, bench.generator, times, x0, **bench.solver)
-        data = Dataset.from_trajectory(
-            trajectory.at(np.isin(times, bench.data_times)), bench.noise_variance, rng,
-            bench.generator, bench.system.strictly_proper,
-        )
-        test = trajectory.at(np.isin(times, bench.test_times))
+        data, test, _ = bench.sample_run(task.seed)
     except MomentMatchError as exc:
-        result.error = f"simulation: {_describe(exc)}"
-        return finish(TaskResult(task, result))
+        record.error = f"simulation: {_describe(exc)}"
+        return finish(TaskResult(task, record))
 
-    out = TaskResult(task, result, t_test=test.t, y_test=test.y)
+    out = TaskResult(task, record, t_test=test.t, y_test=test.y)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            estimator = build_estimator(task.method, task.params, seed=task.seed % 2**32).fit(data)
+            estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32).fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
             y_hat = rom.steady_state_output(test.omega)
-            result.fit = fit_index(test.y, y_hat)
-            result.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
+            record.fit = fit_index(test.y, y_hat)
+            record.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
         except Exception as exc:  # a study never stops for one method's failure
-            result.error = _describe(exc)
-            result.fit = None
+            record.error = _describe(exc)
+            record.fit = None
             return finish(out)
-    result.status, result.y_hat = "ok", y_hat
-    result.hyperparameters = _learned(estimator)
-    result.warnings = " | ".join(sorted({str(w.message) for w in caught}))
+    record.status, out.y_hat = "done", y_hat
+    record.hyperparameters = _learned(estimator)
+    record.warnings = " | ".join(sorted({str(w.message) for w in caught}))
     return finish(out)
 
 
@@ -172,4 +135,4 @@ def plan(config: StudyConfig) -> list[Task]:
         for method in config.methods
         for run in range(config.runs)
     ]
-    return sorted(tasks, key=lambda t: -_COST.get(t.method, 1))
+    return sorted(tasks, key=lambda t: -METHODS[t.method].cost)

@@ -3,8 +3,8 @@
 Only the client process writes, in one transaction per finished task, so a study
 that is killed keeps every finished result and never records one twice. The
 database holds the configuration and its hash, the package and dependency
-versions, one row per (benchmark, method, run), and the test-window outputs that
-the time-history figure needs.
+versions, one :class:`~.records.TaskRecord` per (benchmark, method, run), and
+the test-window outputs that the time-history figure needs.
 """
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import json
 import os
 import sqlite3
 import time
-from dataclasses import dataclass
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Iterable, Optional
@@ -21,26 +20,27 @@ from typing import Iterable, Optional
 import numpy as np
 
 from ..errors import ValidationError
+from .records import COLUMNS, STATUSES, TaskRecord, column_sql, create_table_sql, from_sql, to_sql
 
 DB_NAME = "study.sqlite"
-STATUSES = ("planned", "running", "done", "failed")
+
+#: Version of the database layout. 1: before the record had one definition (no
+#: ``schema_version`` in ``meta``); 2: the ``runs`` table derives from TaskRecord.
+SCHEMA_VERSION = 2
+
 _DEPENDENCIES = ("momentmatch", "numpy", "scipy", "jax", "jaxlib", "optax", "matplotlib", "rich", "dask", "distributed")
 
-_SCHEMA = """
+_TABLES = f"""
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);
-CREATE TABLE IF NOT EXISTS runs (
-    benchmark TEXT NOT NULL, method TEXT NOT NULL, run INTEGER NOT NULL, seed INTEGER NOT NULL,
-    status TEXT NOT NULL CHECK (status IN ('planned', 'running', 'done', 'failed')),
-    fit REAL, rom_attractive INTEGER, hyperparameters TEXT, wall_seconds REAL, cpu_seconds REAL,
-    worker TEXT, error TEXT, warnings TEXT, attempts INTEGER NOT NULL DEFAULT 0, finished_at REAL,
-    PRIMARY KEY (benchmark, method, run)
-);
+{create_table_sql("runs")};
 CREATE TABLE IF NOT EXISTS outputs (
     benchmark TEXT NOT NULL, method TEXT NOT NULL, run INTEGER NOT NULL, y_hat BLOB NOT NULL,
     PRIMARY KEY (benchmark, method, run)
 );
 CREATE TABLE IF NOT EXISTS truths (benchmark TEXT PRIMARY KEY, t BLOB NOT NULL, y BLOB NOT NULL);
 """
+
+_KEY = "benchmark = ? AND method = ? AND run = ?"
 
 
 def dependency_versions() -> dict[str, str]:
@@ -57,47 +57,64 @@ def _blob(a: np.ndarray) -> bytes:
     return np.ascontiguousarray(a, dtype="<f8").tobytes()
 
 
-def _array(b: bytes, columns: int = 1) -> np.ndarray:
-    return np.frombuffer(b, dtype="<f8").reshape(-1, columns) if columns > 1 else np.frombuffer(b, dtype="<f8")
+def _array(b: bytes) -> np.ndarray:
+    return np.frombuffer(b, dtype="<f8")
 
 
-@dataclass
-class Row:
-    """One (benchmark, method, run) as stored."""
-
-    benchmark: str
-    method: str
-    run: int
-    seed: int
-    status: str
-    fit: Optional[float]
-    rom_attractive: Optional[bool]
-    hyperparameters: dict
-    wall_seconds: Optional[float]
-    cpu_seconds: Optional[float]
-    worker: Optional[str]
-    error: Optional[str]
-    warnings: Optional[str]
-    attempts: int
+class StudyMismatchError(ValidationError):
+    """The folder holds a study with another configuration."""
 
 
 class ResultStore:
-    """SQLite store of a study in ``folder/study.sqlite`` (WAL mode)."""
+    """SQLite store of a study in ``folder/study.sqlite`` (WAL mode).
+
+    A database of an older layout is migrated when that only adds columns;
+    anything else (a newer layout, columns this version does not know) is refused.
+    """
 
     def __init__(self, folder: str | os.PathLike):
         self.folder = Path(folder)
         self.path = self.folder / DB_NAME
         self.folder.mkdir(parents=True, exist_ok=True)
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=NORMAL")
-        self._db.executescript(_SCHEMA)
+        try:
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=NORMAL")
+            self._check_schema()
+            self._db.executescript(_TABLES)
+            self._set("schema_version", str(SCHEMA_VERSION))
+        except BaseException:
+            self._db.close()
+            raise
+
+    def _check_schema(self) -> None:
+        """Migrate or refuse an existing database whose layout is not this version's."""
+        tables = {row[0] for row in self._db.execute("SELECT name FROM sqlite_master WHERE type = 'table'")}
+        if "runs" not in tables:
+            return
+        stored = None
+        if "meta" in tables:
+            row = self._db.execute("SELECT value FROM meta WHERE key = 'schema_version'").fetchone()
+            stored = int(row[0]) if row else 1
+        columns = [row[1] for row in self._db.execute("PRAGMA table_info(runs)")]
+        unknown = sorted(set(columns) - set(COLUMNS))
+        if (stored or 1) > SCHEMA_VERSION or unknown:
+            raise ValidationError(
+                f"folder: {self.path} was written by another momentmatch version (schema {stored or 1}"
+                f"{', columns ' + ', '.join(unknown) if unknown else ''}); this version reads schema "
+                f"{SCHEMA_VERSION}. Open it with the version that wrote it, or start the study in a new folder"
+            )
+        with self._db:
+            self._db.execute("BEGIN IMMEDIATE")
+            for name in COLUMNS:
+                if name not in columns:
+                    self._db.execute(f"ALTER TABLE runs ADD COLUMN {column_sql(name).replace(' NOT NULL', '')}")
 
     @classmethod
     def open_existing(cls, folder: str | os.PathLike) -> "ResultStore":
         """Open the store of a folder that must already hold one."""
         if not (Path(folder) / DB_NAME).exists():
-            raise ValidationError(f"DIR: {folder} holds no study ({DB_NAME} not found); run `momentmatch reproduce` first")
+            raise ValidationError(f"folder: {folder} holds no study ({DB_NAME} not found)")
         return cls(folder)
 
     def close(self) -> None:
@@ -119,12 +136,18 @@ class ResultStore:
         return None if text is None else json.loads(text)
 
     def begin_study(self, config: dict, config_hash: str, plan: Iterable[tuple[str, str, int, int]]) -> None:
-        """Record the study (or check it is the stored one) and add its planned rows."""
+        """Record the study (or check it is the stored one) and add its planned rows.
+
+        Raises
+        ------
+        StudyMismatchError
+            If the folder holds a study with another configuration.
+        """
         stored = self.meta("config_hash")
         if stored is not None and stored != config_hash:
-            raise ValidationError(
-                f"{self.folder}: holds a study with another configuration (hash {stored[:12]}, this one "
-                f"{config_hash[:12]}); pass --new to start over (the old database is kept as a backup)"
+            raise StudyMismatchError(
+                f"folder: {self.folder} holds a study with another configuration (hash {stored[:12]}, this one "
+                f"{config_hash[:12]}); start_over(folder) moves it aside"
             )
         with self._db:
             self._db.execute("BEGIN IMMEDIATE")
@@ -145,7 +168,7 @@ class ResultStore:
         with self._db:
             self._set(key, value)
 
-    # --- rows -----------------------------------------------------------------------
+    # --- records ------------------------------------------------------------------
     def pending(self) -> list[tuple[str, str, int, int]]:
         """Rows still to run: planned, failed (retried), and running ones a killed study left."""
         return self._db.execute(
@@ -154,41 +177,30 @@ class ResultStore:
 
     def mark_running(self, keys: Iterable[tuple[str, str, int]]) -> None:
         with self._db:
-            self._db.executemany(
-                "UPDATE runs SET status = 'running', attempts = attempts + 1 WHERE benchmark = ? AND method = ? AND run = ?",
-                list(keys),
-            )
+            self._db.executemany(f"UPDATE runs SET status = 'running', attempts = attempts + 1 WHERE {_KEY}",
+                                 list(keys))
 
-    def record(self, result, t_test: Optional[np.ndarray], y_test: Optional[np.ndarray]) -> None:
-        """Store one finished task (a MethodResult) in a single transaction."""
+    def record(self, record: TaskRecord, y_hat: Optional[np.ndarray] = None, t_test: Optional[np.ndarray] = None,
+               y_test: Optional[np.ndarray] = None) -> None:
+        """Store one finished task in a single transaction (its attempts count stays the store's)."""
+        if record.status not in STATUSES:
+            raise ValidationError(f"status: expected one of {', '.join(STATUSES)}, got {record.status!r}")
+        values = dict(zip(COLUMNS, to_sql(record)))
+        updated = [c for c in COLUMNS if c not in ("benchmark", "method", "run", "attempts")]
         with self._db:
             self._db.execute(
-                "UPDATE runs SET status = ?, fit = ?, rom_attractive = ?, hyperparameters = ?, wall_seconds = ?, "
-                "cpu_seconds = ?, worker = ?, error = ?, warnings = ?, finished_at = ? "
-                "WHERE benchmark = ? AND method = ? AND run = ?",
-                ("done" if result.status == "ok" else "failed", result.fit,
-                 None if result.rom_attractive is None else int(result.rom_attractive),
-                 json.dumps(result.hyperparameters, sort_keys=True), result.seconds, result.cpu_seconds,
-                 result.worker, result.error or None, result.warnings or None, time.time(),
-                 result.benchmark, result.method, result.run),
+                f"UPDATE runs SET {', '.join(f'{c} = ?' for c in updated)} WHERE {_KEY}",
+                [values[c] for c in updated] + list(record.key),
             )
-            if result.y_hat is not None:
-                self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)",
-                                 (result.benchmark, result.method, result.run, _blob(result.y_hat[:, 0])))
+            if y_hat is not None:
+                self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)", (*record.key, _blob(y_hat[:, 0])))
             if y_test is not None:
                 self._db.execute("INSERT OR IGNORE INTO truths VALUES (?, ?, ?)",
-                                 (result.benchmark, _blob(t_test), _blob(y_test[:, 0])))
+                                 (record.benchmark, _blob(t_test), _blob(y_test[:, 0])))
 
-    def rows(self) -> list[Row]:
-        cur = self._db.execute(
-            "SELECT benchmark, method, run, seed, status, fit, rom_attractive, hyperparameters, wall_seconds, "
-            "cpu_seconds, worker, error, warnings, attempts FROM runs ORDER BY benchmark, method, run"
-        )
-        return [
-            Row(b, m, r, s, st, fit, None if att is None else bool(att), json.loads(hp) if hp else {}, wall, cpu,
-                worker, err, warn, attempts)
-            for (b, m, r, s, st, fit, att, hp, wall, cpu, worker, err, warn, attempts) in cur.fetchall()
-        ]
+    def rows(self) -> list[TaskRecord]:
+        cur = self._db.execute(f"SELECT {', '.join(COLUMNS)} FROM runs ORDER BY benchmark, method, run")
+        return [from_sql(values) for values in cur.fetchall()]
 
     def counts(self) -> dict[str, int]:
         counts = dict.fromkeys(STATUSES, 0)
@@ -198,8 +210,7 @@ class ResultStore:
                 "running": counts["running"], "pending": counts["planned"]}
 
     def output(self, benchmark: str, method: str, run: int) -> Optional[np.ndarray]:
-        row = self._db.execute("SELECT y_hat FROM outputs WHERE benchmark = ? AND method = ? AND run = ?",
-                               (benchmark, method, run)).fetchone()
+        row = self._db.execute(f"SELECT y_hat FROM outputs WHERE {_KEY}", (benchmark, method, run)).fetchone()
         return None if row is None else _array(row[0])
 
     def truth(self, benchmark: str) -> Optional[tuple[np.ndarray, np.ndarray]]:
@@ -208,7 +219,7 @@ class ResultStore:
 
 
 def start_over(folder: str | os.PathLike) -> Optional[Path]:
-    """Move an existing database aside (``--new``); returns the backup's path, if any."""
+    """Move an existing database aside; returns the backup's path, if any."""
     path = Path(folder) / DB_NAME
     if not path.exists():
         return None

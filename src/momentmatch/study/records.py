@@ -1,0 +1,114 @@
+"""The one definition of a study's record: one (benchmark, method, run).
+
+A task returns a :class:`TaskRecord`, the store keeps it in the ``runs`` table,
+and ``fits.csv`` has one column per field. The table's schema and the CSV
+columns derive from the dataclass fields below, so a field added here reaches
+all three.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field, fields
+from typing import Any, Optional
+
+#: Life cycle of a record: planned -> running -> done or failed (a failed one is retried).
+STATUSES = ("planned", "running", "done", "failed")
+
+
+def _column(sql: str, kind: str, **options) -> Any:
+    """A record field stored as SQL type ``sql``; ``kind`` says how it converts (text, int, real, bool, json)."""
+    return field(metadata={"sql": sql, "kind": kind}, **options)
+
+
+@dataclass
+class TaskRecord:
+    """The outcome of one (benchmark, method, run) of a study."""
+
+    benchmark: str = _column("TEXT NOT NULL", "text")
+    method: str = _column("TEXT NOT NULL", "text")
+    run: int = _column("INTEGER NOT NULL", "int")
+    seed: int = _column("INTEGER NOT NULL", "int")
+    status: str = _column(f"TEXT NOT NULL CHECK (status IN {STATUSES})", "text", default="planned")
+    fit: Optional[float] = _column("REAL", "real", default=None)
+    rom_attractive: Optional[bool] = _column("INTEGER", "bool", default=None)
+    hyperparameters: dict = _column("TEXT", "json", default_factory=dict)
+    wall_seconds: Optional[float] = _column("REAL", "real", default=None)
+    cpu_seconds: Optional[float] = _column("REAL", "real", default=None)
+    worker: str = _column("TEXT", "text", default="")
+    attempts: int = _column("INTEGER NOT NULL DEFAULT 0", "int", default=0)
+    warnings: str = _column("TEXT", "text", default="")
+    error: str = _column("TEXT", "text", default="")
+    finished_at: Optional[float] = _column("REAL", "real", default=None)
+
+    @property
+    def key(self) -> tuple[str, str, int]:
+        return (self.benchmark, self.method, self.run)
+
+
+#: Field names in order: the store's columns and the header of fits.csv.
+COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(TaskRecord))
+
+#: The primary key of the runs table.
+KEY_COLUMNS = ("benchmark", "method", "run")
+
+_KINDS = {f.name: f.metadata["kind"] for f in fields(TaskRecord)}
+
+
+def create_table_sql(table: str = "runs") -> str:
+    """``CREATE TABLE`` statement of the store's table of records."""
+    columns = ", ".join(f"{f.name} {f.metadata['sql']}" for f in fields(TaskRecord))
+    return f"CREATE TABLE IF NOT EXISTS {table} ({columns}, PRIMARY KEY ({', '.join(KEY_COLUMNS)}))"
+
+
+def column_sql(name: str) -> str:
+    """The SQL declaration of one column, for ``ALTER TABLE ... ADD COLUMN``."""
+    return next(f"{f.name} {f.metadata['sql']}" for f in fields(TaskRecord) if f.name == name)
+
+
+def to_sql(record: TaskRecord) -> tuple:
+    """The record's values in :data:`COLUMNS` order, as SQLite stores them."""
+    out = []
+    for name in COLUMNS:
+        value, kind = getattr(record, name), _KINDS[name]
+        if kind == "json":
+            value = json.dumps(value, sort_keys=True)
+        elif kind == "bool":
+            value = None if value is None else int(value)
+        elif kind == "text":
+            value = value or None
+        out.append(value)
+    return tuple(out)
+
+
+def from_sql(values) -> TaskRecord:
+    """A record from a row of :data:`COLUMNS` values read back from SQLite."""
+    kwargs = {}
+    for name, value in zip(COLUMNS, values):
+        kind = _KINDS[name]
+        if kind == "json":
+            value = json.loads(value) if value else {}
+        elif kind == "bool":
+            value = None if value is None else bool(value)
+        elif kind == "text":
+            value = value or ""
+        kwargs[name] = value
+    return TaskRecord(**kwargs)
+
+
+def to_csv(record: TaskRecord) -> dict[str, str]:
+    """The record as one row of fits.csv: empty cells for missing values, never NaN."""
+    row = {}
+    for name in COLUMNS:
+        value, kind = getattr(record, name), _KINDS[name]
+        if value is None:
+            row[name] = ""
+        elif kind == "json":
+            row[name] = json.dumps(value, sort_keys=True)
+        elif kind == "bool":
+            row[name] = str(value).lower()
+        elif kind == "real":
+            row[name] = repr(float(value))
+        else:
+            row[name] = str(value)
+    return row
