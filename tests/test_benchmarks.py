@@ -70,7 +70,7 @@ def test_s1_periodic_window_is_one_period_later():
 
 
 def test_f1_s1_data_and_test_arcs_do_not_overlap():
-    """SPEC F1: data in the third quadrant, test window in the second, y ranges disjoint."""
+    """docs/design.md, "F1": data in the third quadrant, test window in the second, y ranges disjoint."""
     b = mm.benchmarks.get("s1")
     times = np.union1d(b.data_times[::10], b.test_times[::100])
     traj = mm.simulate(b.system, b.generator, times, b.sample_x0(0), **b.solver)
@@ -93,3 +93,21 @@ def test_unknown_benchmark():
     with pytest.raises(mm.ValidationError, match="benchmark: unknown name 's3'; expected one of s1, s1-periodic, s2"):
         mm.benchmarks.get("s3")
     assert mm.benchmarks.names() == ["s1", "s1-periodic", "s2"]
+
+
+@pytest.mark.parametrize("name", ["s2", "s1-periodic"])
+def test_sample_run_draws_x0_then_the_noise_as_before(name):
+    """The order every study seed relies on: x0 first, then the noise, from one Generator."""
+    b = mm.benchmarks.get(name)
+    data, test, clean = b.sample_run(12345)
+    rng = np.random.default_rng(12345)
+    x0 = b.sample_x0(rng)
+    times = np.union1d(b.data_times, b.test_times)
+    trajectory = mm.simulate(b.system, b.generator, times, x0, **b.solver)
+    on_data = np.isin(times, b.data_times)
+    noise = np.sqrt(b.noise_variance) * rng.standard_normal((on_data.sum(), 1))
+    np.testing.assert_array_equal(data.z, trajectory.y[on_data] + noise)
+    np.testing.assert_array_equal(clean.y, trajectory.y[on_data])
+    np.testing.assert_array_equal(test.y, trajectory.y[np.isin(times, b.test_times)])
+    np.testing.assert_array_equal(data.t, b.data_times)
+    assert test.t.size == b.test_times.size

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
-from conftest import make_lti
+from closed_forms import make_lti
 
 
 def test_collect_data_shapes_and_q(lti):

@@ -37,7 +37,7 @@ def test_harmonic_rom_with_damping_is_attractive(lti):
 
 
 def test_f2_s2_reduced_model_is_not_attractive_and_diverges():
-    """SPEC F2: with delta2 = [7/3, 1] the manifold repels; from xi0 = 0 the ROM diverges at once."""
+    """docs/design.md, "F2": with delta2 = [7/3, 1] the manifold repels; from xi0 = 0 the ROM diverges at once."""
     b = mm.benchmarks.get("s2")
     rom = mm.ReducedModel(b.generator, lambda w: np.zeros((len(w), 1)), b.delta)
     report = rom.attractivity(700.0, seed=0)

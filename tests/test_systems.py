@@ -92,7 +92,7 @@ class TestSignalGeneratorValidation:
 
 class TestGeneratorInvariants:
     def test_s1_radius_conserved_along_simulate(self):
-        """The S1 generator keeps w1^2 + w2^2 constant (SPEC F1): radius 1.063 to 1e-6."""
+        """The S1 generator keeps w1^2 + w2^2 constant (docs/design.md, "F1"): radius 1.063 to 1e-6."""
         b = mm.benchmarks.get("s1")
         traj = mm.simulate(b.system, b.generator, np.linspace(0.0, 25.0, 2001), b.sample_x0(0), **b.solver)
         radius = np.hypot(traj.omega[:, 0], traj.omega[:, 1])
@@ -122,7 +122,7 @@ class TestGeneratorInvariants:
         assert expected == pytest.approx(15.72, abs=0.01)
 
     def test_harmonic_period(self, lti):
-        from conftest import FREQUENCY
+        from closed_forms import FREQUENCY
 
         assert lti.generator.period() == pytest.approx(2 * np.pi / FREQUENCY, rel=1e-9)
 

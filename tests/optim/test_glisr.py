@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
-from momentmatch.tuning import GLISr
-from momentmatch.tuning.glisr import idw_distance
+from momentmatch.optim import GLISr
+from momentmatch.optim.glisr import idw_distance, plog
 
 BRANIN_MIN = 0.397887
 HARTMANN3_MIN = -3.86278
@@ -127,3 +127,9 @@ def test_protocol_errors():
     opt.tell(opt.ask(), [0.0])
     with pytest.raises(mm.ValidationError, match="budget of 5 evaluations is spent"):
         opt.ask()
+
+
+def test_plog_is_monotone_and_odd():
+    f = np.array([-100.0, -1.0, 0.0, 2.0, 1e6])
+    assert np.all(np.diff(plog(f)) > 0) and plog(np.array([0.0]))[0] == 0.0
+    np.testing.assert_allclose(plog(-f), -plog(f))

@@ -10,11 +10,15 @@ from pathlib import Path
 
 import pytest
 
+from momentmatch.study.config import StudyConfig
+from momentmatch.study.executor import run_dask, run_serial
+from momentmatch.study.runner import plan
 from momentmatch.study.store import ResultStore
 
 pytestmark = pytest.mark.slow
 BIN = Path(sys.executable).parent
-TESTS = Path(__file__).parent
+TESTS = Path(__file__).parents[1]
+USER = "user_benchmark:lti"
 CONFIG = """name = "kill"
 runs = {runs}
 seed = 5
@@ -25,6 +29,18 @@ degree = 5
 n_folds = 10
 n_repeats = {repeats}
 """
+
+
+def test_dask_equals_serial():
+    """Results do not depend on where or in which order the tasks run."""
+    cfg = StudyConfig(name="t", runs=3, seed=2, benchmarks=(USER,), methods={"m1": {"degree": 3}, "m2": {"n_repeats": 1}})
+    serial, dask = {}, {}
+    run_serial(plan(cfg), lambda r: serial.__setitem__(r.task.key, r.record.fit))
+    run_dask(plan(cfg), lambda r: dask.__setitem__(r.task.key, r.record.fit), workers=2)
+    # Equal up to rounding: this process's BLAS uses every core, a worker's one thread.
+    assert serial.keys() == dask.keys() and len(serial) == 6 and all(v is not None for v in serial.values())
+    for key, fit in serial.items():
+        assert dask[key] == pytest.approx(fit, rel=1e-9, abs=1e-12)
 
 
 def _env():

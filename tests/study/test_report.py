@@ -1,4 +1,4 @@
-"""The report's index.html, opened in headless Chromium: every image must load."""
+"""The report: its summary table, and index.html opened in headless Chromium (every image must load)."""
 
 import re
 import shutil
@@ -7,6 +7,8 @@ import subprocess
 import pytest
 
 from momentmatch.cli import main
+from momentmatch.study.records import TaskRecord
+from momentmatch.study.report import summarize
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -28,3 +30,10 @@ def test_index_html_images_load_in_chromium(tmp_path):
     assert loaded, dom[:2000]
     assert loaded.group(1) == loaded.group(2) == "2"
     assert "Fit index (17)" in dom
+
+
+def test_summary_counts():
+    rows = [TaskRecord("b", "m1", k, k, "done" if k < 2 else "failed", 0.5 + k / 10 if k < 2 else None, k == 0,
+                       error="" if k < 2 else "boom") for k in range(3)]
+    (s,) = summarize(rows, ["b"], ["m1"])
+    assert (s.median, s.minimum, s.maximum, s.done, s.failed, s.attractive) == (0.55, 0.5, 0.6, 2, 1, 1)

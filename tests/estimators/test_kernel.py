@@ -1,0 +1,121 @@
+import warnings
+
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch.estimators.kernel import DEFAULT_SIGMAS, low_rank_factor, monte_carlo_folds, vanishing_gaussian_kernel
+
+
+def test_m2_fits_the_lti_moment_on_noise_free_data(lti, lti_data):
+    # Without noise the CV wants no regularization: the smallest gamma, with a warning.
+    with pytest.warns(mm.GridBoundaryWarning, match="gamma=1e-12, the lower end") as caught:
+        est = mm.KernelMoment().fit(lti_data)
+    assert caught[0].filename == __file__
+    test = mm.simulate(lti.system, lti.generator, np.linspace(50.0, 60.0, 500))
+    assert mm.fit_index(test.y, est.predict(test.omega)) >= 0.999
+    np.testing.assert_allclose(est.predict(test.omega), test.omega @ lti.moment_matrix.T, atol=1e-3)
+
+
+def test_vanishing_kernel_is_zero_at_origin_and_positive_semidefinite():
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(60, 2))
+    k = vanishing_gaussian_kernel(a, a, 0.8)
+    assert np.all(vanishing_gaussian_kernel(np.zeros((1, 2)), a, 0.8) == 0.0)
+    assert np.linalg.eigvalsh(k).min() > -1e-12
+    # It is the Gaussian kernel conditioned on 0: k0(a,b) - k0(a,0) k0(0,b).
+    sq = ((a[:, None, :] - a[None, :, :]) ** 2).sum(-1)
+    k0 = np.exp(-sq / (2 * 0.8**2))
+    k0a = np.exp(-(a**2).sum(1) / (2 * 0.8**2))
+    np.testing.assert_allclose(k, k0 - np.outer(k0a, k0a), atol=1e-14)
+
+
+def test_low_rank_factor_reproduces_the_kernel_matrix():
+    a = np.random.default_rng(1).normal(size=(200, 2))
+    k = vanishing_gaussian_kernel(a, a, 1.0)
+    factor = low_rank_factor(k)
+    assert factor.shape[1] < 200
+    np.testing.assert_allclose(factor @ factor.T, k, atol=1e-10)
+
+
+def test_m2_fast_cross_validation_equals_brute_force():
+    """The per-(sigma, fold) eigendecomposition path equals solving each fold directly."""
+    b = mm.benchmarks.get("s2")
+    data = mm.collect_data(b.system, b.generator, (400.0, 420.0), 200, noise_variance=b.noise_variance,
+                           x0=b.sample_x0(0), rng=0)
+    sigmas, gammas = np.array([0.3, 1.0, 3.0]), np.array([1e-9, 1e-6, 1e-3])
+    est = mm.KernelMoment(sigmas=sigmas, gammas=gammas, n_folds=5, n_repeats=2, seed=4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mm.GridBoundaryWarning)
+        est.fit(data)
+    q, z = data.q / est.input_scale_, np.asarray(data.z)
+    folds = monte_carlo_folds(len(q), 5, 2, 4)
+    brute = np.zeros((3, 3))
+    for i, sigma in enumerate(sigmas):
+        for j, gamma in enumerate(gammas):
+            errs = []
+            for val in folds:
+                train = np.setdiff1d(np.arange(len(q)), val)
+                k_tt = vanishing_gaussian_kernel(q[train], q[train], sigma)
+                c = np.linalg.solve(k_tt + train.size * gamma * np.eye(train.size), z[train])
+                pred = vanishing_gaussian_kernel(q[val], q[train], sigma) @ c
+                errs.append(np.mean((pred - z[val]) ** 2))
+            brute[i, j] = np.mean(errs)
+    np.testing.assert_allclose(est.cv_results_["mean_mse"], brute, rtol=1e-6)
+    i, j = est.cv_results_["best_index"]
+    assert (est.sigma_, est.gamma_) == (sigmas[i], gammas[j])
+    assert est.cv_results_["mean_mse"].shape == (3, 3) and est.cv_results_["rank"].shape == (3,)
+
+
+def test_m2_warns_on_a_grid_boundary(lti_data):
+    with pytest.warns(mm.GridBoundaryWarning, match="gamma=1e-08, the lower end of its grid"):
+        mm.KernelMoment(sigmas=[0.3, 1.0, 3.0], gammas=[1e-8, 1e-2, 1.0], n_folds=5, n_repeats=1).fit(lti_data)
+
+
+def test_m2_interior_choice_does_not_warn():
+    b = mm.benchmarks.get("s2")
+    data = mm.collect_data(b.system, b.generator, (400.0, 450.0), 600, noise_variance=b.noise_variance,
+                           x0=b.sample_x0(1), rng=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mm.GridBoundaryWarning)
+        est = mm.KernelMoment().fit(data)
+    assert est.sigma_ not in DEFAULT_SIGMAS[[0, -1]]
+
+
+def test_m2_single_values_skip_cv(lti_data):
+    est = mm.KernelMoment(sigmas=2.0, gammas=1e-6).fit(lti_data)
+    assert est.cv_results_ == {} and (est.sigma_, est.gamma_) == (2.0, 1e-6)
+
+
+def test_a_grid_set_after_construction_is_the_one_fit_uses(lti_data):
+    est = mm.KernelMoment()
+    est.sigmas = [1.0]
+    with pytest.warns(mm.GridBoundaryWarning):
+        est.fit(lti_data)
+    assert est.sigma_ == 1.0 and est.cv_results_["sigma"].tolist() == [1.0]
+    est.set_params(sigmas=[0.5], gammas=[1e-4]).fit(lti_data)
+    assert (est.sigma_, est.gamma_) == (0.5, 1e-4)
+
+
+def test_too_few_samples(lti):
+    small = mm.collect_data(lti.system, lti.generator, (30.0, 31.0), 8)
+    with pytest.raises(mm.ValidationError, match="needs at least 10"):
+        mm.KernelMoment().fit(small)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"sigmas": [-1.0]}, "sigmas: expected a non-empty grid of positive values"),
+        ({"gammas": [np.nan]}, "gammas: expected finite values"),
+        ({"n_folds": 1}, "n_folds: expected an integer >= 2"),
+        ({"n_repeats": 0}, "n_repeats: expected an integer >= 1"),
+        ({"seed": -2}, "seed: expected an integer >= 0"),
+    ],
+)
+def test_bad_hyperparameters_raise_at_fit(lti_data, kwargs, message):
+    est = mm.KernelMoment(**kwargs)
+    with pytest.raises(mm.ValidationError, match=message):
+        est.check_params()
+    with pytest.raises(mm.ValidationError, match=message):
+        est.fit(lti_data)

@@ -1,0 +1,74 @@
+import pytest
+
+import momentmatch as mm
+from momentmatch.study.config import load_config, load_preset, preset_names
+
+USER = "user_benchmark:lti"
+
+
+def test_presets():
+    assert preset_names() == ["paper", "quick"]
+    quick, paper = load_preset("quick"), load_preset("paper")
+    assert quick.runs == 5 and paper.runs == 51
+    assert quick.benchmarks == ("s1", "s1-periodic", "s2")
+    assert set(quick.methods) == set(paper.methods) == {"m1", "m2", "m3", "m4"}
+    assert paper.methods["m3"] == {} and quick.methods["m3"]["budget"] == 10
+
+
+def test_overrides():
+    cfg = load_preset("quick").with_overrides(runs=2, benchmarks=["s2"], methods=["m1"], seed=9)
+    assert (cfg.runs, cfg.benchmarks, list(cfg.methods), cfg.seed) == (2, ("s2",), ["m1"], 9)
+    assert cfg.methods["m1"] == {"degree": 5}  # the preset's parameters are kept
+    assert cfg.hash != load_preset("quick").hash
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"runs": 0}, "runs: expected an integer >= 1"),
+        ({"benchmarks": ["s9"]}, "benchmark: unknown name 's9'"),
+        ({"methods": ["m9"]}, "methods: unknown method 'm9'"),
+        ({"seed": -1}, "seed: expected an integer >= 0"),
+        ({"benchmarks": []}, "benchmarks: expected at least one"),
+    ],
+)
+def test_override_validation(change, message):
+    with pytest.raises(mm.ValidationError, match=message):
+        load_preset("quick").with_overrides(**change)
+
+
+@pytest.mark.parametrize(
+    "text, message",
+    [
+        ('runs = 2\nbenchmarks = ["s2"]\nrusn = 3\n[methods.m1]\n', r"unknown key\(s\) \['rusn'\]"),
+        ('runs = "two"\nbenchmarks = ["s2"]\n[methods.m1]\n', "runs: expected an integer >= 1, got 'two'"),
+        ('runs = 2\nbenchmarks = ["s2"]\n[methods.m1]\ndegre = 3\n', "methods.m1.degre: not a parameter of PolynomialMoment"),
+        ('runs = 2\nbenchmarks = ["s2"]\n[methods.m1]\ndegree = 0\n', "methods.m1.degree: expected an integer >= 1"),
+        ('runs = 2\nbenchmarks = ["s2"]\n[methods.m3]\nbudget = 5\nn_initial = 5\n', "methods.m3.n_initial: expected fewer than budget=5"),
+        ('runs = 2\nbenchmarks = ["s2"]\n[methods.m3]\nactivation = "relu"\n', "methods.m3.activation: fixed to 'gelu'"),
+        ('runs = 2\nbenchmarks = "s2"\n[methods.m1]\n', "benchmarks: expected a list of names"),
+        ('benchmarks = ["s2"]\n[methods.m1]\n', r"missing key\(s\) \['runs'\]"),
+        ('runs = 2\nbenchmarks = ["nomodule:x"]\n[methods.m1]\n', "cannot import module 'nomodule'"),
+        ('runs = 2\nbenchmarks = ["user_benchmark:not_a_benchmark"]\n[methods.m1]\n', "is a int, expected a momentmatch.Benchmark"),
+        ('runs = 2\nname = 3\nbenchmarks = ["s2"]\n[methods.m1]\n', "name: expected a string"),
+        ("runs = [\n", "not valid TOML"),
+    ],
+)
+def test_config_file_validation(tmp_path, text, message):
+    path = tmp_path / "study.toml"
+    path.write_text(text)
+    with pytest.raises(mm.ValidationError, match=message):
+        load_config(path)
+
+
+def test_config_file_with_a_user_benchmark(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(f'runs = 2\nseed = 3\nbenchmarks = ["{USER}"]\n[methods.m1]\ndegree = 2\n')
+    cfg = load_config(path)
+    assert cfg.name == "mine" and cfg.benchmarks == (USER,) and cfg.methods == {"m1": {"degree": 2}}
+    assert mm.benchmarks.get(USER).n_samples == 200
+
+
+def test_a_missing_config_file_names_the_parameter(tmp_path):
+    with pytest.raises(mm.ValidationError, match="path: no such study file"):
+        load_config(tmp_path / "nothing.toml")

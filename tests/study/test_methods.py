@@ -1,0 +1,29 @@
+import pytest
+
+import momentmatch as mm
+from momentmatch.study import methods
+from momentmatch.study.methods import METHODS, get_method
+
+
+def test_one_registry_holds_every_methods_metadata():
+    assert list(METHODS) == ["m1", "m2", "m3", "m4"]
+    assert [m.label for m in METHODS.values()] == ["M1", "M2", "M3", "M4"]
+    assert METHODS["m3"].cost > METHODS["m2"].cost > METHODS["m1"].cost
+    assert methods.label("m2") == "M2" and methods.colour("m3") == METHODS["m3"].colour
+    assert methods.label("mine") == "MINE" and methods.colour("mine") == "grey"
+
+
+def test_build_passes_the_run_seed_unless_params_fix_one():
+    assert get_method("m2").build({}, seed=17).seed == 17
+    assert get_method("m2").build({"seed": 3}, seed=17).seed == 3
+    m4 = get_method("m4").build({}, seed=1)
+    assert isinstance(m4, mm.NeuralMoment) and m4.activation == "tanh"
+
+
+def test_check_names_the_key():
+    with pytest.raises(mm.ValidationError, match="methods.m3.activation: fixed to 'gelu' by the method m3"):
+        get_method("m3").check({"activation": "tanh"})
+    with pytest.raises(mm.ValidationError, match="methods.m1.degre: not a parameter of PolynomialMoment"):
+        get_method("m1").check({"degre": 2})
+    with pytest.raises(mm.ValidationError, match="methods: unknown method 'm9'"):
+        get_method("m9")

@@ -1,0 +1,60 @@
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch.study.config import load_preset
+from momentmatch.study.methods import METHODS, Method
+from momentmatch.study.runner import Task, plan, run_seed, run_task
+
+
+def test_run_seeds_are_deterministic_and_distinct():
+    assert run_seed(0, "s2", 3) == run_seed(0, "s2", 3)
+    seeds = {run_seed(s, b, r) for s in (0, 1) for b in ("s1", "s2") for r in range(20)}
+    assert len(seeds) == 80
+    tasks = plan(load_preset("quick").with_overrides(runs=2))
+    assert len(tasks) == 3 * 4 * 2 and len({t.key for t in tasks}) == len(tasks)
+    assert [t.method for t in tasks[:12]] == ["m3", "m3", "m4", "m4"] * 3  # the long tasks first
+
+
+def _task(method, params=None, run=0, bench="s2"):
+    return Task(bench, method, run, run_seed(0, bench, run), params or {})
+
+
+def test_run_task_is_reproducible_and_every_method_sees_the_same_data():
+    m2 = _task("m2", {"n_folds": 5, "n_repeats": 1})
+    first, second = run_task(m2), run_task(m2)
+    assert first.record.status == "done" and first.record.fit == second.record.fit
+    np.testing.assert_array_equal(first.y_hat, second.y_hat)
+    assert first.record.rom_attractive is False  # F2
+    assert set(first.record.hyperparameters) == {"sigma", "gamma"}
+    assert first.y_test.shape == (10_000, 1) and first.t_test[0] == 600.0
+    assert first.record.wall_seconds > 0 and first.record.cpu_seconds > 0 and first.record.worker
+    m1 = run_task(_task("m1"))
+    np.testing.assert_array_equal(m1.y_test, first.y_test)
+    assert 0.9 < m1.record.fit <= 1.0
+    assert run_task(_task("m1", run=1)).record.fit != m1.record.fit  # another run: other x0 and noise
+
+
+def test_a_failing_method_is_a_row_with_its_message():
+    record = run_task(_task("m1", {"degree": 60})).record
+    assert record.status == "failed" and record.fit is None and "needs at least 1890" in record.error
+
+
+def test_non_finite_prediction_is_never_stored(monkeypatch):
+    class Broken(mm.PolynomialMoment):
+        def _predict(self, q):
+            return np.full((q.shape[0], 1), np.nan)
+
+    monkeypatch.setitem(METHODS, "m1", Method("m1", "M1", "always NaN", Broken))
+    record = run_task(_task("m1")).record
+    assert record.status == "failed" and record.fit is None
+    assert "ValidationError: y_hat: expected finite values" in record.error
+
+
+def test_a_failed_simulation_fails_the_task(monkeypatch):
+    def explode(self, seed):
+        raise mm.SimulationError("solver 'LSODA' failed at t=3 of 710: boom", 3.0)
+
+    monkeypatch.setattr(mm.Benchmark, "sample_run", explode)
+    record = run_task(_task("m2")).record
+    assert record.status == "failed" and record.error.startswith("simulation: SimulationError: solver 'LSODA' failed")

@@ -1,0 +1,24 @@
+import pytest
+
+from momentmatch import runtime
+from momentmatch.study.workers import RuntimeSetup
+
+pytestmark = pytest.mark.slow
+
+
+def _worker_state():
+    from threadpoolctl import threadpool_info
+
+    settings = runtime.settings()
+    return settings.threads, settings.blas_threads, {pool["num_threads"] for pool in threadpool_info()}
+
+
+def test_every_worker_is_set_up_for_one_thread():
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.register_plugin(RuntimeSetup())
+        (state,) = client.run(_worker_state).values()
+    threads, blas, pools = state
+    assert (threads, blas) == (1, 1) and pools <= {1}
