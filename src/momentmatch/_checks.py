@@ -39,8 +39,8 @@ def strictly_increasing(name: str, t: np.ndarray) -> None:
         if np.any(steps <= 0):
             i = int(np.argmax(steps <= 0))
             raise ValidationError(
-                f"{name}: expected strictly increasing times, but {name}[{i + 1}]={t[i + 1]!r} "
-                f"does not exceed {name}[{i}]={t[i]!r}"
+                f"{name}: expected strictly increasing times, but {name}[{i + 1}]={float(t[i + 1])!r} "
+                f"does not exceed {name}[{i}]={float(t[i])!r}"
             )
 
 
