@@ -14,6 +14,7 @@ the ratios a/c and b/c, and the achieved GFLOP/s of the trainer on the widest
 configuration against a measured float32 GEMM peak (numpy 2048 x 2048 matmul).
 
     python benchmarks/train_throughput.py [--repeats 3] [--iterations 5000] [--configs 24]
+                                          [--skip-torch] [--library-defaults]
 """
 
 from __future__ import annotations
@@ -129,8 +130,11 @@ def main() -> None:
     parser.add_argument("--iterations", type=int, default=5000)
     parser.add_argument("--configs", type=int, default=24)
     parser.add_argument("--skip-torch", action="store_true")
+    parser.add_argument("--library-defaults", action="store_true",
+                        help="skip momentmatch.runtime.configure(): what a library user who does not opt in gets")
     args = parser.parse_args()
-    mm.runtime.configure()
+    if not args.library_defaults:
+        mm.runtime.configure()
     split = s2_split()
     configs = lhd_configs(args.configs)
     print(f"{args.configs} LHD configurations from Gamma, {args.iterations} iterations each, "
