@@ -2,6 +2,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+import momentmatch as mm
+
 from momentmatch.estimators.neural import trainer as T
 from momentmatch.estimators.neural.network import forward
 from momentmatch.estimators.neural.trainer import BatchedTrainer
@@ -43,7 +45,7 @@ def test_padding_stays_zero_and_padded_training_equals_exact_shapes(monkeypatch)
 
         def call(*a):
             out = fn(*a)
-            seen["best_w"], seen["masks"] = [np.asarray(w) for w in out[0]], [np.asarray(m) for m in a[1]]
+            seen["best_w"], seen["masks"] = [np.asarray(w) for w in out[2]], [np.asarray(m) for m in a[6]]
             return out
 
         return call
@@ -92,3 +94,66 @@ def test_early_stopping_returns_the_best_validation_epoch():
     x_val = data[2]
     val = np.mean(np.sum((forward(full.weights, x_val, "tanh") - data[3]) ** 2, axis=1))
     assert val == pytest.approx(full.val_mse, rel=1e-4)
+
+
+RESUME_CONFIGS = [TrainingConfig(3, 20, rho, lam, eps, seed=s)
+                  for s, (rho, lam, eps) in enumerate([(0.5, 1e-4, 1e-2), (0.6, 1e-3, 3e-3), (0.9, 1e-5, 1e-3)])]
+
+
+def _assert_states_equal(a, b, rtol=0.0):
+    assert (a.config, a.epoch, a.best_epoch) == (b.config, b.epoch, b.best_epoch)
+    if rtol == 0.0:
+        assert a.best_val == b.best_val
+    else:
+        assert a.best_val == pytest.approx(b.best_val, rel=rtol)
+    for name in ("weights", "nu", "best_weights"):
+        for x, y in zip(getattr(a, name), getattr(b, name)):
+            if rtol == 0.0:
+                np.testing.assert_array_equal(x, y, err_msg=name)
+            else:
+                np.testing.assert_allclose(x, y, rtol=rtol, atol=1e-7, err_msg=name)
+
+
+def test_resumed_training_equals_uninterrupted_bitwise():
+    """Stopped after 7 and after 12 epochs, in calls of the same composition: the same bits."""
+    trainer = BatchedTrainer(*split(), "gelu", max_iter=60, batch_size=64, n_threads=1, configs_per_call=4)
+    assert trainer.n_epochs == 20
+    uninterrupted = trainer.advance(trainer.start(RESUME_CONFIGS), 20)
+    stopped = trainer.advance(trainer.start(RESUME_CONFIGS), 7)
+    assert [s.epoch for s in stopped] == [7, 7, 7]
+    resumed = trainer.advance(trainer.advance(stopped, 5), 8)
+    for a, b in zip(resumed, uninterrupted):
+        _assert_states_equal(a, b)
+    assert [r.val_mse for r in trainer.train(RESUME_CONFIGS)] == [trainer.result(s).val_mse for s in uninterrupted]
+
+
+def test_resumed_in_calls_of_another_size_equals_uninterrupted():
+    """Resumed one configuration per call on one thread: equal to 1e-6 relative."""
+    data = split()
+    batched = BatchedTrainer(*data, "tanh", max_iter=60, batch_size=64, n_threads=2, configs_per_call=4)
+    single = BatchedTrainer(*data, "tanh", max_iter=60, batch_size=64, n_threads=1, configs_per_call=1)
+    uninterrupted = batched.advance(batched.start(RESUME_CONFIGS), 20)
+    resumed = single.advance(batched.advance(batched.start(RESUME_CONFIGS), 9), 11)
+    for a, b in zip(resumed, uninterrupted):
+        _assert_states_equal(a, b, rtol=1e-6)
+
+
+def test_iterations_count_whole_epochs():
+    trainer = BatchedTrainer(*split(), "tanh", max_iter=33, batch_size=64)  # 160 samples: 3 mini-batches an epoch
+    assert (trainer.n_batches, trainer.n_epochs, trainer.iterations) == (3, 11, 33)
+    states = trainer.advance(trainer.start(RESUME_CONFIGS[:1]), 4)
+    assert trainer.result(states[0]).iterations == 12
+    assert trainer.train(RESUME_CONFIGS[:1])[0].iterations == 33
+
+
+def test_advance_refuses_what_cannot_continue():
+    data = split()
+    trainer = BatchedTrainer(*data, "tanh", max_iter=60, batch_size=64)
+    states = trainer.advance(trainer.start(RESUME_CONFIGS[:1]), 15)
+    with pytest.raises(mm.ValidationError, match=r"epochs: 6 more from epoch 15 would pass K_max \(20 epochs\)"):
+        trainer.advance(states, 6)
+    with pytest.raises(mm.ValidationError, match="epochs: expected an integer >= 1"):
+        trainer.advance(states, 0)
+    other = BatchedTrainer(*data, "tanh", max_iter=120, batch_size=64)
+    with pytest.raises(mm.ValidationError, match="states: started for 20 epochs, this trainer runs 40"):
+        other.advance(states, 1)

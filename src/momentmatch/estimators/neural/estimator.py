@@ -64,7 +64,8 @@ class NeuralMoment(MomentEstimator):
     val_mse_ : float
         Its validation MSE J''(gamma*).
     trials_ : list of dict
-        One per training: L, n1, rho, lam, eps, val_mse, best_epoch.
+        One per training: L, n1, rho, lam, eps, val_mse, best_epoch, and iterations
+        (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
         The trained weight matrices Xi_1..Xi_L.
     """
@@ -148,7 +149,7 @@ class NeuralMoment(MomentEstimator):
         self.iterations_ = trainer.iterations
         self.trials_ = [
             {"L": r.config.L, "n1": r.config.n1, "rho": r.config.rho, "lam": r.config.lam, "eps": r.config.eps,
-             "val_mse": r.val_mse, "best_epoch": r.best_epoch}
+             "val_mse": r.val_mse, "best_epoch": r.best_epoch, "iterations": r.iterations}
             for r in results
         ]
         best = min(results, key=lambda r: r.val_mse)

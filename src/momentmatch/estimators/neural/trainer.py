@@ -30,9 +30,11 @@ import jax.scipy.special
 import numpy as np
 import optax
 
+from ..._checks import positive_int
+from ...errors import ValidationError
 from ...runtime import trainer_threads
 from .network import forward, glorot_uniform, layer_widths
-from .training import TrainingConfig, TrainingResult
+from .training import TrainingConfig, TrainingResult, TrainingState
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
 #: as if its rho were the next level up. Four levels bound both the padding waste
@@ -75,13 +77,20 @@ def network_forward(weights, x, activation: str):
     return forward(weights, x, activation, jnp, jax.scipy.special)
 
 
-def _train_one(w0, masks, lam, eps, key, x_tr, y_tr, x_val, y_val, *, activation, n_epochs, batch_size):
-    """Train one (padded) network; returns its best-validation weights, MSE and epoch."""
+def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, key, count, x_tr, y_tr, x_val, y_val, *,
+                 activation, n_epochs, batch_size):
+    """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
+
+    Epoch ``e`` shuffles with the ``e``-th of ``n_epochs`` keys split from ``key``, so
+    a training stopped and continued later draws what it would have drawn without a stop.
+    """
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
     pad = n_batches * batch_size - n_train
     sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
-    optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, eps_in_sqrt=False)
+    optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
+    state = jax.tree.unflatten(jax.tree.structure(optimizer.init(w)), list(nu))
+    epoch_keys = jax.random.split(key, n_epochs)
 
     def loss(w, xb, yb, wb):
         err = jnp.sum((network_forward(w, xb, activation) - yb) ** 2, axis=1)
@@ -89,10 +98,11 @@ def _train_one(w0, masks, lam, eps, key, x_tr, y_tr, x_val, y_val, *, activation
 
     grad = jax.grad(loss)
 
-    def epoch(carry, epoch_key):
-        w, state, best_w, best_val, best_epoch, k = carry
+    def epoch(k, carry):
+        w, state, best_w, best_val, best_epoch = carry
+        e = start + k
         # Reshuffled every epoch; the last mini-batch is short, padded with weight 0.
-        order = jnp.concatenate((jax.random.permutation(epoch_key, n_train), jnp.zeros(pad, jnp.int32)))
+        order = jnp.concatenate((jax.random.permutation(epoch_keys[e], n_train), jnp.zeros(pad, jnp.int32)))
 
         def step(inner, b):
             w, state = inner
@@ -106,11 +116,10 @@ def _train_one(w0, masks, lam, eps, key, x_tr, y_tr, x_val, y_val, *, activation
         val = jnp.mean(jnp.sum((network_forward(w, x_val, activation) - y_val) ** 2, axis=1))
         better = val < best_val  # NaN (a diverged training) is never better
         best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
-        return (w, state, best_w, jnp.where(better, val, best_val), jnp.where(better, k + 1, best_epoch), k + 1), None
+        return w, state, best_w, jnp.where(better, val, best_val), jnp.where(better, e + 1, best_epoch)
 
-    init = (w0, optimizer.init(w0), w0, jnp.asarray(jnp.inf, jnp.float32), jnp.asarray(0, jnp.int32), jnp.asarray(0, jnp.int32))
-    (_, _, best_w, best_val, best_epoch, _), _ = jax.lax.scan(epoch, init, jax.random.split(key, n_epochs))
-    return best_w, best_val, best_epoch
+    w, state, best_w, best_val, best_epoch = jax.lax.fori_loop(0, count, epoch, (w, state, best_w, best_val, best_epoch))
+    return w, tuple(jax.tree.leaves(state)), best_w, best_val, best_epoch
 
 
 _COMPILED: dict = {}
@@ -135,8 +144,8 @@ def compiled_program(key, example_args, activation, n_epochs, batch_size):
             owner = False
     if owner:
         start = time.perf_counter()
-        fn = jax.jit(jax.vmap(partial(_train_one, activation=activation, n_epochs=n_epochs, batch_size=batch_size),
-                              in_axes=(0, 0, 0, 0, 0, None, None, None, None)))
+        fn = jax.jit(jax.vmap(partial(_advance_one, activation=activation, n_epochs=n_epochs, batch_size=batch_size),
+                              in_axes=(0,) * 10 + (None,) * 5))
         try:
             event[1] = fn.lower(*example_args).compile()
             event[2] = time.perf_counter() - start
@@ -201,39 +210,45 @@ class BatchedTrainer:
         cost = lambda call: len(call[1]) * sum(a * b for a, b in zip(call[0][:-1], call[0][1:]))  # noqa: E731
         return sorted(calls, key=cost, reverse=True)
 
-    def _run(self, shape, members: list[TrainingConfig]):
-        size = 1 << (len(members) - 1).bit_length()  # pad to a power of two: few programs
-        padded = members + [members[-1]] * (size - len(members))
-        layers = [embed(initial_weights(c, self.d_in, self.d_out), shape) for c in padded]
-        w0 = tuple(jnp.asarray(np.stack([w[0][l] for w in layers])) for l in range(len(shape) - 1))
-        masks = tuple(jnp.asarray(np.stack([w[1][l] for w in layers])) for l in range(len(shape) - 1))
-        lam = jnp.asarray([c.lam for c in padded], jnp.float32)
-        eps = jnp.asarray([c.eps for c in padded], jnp.float32)
-        keys = jnp.stack([jax.random.PRNGKey(c.seed) for c in padded])
-        args = (w0, masks, lam, eps, keys, *self.data)
-        key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
-        best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.n_epochs, self.batch_size)(*args)
-        best_w = [np.asarray(w) for w in best_w]
-        best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)
-        results = []
-        for j, c in enumerate(members):
-            true = c.widths(self.d_in, self.d_out)
-            weights = [best_w[l][j, : true[l + 1], : true[l]].copy() for l in range(len(true) - 1)]
-            val = float(best_val[j])
-            results.append(TrainingResult(c, val if math.isfinite(val) else math.inf, int(best_epoch[j]), weights))
-        return results
+    def start(self, configs: Sequence[TrainingConfig]) -> list[TrainingState]:
+        """Fresh states: Glorot-uniform weights from each configuration's seed, epoch 0."""
+        states = []
+        for c in configs:
+            shape = padded_widths(c, self.d_in, self.d_out)
+            weights = tuple(embed(initial_weights(c, self.d_in, self.d_out), shape)[0])
+            states.append(TrainingState(c, shape, weights, tuple(np.zeros_like(w) for w in weights), weights,
+                                        math.inf, 0, 0, self.n_epochs))
+        return states
 
-    def train(self, configs: Sequence[TrainingConfig]) -> list[TrainingResult]:
-        """Train every configuration; results come back in the order given."""
-        configs = list(configs)
-        calls = self._calls(configs)
-        out: list[TrainingResult | None] = [None] * len(configs)
+    def advance(self, states: Sequence[TrainingState], epochs: int) -> list[TrainingState]:
+        """Run ``epochs`` more epochs of every training; the new states come back in the order given.
+
+        A state may come from another call, of another batch composition; the
+        training goes on exactly where it stopped.
+
+        Raises
+        ------
+        ValidationError
+            If ``epochs`` is not a positive integer, would run past K_max, or a state
+            was started by a trainer with another K_max (another random stream).
+        """
+        epochs = positive_int("epochs", epochs)
+        states = list(states)
+        for s in states:
+            if s.stream_epochs != self.n_epochs:
+                raise ValidationError(f"states: started for {s.stream_epochs} epochs, this trainer runs {self.n_epochs}")
+            if s.epoch + epochs > self.n_epochs:
+                raise ValidationError(
+                    f"epochs: {epochs} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)"
+                )
+        out: list[TrainingState | None] = [None] * len(states)
 
         def run(call):
             shape, idx = call
-            for i, result in zip(idx, self._run(shape, [configs[i] for i in idx])):
-                out[i] = result
+            for i, state in zip(idx, self._run(shape, [states[i] for i in idx], epochs)):
+                out[i] = state
 
+        calls = self._calls([s.config for s in states])
         if self.n_threads == 1 or len(calls) == 1:
             for call in calls:
                 run(call)
@@ -241,3 +256,41 @@ class BatchedTrainer:
             with ThreadPoolExecutor(self.n_threads) as pool:
                 list(pool.map(run, calls))
         return out  # type: ignore[return-value]
+
+    def result(self, state: TrainingState) -> TrainingResult:
+        """The best-validation outcome (15) so far, with unpadded weights."""
+        true = state.config.widths(self.d_in, self.d_out)
+        weights = [state.best_weights[l][: true[l + 1], : true[l]].copy() for l in range(len(true) - 1)]
+        val = state.best_val if math.isfinite(state.best_val) else math.inf
+        return TrainingResult(state.config, val, state.best_epoch, weights, state.epoch * self.n_batches)
+
+    def train(self, configs: Sequence[TrainingConfig]) -> list[TrainingResult]:
+        """Train every configuration for K_max iterations; results come back in the order given."""
+        return [self.result(s) for s in self.advance(self.start(configs), self.n_epochs)]
+
+    def _run(self, shape, members: list[TrainingState], epochs: int) -> list[TrainingState]:
+        size = 1 << (len(members) - 1).bit_length()  # pad to a power of two: few programs
+        padded = members + [members[-1]] * (size - len(members))
+        n_layers = len(shape) - 1
+
+        def stack(arrays):
+            return tuple(jnp.asarray(np.stack([a[l] for a in arrays])) for l in range(n_layers))
+
+        masks = [embed(initial_weights(s.config, self.d_in, self.d_out), shape)[1] for s in padded]
+        args = (
+            stack([s.weights for s in padded]), stack([s.nu for s in padded]), stack([s.best_weights for s in padded]),
+            jnp.asarray([s.best_val for s in padded], jnp.float32), jnp.asarray([s.best_epoch for s in padded], jnp.int32),
+            jnp.asarray([s.epoch for s in padded], jnp.int32), stack(masks),
+            jnp.asarray([s.config.lam for s in padded], jnp.float32), jnp.asarray([s.config.eps for s in padded], jnp.float32),
+            jnp.stack([jax.random.PRNGKey(s.config.seed) for s in padded]), jnp.asarray(epochs, jnp.int32), *self.data,
+        )
+        key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
+        w, nu, best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.n_epochs,
+                                                               self.batch_size)(*args)
+        w, nu, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, best_w))
+        best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)
+        return [
+            TrainingState(s.config, shape, tuple(a[j] for a in w), tuple(a[j] for a in nu), tuple(a[j] for a in best_w),
+                          float(best_val[j]), int(best_epoch[j]), s.epoch + epochs, self.n_epochs)
+            for j, s in enumerate(members)
+        ]
