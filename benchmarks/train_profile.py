@@ -1,23 +1,28 @@
-"""Where one training's time goes: a profile of the trainer by incremental ablation.
+"""Where one training's time goes: each part of the trainer timed as its own program.
 
 For the smallest, a median and the widest configuration of Gamma, on S2 data, one
-training (one configuration per call, one thread) is rebuilt step by step, and
-each step adds one part of the real trainer's program:
+training (one configuration, one thread, 5000 iterations = 1000 epochs of 5
+mini-batches) is split into parts. Each part runs alone inside the same two nested
+loops (epochs, then mini-batches), on the same shapes as the trainer, and carries a
+value from one iteration to the next so that XLA cannot drop or hoist it:
 
-  loop          the two nested lax.scan loops (epochs, then mini-batches), nothing inside
-  matmul        forward and backward matrix products (identity activation, plain update)
-  activation    the activation and its derivative (exact GeLU or tanh)
-  rmsprop       the RMSProp update (optax, MATLAB's constants) and the padding mask
-  gather        the per-epoch permutation and the mini-batch gathers
-  validation    the validation pass every epoch
-  best copy     keeping the best-validation weights
+  overhead      what an iteration costs whatever its size: the trainer's own program on
+                mini-batches of 8 samples (same loops, same kernels, almost no arithmetic)
+  matmul        forward and backward products of a mini-batch (autodiff's three per layer)
+  activation    the activation and its derivative on every hidden layer (exact GeLU or tanh)
+  rmsprop       the masked RMSProp update (optax, MATLAB's constants)
+  host shuffle  drawing every epoch's permutation on the host (numpy)
+  gather        the mini-batch gathers by those permutations
+  validation    the validation forward pass and MSE, every epoch
+  best copy     the best-validation weights kept every epoch (a select per weight)
 
-A part's time is the difference between the step that adds it and the one before,
-so the parts add up to the last step. That last step is the trainer's program; the
-script also times the real BatchedTrainer and prints how far the sum is from it.
-Each time is a median of --repeats runs of the compiled program.
+Every part's program also runs the loops, so the time of the bare loops (a carried
+counter) is subtracted from each. The parts are timed separately, so their sum is an
+estimate of the whole, not a tautology; the script
+prints it next to the real BatchedTrainer's time for the same training. Each time
+is a median of --repeats runs.
 
-    python benchmarks/train_profile.py [--repeats 3] [--iterations 5000]
+    python benchmarks/train_profile.py [--repeats 3] [--iterations 5000] [--activation gelu]
 """
 
 from __future__ import annotations
@@ -32,8 +37,6 @@ sys.path.insert(0, os.path.dirname(__file__))
 from _timing import median_seconds  # noqa: E402
 
 import momentmatch as mm  # noqa: E402
-
-PARTS = ("loop", "matmul", "activation", "rmsprop", "gather", "validation", "best copy")
 
 #: Smallest, median and widest configurations of Gamma (L, n1, rho).
 CONFIGS = {"smallest [2,20,1]": (2, 20, 0.1), "median [2,30,21,15,1]": (4, 30, 0.7), "widest [2,40,40,40,40,1]": (5, 40, 1.0)}
@@ -50,70 +53,103 @@ def s2_split(seed: int = 0):
     return tuple(a.astype(np.float32) for a in (q[train], data.z[train], q[val], data.z[val]))
 
 
-def build(level: int, activation: str, n_epochs: int, batch_size: int):
-    """The training program with the first ``level + 1`` parts of :data:`PARTS`."""
+def part_programs(shape, activation: str, n_epochs: int, n_batches: int, batch_size: int, n_train: int):
+    """name -> (jitted program, its inputs builder); each runs one part inside the trainer's loops."""
     import jax
     import jax.numpy as jnp
     import optax
 
+    from momentmatch.estimators.neural.network import ACTIVATIONS
     from momentmatch.estimators.neural.trainer import RMSPROP_DECAY, RMSPROP_EPSILON, network_forward
 
-    def run(w0, masks, lam, eps, key, x_tr, y_tr, x_val, y_val):
-        n_train = x_tr.shape[0]
-        n_batches = -(-n_train // batch_size)
-        pad = n_batches * batch_size - n_train
-        sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
-        optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, eps_in_sqrt=False)
-        act = activation if level >= 2 else None
+    phi = ACTIVATIONS[activation]
 
-        def forward(w, x):
-            if act is None:  # identity activation: the products alone
-                h = x
-                for wi in w[:-1]:
-                    h = h @ wi.T
-                return h @ w[-1].T
-            return network_forward(w, x, act)
+    def loops(epoch_body, step_body, carry):
+        def epoch(e, carry):
+            carry = epoch_body(e, carry)
+            return jax.lax.fori_loop(0, n_batches, lambda b, c: step_body(e, b, c), carry)
 
-        def loss(w, xb, yb, wb):
-            err = jnp.sum((forward(w, xb) - yb) ** 2, axis=1)
-            return jnp.sum(wb * err) / jnp.sum(wb) + lam * sum(jnp.sum(wi * wi) for wi in w)
+        return jax.lax.fori_loop(0, n_epochs, epoch, carry)
 
-        grad = jax.grad(loss)
-        fixed_x, fixed_y, fixed_wb = x_tr[:batch_size], y_tr[:batch_size], sample_weight[:batch_size]
+    def no_epoch(e, carry):
+        return carry
 
-        def epoch(carry, epoch_key):
-            w, state, best_w, best_val, count = carry
-            order = jnp.concatenate((jax.random.permutation(epoch_key, n_train), jnp.zeros(pad, jnp.int32)))
+    def loop(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        return loops(no_epoch, lambda e, b, c: c + 1.0, jnp.float32(0.0))
 
-            def step(inner, b):
-                w, state = inner
-                if level == 0:
-                    return (w, state), None
-                if level >= 4:
-                    idx = jax.lax.dynamic_slice(order, (b * batch_size,), (batch_size,))
-                    wb = jax.lax.dynamic_slice(sample_weight, (b * batch_size,), (batch_size,))
-                    g = grad(w, x_tr[idx], y_tr[idx], wb)
-                else:
-                    g = grad(w, fixed_x, fixed_y, fixed_wb)
-                if level >= 3:
-                    updates, state = optimizer.update(jax.tree.map(jnp.multiply, g, masks), state, w)
-                    return (optax.apply_updates(w, updates), state), None
-                return (jax.tree.map(lambda a, d: a - 1e-6 * d, w, g), state), None
+    def matmul(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        def step(e, b, w):
+            hs = [x]
+            for wi in w:
+                hs.append(hs[-1] @ wi.T)
+            delta, grads = hs[-1] - y, []
+            for l in range(len(w) - 1, -1, -1):
+                grads.append(delta.T @ hs[l])
+                if l:
+                    delta = delta @ w[l]
+            return tuple(wi - 1e-9 * g for wi, g in zip(w, grads[::-1]))
 
-            (w, state), _ = jax.lax.scan(step, (w, state), jnp.arange(n_batches))
-            if level >= 5:
-                val = jnp.mean(jnp.sum((forward(w, x_val) - y_val) ** 2, axis=1))
-                better = val < best_val
-                if level >= 6:
-                    best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
-                best_val = jnp.where(better, val, best_val)
-            return (w, state, best_w, best_val, count + 1), None
+        return loops(no_epoch, step, w)
 
-        init = (w0, optimizer.init(w0), w0, jnp.asarray(jnp.inf, jnp.float32), jnp.asarray(0, jnp.int32))
-        (w, _, best_w, best_val, count), _ = jax.lax.scan(epoch, init, jax.random.split(key, n_epochs))
-        return w, best_w, best_val, count
+    def activation_part(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        pre = tuple(jnp.full((batch_size, n), 0.1, jnp.float32) for n in shape[1:-1])
 
-    return jax.jit(run)
+        def step(e, b, pre):
+            out = []
+            for p in pre:
+                value, vjp = jax.vjp(lambda a: phi(a, jnp, jax.scipy.special), p)
+                out.append(p + 1e-9 * (value + vjp(jnp.ones_like(p))[0]))
+            return tuple(out)
+
+        return loops(no_epoch, step, pre)
+
+    def rmsprop(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        optimizer = optax.rmsprop(1e-3, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
+        masks = tuple(jnp.ones_like(wi) for wi in w)
+
+        def step(e, b, carry):
+            w, state = carry
+            updates, state = optimizer.update(jax.tree.map(jnp.multiply, w, masks), state, w)
+            return optax.apply_updates(w, updates), state
+
+        return loops(no_epoch, step, (w, optimizer.init(w)))
+
+    pad = n_batches * batch_size - n_train
+    sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
+
+    def gather(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        def epoch(e, carry):
+            order = jnp.concatenate((orders[e], jnp.zeros(pad, jnp.int32)))
+            return order, carry[1]
+
+        def step(e, b, carry):
+            order, total = carry
+            idx = jax.lax.dynamic_slice(order, (b * batch_size,), (batch_size,))
+            wb = jax.lax.dynamic_slice(sample_weight, (b * batch_size,), (batch_size,))
+            return order, total + x_tr[idx][0, 0] + y_tr[idx][0, 0] + wb[0]
+
+        return loops(epoch, step, (jnp.zeros(n_batches * batch_size, jnp.int32), jnp.float32(0.0)))
+
+    def validation(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        def epoch(e, w):
+            val = jnp.mean(jnp.sum((network_forward(w, x_val, activation) - y_val) ** 2, axis=1))
+            return tuple(wi * (1.0 + 1e-30 * val) for wi in w)
+
+        return loops(epoch, lambda e, b, c: c, w)
+
+    def best_copy(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        def epoch(e, carry):
+            w, best_w, best_val = carry
+            val = best_val * 0.999 + 1e-3 * (e % 3).astype(jnp.float32)
+            better = val < best_val
+            best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
+            return tuple(wi * 0.999 for wi in w), best_w, jnp.where(better, val, best_val)
+
+        return loops(epoch, lambda e, b, c: c, (w, w, jnp.float32(1.0)))
+
+    programs = {"loop": loop, "matmul": matmul, "activation": activation_part, "rmsprop": rmsprop, "gather": gather,
+                "validation": validation, "best copy": best_copy}
+    return {name: jax.jit(fn) for name, fn in programs.items()}
 
 
 def main() -> None:
@@ -138,23 +174,38 @@ def main() -> None:
         trainer = BatchedTrainer(*split, args.activation, max_iter=args.iterations, n_threads=1, configs_per_call=1)
         trainer.train([config])
         total, _ = median_seconds(lambda: trainer.train([config]), args.repeats)
-        w0, masks = embed(initial_weights(config, 2, 1), padded_widths(config, 2, 1))
-        inputs = (tuple(map(jnp.asarray, w0)), tuple(map(jnp.asarray, masks)), jnp.float32(config.lam),
-                  jnp.float32(config.eps), jax.random.PRNGKey(config.seed), *map(jnp.asarray, split))
-        steps = []
-        for level in range(len(PARTS)):
-            program = build(level, args.activation, trainer.n_epochs, trainer.batch_size).lower(*inputs).compile()
-            jax.block_until_ready(program(*inputs))
-            seconds, _ = median_seconds(lambda: jax.block_until_ready(program(*inputs)), args.repeats)
-            steps.append(seconds)
-        parts = np.diff([0.0, *steps])
+        shape = padded_widths(config, 2, 1)
+        w0 = tuple(jnp.asarray(w) for w in embed(initial_weights(config, 2, 1), shape)[0])
+        x_tr, y_tr, x_val, y_val = map(jnp.asarray, split)
+        (state,) = trainer.start([config])
+        shuffle, _ = median_seconds(lambda: state.shuffles(len(split[0]), trainer.n_epochs), args.repeats)
+        orders = jnp.asarray(state.shuffles(len(split[0]), trainer.n_epochs)[0])
+        inputs = (w0, x_tr[: trainer.batch_size], y_tr[: trainer.batch_size], orders, x_tr, y_tr, x_val, y_val)
+        programs = part_programs(shape, args.activation, trainer.n_epochs, trainer.n_batches, trainer.batch_size,
+                                 len(split[0]))
+        parts = []
+        for program in programs.values():
+            compiled = program.lower(*inputs).compile()
+            jax.block_until_ready(compiled(*inputs))
+            seconds, _ = median_seconds(lambda: jax.block_until_ready(compiled(*inputs)), args.repeats)
+            parts.append(seconds)
+        # Every part's program runs inside the loops: their bare cost is in "overhead".
+        timed = dict(zip(programs, parts))
+        loops = timed.pop("loop")
+        tiny = BatchedTrainer(split[0][:40], split[1][:40], split[2][:8], split[3][:8], args.activation,
+                              max_iter=args.iterations, batch_size=8, n_threads=1, configs_per_call=1)
+        tiny.train([config])
+        overhead, _ = median_seconds(lambda: tiny.train([config]), args.repeats)
+        names = ["overhead", "matmul", "activation", "rmsprop", "host shuffle", "gather", "validation", "best copy"]
+        timed = {"overhead": overhead, "host shuffle": shuffle} | {k: v - loops for k, v in timed.items()}
+        parts = [timed[name] for name in names]
         per_iteration = 1e6 / trainer.iterations
-        print(f"\n{label} (padded to {list(padded_widths(config, 2, 1))}): BatchedTrainer {total:.3f} s, "
+        print(f"\n{label} (padded to {list(shape)}): BatchedTrainer {total:.3f} s, "
               f"{total * per_iteration:.1f} us/iteration")
-        for name, seconds in zip(PARTS, parts):
-            print(f"  {name:<11s} {seconds:7.3f} s  {seconds * per_iteration:6.1f} us/it  {100 * seconds / total:5.1f}%")
-        print(f"  {'sum':<11s} {steps[-1]:7.3f} s  {steps[-1] * per_iteration:6.1f} us/it  "
-              f"{100 * steps[-1] / total:5.1f}% of the measured total")
+        for name, seconds in zip(names, parts):
+            print(f"  {name:<12s} {seconds:7.3f} s  {seconds * per_iteration:6.1f} us/it  {100 * seconds / total:5.1f}%")
+        print(f"  {'sum':<12s} {sum(parts):7.3f} s  {sum(parts) * per_iteration:6.1f} us/it  "
+              f"{100 * sum(parts) / total:5.1f}% of the measured total")
 
 
 if __name__ == "__main__":

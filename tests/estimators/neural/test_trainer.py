@@ -101,7 +101,7 @@ RESUME_CONFIGS = [TrainingConfig(3, 20, rho, lam, eps, seed=s)
 
 
 def _assert_states_equal(a, b, rtol=0.0):
-    assert (a.config, a.epoch, a.best_epoch) == (b.config, b.epoch, b.best_epoch)
+    assert (a.config, a.epoch, a.best_epoch, a.shuffle_state) == (b.config, b.epoch, b.best_epoch, b.shuffle_state)
     if rtol == 0.0:
         assert a.best_val == b.best_val
     else:
@@ -154,6 +154,15 @@ def test_advance_refuses_what_cannot_continue():
         trainer.advance(states, 6)
     with pytest.raises(mm.ValidationError, match="epochs: expected an integer >= 1"):
         trainer.advance(states, 0)
-    other = BatchedTrainer(*data, "tanh", max_iter=120, batch_size=64)
-    with pytest.raises(mm.ValidationError, match="states: started for 20 epochs, this trainer runs 40"):
-        other.advance(states, 1)
+
+
+def test_every_epoch_is_a_fresh_permutation_from_the_trainings_own_stream():
+    (state,) = BatchedTrainer(*split(), "tanh", max_iter=60, batch_size=64).start(RESUME_CONFIGS[:1])
+    orders, after = state.shuffles(160, 4)
+    assert orders.shape == (4, 160) and all(sorted(row) == list(range(160)) for row in orders)
+    assert len({tuple(row) for row in orders}) == 4
+    again, _ = state.shuffles(160, 4)
+    np.testing.assert_array_equal(orders, again)  # the state is a position, not consumed
+    assert after != state.shuffle_state
+    weights_stream = np.random.default_rng(state.config.seed).permutation(160)
+    assert not np.array_equal(orders[0], weights_stream)  # its own stream, apart from the weights' draw

@@ -34,7 +34,7 @@ from ..._checks import positive_int
 from ...errors import ValidationError
 from ...runtime import trainer_threads
 from .network import forward, glorot_uniform, layer_widths
-from .training import TrainingConfig, TrainingResult, TrainingState
+from .training import TrainingConfig, TrainingResult, TrainingState, shuffle_stream
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
 #: as if its rho were the next level up. Four levels bound both the padding waste
@@ -77,12 +77,14 @@ def network_forward(weights, x, activation: str):
     return forward(weights, x, activation, jnp, jax.scipy.special)
 
 
-def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, key, count, x_tr, y_tr, x_val, y_val, *,
-                 activation, n_epochs, batch_size):
+def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, orders, count, x_tr, y_tr, x_val, y_val,
+                 *, activation, batch_size):
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
 
-    Epoch ``e`` shuffles with the ``e``-th of ``n_epochs`` keys split from ``key``, so
-    a training stopped and continued later draws what it would have drawn without a stop.
+    ``orders[k]`` is the permutation of the training samples for the ``k``-th of
+    these epochs, drawn on the host: XLA's CPU sort made an in-graph
+    ``jax.random.permutation`` cost 180 us an epoch, about 36 us an iteration
+    (benchmarks/train_profile.py), against 14 us an epoch for numpy.
     """
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
@@ -90,7 +92,6 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, ke
     sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
     optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
     state = jax.tree.unflatten(jax.tree.structure(optimizer.init(w)), list(nu))
-    epoch_keys = jax.random.split(key, n_epochs)
 
     def loss(w, xb, yb, wb):
         err = jnp.sum((network_forward(w, xb, activation) - yb) ** 2, axis=1)
@@ -102,7 +103,7 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, ke
         w, state, best_w, best_val, best_epoch = carry
         e = start + k
         # Reshuffled every epoch; the last mini-batch is short, padded with weight 0.
-        order = jnp.concatenate((jax.random.permutation(epoch_keys[e], n_train), jnp.zeros(pad, jnp.int32)))
+        order = jnp.concatenate((orders[k], jnp.zeros(pad, jnp.int32)))
 
         def step(inner, b):
             w, state = inner
@@ -133,7 +134,7 @@ def compilation_summary() -> tuple[int, float]:
     return len(seconds), float(sum(seconds))
 
 
-def compiled_program(key, example_args, activation, n_epochs, batch_size):
+def compiled_program(key, example_args, activation, batch_size):
     """The compiled batch trainer for one (bucket, batch size, data shape); built once per process."""
     with _COMPILE_LOCK:
         event = _COMPILED.get(key)
@@ -144,7 +145,7 @@ def compiled_program(key, example_args, activation, n_epochs, batch_size):
             owner = False
     if owner:
         start = time.perf_counter()
-        fn = jax.jit(jax.vmap(partial(_advance_one, activation=activation, n_epochs=n_epochs, batch_size=batch_size),
+        fn = jax.jit(jax.vmap(partial(_advance_one, activation=activation, batch_size=batch_size),
                               in_axes=(0,) * 10 + (None,) * 5))
         try:
             event[1] = fn.lower(*example_args).compile()
@@ -217,7 +218,7 @@ class BatchedTrainer:
             shape = padded_widths(c, self.d_in, self.d_out)
             weights = tuple(embed(initial_weights(c, self.d_in, self.d_out), shape)[0])
             states.append(TrainingState(c, shape, weights, tuple(np.zeros_like(w) for w in weights), weights,
-                                        math.inf, 0, 0, self.n_epochs))
+                                        math.inf, 0, 0, shuffle_stream(c.seed)))
         return states
 
     def advance(self, states: Sequence[TrainingState], epochs: int) -> list[TrainingState]:
@@ -229,14 +230,11 @@ class BatchedTrainer:
         Raises
         ------
         ValidationError
-            If ``epochs`` is not a positive integer, would run past K_max, or a state
-            was started by a trainer with another K_max (another random stream).
+            If ``epochs`` is not a positive integer, or would run past K_max.
         """
         epochs = positive_int("epochs", epochs)
         states = list(states)
         for s in states:
-            if s.stream_epochs != self.n_epochs:
-                raise ValidationError(f"states: started for {s.stream_epochs} epochs, this trainer runs {self.n_epochs}")
             if s.epoch + epochs > self.n_epochs:
                 raise ValidationError(
                     f"epochs: {epochs} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)"
@@ -277,20 +275,26 @@ class BatchedTrainer:
             return tuple(jnp.asarray(np.stack([a[l] for a in arrays])) for l in range(n_layers))
 
         masks = [embed(initial_weights(s.config, self.d_in, self.d_out), shape)[1] for s in padded]
+        # One row per epoch of K_max, so that one program serves calls of any length.
+        orders = np.zeros((size, self.n_epochs, len(self.data[0])), np.int32)
+        shuffle_states = []
+        for j, s in enumerate(members):
+            orders[j, :epochs], after = s.shuffles(len(self.data[0]), epochs)
+            shuffle_states.append(after)
+        orders[len(members):] = orders[len(members) - 1]
         args = (
             stack([s.weights for s in padded]), stack([s.nu for s in padded]), stack([s.best_weights for s in padded]),
             jnp.asarray([s.best_val for s in padded], jnp.float32), jnp.asarray([s.best_epoch for s in padded], jnp.int32),
             jnp.asarray([s.epoch for s in padded], jnp.int32), stack(masks),
             jnp.asarray([s.config.lam for s in padded], jnp.float32), jnp.asarray([s.config.eps for s in padded], jnp.float32),
-            jnp.stack([jax.random.PRNGKey(s.config.seed) for s in padded]), jnp.asarray(epochs, jnp.int32), *self.data,
+            jnp.asarray(orders), jnp.asarray(epochs, jnp.int32), *self.data,
         )
         key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
-        w, nu, best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.n_epochs,
-                                                               self.batch_size)(*args)
+        w, nu, best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.batch_size)(*args)
         w, nu, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, best_w))
         best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)
         return [
             TrainingState(s.config, shape, tuple(a[j] for a in w), tuple(a[j] for a in nu), tuple(a[j] for a in best_w),
-                          float(best_val[j]), int(best_epoch[j]), s.epoch + epochs, self.n_epochs)
+                          float(best_val[j]), int(best_epoch[j]), s.epoch + epochs, shuffle_states[j])
             for j, s in enumerate(members)
         ]

@@ -29,8 +29,9 @@ class TrainingState:
     """A training stopped after a whole number of epochs: everything it needs to go on.
 
     The arrays have the padded shapes of the configuration's bucket (``shape``).
-    The random stream is the per-epoch keys of the configuration's seed, split for
-    ``stream_epochs`` epochs; ``epoch`` is the position in it.
+    The mini-batches of every epoch are a permutation drawn from the training's
+    shuffling stream (a PCG64 generator derived from the configuration's seed);
+    ``shuffle_state`` is its position after ``epoch`` epochs.
 
     Attributes
     ----------
@@ -47,8 +48,8 @@ class TrainingState:
         The epoch that reached it (0: none yet).
     epoch : int
         Epochs run.
-    stream_epochs : int
-        Length of the random stream: K_max in whole epochs.
+    shuffle_state : dict
+        ``numpy.random.PCG64.state`` of the shuffling stream after those epochs.
     """
 
     config: TrainingConfig
@@ -59,7 +60,19 @@ class TrainingState:
     best_val: float
     best_epoch: int
     epoch: int
-    stream_epochs: int
+    shuffle_state: dict
+
+    def shuffles(self, n_train: int, epochs: int) -> tuple[np.ndarray, dict]:
+        """The next ``epochs`` permutations of ``range(n_train)``, and the stream's state after them."""
+        rng = np.random.Generator(np.random.PCG64())
+        rng.bit_generator.state = self.shuffle_state
+        orders = np.stack([rng.permutation(n_train) for _ in range(epochs)]).astype(np.int32)
+        return orders, rng.bit_generator.state
+
+
+def shuffle_stream(seed: int) -> dict:
+    """Initial state of a training's shuffling stream: its own child of the seed, apart from the weights' draw."""
+    return np.random.PCG64(np.random.SeedSequence(seed, spawn_key=(1,))).state
 
 
 @dataclass
