@@ -26,6 +26,7 @@ bench: $(VENV)/bin/python
 	$(VENV)/bin/python benchmarks/simulation_time.py
 	$(VENV)/bin/python benchmarks/findings.py
 	$(VENV)/bin/python benchmarks/train_throughput.py
+	$(VENV)/bin/python benchmarks/train_profile.py
 
 clean:
 	rm -rf $(VENV) results

@@ -9,6 +9,8 @@ value from one iteration to the next so that XLA cannot drop or hoist it:
   overhead      what an iteration costs whatever its size: the trainer's own program on
                 mini-batches of 8 samples (same loops, same kernels, almost no arithmetic)
   matmul        forward and backward products of a mini-batch (autodiff's three per layer)
+  loss          the element-wise rest of the loss (13) and its gradient: squared errors,
+                sample weights, the regularizer and its gradient
   activation    the activation and its derivative on every hidden layer (exact GeLU or tanh)
   rmsprop       the masked RMSProp update (optax, MATLAB's constants)
   host shuffle  drawing every epoch's permutation on the host (numpy)
@@ -63,6 +65,8 @@ def part_programs(shape, activation: str, n_epochs: int, n_batches: int, batch_s
     from momentmatch.estimators.neural.trainer import RMSPROP_DECAY, RMSPROP_EPSILON, network_forward
 
     phi = ACTIVATIONS[activation]
+    pad = n_batches * batch_size - n_train
+    sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
 
     def loops(epoch_body, step_body, carry):
         def epoch(e, carry):
@@ -91,6 +95,18 @@ def part_programs(shape, activation: str, n_epochs: int, n_batches: int, batch_s
 
         return loops(no_epoch, step, w)
 
+    def loss(w, x, y, orders, x_tr, y_tr, x_val, y_val):
+        wb = sample_weight[:batch_size]
+
+        def step(e, b, carry):
+            out, w = carry
+            err = out - y
+            value = jnp.sum(wb * jnp.sum(err**2, axis=1)) / jnp.sum(wb) + 1e-4 * sum(jnp.sum(wi * wi) for wi in w)
+            d_out = 2.0 * err * (wb / jnp.sum(wb))[:, None]
+            return out + 1e-9 * (d_out + value), tuple(wi - 1e-9 * (2e-4 * wi) for wi in w)
+
+        return loops(no_epoch, step, (jnp.full((batch_size, shape[-1]), 0.1, jnp.float32), w))
+
     def activation_part(w, x, y, orders, x_tr, y_tr, x_val, y_val):
         pre = tuple(jnp.full((batch_size, n), 0.1, jnp.float32) for n in shape[1:-1])
 
@@ -113,9 +129,6 @@ def part_programs(shape, activation: str, n_epochs: int, n_batches: int, batch_s
             return optax.apply_updates(w, updates), state
 
         return loops(no_epoch, step, (w, optimizer.init(w)))
-
-    pad = n_batches * batch_size - n_train
-    sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
 
     def gather(w, x, y, orders, x_tr, y_tr, x_val, y_val):
         def epoch(e, carry):
@@ -147,7 +160,7 @@ def part_programs(shape, activation: str, n_epochs: int, n_batches: int, batch_s
 
         return loops(epoch, lambda e, b, c: c, (w, w, jnp.float32(1.0)))
 
-    programs = {"loop": loop, "matmul": matmul, "activation": activation_part, "rmsprop": rmsprop, "gather": gather,
+    programs = {"loop": loop, "matmul": matmul, "loss": loss, "activation": activation_part, "rmsprop": rmsprop, "gather": gather,
                 "validation": validation, "best copy": best_copy}
     return {name: jax.jit(fn) for name, fn in programs.items()}
 
@@ -196,7 +209,8 @@ def main() -> None:
                               max_iter=args.iterations, batch_size=8, n_threads=1, configs_per_call=1)
         tiny.train([config])
         overhead, _ = median_seconds(lambda: tiny.train([config]), args.repeats)
-        names = ["overhead", "matmul", "activation", "rmsprop", "host shuffle", "gather", "validation", "best copy"]
+        names = ["overhead", "matmul", "loss", "activation", "rmsprop", "host shuffle", "gather", "validation",
+                 "best copy"]
         timed = {"overhead": overhead, "host shuffle": shuffle} | {k: v - loops for k, v in timed.items()}
         parts = [timed[name] for name in names]
         per_iteration = 1e6 / trainer.iterations
