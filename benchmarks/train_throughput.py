@@ -3,8 +3,8 @@
 On S2 data, 24 configurations drawn by a Latin hypercube from Gamma, 5000
 iterations each. Prints trainings per second (median of the repetitions) for
 
-  (a) the batched trainer (vmap over configurations, one compiled call per
-      bucket chunk, one thread per core),
+  (a) the trainer with its defaults (one compiled call per bucket chunk, one
+      thread per core; on a CPU one configuration per call),
   (b) the same trainer one configuration at a time on one thread,
   (c) a plain PyTorch loop: torch.nn.Sequential without bias, RMSprop, a Python
       loop over mini-batches, a best-validation state copy every epoch

@@ -178,8 +178,11 @@ class BatchedTrainer:
         Concurrent compiled calls; default :func:`momentmatch.runtime.trainer_threads`
         on a CPU (``MOMENTMATCH_THREADS``, else the number of cores), 1 on a GPU.
     configs_per_call : int, optional
-        Largest vmap batch of one call; default 4 on a CPU, 64 on a GPU. Batches are
-        padded to a power of two so that few programs get compiled.
+        Largest vmap batch of one call; default 1 on a CPU, 64 on a GPU. Batches are
+        padded to a power of two so that few programs get compiled. On a CPU the time
+        per configuration is flat in the batch size (16 trainings took 4.90, 5.23,
+        5.11 and 5.15 s at 1, 2, 4 and 8 per call), so one size, and one program per
+        bucket, costs nothing.
     """
 
     def __init__(self, x_train, y_train, x_val, y_val, activation: str, max_iter: int = 5000, batch_size: int = 256,
@@ -190,7 +193,7 @@ class BatchedTrainer:
         self.n_epochs = max(1, -(-int(max_iter) // self.n_batches))
         on_cpu = jax.default_backend() == "cpu"
         self.n_threads = n_threads or (trainer_threads() if on_cpu else 1)
-        self.configs_per_call = configs_per_call or (4 if on_cpu else 64)
+        self.configs_per_call = configs_per_call or (1 if on_cpu else 64)
         self.data = tuple(jnp.asarray(a, jnp.float32) for a in (x_train, y_train, x_val, y_val))
         self.d_in, self.d_out = int(np.shape(x_train)[1]), int(np.shape(y_train)[1])
 
