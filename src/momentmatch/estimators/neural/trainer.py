@@ -52,17 +52,25 @@ def padded_widths(config: TrainingConfig, d_in: int, d_out: int) -> tuple[int, .
     return tuple(layer_widths(d_in, d_out, config.L, config.n1, level))
 
 
+def padding_masks(widths: Sequence[int], shape: Sequence[int]) -> list[np.ndarray]:
+    """0/1 masks of a network of ``widths`` inside the bucket ``shape``: 1 on its weights, 0 on the padding."""
+    masks = []
+    for fan_in, fan_out, pad_in, pad_out in zip(widths[:-1], widths[1:], shape[:-1], shape[1:]):
+        m = np.zeros((pad_out, pad_in), np.float32)
+        m[:fan_out, :fan_in] = 1.0
+        masks.append(m)
+    return masks
+
+
 def embed(weights: Sequence[np.ndarray], shape: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
     """Zero-pad weights into the bucket's shapes; return them with their 0/1 masks."""
-    padded, masks = [], []
+    padded = []
     for w, fan_in, fan_out in zip(weights, shape[:-1], shape[1:]):
         p = np.zeros((fan_out, fan_in), np.float32)
-        m = np.zeros((fan_out, fan_in), np.float32)
         p[: w.shape[0], : w.shape[1]] = w
-        m[: w.shape[0], : w.shape[1]] = 1.0
         padded.append(p)
-        masks.append(m)
-    return padded, masks
+    widths = [weights[0].shape[1], *(w.shape[0] for w in weights)]
+    return padded, padding_masks(widths, shape)
 
 
 def initial_weights(config: TrainingConfig, d_in: int, d_out: int) -> list[np.ndarray]:
@@ -277,7 +285,7 @@ class BatchedTrainer:
         def stack(arrays):
             return tuple(jnp.asarray(np.stack([a[l] for a in arrays])) for l in range(n_layers))
 
-        masks = [embed(initial_weights(s.config, self.d_in, self.d_out), shape)[1] for s in padded]
+        masks = [padding_masks(s.config.widths(self.d_in, self.d_out), shape) for s in padded]
         # One row per epoch of K_max, so that one program serves calls of any length.
         orders = np.zeros((size, self.n_epochs, len(self.data[0])), np.int32)
         shuffle_states = []
