@@ -7,9 +7,10 @@ USER = "user_benchmark:lti"
 
 
 def test_presets():
-    assert preset_names() == ["paper", "quick"]
-    quick, paper = load_preset("quick"), load_preset("paper")
-    assert quick.runs == 5 and paper.runs == 51
+    assert preset_names() == ["fast", "paper", "quick"]
+    quick, paper, fast = load_preset("quick"), load_preset("paper"), load_preset("fast")
+    assert quick.runs == 5 and paper.runs == fast.runs == 51 and fast.benchmarks == paper.benchmarks
+    assert fast.methods["m3"] == fast.methods["m4"] == {"tuner": "fast"} and fast.methods["m2"] == paper.methods["m2"]
     assert quick.benchmarks == ("s1", "s1-periodic", "s2")
     assert set(quick.methods) == set(paper.methods) == {"m1", "m2", "m3", "m4"}
     assert paper.methods["m3"] == {} and quick.methods["m3"]["budget"] == 10

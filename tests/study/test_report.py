@@ -37,3 +37,9 @@ def test_summary_counts():
                        error="" if k < 2 else "boom") for k in range(3)]
     (s,) = summarize(rows, ["b"], ["m1"])
     assert (s.median, s.minimum, s.maximum, s.done, s.failed, s.attractive) == (0.55, 0.5, 0.6, 2, 1, 1)
+
+
+def test_a_neural_method_is_labelled_with_its_tuner():
+    rows = [TaskRecord("b", m, 0, 0, "done", 0.9, True, tuner=t) for m, t in (("m1", ""), ("m3", "fast"), ("m4", "glisr"))]
+    labels = [s.label for s in summarize(rows, ["b"], ["m1", "m3", "m4"])]
+    assert labels == ["M1", "M3 (fast)", "M4 (glisr)"]

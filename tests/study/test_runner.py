@@ -38,6 +38,13 @@ def test_run_task_is_reproducible_and_every_method_sees_the_same_data():
 def test_a_failing_method_is_a_row_with_its_message():
     record = run_task(_task("m1", {"degree": 60})).record
     assert record.status == "failed" and record.fit is None and "needs at least 1890" in record.error
+    assert record.tuner == ""  # M1 has none
+
+
+def test_the_record_names_the_neural_tuner_even_when_the_fit_fails():
+    record = run_task(_task("m3", {"tuner": "fast", "budget": 5, "n_initial": 5})).record
+    assert record.status == "failed" and "n_initial: expected fewer than budget=5" in record.error
+    assert record.tuner == "fast"
 
 
 def test_non_finite_prediction_is_never_stored(monkeypatch):

@@ -60,7 +60,7 @@ def test_a_schema_1_database_is_migrated(tmp_path):
     con.close()
     with ResultStore(tmp_path) as store:
         (row,) = store.rows()
-        assert (row.benchmark, row.fit, row.hyperparameters, row.error) == ("s2", 0.96, {"degree": 5}, "")
+        assert (row.benchmark, row.fit, row.hyperparameters, row.error, row.tuner) == ("s2", 0.96, {"degree": 5}, "", "")
         assert store.meta("schema_version") == str(SCHEMA_VERSION)
 
 

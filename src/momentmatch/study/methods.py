@@ -69,9 +69,9 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            cost=1, colour="#c0392b"),
     Method("m2", "M2", "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV", KernelMoment,
            cost=10, colour="#e74c3c"),
-    Method("m3", "M3", "M3: bias-free GeLU network tuned by GLIS-r", NeuralMoment, {"activation": "gelu"},
+    Method("m3", "M3", "M3: bias-free GeLU network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment, {"activation": "gelu"},
            cost=100, colour="#1f4e9c"),
-    Method("m4", "M4", "M4: bias-free tanh network tuned by GLIS-r", NeuralMoment, {"activation": "tanh"},
+    Method("m4", "M4", "M4: bias-free tanh network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment, {"activation": "tanh"},
            cost=100, colour="#3f7fd6"),
 )}
 

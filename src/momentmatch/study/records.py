@@ -40,6 +40,8 @@ class TaskRecord:
     warnings: str = _column("TEXT", "text", default="")
     error: str = _column("TEXT", "text", default="")
     finished_at: Optional[float] = _column("REAL", "real", default=None)
+    #: The neural methods' tuner ("glisr", "fast", ...); empty for M1 and M2.
+    tuner: str = _column("TEXT", "text", default="")
 
     @property
     def key(self) -> tuple[str, str, int]:

@@ -36,6 +36,22 @@ class FitSummary:
     done: int
     failed: int
     attractive: int
+    #: The tuner(s) of a neural method's runs, e.g. "glisr" or "fast"; empty for M1 and M2.
+    tuner: str = ""
+
+    @property
+    def label(self) -> str:
+        """The method's label with its tuner, e.g. "M3 (fast)"."""
+        return method_label(self.method, self.tuner)
+
+
+def method_label(method: str, tuner: str) -> str:
+    """Display label of a method and the tuner its runs used."""
+    return f"{registry.label(method)} ({tuner})" if tuner else registry.label(method)
+
+
+def _tuner(rows: Sequence[TaskRecord], benchmark: str, method: str) -> str:
+    return "/".join(sorted({r.tuner for r in rows if r.benchmark == benchmark and r.method == method and r.tuner}))
 
 
 def _fits(rows: Sequence[TaskRecord], benchmark: str, method: str) -> np.ndarray:
@@ -58,6 +74,7 @@ def summarize(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Se
                 float(fits.max()) if fits.size else nan,
                 int(fits.size), sum(r.status == "failed" for r in mine),
                 sum(bool(r.rom_attractive) for r in mine if r.status == "done"),
+                _tuner(rows, bench, method),
             ))
     return out
 
@@ -87,7 +104,7 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
         table.add_column(column, justify="left" if column in ("benchmark", "method") else "right")
     best = _best(summaries)
     for s in summaries:
-        table.add_row(s.benchmark, registry.label(s.method), _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
+        table.add_row(s.benchmark, s.label, _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
                       str(s.done), str(s.failed), f"{s.attractive}/{s.done}",
                       style="bold" if s.median == best.get(s.benchmark) else None)
     console.print(table)
@@ -124,7 +141,7 @@ def plot_boxplots(paths: Sequence[Path], rows: Sequence[TaskRecord], benchmarks:
         fits = [_fits(rows, bench, m) for m in methods]
         boxes = ax.boxplot([f if f.size else np.array([np.nan]) for f in fits], patch_artist=True, widths=0.6,
                            medianprops={"color": "black"})
-        ax.set_xticks(range(1, len(methods) + 1), [registry.label(m) for m in methods])
+        ax.set_xticks(range(1, len(methods) + 1), [method_label(m, _tuner(rows, bench, m)) for m in methods])
         for patch, method in zip(boxes["boxes"], methods):
             patch.set_facecolor(registry.colour(method))
             patch.set_alpha(0.55)
@@ -161,7 +178,7 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
         truth = store.truth(bench)
         for j, method in enumerate(methods):
             ax = axes[i][j]
-            ax.set_title(f"{bench} - {registry.label(method)}", fontsize=9)
+            ax.set_title(f"{bench} - {method_label(method, _tuner(rows, bench, method))}", fontsize=9)
             if truth is None:
                 ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
                 continue
@@ -201,7 +218,7 @@ def _markdown_table(summaries: Sequence[FitSummary]) -> str:
         median = _fmt(s.median)
         if s.median == best.get(s.benchmark):
             median = f"**{median}**"
-        lines.append(f"| {s.benchmark} | {registry.label(s.method)} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
+        lines.append(f"| {s.benchmark} | {s.label} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
                      f"| {s.done} | {s.failed} | {s.attractive}/{s.done} |")
     return "\n".join(lines) + "\n"
 
@@ -210,9 +227,10 @@ def _write_table_csv(path: Path, summaries: Sequence[FitSummary]) -> None:
     best = _best(summaries)
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(["benchmark", "method", "median", "min", "max", "runs_done", "failed", "rom_attractive", "best"])
+        writer.writerow(["benchmark", "method", "tuner", "median", "min", "max", "runs_done", "failed", "rom_attractive",
+                         "best"])
         for s in summaries:
-            writer.writerow([s.benchmark, s.method, repr(s.median), repr(s.minimum), repr(s.maximum), s.done, s.failed,
+            writer.writerow([s.benchmark, s.method, s.tuner, repr(s.median), repr(s.minimum), repr(s.maximum), s.done, s.failed,
                              s.attractive, str(s.median == best.get(s.benchmark)).lower()])
 
 
@@ -256,7 +274,7 @@ def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequen
     for s in summaries:
         cell = _fmt(s.median)
         cell = f"<b>{cell}</b>" if s.median == best.get(s.benchmark) else cell
-        body.append(f"<tr><td>{esc(s.benchmark)}</td><td>{registry.label(s.method)}</td><td>{cell}</td>"
+        body.append(f"<tr><td>{esc(s.benchmark)}</td><td>{esc(s.label)}</td><td>{cell}</td>"
                     f"<td>{_fmt(s.minimum)}</td><td>{_fmt(s.maximum)}</td><td>{s.done}</td><td>{s.failed}</td>"
                     f"<td>{s.attractive}/{s.done}</td></tr>")
     attract_items = "".join(f"<li>{esc(b)}: {a}/{n} runs attractive</li>" for b, a, n in attract)

@@ -112,7 +112,9 @@ def run_task(task: Task) -> TaskResult:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32).fit(data)
+            estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32)
+            record.tuner = str(getattr(estimator, "tuner", "") or "")
+            estimator.fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
             y_hat = rom.steady_state_output(test.omega)
             record.fit = fit_index(test.y, y_hat)

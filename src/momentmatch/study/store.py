@@ -25,8 +25,9 @@ from .records import COLUMNS, STATUSES, TaskRecord, column_sql, create_table_sql
 DB_NAME = "study.sqlite"
 
 #: Version of the database layout. 1: before the record had one definition (no
-#: ``schema_version`` in ``meta``); 2: the ``runs`` table derives from TaskRecord.
-SCHEMA_VERSION = 2
+#: ``schema_version`` in ``meta``); 2: the ``runs`` table derives from TaskRecord; 3: adds
+#: the ``tuner`` column.
+SCHEMA_VERSION = 3
 
 _DEPENDENCIES = ("momentmatch", "numpy", "scipy", "jax", "jaxlib", "optax", "matplotlib", "rich", "dask", "distributed")
 

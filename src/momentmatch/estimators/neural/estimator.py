@@ -12,7 +12,8 @@ from ...errors import MomentMatchError, ValidationError
 from ...optim import check_budget
 from ..base import MomentEstimator
 from .network import check_activation, forward, layer_widths
-from .search import TUNERS, SearchSpace, gamma_search, training_seed
+from .multifidelity import SAMPLERS, WAVE_SIZE, default_trainings, fast_search
+from .search import PAPER_BUDGET, PAPER_N_INITIAL, TUNERS, SearchSpace, gamma_search, training_seed
 from .training import TrainingConfig
 
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
@@ -29,7 +30,10 @@ class NeuralMoment(MomentEstimator):
     epoch, validation MSE every epoch, best-validation weights returned (15).
     Tuning (Section 5.2): one GLIS-r run over (rho, lambda, eps) per (L, n1) pair,
     each with ``budget`` trainings of which ``n_initial`` form a Latin hypercube;
-    the best training of all is kept (footnote 5).
+    the best training of all is kept (footnote 5). ``tuner="fast"`` goes beyond
+    the paper: one TPE search over all five hyperparameters, with poor trainings
+    stopped early by successive halving (:mod:`.multifidelity`), in a tenth of the
+    paper protocol's iterations.
 
     Parameters
     ----------
@@ -39,14 +43,23 @@ class NeuralMoment(MomentEstimator):
         The sets of L and n1 searched.
     rho_bounds, lambda_bounds, lr_bounds : (float, float)
         Intervals of rho, lambda and eps.
-    budget, n_initial : int
-        Trainings per (L, n1) pair, and how many of them are initial design points.
+    budget : int, optional
+        ``"glisr"`` and ``"random"``: trainings per (L, n1) pair (default 100, the
+        paper's). ``"fast"`` and ``"fast-random"``: trainings started in all; the
+        default is as many as fit in a tenth of the paper protocol's iterations on
+        the same Gamma (336 on the default one at K_max = 5000).
+    n_initial : int, optional
+        ``"glisr"`` and ``"random"``: initial Latin-hypercube points per pair
+        (default 50). ``"fast"``: trainings drawn at random before TPE models the
+        results (default 27, the first wave). Always fewer than ``budget``.
     max_iter, batch_size : int
         K_max and the mini-batch size.
     val_fraction : float
         Share of the data held out for validation, drawn from ``seed``.
-    tuner : {"glisr", "random"}
-        GLIS-r, or random search as a baseline.
+    tuner : {"glisr", "random", "fast", "fast-random"}
+        GLIS-r per pair (the paper's protocol), random search per pair, the fast
+        multi-fidelity TPE search, or that search's schedule with random sampling
+        (a baseline that isolates the sampler).
     hyperparameters : dict, optional
         ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
         configuration instead of tuning.
@@ -78,8 +91,8 @@ class NeuralMoment(MomentEstimator):
         rho_bounds=(0.1, 1.0),
         lambda_bounds=(1e-6, 1e-1),
         lr_bounds=(1e-5, 1e-1),
-        budget: int = 100,
-        n_initial: int = 50,
+        budget: Optional[int] = None,
+        n_initial: Optional[int] = None,
         max_iter: int = 5000,
         batch_size: int = 256,
         val_fraction: float = 0.2,
@@ -105,12 +118,19 @@ class NeuralMoment(MomentEstimator):
         self.n_threads = n_threads
 
     def _validated(self) -> dict:
-        budget, n_initial = check_budget(self.budget, self.n_initial)
+        tuners = (*TUNERS, *SAMPLERS)
+        if not isinstance(self.tuner, str) or self.tuner not in tuners:
+            raise ValidationError(f"tuner: expected one of {', '.join(tuners)}, got {self.tuner!r}")
+        fast = self.tuner in SAMPLERS
+        budget = self.budget if self.budget is not None else (None if fast else PAPER_BUDGET)
+        n_initial = self.n_initial if self.n_initial is not None else (WAVE_SIZE if fast else PAPER_N_INITIAL)
+        if budget is None:  # the fast tuner's own: it depends on the epochs, which the data fix
+            n_initial = positive_int("n_initial", n_initial)
+        else:
+            budget, n_initial = check_budget(budget, n_initial)
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
-        if not isinstance(self.tuner, str) or self.tuner not in TUNERS:
-            raise ValidationError(f"tuner: expected one of {', '.join(TUNERS)}, got {self.tuner!r}")
         return {
             "activation": check_activation(self.activation),
             "space": SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds),
@@ -143,6 +163,13 @@ class NeuralMoment(MomentEstimator):
         if params["hyperparameters"] is not None:
             config = TrainingConfig(**params["hyperparameters"], seed=training_seed(params["seed"], 0, 0))
             results = trainer.train([config])
+        elif params["tuner"] in SAMPLERS:
+            budget = params["budget"] or default_trainings(params["space"], params["max_iter"], trainer.n_epochs,
+                                                           trainer.n_batches)
+            if params["n_initial"] >= budget:
+                raise ValidationError(f"n_initial: expected fewer than budget={budget}, got {params['n_initial']}")
+            results = fast_search(trainer, params["space"], budget, params["n_initial"], params["seed"],
+                                  params["tuner"])
         else:
             results = gamma_search(trainer, params["space"], params["budget"], params["n_initial"], params["seed"],
                                    params["tuner"])

@@ -20,6 +20,9 @@ from .training import TrainingConfig, TrainingResult
 #: Tuner name -> ask/tell optimizer over (rho, lambda, eps).
 TUNERS = {"glisr": GLISr, "random": RandomSearch}
 
+#: The paper's protocol: 100 trainings per (L, n1) pair, 50 of them a Latin hypercube.
+PAPER_BUDGET, PAPER_N_INITIAL = 100, 50
+
 #: rho linear; lambda and eps on a log scale.
 LOG_SCALE = (False, True, True)
 

@@ -1,0 +1,183 @@
+"""The fast tuner (beyond the paper): one mixed-integer, multi-fidelity search over Gamma.
+
+Footnote 5 of the paper: GLIS-r handles real variables only, so the paper runs one
+GLIS-r per (L, n1) pair, 1200 full trainings in all, most of them on configurations
+that are clearly poor after a fifth of their iterations. This tuner searches all
+five hyperparameters of (16b) at once and stops poor trainings early:
+
+- Optuna's TPE samples L and n1 as ordered integer levels of the ``layers`` and
+  ``widths`` sets, rho on a linear scale, lambda and eps on a log scale;
+- trainings start in waves of :data:`WAVE_SIZE`, in lockstep on the batched trainer;
+- each wave is one synchronous successive-halving bracket: at each rung of
+  :data:`RUNG_FRACTIONS` of K_max (1000, 2500 and 5000 of 5000 iterations) the best
+  1/:data:`ETA` of the wave's trainings by validation MSE go on, the rest stop;
+- a training that goes on resumes from its exact :class:`~.training.TrainingState`.
+
+Optuna's own pruners are asynchronous: whether a trial is stopped depends on the
+order in which trials report. Our trainings run in lockstep, so the halving is
+written around Optuna's ask/tell interface instead: a stopped trial is told
+``PRUNED`` with its validation objective reported at the iterations it ran, which
+TPE ranks below every trial that went further (Optuna's handling of pruned trials).
+
+The chosen training is the one with the lowest validation MSE at whatever rung it
+stopped, as in the paper's selection (15)-(16). Since a training's best validation
+MSE never rises and the best of each rung goes on, that is always a training of
+the last rung.
+"""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+from typing import Sequence
+
+import numpy as np
+
+from .search import PAPER_BUDGET, SearchSpace, objective, training_seed
+from .training import TrainingConfig, TrainingResult
+
+#: Trainings started together; also the default number drawn at random before TPE.
+WAVE_SIZE = 27
+
+#: Rungs as fractions of K_max: 1000, 2500 and 5000 iterations at K_max = 5000.
+RUNG_FRACTIONS = (0.2, 0.5, 1.0)
+
+#: The best 1/ETA of a rung go on to the next.
+ETA = 3
+
+#: Fast tuner name -> Optuna sampler. "fast-random" keeps the schedule and draws at
+#: random: a baseline that isolates what the sampler adds.
+SAMPLERS = {"fast": "tpe", "fast-random": "random"}
+
+#: Share of the paper protocol's iterations the default search may use.
+ITERATION_SHARE = 0.1
+
+
+def rung_epochs(n_epochs: int) -> tuple[int, ...]:
+    """The epochs at which a wave is ranked; the last is K_max's ``n_epochs``."""
+    return tuple(sorted({max(1, math.ceil(f * n_epochs - 1e-9)) for f in RUNG_FRACTIONS}))
+
+
+def survivors(n: int) -> int:
+    """How many of ``n`` trainings at a rung go on to the next."""
+    return max(1, math.ceil(n / ETA))
+
+
+def wave_sizes(n_trainings: int) -> list[int]:
+    """Full waves of :data:`WAVE_SIZE`, then the rest."""
+    full, rest = divmod(n_trainings, WAVE_SIZE)
+    return [WAVE_SIZE] * full + ([rest] if rest else [])
+
+
+def planned_iterations(n_trainings: int, n_epochs: int, n_batches: int) -> int:
+    """Iterations the schedule runs for ``n_trainings`` trainings, in whole epochs."""
+    total = 0
+    for size in wave_sizes(n_trainings):
+        alive, done = size, 0
+        for rung in rung_epochs(n_epochs):
+            total += alive * (rung - done) * n_batches
+            alive, done = survivors(alive), rung
+    return total
+
+
+def default_trainings(space: SearchSpace, max_iter: int, n_epochs: int, n_batches: int) -> int:
+    """The most trainings whose schedule fits in :data:`ITERATION_SHARE` of the paper protocol.
+
+    The paper protocol is :data:`~.search.PAPER_BUDGET` trainings of ``max_iter``
+    iterations per (L, n1) pair; the schedule's iterations count the rounding up
+    to whole epochs. On the default Gamma at K_max = 5000 and 5 mini-batches an
+    epoch: 336 trainings, 599,000 iterations of at most 600,000.
+    """
+    cap = ITERATION_SHARE * len(space.pairs) * PAPER_BUDGET * max_iter
+    n = 1
+    while planned_iterations(n + 1, n_epochs, n_batches) <= cap:
+        n += 1
+    return n
+
+
+@contextmanager
+def _quiet(optuna):
+    """Optuna logs every trial at INFO; keep the caller's verbosity otherwise."""
+    level = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    try:
+        yield
+    finally:
+        optuna.logging.set_verbosity(level)
+
+
+def _suggest(trial, space: SearchSpace, seed: int) -> TrainingConfig:
+    layers, widths = sorted(space.layers), sorted(space.widths)
+    return TrainingConfig(
+        L=layers[trial.suggest_int("L_level", 0, len(layers) - 1)],
+        n1=widths[trial.suggest_int("n1_level", 0, len(widths) - 1)],
+        rho=trial.suggest_float("rho", *space.rho_bounds),
+        lam=trial.suggest_float("lam", *space.lambda_bounds, log=True),
+        eps=trial.suggest_float("eps", *space.lr_bounds, log=True),
+        seed=seed,
+    )
+
+
+def fast_search(trainer, space: SearchSpace, n_trainings: int, n_initial: int, seed: int,
+                tuner: str = "fast") -> list[TrainingResult]:
+    """Run the multi-fidelity search; return every training, in the order started.
+
+    Parameters
+    ----------
+    trainer : BatchedTrainer
+        Or anything with ``start``, ``advance``, ``result``, ``n_epochs`` and ``n_batches``.
+    space : SearchSpace
+    n_trainings : int
+        Trainings started in all.
+    n_initial : int
+        Trainings drawn at random before TPE models the results (its startup trials).
+    seed : int
+        Seed of the sampler, the initial weights and the shuffling.
+    tuner : {"fast", "fast-random"}
+        TPE, or random sampling on the same schedule.
+
+    Returns
+    -------
+    list of TrainingResult
+        Each with the iterations it ran; a stopped training's best-validation
+        outcome is the one at its last rung.
+    """
+    import optuna  # about half a second to import: only the fast tuner needs it
+
+    sampler_seed = int(np.random.SeedSequence(seed).generate_state(1)[0])
+    if SAMPLERS[tuner] == "tpe":
+        sampler = optuna.samplers.TPESampler(n_startup_trials=n_initial, multivariate=True, constant_liar=True,
+                                             seed=sampler_seed)
+    else:
+        sampler = optuna.samplers.RandomSampler(seed=sampler_seed)
+    rungs = rung_epochs(trainer.n_epochs)
+    results: list[TrainingResult] = []
+    with _quiet(optuna):
+        study = optuna.create_study(direction="minimize", sampler=sampler)
+        for size in wave_sizes(n_trainings):
+            trials = [study.ask() for _ in range(size)]
+            states = trainer.start([_suggest(t, space, training_seed(seed, 0, t.number)) for t in trials])
+            alive, done = list(range(size)), 0
+            for k, rung in enumerate(rungs):
+                for i, state in zip(alive, trainer.advance([states[i] for i in alive], rung - done)):
+                    states[i] = state
+                done = rung
+                scores = {i: objective(states[i].best_val) for i in alive}
+                for i in alive:
+                    trials[i].report(scores[i], step=rung * trainer.n_batches)
+                if k + 1 == len(rungs):
+                    for i in alive:
+                        study.tell(trials[i], scores[i])
+                else:
+                    kept = _best(alive, scores, survivors(len(alive)))
+                    for i in sorted(set(alive) - set(kept)):
+                        study.tell(trials[i], state=optuna.trial.TrialState.PRUNED)
+                    alive = kept
+            results.extend(trainer.result(s) for s in states)
+    return results
+
+
+def _best(alive: Sequence[int], scores: dict, keep: int) -> list[int]:
+    """The ``keep`` lowest scores; ties go to the training started first."""
+    return sorted(sorted(alive, key=lambda i: (scores[i], i))[:keep])
+

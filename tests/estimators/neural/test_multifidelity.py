@@ -1,0 +1,159 @@
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch.estimators.neural import multifidelity as MF
+from momentmatch.estimators.neural.search import SearchSpace
+from momentmatch.estimators.neural.trainer import BatchedTrainer
+from momentmatch.estimators.neural.training import TrainingConfig, TrainingResult
+
+
+@dataclass(frozen=True)
+class FakeState:
+    config: TrainingConfig
+    epoch: int
+    best_val: float
+
+
+class FakeTrainer:
+    """Stands in for BatchedTrainer: a known score that falls with the epochs, minimal at eps = 10^-2.5, rho = 0.4."""
+
+    n_epochs, n_batches = 1000, 5
+
+    def __init__(self, monotone=True):
+        self.monotone = monotone
+        self.calls = []
+
+    def score(self, config, epoch):
+        base = (math.log10(config.eps) + 2.5) ** 2 + (config.rho - 0.4) ** 2 + 0.01 * config.L + 0.001 * config.n1
+        return base + (10.0 / epoch if self.monotone else 0.01 * epoch)
+
+    def start(self, configs):
+        return [FakeState(c, 0, math.inf) for c in configs]
+
+    def advance(self, states, epochs):
+        self.calls.append((len(states), epochs))
+        out = []
+        for s in states:
+            e = s.epoch + epochs
+            val = self.score(s.config, e)
+            out.append(FakeState(s.config, e, min(s.best_val, val) if self.monotone else val))
+        return out
+
+    def result(self, state):
+        return TrainingResult(state.config, state.best_val, state.epoch, [], state.epoch * self.n_batches)
+
+
+def test_schedule_and_default_budget_fit_a_tenth_of_the_paper_protocol():
+    assert MF.rung_epochs(1000) == (200, 500, 1000)  # 1000, 2500, 5000 iterations at 5 mini-batches an epoch
+    assert [MF.survivors(n) for n in (27, 9, 3, 1)] == [9, 3, 1, 1]
+    assert MF.wave_sizes(60) == [27, 27, 6]
+    per_wave = 27 * 1000 + 9 * 1500 + 3 * 2500
+    assert MF.planned_iterations(27, 1000, 5) == per_wave
+    n = MF.default_trainings(SearchSpace(), 5000, 1000, 5)
+    assert n == 336 and MF.planned_iterations(n, 1000, 5) == 599_000 <= 600_000
+    assert MF.planned_iterations(n + 1, 1000, 5) > 600_000
+    # Rounding up to whole epochs counts: 7 mini-batches an epoch make K_max 5005.
+    n7 = MF.default_trainings(SearchSpace(), 5000, 715, 7)
+    assert MF.planned_iterations(n7, 715, 7) <= 600_000 < MF.planned_iterations(n7 + 1, 715, 7)
+    # A smaller Gamma gets a proportionally smaller default.
+    assert MF.default_trainings(SearchSpace(layers=(2,), widths=(20,)), 5000, 1000, 5) < n / 10
+
+
+def test_halving_keeps_the_best_third_and_counts_every_iteration():
+    trainer = FakeTrainer()
+    results = MF.fast_search(trainer, SearchSpace(), 60, 10, seed=0)
+    assert len(results) == 60
+    # Two full waves and one of 6, in lockstep: 27 -> 9 -> 3 and 6 -> 2 -> 1.
+    assert trainer.calls == [(27, 200), (9, 300), (3, 500)] * 2 + [(6, 200), (2, 300), (1, 500)]
+    iterations = [r.iterations for r in results]
+    assert sorted(set(iterations)) == [1000, 2500, 5000]
+    assert sum(iterations) == MF.planned_iterations(60, 1000, 5)
+    for start in (0, 27):
+        wave = results[start:start + 27]
+        at_first_rung = sorted(wave, key=lambda r: trainer.score(r.config, 200))
+        assert {id(r) for r in at_first_rung[:9]} == {id(r) for r in wave if r.iterations >= 2500}
+
+
+def test_a_pruned_training_could_only_win_by_a_validation_mse_that_rises():
+    # Survivors are the best of their rung and a real trainer's best-so-far never rises, so the
+    # chosen training ran to the last rung. A score that rises with the epochs (no best-so-far)
+    # is the one way for a stopped training to hold the lowest validation MSE.
+    for seed in range(3):
+        results = MF.fast_search(FakeTrainer(), SearchSpace(), 27, 10, seed)
+        assert min(results, key=lambda r: r.val_mse).iterations == 5000
+    rising = MF.fast_search(FakeTrainer(monotone=False), SearchSpace(), 27, 10, seed=0)
+    assert min(rising, key=lambda r: r.val_mse).iterations == 1000
+
+
+def small_split(n=300, seed=0):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-1.5, 1.5, (n, 2)).astype(np.float32)
+    y = (np.sin(x[:, :1]) * x[:, 1:] + 0.3 * x[:, :1] ** 2).astype(np.float32)
+    return x[:240], y[:240], x[240:], y[240:]
+
+
+@pytest.fixture(scope="module")
+def real_search():
+    trainer = BatchedTrainer(*small_split(), "gelu", max_iter=30, batch_size=120)
+    space = SearchSpace(layers=(2, 3), widths=(8, 16))
+    return trainer, space, MF.fast_search(trainer, space, 12, 6, seed=3)
+
+
+def test_a_pruned_training_is_never_chosen_unless_it_was_best_at_its_rung(real_search):
+    trainer, _, results = real_search
+    rungs = [e * trainer.n_batches for e in MF.rung_epochs(trainer.n_epochs)]
+    assert rungs == [6, 16, 30]  # 15 epochs of 2 mini-batches
+    chosen = min(results, key=lambda r: r.val_mse)
+    at_its_rung = [r.val_mse for r in results if r.iterations == chosen.iterations]
+    assert chosen.iterations == rungs[-1] or chosen.val_mse == min(at_its_rung)
+    assert chosen.iterations == rungs[-1]  # best-so-far never rises, so the last rung holds the winner
+
+
+def test_a_resumed_survivor_equals_its_uninterrupted_training(real_search):
+    trainer, _, results = real_search
+    survivor = next(r for r in results if r.iterations == trainer.iterations)
+    (uninterrupted,) = trainer.train([survivor.config])
+    assert uninterrupted.val_mse == survivor.val_mse and uninterrupted.best_epoch == survivor.best_epoch
+    for a, b in zip(uninterrupted.weights, survivor.weights):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_same_seed_same_trials_and_the_sampler_is_what_differs(real_search):
+    trainer, space, results = real_search
+    again = MF.fast_search(trainer, space, 12, 6, seed=3)
+    assert [(r.config, r.val_mse, r.iterations) for r in again] == [(r.config, r.val_mse, r.iterations) for r in results]
+    other = MF.fast_search(FakeTrainer(), space, 12, 6, seed=4)
+    assert [r.config for r in other] != [r.config for r in results]
+    for r in results:
+        assert r.config.L in (2, 3) and r.config.n1 in (8, 16) and 0.1 <= r.config.rho <= 1.0
+        assert 1e-6 <= r.config.lam <= 1e-1 and 1e-5 <= r.config.eps <= 1e-1
+
+
+def test_tpe_beats_random_sampling_on_the_same_schedule():
+    space = SearchSpace()
+    best = {tuner: [min(r.val_mse for r in MF.fast_search(FakeTrainer(), space, 108, 27, seed, tuner))
+                    for seed in range(5)] for tuner in ("fast", "fast-random")}
+    assert np.median(best["fast"]) < np.median(best["fast-random"])
+
+
+def test_fast_tuner_through_the_estimator(lti_data):
+    est = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(20,), budget=12, n_initial=6, max_iter=30, seed=2)
+    est.fit(lti_data)
+    assert len(est.trials_) == 12
+    iterations = [t["iterations"] for t in est.trials_]
+    assert sum(iterations) == MF.planned_iterations(12, 30, 1) and min(iterations) < est.iterations_
+    # Selection (15)-(16): the lowest validation MSE of every training, stopped early or not.
+    assert est.val_mse_ == min(t["val_mse"] for t in est.trials_)
+    assert est.hyperparameters_["L"] in (2, 3) and est.hyperparameters_["n1"] == 20
+    assert np.all(est.predict(np.zeros(2)) == 0.0)
+
+
+def test_fast_tuner_defaults_and_bad_budgets():
+    params = mm.NeuralMoment(tuner="fast")._validated()
+    assert params["budget"] is None and params["n_initial"] == MF.WAVE_SIZE
+    with pytest.raises(mm.ValidationError, match="n_initial: expected fewer than budget=10, got 10"):
+        mm.NeuralMoment(tuner="fast", budget=10, n_initial=10).check_params()
