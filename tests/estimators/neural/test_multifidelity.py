@@ -1,4 +1,5 @@
 import math
+from collections import Counter
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,10 +36,10 @@ class FakeTrainer:
         return [FakeState(c, 0, math.inf) for c in configs]
 
     def advance(self, states, epochs):
-        self.calls.append((len(states), epochs))
+        self.calls.append(sorted(Counter(epochs).items()))
         out = []
-        for s in states:
-            e = s.epoch + epochs
+        for s, more in zip(states, epochs):
+            e = s.epoch + more
             val = self.score(s.config, e)
             out.append(FakeState(s.config, e, min(s.best_val, val) if self.monotone else val))
         return out
@@ -67,8 +68,11 @@ def test_halving_keeps_the_best_third_and_counts_every_iteration():
     trainer = FakeTrainer()
     results = MF.fast_search(trainer, SearchSpace(), 60, 10, seed=0)
     assert len(results) == 60
-    # Two full waves and one of 6, in lockstep: 27 -> 9 -> 3 and 6 -> 2 -> 1.
-    assert trainer.calls == [(27, 200), (9, 300), (3, 500)] * 2 + [(6, 200), (2, 300), (1, 500)]
+    # Two full waves and one of 6 (27 -> 9 -> 3 and 6 -> 2 -> 1), one rung apart: each call
+    # of the trainer takes the first rung of one wave (200 epochs), the second of the one
+    # before (300 more) and the last of the one before that (500 more).
+    assert trainer.calls == [[(200, 27)], [(200, 27), (300, 9)], [(200, 6), (300, 9), (500, 3)],
+                             [(300, 2), (500, 3)], [(500, 1)]]
     iterations = [r.iterations for r in results]
     assert sorted(set(iterations)) == [1000, 2500, 5000]
     assert sum(iterations) == MF.planned_iterations(60, 1000, 5)
@@ -133,11 +137,18 @@ def test_same_seed_same_trials_and_the_sampler_is_what_differs(real_search):
         assert 1e-6 <= r.config.lam <= 1e-1 and 1e-5 <= r.config.eps <= 1e-1
 
 
+class SharpTrainer(FakeTrainer):
+    """A narrower optimum in all five hyperparameters, where the sampler matters."""
+
+    def score(self, c, epoch):
+        return (10 * (math.log10(c.eps) + 2.5) ** 2 + 10 * (c.rho - 0.4) ** 2 + (math.log10(c.lam) + 4) ** 2 / 3
+                + 0.05 * abs(c.L - 4) + 0.002 * abs(c.n1 - 30) + 10.0 / epoch)
+
+
 def test_tpe_beats_random_sampling_on_the_same_schedule():
-    space = SearchSpace()
-    best = {tuner: [min(r.val_mse for r in MF.fast_search(FakeTrainer(), space, 108, 27, seed, tuner))
-                    for seed in range(5)] for tuner in ("fast", "fast-random")}
-    assert np.median(best["fast"]) < np.median(best["fast-random"])
+    best = {tuner: [min(r.val_mse for r in MF.fast_search(SharpTrainer(), SearchSpace(), 336, 27, seed, tuner))
+                    for seed in range(6)] for tuner in ("fast", "fast-random")}
+    assert np.median(best["fast"]) < 0.9 * np.median(best["fast-random"])
 
 
 def test_fast_tuner_through_the_estimator(lti_data):

@@ -210,16 +210,16 @@ class BatchedTrainer:
         """Iterations actually run per training (whole epochs)."""
         return self.n_epochs * self.n_batches
 
-    def _calls(self, configs: Sequence[TrainingConfig]):
-        """Group configurations into (bucket, indices) calls, largest work first."""
-        buckets: dict[tuple[int, ...], list[int]] = {}
-        for i, c in enumerate(configs):
-            buckets.setdefault(padded_widths(c, self.d_in, self.d_out), []).append(i)
+    def _calls(self, configs: Sequence[TrainingConfig], epochs: Sequence[int]):
+        """Group trainings into (bucket, epochs, indices) calls, largest work first."""
+        groups: dict[tuple, list[int]] = {}
+        for i, (c, e) in enumerate(zip(configs, epochs)):
+            groups.setdefault((padded_widths(c, self.d_in, self.d_out), e), []).append(i)
         calls = []
-        for shape, idx in buckets.items():
+        for (shape, e), idx in groups.items():
             for start in range(0, len(idx), self.configs_per_call):
-                calls.append((shape, idx[start:start + self.configs_per_call]))
-        cost = lambda call: len(call[1]) * sum(a * b for a, b in zip(call[0][:-1], call[0][1:]))  # noqa: E731
+                calls.append((shape, e, idx[start:start + self.configs_per_call]))
+        cost = lambda call: call[1] * len(call[2]) * sum(a * b for a, b in zip(call[0][:-1], call[0][1:]))  # noqa: E731
         return sorted(calls, key=cost, reverse=True)
 
     def start(self, configs: Sequence[TrainingConfig]) -> list[TrainingState]:
@@ -232,32 +232,34 @@ class BatchedTrainer:
                                         math.inf, 0, 0, shuffle_stream(c.seed)))
         return states
 
-    def advance(self, states: Sequence[TrainingState], epochs: int) -> list[TrainingState]:
+    def advance(self, states: Sequence[TrainingState], epochs: int | Sequence[int]) -> list[TrainingState]:
         """Run ``epochs`` more epochs of every training; the new states come back in the order given.
 
-        A state may come from another call, of another batch composition; the
-        training goes on exactly where it stopped.
+        ``epochs`` is one count for all, or one per state. A state may come from
+        another call, of another batch composition; the training goes on exactly
+        where it stopped.
 
         Raises
         ------
         ValidationError
-            If ``epochs`` is not a positive integer, or would run past K_max.
+            If a count is not a positive integer, or would run past K_max.
         """
-        epochs = positive_int("epochs", epochs)
         states = list(states)
-        for s in states:
-            if s.epoch + epochs > self.n_epochs:
-                raise ValidationError(
-                    f"epochs: {epochs} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)"
-                )
+        counts = [epochs] * len(states) if np.ndim(epochs) == 0 else list(epochs)
+        if len(counts) != len(states):
+            raise ValidationError(f"epochs: expected one count or {len(states)}, got {len(counts)}")
+        counts = [positive_int("epochs", e) for e in counts]
+        for s, e in zip(states, counts):
+            if s.epoch + e > self.n_epochs:
+                raise ValidationError(f"epochs: {e} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)")
         out: list[TrainingState | None] = [None] * len(states)
 
         def run(call):
-            shape, idx = call
-            for i, state in zip(idx, self._run(shape, [states[i] for i in idx], epochs)):
+            shape, count, idx = call
+            for i, state in zip(idx, self._run(shape, [states[i] for i in idx], count)):
                 out[i] = state
 
-        calls = self._calls([s.config for s in states])
+        calls = self._calls([s.config for s in states], counts)
         if self.n_threads == 1 or len(calls) == 1:
             for call in calls:
                 run(call)

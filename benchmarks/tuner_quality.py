@@ -1,0 +1,148 @@
+"""Tuner quality: the paper's GLIS-r protocol against the fast tuner and random sampling, for M3.
+
+On s2 and s1-periodic, the Monte Carlo runs 1-10 (run r uses seed r):
+
+  paper        GLIS-r per (L, n1) pair, 12 x 100 trainings of 5000 iterations (runs 1-6);
+  fast         NeuralMoment(tuner="fast"): TPE over all of Gamma with successive halving;
+  fast-random  the same schedule and iterations with random sampling (isolates the sampler).
+
+Each fit runs in a fresh process. The first run of each (benchmark, tuner) runs
+cold (no persistent compilation cache), the others warm (compiled programs on
+disk). Every finished fit is appended to a JSON-lines store, so the script
+resumes where it stopped, across sessions, and reuses what is there; ``--report``
+only prints the table. For each tuner it prints the median and IQR of the Fit (17)
+and of the validation MSE, the iterations per fit, the warm and cold wall times,
+and, on the runs every tuner has, the median of the per-run Fit differences
+(fast minus paper).
+
+    python benchmarks/tuner_quality.py [--store benchmarks/results/tuner_quality.jsonl]
+                                       [--benchmarks s2 s1-periodic] [--tuners fast fast-random paper]
+                                       [--max-fits N] [--report]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_STORE = HERE / "results" / "tuner_quality.jsonl"
+
+#: Runs per tuner: the paper protocol's are the expensive ones.
+RUNS = {"paper": range(1, 7), "fast": range(1, 11), "fast-random": range(1, 11)}
+
+#: The estimator's tuner for each column of the comparison.
+ESTIMATOR_TUNER = {"paper": "glisr", "fast": "fast", "fast-random": "fast-random"}
+
+
+def fit_once(benchmark: str, tuner: str, run: int, cold: bool) -> dict:
+    """One M3 fit in this process; its record."""
+    import momentmatch as mm
+    from momentmatch.estimators.neural import trainer
+
+    mm.runtime.configure(jax_cache=False if cold else None)
+    bench = mm.benchmarks.get(benchmark)
+    data, test, _ = bench.sample_run(run)
+    load_before = os.getloadavg()[0]
+    est = mm.NeuralMoment(activation="gelu", tuner=ESTIMATOR_TUNER[tuner], seed=run)
+    start = time.perf_counter()
+    est.fit(data)
+    wall = time.perf_counter() - start
+    programs, compile_seconds = trainer.compilation_summary()
+    return {
+        "benchmark": benchmark, "tuner": tuner, "run": run, "cold": cold,
+        "fit": mm.fit_index(test.y, est.predict(test.omega)), "val_mse": est.val_mse_,
+        "iterations": int(sum(t["iterations"] for t in est.trials_)), "trainings": len(est.trials_),
+        "wall_seconds": wall, "compile_seconds": compile_seconds, "programs": programs,
+        "hyperparameters": est.hyperparameters_, "cores": os.cpu_count(),
+        "load_before": load_before, "load_after": os.getloadavg()[0], "finished_at": time.time(),
+    }
+
+
+def load(store: Path) -> dict:
+    records = {}
+    if store.exists():
+        for line in store.read_text().splitlines():
+            if line.strip():
+                r = json.loads(line)
+                records[(r["benchmark"], r["tuner"], r["run"])] = r
+    return records
+
+
+def run_missing(store: Path, benchmarks, tuners, max_fits: int | None) -> None:
+    """Fit every missing (benchmark, tuner, run) in a fresh process, the paper protocol last; append each."""
+    records = load(store)
+    todo = [(b, t, r) for t in tuners for b in benchmarks for r in RUNS[t] if (b, t, r) not in records]
+    todo.sort(key=lambda key: (key[1] == "paper", key[2], key[0], key[1]))  # the paper protocol's long fits last
+    for k, (benchmark, tuner, run) in enumerate(todo[:max_fits]):
+        cold = not any(key[:2] == (benchmark, tuner) for key in records)
+        print(f"[{k + 1}/{len(todo)}] {benchmark} {tuner} run {run} ({'cold' if cold else 'warm'}) ...", flush=True)
+        cmd = [sys.executable, __file__, "--one", benchmark, tuner, str(run)] + (["--cold"] if cold else [])
+        out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+        record = json.loads(out.strip().splitlines()[-1])
+        store.parent.mkdir(parents=True, exist_ok=True)
+        with open(store, "a") as fh:
+            fh.write(json.dumps(record, sort_keys=True) + "\n")
+        records[(benchmark, tuner, run)] = record
+        print(f"    Fit {record['fit']:.4f}, val MSE {record['val_mse']:.3e}, {record['wall_seconds']:.1f} s", flush=True)
+
+
+def _median_iqr(values) -> str:
+    if not values:
+        return "-"
+    q1, q2, q3 = np.percentile(values, [25, 50, 75])
+    return f"{q2:.4g} [{q1:.4g}, {q3:.4g}]"
+
+
+def report(store: Path, benchmarks, tuners) -> None:
+    records = load(store)
+    print(f"{'benchmark':12s} {'tuner':12s} {'runs':>4s}  {'Fit median [IQR]':30s} {'val MSE median [IQR]':34s} "
+          f"{'iterations':>10s} {'warm s':>7s} {'cold s':>7s}")
+    for b in benchmarks:
+        for t in tuners:
+            mine = [r for (rb, rt, _), r in sorted(records.items()) if rb == b and rt == t]
+            warm = [r["wall_seconds"] for r in mine if not r["cold"]]
+            cold = [r["wall_seconds"] for r in mine if r["cold"]]
+            its = sorted({r["iterations"] for r in mine})
+            print(f"{b:12s} {t:12s} {len(mine):4d}  {_median_iqr([r['fit'] for r in mine]):30s} "
+                  f"{_median_iqr([r['val_mse'] for r in mine]):34s} "
+                  f"{'/'.join(map(str, its)) if its else '-':>10s} "
+                  f"{np.median(warm) if warm else float('nan'):7.1f} {np.median(cold) if cold else float('nan'):7.1f}")
+        for other in [t for t in tuners if t != "fast"]:
+            runs = sorted({r for (rb, rt, r) in records if rb == b and rt == other}
+                          & {r for (rb, rt, r) in records if rb == b and rt == "fast"})
+            if runs:
+                d_fit = [records[(b, "fast", r)]["fit"] - records[(b, other, r)]["fit"] for r in runs]
+                d_val = [records[(b, "fast", r)]["val_mse"] < records[(b, other, r)]["val_mse"] for r in runs]
+                print(f"  {b}: fast minus {other} on runs {runs}: median Fit difference {np.median(d_fit):+.4f}; "
+                      f"fast has the lower validation MSE in {sum(d_val)}/{len(runs)}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--store", type=Path, default=DEFAULT_STORE)
+    parser.add_argument("--benchmarks", nargs="+", default=["s2", "s1-periodic"])
+    parser.add_argument("--tuners", nargs="+", default=["fast", "fast-random", "paper"], choices=list(RUNS))
+    parser.add_argument("--max-fits", type=int, default=None, help="stop after this many new fits")
+    parser.add_argument("--report", action="store_true", help="print the table of the stored fits only")
+    parser.add_argument("--one", nargs=3, metavar=("BENCHMARK", "TUNER", "RUN"), help=argparse.SUPPRESS)
+    parser.add_argument("--cold", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        benchmark, tuner, run = args.one
+        print(json.dumps(fit_once(benchmark, tuner, int(run), args.cold), sort_keys=True))
+        return
+    if not args.report:
+        run_missing(args.store, args.benchmarks, args.tuners, args.max_fits)
+    report(args.store, args.benchmarks, args.tuners)
+
+
+if __name__ == "__main__":
+    main()
