@@ -49,19 +49,42 @@ def test_csv_round_trip(tmp_path, lti):
     [
         ("", "the file is empty"),
         ("time,omega_1,z_1\n0,1,2\n", "header has no 't' column"),
-        ("t,z_1\n0,1\n", r"header has no omega_\* column"),
-        ("t,omega_1\n0,1\n", r"header has no z_\* column"),
-        ("t,omega_1,z_1\n0,1,abc\n", "line 2: could not convert"),
+        ("t,z_1\n0,1\n", "header has no omega_1 column"),
+        ("t,omega_1\n0,1\n", "header has no z_1 column"),
+        ("t,omega_1,z_1\n0,1,abc\n", "bad.csv, line 2, column z_1: expected a finite number, got 'abc'"),
         ("t,omega_1,z_1\n0,1\n", "line 2: expected 3 cells, got 2"),
-        ("t,omega_1,z_1\n0,1,2\n0,1,2\n", "t: expected strictly increasing"),
-        ("t,omega_1,z_1\n0,1,nan\n", "z: expected finite values"),
+        ("t,omega_1,z_1\n0,1,2\n1,1,2\n1,1,2\n",
+         "bad.csv, line 4: expected strictly increasing times, but t = 1 does not exceed t = 1 on line 3"),
+        ("t,omega_1,z_1\n0,1,nan\n", "bad.csv, line 2, column z_1: expected a finite number, got 'nan'"),
+        ("t,omega_1,omega_3,z_1\n0,1,2,3\n", r"column omega_2 is missing \(the header has omega_3\)"),
+        ("t,omega_2,z_1\n0,1,2\n", "column omega_1 is missing"),
+        ("t,omega_1,omega_1,z_1\n0,1,2,3\n", r"column 'omega_1' appears twice \(columns 2 and 3\)"),
+        ("t,omega_1,temperature,z_1\n0,1,2,3\n", "unknown column 'temperature'"),
+        ("t;omega_1;z_1\n0;1;2\n", "looks ';'-delimited; expected commas"),
     ],
 )
 def test_from_csv_errors(tmp_path, text, message):
     path = tmp_path / "bad.csv"
     path.write_text(text)
-    with pytest.raises(mm.ValidationError, match=message):
+    with pytest.raises(mm.ValidationError, match=message) as info:
         mm.Dataset.from_csv(path)
+    assert "array(" not in str(info.value) and "np.float64" not in str(info.value)
+
+
+def test_from_csv_reads_columns_by_name_and_accepts_a_byte_order_mark(tmp_path):
+    path = tmp_path / "excel.csv"
+    path.write_text("z_1,omega_2,t,omega_1\n5,20,0,10\n6,21,1,11\n", encoding="utf-8-sig")
+    data = mm.Dataset.from_csv(path)
+    np.testing.assert_array_equal(data.t, [0, 1])
+    np.testing.assert_array_equal(data.omega, [[10, 20], [11, 21]])  # omega_1 first, whatever the file order
+    np.testing.assert_array_equal(data.z, [[5], [6]])
+
+
+def test_from_csv_names_the_file_when_the_generator_does_not_match(tmp_path, lti):
+    path = tmp_path / "one_state.csv"
+    path.write_text("t,omega_1,z_1\n0,1,2\n")
+    with pytest.raises(mm.ValidationError, match=r"one_state.csv: omega: expected 2 columns \(the generator's d_omega\)"):
+        mm.Dataset.from_csv(path, generator=lti.generator)
 
 
 @pytest.mark.parametrize(

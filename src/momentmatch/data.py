@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 from typing import Optional
 
 import numpy as np
@@ -145,35 +146,84 @@ class Dataset:
     ) -> "Dataset":
         """Read measured data written by :meth:`to_csv` (or by hand, same header).
 
+        Columns are found by their names, in any order: ``t``, ``omega_1`` to
+        ``omega_d`` and ``z_1`` to ``z_m``, each exactly once and numbered without
+        gaps. A UTF-8 byte-order mark (as Excel writes) is accepted.
+
         Raises
         ------
         ValidationError
-            If the header lacks ``t``, ``omega_*`` or ``z_*`` columns, a cell is not a
-            number, or the data fail the :class:`Dataset` checks.
+            Naming the file, and the line and column where there is one: a missing,
+            duplicate or unknown column, a cell that is not a finite number, a row
+            of the wrong length, times that do not strictly increase, or data that
+            fail the other :class:`Dataset` checks. A ``;``-delimited file gets a hint.
         """
-        with open(path, newline="") as fh:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
             rows = list(csv.reader(fh))
         if not rows:
             raise ValidationError(f"{path}: expected a header row 't,omega_1,...,z_1,...', the file is empty")
         header = [name.strip() for name in rows[0]]
-        if "t" not in header:
-            raise ValidationError(f"{path}: header has no 't' column (got {header})")
-        omega_cols = [i for i, name in enumerate(header) if name.startswith("omega_")]
-        z_cols = [i for i, name in enumerate(header) if name.startswith("z_")]
-        for name, cols in (("omega_*", omega_cols), ("z_*", z_cols)):
-            if not cols:
-                raise ValidationError(f"{path}: header has no {name} column (got {header})")
-        body = [row for row in rows[1:] if row]
+        t_col, omega_cols, z_cols = _csv_columns(path, header)
+        body = [(line, row) for line, row in enumerate(rows[1:], start=2) if row]
         values = np.empty((len(body), len(header)))
-        for line, row in enumerate(body, start=2):
+        for k, (line, row) in enumerate(body):
             if len(row) != len(header):
                 raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
-            try:
-                values[line - 2] = [float(cell) for cell in row]
-            except ValueError as exc:
-                raise ValidationError(f"{path}, line {line}: {exc}") from exc
-        t = values[:, header.index("t")]
-        return cls(t, values[:, omega_cols], values[:, z_cols], generator=generator, strictly_proper=strictly_proper)
+            for j, cell in enumerate(row):
+                try:
+                    values[k, j] = float(cell)
+                except ValueError:
+                    values[k, j] = np.nan
+                if not np.isfinite(values[k, j]):
+                    raise ValidationError(
+                        f"{path}, line {line}, column {header[j]}: expected a finite number, got {cell.strip()!r}"
+                    )
+            if k and values[k, t_col] <= values[k - 1, t_col]:
+                raise ValidationError(
+                    f"{path}, line {line}: expected strictly increasing times, but t = {values[k, t_col]:.17g} "
+                    f"does not exceed t = {values[k - 1, t_col]:.17g} on line {body[k - 1][0]}"
+                )
+        try:
+            return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
+                       strictly_proper=strictly_proper)
+        except ValidationError as exc:
+            raise ValidationError(f"{path}: {exc}") from None
+
+
+_CSV_COLUMN = re.compile(r"(omega|z)_([1-9][0-9]*)")
+
+
+def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int]]:
+    """Positions of ``t``, ``omega_1..omega_d`` and ``z_1..z_m`` in a CSV header, checked."""
+    if len(header) == 1 and ";" in header[0]:
+        raise ValidationError(
+            f"{path}: the header {header[0]!r} looks ';'-delimited; expected commas, as in "
+            "'t,omega_1,omega_2,z_1' (re-save the file as comma-separated CSV)"
+        )
+    position: dict[str, int] = {}
+    for i, name in enumerate(header):
+        if name in position:
+            raise ValidationError(f"{path}: column {name!r} appears twice (columns {position[name] + 1} and {i + 1})")
+        position[name] = i
+    if "t" not in position:
+        raise ValidationError(f"{path}: header has no 't' column (got {', '.join(header)}); expected t, "
+                              "omega_1..omega_d, z_1..z_m")
+    numbered: dict[str, dict[int, int]] = {"omega": {}, "z": {}}
+    for name, i in position.items():
+        match = _CSV_COLUMN.fullmatch(name)
+        if name != "t" and match is None:
+            raise ValidationError(f"{path}: unknown column {name!r}; expected only t, omega_1..omega_d, z_1..z_m")
+        if match:
+            numbered[match[1]][int(match[2])] = i
+    for prefix, columns in numbered.items():
+        if not columns:
+            raise ValidationError(f"{path}: header has no {prefix}_1 column (got {', '.join(header)})")
+        missing = [k for k in range(1, max(columns) + 1) if k not in columns]
+        if missing:
+            raise ValidationError(f"{path}: column {prefix}_{missing[0]} is missing (the header has "
+                                  f"{prefix}_{max(columns)}); expected {prefix}_1..{prefix}_{max(columns)}")
+    return (position["t"], [numbered["omega"][k] for k in sorted(numbered["omega"])],
+            [numbered["z"][k] for k in sorted(numbered["z"])])
 
 
 def collect_data(
