@@ -1,3 +1,5 @@
+import re
+
 import numpy as np
 import pytest
 from scipy.linalg import expm
@@ -29,14 +31,49 @@ def test_analytic_jacobian_is_used(lti):
     assert len(calls) > 1  # one at construction, then by the solver
 
 
-def test_solver_failure_raises_simulation_error():
-    """x' = x^2 blows up at t = 1/x0 = 2: the solver must stop with the time reached."""
+def escaping_system():
+    """x' = x^2 escapes in finite time, at t = 1/x0."""
     system = mm.NonlinearSystem(lambda x, u: x**2 + 0 * u, lambda x, u: x, 1)
     gen = mm.SignalGenerator(lambda w: np.array([w[1], -w[0]]), lambda w: 0.0 * w[:1], [1.0, 0.0])
-    with pytest.raises(mm.SimulationError, match=r"solver 'RK45' failed at t=(1\.99\d*|2) of 5: Required step") as info:
-        mm.simulate(system, gen, np.linspace(0, 5, 11), x0=[0.5], method="RK45")
-    assert info.value.t_reached == pytest.approx(2.0, abs=1e-3)
+    return system, gen
+
+
+@pytest.mark.parametrize("method", ["LSODA", "RK45", "BDF"])
+def test_a_finite_escape_is_stopped_by_the_state_bound(method):
+    system, gen = escaping_system()
+    bound = mm.simulation.STATE_BOUND_FACTOR * np.linalg.norm([1.0, 0.0, 0.5])
+    with pytest.raises(mm.SimulationError, match=rf"solver '{method}' stopped: the state norm .* passed the bound "
+                                                 rf"{re.escape(f'{bound:.3g}')}") as info:
+        mm.simulate(system, gen, np.linspace(0, 5, 11), x0=[0.5], method=method)
+    # |x| = 1.1e6 at t = 2 - 1/1.1e6: the bound, not a step-size failure, stopped the solver.
+    assert info.value.t_reached == pytest.approx(2.0, abs=1e-5)
     assert isinstance(info.value, mm.MomentMatchError)
+
+
+def test_the_bound_and_the_evaluation_limit_are_what_stop_the_solver(lti):
+    t = np.linspace(0, 10, 11)
+    with pytest.raises(mm.SimulationError, match="the state norm .* passed the bound 0.5") as info:
+        mm.simulate(lti.system, lti.generator, t, state_bound=0.5)  # the LTI state starts at |w0| = 1
+    assert info.value.t_reached == 0.0
+    with pytest.raises(mm.SimulationError, match="more than max_evaluations=10 evaluations"):
+        mm.simulate(lti.system, lti.generator, t, max_evaluations=10)
+    mm.simulate(lti.system, lti.generator, t)  # the defaults leave a stable run alone
+
+
+def test_an_unstable_generator_is_refused_as_not_neutrally_stable():
+    system = mm.NonlinearSystem(lambda x, u: -x + u, lambda x, u: x, 1)
+    growing = mm.SignalGenerator(lambda w: w, lambda w: w[:1], [1.0])
+    with pytest.raises(mm.SimulationError, match=r"\|w\(t\)\| = 10 at t=2.3.*expected a neutrally stable generator"):
+        mm.collect_data(system, growing, (0.0, 4.0), 100)
+    with pytest.raises(mm.SimulationError, match="the state norm .* passed the bound"):
+        mm.collect_data(system, growing, (0.0, 40.0), 100)  # e^40: the state bound stops it first
+
+
+def test_the_lotka_volterra_orbit_of_s2_is_neutrally_stable():
+    b = mm.benchmarks.get("s2")
+    data = mm.collect_data(b.system, b.generator, (0.0, float(b.test_times[-1])), 2000)
+    growth = np.linalg.norm(data.omega, axis=1).max() / np.linalg.norm(b.generator.omega0)
+    assert 1.0 < growth < mm.data.GENERATOR_GROWTH_BOUND / 5
 
 
 @pytest.mark.parametrize(
@@ -54,6 +91,26 @@ def test_solver_failure_raises_simulation_error():
 def test_bad_arguments(lti, t, x0, message):
     with pytest.raises(mm.ValidationError, match=message):
         mm.simulate(lti.system, lti.generator, t, x0)
+
+
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"rtol": -1}, "rtol: expected a positive number, got -1"),
+        ({"atol": 0.0}, "atol: expected a positive number"),
+        ({"max_step": "big"}, "max_step: expected a positive number"),
+        ({"state_bound": -1.0}, "state_bound: expected a positive number"),
+        ({"max_evaluations": 0}, "max_evaluations: expected an integer >= 1"),
+    ],
+)
+def test_bad_solver_options(lti, options, message):
+    with pytest.raises(mm.ValidationError, match=message):
+        mm.simulate(lti.system, lti.generator, [0.0, 1.0], **options)
+
+
+def test_arguments_in_the_wrong_order_are_named(lti):
+    with pytest.raises(mm.ValidationError, match="expected simulate.system: NonlinearSystem, generator: SignalGenerator"):
+        mm.simulate(lti.generator, lti.system, [0.0, 1.0])
 
 
 def test_unknown_method(lti):

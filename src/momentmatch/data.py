@@ -10,7 +10,7 @@ from typing import Optional
 import numpy as np
 
 from ._checks import as_float_array, as_rng, nonnegative_float, positive_int, strictly_increasing
-from .errors import ValidationError
+from .errors import SimulationError, ValidationError
 from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
 
@@ -226,6 +226,24 @@ def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int]]:
             [numbered["z"][k] for k in sorted(numbered["z"])])
 
 
+#: :func:`collect_data` refuses a generator whose ``|w(t)|`` grows past this many times
+#: ``|w(0)|``: the moment is defined on a neutrally stable orbit (assumption of (2)),
+#: and S2's Lotka-Volterra orbit stays within 1.08 times its ``|w(0)|``.
+GENERATOR_GROWTH_BOUND = 10.0
+
+
+def _check_neutral_stability(generator: SignalGenerator, trajectory: Trajectory) -> None:
+    norms = np.linalg.norm(trajectory.omega, axis=1)
+    start = float(np.linalg.norm(generator.omega0))
+    if norms.size and norms.max() > GENERATOR_GROWTH_BOUND * start:
+        k = int(np.argmax(norms > GENERATOR_GROWTH_BOUND * start))
+        raise SimulationError(
+            f"generator: |w(t)| = {norms[k]:.3g} at t={trajectory.t[k]:.6g}, over {GENERATOR_GROWTH_BOUND:g} times "
+            f"|w(0)| = {start:.3g}; expected a neutrally stable generator, whose orbit neither grows nor decays",
+            float(trajectory.t[k]),
+        )
+
+
 def collect_data(
     system: NonlinearSystem,
     generator: SignalGenerator,
@@ -270,4 +288,5 @@ def collect_data(
     if noise_variance > 0 and rng is None:
         raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
     trajectory = simulate(system, generator, np.linspace(t0, t1, n_samples), x0, **solver_options)
+    _check_neutral_stability(generator, trajectory)
     return Dataset.from_trajectory(trajectory, noise_variance, rng, generator, system.strictly_proper)

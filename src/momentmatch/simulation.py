@@ -26,6 +26,19 @@ IMPLICIT_METHODS = ("Radau", "BDF", "LSODA")
 #: Relative step of the central differences for the Jacobian's generator columns.
 _FD_STEP = 1e-7
 
+#: :func:`simulate` stops when the norm of (w, x) exceeds this many times
+#: ``max(1, |(w(0), x0)|)``: a finite escape or an unstable generator, which LSODA
+#: would otherwise follow with ever smaller steps for minutes.
+STATE_BOUND_FACTOR = 1e6
+
+#: ... or after this many evaluations of the vector field (a few thousand suffice
+#: for a benchmark run; a stiff or chattering system that needs more is reported).
+MAX_EVALUATIONS = 2_000_000
+
+
+class _Stop(Exception):
+    """Raised inside the vector field to end solve_ivp: a bound or the evaluation limit was hit."""
+
 
 def check_solver_method(method: str) -> None:
     """Raise unless ``method`` is a :func:`scipy.integrate.solve_ivp` method."""
@@ -101,6 +114,8 @@ def simulate(
     rtol: float = DEFAULT_RTOL,
     atol: float = DEFAULT_ATOL,
     max_step: float = np.inf,
+    state_bound: float | None = None,
+    max_evaluations: int = MAX_EVALUATIONS,
 ) -> Trajectory:
     """Simulate the interconnection (3) from ``w(0) = omega0``, ``x(0) = x0``.
 
@@ -120,6 +135,11 @@ def simulate(
         Solver tolerances, by default 1e-9 and 1e-11.
     max_step : float
         Largest step the solver may take.
+    state_bound : float, optional
+        Largest norm of the state ``(w, x)``; default :data:`STATE_BOUND_FACTOR`
+        times ``max(1, |(w(0), x0)|)``.
+    max_evaluations : int
+        Most evaluations of the vector field (:data:`MAX_EVALUATIONS`).
 
     Returns
     -------
@@ -131,9 +151,21 @@ def simulate(
         If ``t`` or ``x0`` is malformed, or ``system`` and ``generator`` disagree on
         the number of inputs.
     SimulationError
-        If the solver fails; the message gives the time reached and its reason.
+        If the solver fails, the state's norm passes ``state_bound``, or the
+        solver needs more than ``max_evaluations``; the message gives the time
+        reached and the reason.
     """
+    if not isinstance(system, NonlinearSystem) or not isinstance(generator, SignalGenerator):
+        raise ValidationError(
+            f"system, generator: expected simulate(system: NonlinearSystem, generator: SignalGenerator, t), "
+            f"got {type(system).__name__} and {type(generator).__name__}"
+        )
     check_solver_method(method)
+    for name, value in (("rtol", rtol), ("atol", atol), ("max_step", max_step)):
+        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not value > 0:
+            raise ValidationError(f"{name}: expected a positive number, got {value!r}")
+    if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 1:
+        raise ValidationError(f"max_evaluations: expected an integer >= 1, got {max_evaluations!r}")
     t = as_float_array("t", t, 1)
     if t.size == 0:
         raise ValidationError("t: expected at least one sample time, got an empty array")
@@ -150,15 +182,27 @@ def simulate(
 
     field, jac = _interconnection(system, generator)
     options = {"jac": jac} if (jac is not None and method in IMPLICIT_METHODS) else {}
+    z0 = np.concatenate((generator.omega0, x0))
+    if state_bound is None:
+        state_bound = STATE_BOUND_FACTOR * max(1.0, float(np.linalg.norm(z0)))
+    elif isinstance(state_bound, bool) or not isinstance(state_bound, (int, float)) or not state_bound > 0:
+        raise ValidationError(f"state_bound: expected a positive number, got {state_bound!r}")
     # With t_eval, solve_ivp reports only sample times; the latest time the vector
     # field was evaluated at is where the solver actually got to.
     reached = [0.0]
+    evaluations = [0]
 
     def rhs(t_now: float, z: np.ndarray) -> np.ndarray:
         reached[0] = max(reached[0], t_now)
+        evaluations[0] += 1
+        norm = float(np.linalg.norm(z))
+        if not norm <= state_bound:  # NaN too
+            raise _Stop(f"the state norm {norm:.3g} passed the bound {state_bound:.3g} at t={t_now:.6g}")
+        if evaluations[0] > max_evaluations:
+            raise _Stop(f"the solver needed more than max_evaluations={max_evaluations} evaluations "
+                        f"(it got to t={reached[0]:.6g})")
         return field(t_now, z)
 
-    z0 = np.concatenate((generator.omega0, x0))
     t_end = float(t[-1])
     with np.errstate(over="ignore", invalid="ignore"):
         try:
@@ -166,6 +210,8 @@ def simulate(
                 rhs, (0.0, t_end), z0, method=method, t_eval=t, rtol=rtol, atol=atol,
                 max_step=max_step, **options,
             )
+        except _Stop as stop:
+            raise SimulationError(f"solver {method!r} stopped: {stop}", reached[0]) from None
         except (ValueError, ArithmeticError) as exc:
             raise SimulationError(f"solver {method!r} could not run: {exc}") from exc
     if sol.status < 0:
