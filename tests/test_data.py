@@ -132,3 +132,8 @@ def test_collect_data_validation(lti, kwargs, message):
     args = {"window": (0.0, 1.0), "n_samples": 10} | kwargs
     with pytest.raises(mm.ValidationError, match=message):
         mm.collect_data(lti.system, lti.generator, **args)
+
+
+def test_complex_values_are_refused_not_truncated():
+    with pytest.raises(mm.ValidationError, match="omega: expected real numbers, got complex values"):
+        mm.Dataset([0.0, 1.0], np.array([[1.0 + 1j], [2.0]]), [1.0, 2.0])

@@ -72,3 +72,12 @@ def test_bad_inputs(lti):
         rom.attractivity(-1.0)
     with pytest.raises(mm.ValidationError, match="perturbation: expected a positive number"):
         rom.attractivity(1.0, perturbation=0.0)
+
+
+def test_an_unfitted_or_mismatched_moment_is_refused(lti, lti_data):
+    with pytest.raises(mm.NotFittedError, match="PolynomialMoment: not fitted yet"):
+        mm.ReducedModel(lti.generator, mm.PolynomialMoment(degree=1), np.ones(2))
+    one_state = mm.SignalGenerator(lambda w: -0.0 * w, lambda w: w[:1], [1.0])
+    fitted = mm.PolynomialMoment(degree=1).fit(lti_data)
+    with pytest.raises(mm.ValidationError, match="moment: fitted on data with d_omega = 2, but the generator has d_omega = 1"):
+        mm.ReducedModel(one_state, fitted, np.ones(1))

@@ -75,6 +75,15 @@ class TestSignalGeneratorValidation:
         with pytest.raises(mm.ValidationError, match="omega0: expected a 1-D array"):
             mm.SignalGenerator(lambda w: -w, lambda w: w[:1], [[1.0, 0.0]])
 
+    def test_omega0_zero_would_give_a_zero_input(self):
+        with pytest.raises(mm.ValidationError, match="omega0: expected a non-zero initial state"):
+            mm.SignalGenerator(lambda w: np.array([w[1], -w[0]]), lambda w: w[:1], [0.0, 0.0])
+
+    def test_omega0_of_the_wrong_size_names_the_size(self):
+        matrix = np.array([[0.0, 1.0], [-1.0, 0.0]])
+        with pytest.raises(mm.ValidationError, match=r"s: calling it at the origin, with w of shape \(3,\) as omega0 has"):
+            mm.SignalGenerator(lambda w: matrix @ w, lambda w: w[:1], [1.0, 0.0, 0.0])
+
     def test_s_wrong_shape(self):
         with pytest.raises(mm.ValidationError, match=r"s: expected a result of shape \(2,\)"):
             mm.SignalGenerator(lambda w: np.zeros(3), lambda w: w[:1], [1.0, 0.0])

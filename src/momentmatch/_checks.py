@@ -18,10 +18,12 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.nda
         If it cannot be converted, has the wrong number of dimensions, or holds
         NaN or infinite entries.
     """
+    if np.iscomplexobj(value):
+        raise ValidationError(f"{name}: expected real numbers, got complex values")
     try:
         arr = np.array(value, dtype=float)  # a copy: callers may freeze it
     except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name}: expected an array of numbers, got {type(value).__name__}") from exc
+        raise ValidationError(f"{name}: expected an array of numbers, got {_describe(value)}") from exc
     allowed = (ndim,) if isinstance(ndim, int) else ndim
     if arr.ndim not in allowed:
         want = " or ".join(f"{d}-D" for d in allowed)
@@ -30,6 +32,15 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.nda
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValidationError(f"{name}: expected finite values, found {bad} NaN or infinite entries")
     return arr
+
+
+def _describe(value: Any) -> str:
+    """A short description of a bad value: strings and numbers as they are, other objects by type."""
+    if isinstance(value, (str, bytes, int, float)) or value is None:
+        return repr(value)
+    if isinstance(value, np.ndarray) and value.ndim == 0:
+        return repr(value.item())
+    return type(value).__name__
 
 
 def strictly_increasing(name: str, t: np.ndarray) -> None:

@@ -10,6 +10,7 @@ from scipy.integrate import solve_ivp
 
 from ._checks import as_float_array, as_rng, strictly_increasing
 from .errors import DivergenceError, SimulationError, ValidationError
+from .estimators import MomentEstimator
 from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method
 from .systems import SignalGenerator
 
@@ -66,6 +67,13 @@ class ReducedModel:
     def __init__(self, generator: SignalGenerator, moment, delta):
         if not isinstance(generator, SignalGenerator):
             raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+        if isinstance(moment, MomentEstimator):
+            moment.check_fitted()
+            if moment.d_omega_ != generator.d_omega:
+                raise ValidationError(
+                    f"moment: fitted on data with d_omega = {moment.d_omega_}, but the generator has "
+                    f"d_omega = {generator.d_omega}"
+                )
         predict = getattr(moment, "predict", moment)
         if not callable(predict):
             raise ValidationError("moment: expected a fitted estimator or a callable W_hat(omega)")

@@ -112,13 +112,19 @@ class SignalGenerator:
         omega0 = as_float_array("omega0", self.omega0, 1)
         if omega0.size == 0:
             raise ValidationError("omega0: expected at least one generator state, got an empty array")
+        if not np.any(omega0):
+            raise ValidationError(
+                "omega0: expected a non-zero initial state; from w(0) = 0 the generator stays at 0 (s(0) = 0), "
+                "so the input u = l(0) = 0 is identically zero"
+            )
         omega0.setflags(write=False)
         object.__setattr__(self, "omega0", omega0)
         for field_name in ("s", "l"):
             if not callable(getattr(self, field_name)):
                 raise ValidationError(f"{field_name}: expected a callable {field_name}(w)")
         d = omega0.size
-        _check_vanishes("s(0)", call_checked("s", self.s, (np.zeros(d),), (d,)))
+        where = f"at the origin, with w of shape ({d},) as omega0 has"
+        _check_vanishes("s(0)", call_checked("s", self.s, (np.zeros(d),), (d,), where))
         u0 = np.atleast_1d(np.asarray(self.l(np.zeros(d)), dtype=float))
         if u0.ndim != 1:
             raise ValidationError(f"l: expected a scalar or 1-D result, got shape {u0.shape}")

@@ -103,7 +103,7 @@ def test_predict_validation(lti_data):
         est.predict(np.zeros((4, 3)))
     with pytest.raises(mm.ValidationError, match="omega: expected finite values"):
         est.predict([[np.nan, 0.0]])
-    with pytest.raises(mm.ValidationError, match="dataset: expected a momentmatch.Dataset"):
+    with pytest.raises(mm.ValidationError, match="dataset: expected one momentmatch.Dataset"):
         est.fit(np.zeros((3, 3)))
 
 
@@ -111,3 +111,10 @@ def test_get_params():
     assert mm.PolynomialMoment(3).get_params() == {"degree": 3, "rcond": 1e-10}
     assert mm.KernelMoment(seed=2).get_params()["seed"] == 2
     assert repr(mm.PolynomialMoment(3)) == "PolynomialMoment(degree=3, rcond=1e-10)"
+
+
+def test_fit_with_arrays_x_y_is_a_clear_error(lti_data):
+    with pytest.raises(mm.ValidationError, match=r"dataset: expected one momentmatch.Dataset, as in fit\(mm.Dataset"):
+        mm.PolynomialMoment().fit(lti_data.q, lti_data.z)
+    with pytest.raises(mm.ValidationError, match="got ndarray"):
+        mm.PolynomialMoment().fit(lti_data.q)

@@ -108,6 +108,7 @@ def test_too_few_samples(lti):
     [
         ({"sigmas": [-1.0]}, "sigmas: expected a non-empty grid of positive values"),
         ({"gammas": [np.nan]}, "gammas: expected finite values"),
+        ({"sigmas": "auto"}, "sigmas: expected an array of numbers, got 'auto'"),
         ({"n_folds": 1}, "n_folds: expected an integer >= 2"),
         ({"n_repeats": 0}, "n_repeats: expected an integer >= 1"),
         ({"seed": -2}, "seed: expected an integer >= 0"),

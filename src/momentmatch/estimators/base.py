@@ -74,18 +74,28 @@ class MomentEstimator:
     def _min_samples(self, d_q: int, params: dict[str, Any]) -> int:
         return 1
 
-    def fit(self, dataset: Dataset) -> "MomentEstimator":
+    def fit(self, dataset: Dataset, y=None) -> "MomentEstimator":
         """Estimate ``mu`` with ``W(w) = mu(q(w))`` from the dataset (9).
+
+        Parameters
+        ----------
+        dataset : Dataset
+        y : None
+            Not used: a :class:`Dataset` carries its outputs. Present so that
+            scikit-learn's ``fit(X, y)`` habit gets a clear error, not a TypeError.
 
         Raises
         ------
         ValidationError
-            If a hyperparameter is invalid, ``dataset`` is not a :class:`Dataset`,
-            or it has too few samples.
+            If a hyperparameter is invalid, ``dataset`` is not a :class:`Dataset`
+            (or ``y`` is given), or it has too few samples.
         """
         params = self._validated()
-        if not isinstance(dataset, Dataset):
-            raise ValidationError(f"dataset: expected a momentmatch.Dataset, got {type(dataset).__name__}")
+        if y is not None or not isinstance(dataset, Dataset):
+            raise ValidationError(
+                f"dataset: expected one momentmatch.Dataset, as in fit(mm.Dataset(t, omega, z)), got "
+                f"{type(dataset).__name__}{'' if y is None else ' and y'}"
+            )
         needed = self._min_samples(dataset.q.shape[1], params)
         if dataset.n_samples < needed:
             raise ValidationError(
@@ -112,8 +122,7 @@ class MomentEstimator:
         NotFittedError
             Before ``fit``.
         """
-        if not hasattr(self, "input_scale_"):
-            raise NotFittedError(f"{type(self).__name__}: not fitted yet; call fit(dataset) before predict")
+        self.check_fitted()
         omega = as_float_array("omega", omega, (1, 2))
         if omega.ndim == 1:
             omega = omega[None, :]
@@ -121,6 +130,11 @@ class MomentEstimator:
             raise ValidationError(f"omega: expected {self.d_omega_} columns, got shape {omega.shape}")
         q = moment_input(omega, self.generator_, self.strictly_proper_)
         return self._predict(q / self.input_scale_)
+
+    def check_fitted(self) -> None:
+        """Raise :class:`NotFittedError` unless ``fit`` has run."""
+        if not hasattr(self, "input_scale_"):
+            raise NotFittedError(f"{type(self).__name__}: not fitted yet; call fit(dataset) before predict")
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())

@@ -81,7 +81,7 @@ def monte_carlo_folds(n: int, n_folds: int, n_repeats: int, seed: int) -> list[n
 def _check_grid(name: str, values, default: np.ndarray) -> np.ndarray:
     if values is None:
         return default
-    grid = as_float_array(name, np.atleast_1d(values), 1)
+    grid = as_float_array(name, values, (0, 1)).reshape(-1)
     if grid.size == 0 or np.any(grid <= 0):
         raise ValidationError(f"{name}: expected a non-empty grid of positive values, got {values!r}")
     return np.sort(grid)
