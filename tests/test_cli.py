@@ -56,7 +56,12 @@ def test_reproduce_stores_exports_and_reports(study_file, capsys):
     # status, export, report
     assert main(["status", str(out), "--json"]) == 0
     status = json.loads(capsys.readouterr().out.strip())
-    assert {k: status[k] for k in ("planned", "done", "failed", "running")} == {"planned": 6, "done": 6, "failed": 0, "running": 0}
+    assert {k: status[k] for k in ("total", "done", "failed", "running", "pending")} == {
+        "total": 6, "done": 6, "failed": 0, "running": 0, "pending": 0}
+    assert main(["status", str(out)]) == 0
+    text = capsys.readouterr().out
+    for key in ("total", "done", "failed", "running", "pending"):  # the same words as --json
+        assert f"{key} {status[key]}" in text
     assert main(["export", str(out), "--csv", str(out / "again.csv")]) == 0
     assert (out / "again.csv").read_text() == (out / "fits.csv").read_text()
     assert main(["report", str(out)]) == 0
@@ -88,7 +93,7 @@ def test_another_config_is_refused_unless_new(study_file, capsys):
     assert _reproduce(out, "--runs", "2", "--new") == 0
     assert list(out.glob("study.sqlite.*.bak"))
     with ResultStore(out) as store:
-        assert store.counts()["planned"] == 4
+        assert store.counts()["total"] == 4
 
 
 def test_cli_errors_are_one_line(tmp_path, capsys):
@@ -109,3 +114,62 @@ def test_cli_list(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     assert "s1-periodic" in out and "m4" in out and "quick" in out
+
+
+def test_filesystem_problems_are_one_line_with_exit_code_2(study_file, tmp_path, capsys):
+    a_file = tmp_path / "a_file"
+    a_file.write_text("not a folder")
+    assert _reproduce(a_file) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"momentmatch: error: --out: {a_file} is a file") and len(err.strip().splitlines()) == 1
+    out = study_file
+    assert _reproduce(out) == 0
+    capsys.readouterr()
+    assert main(["export", str(out), "--csv", str(tmp_path / "missing" / "fits.csv")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"momentmatch: error: --csv: the folder {tmp_path / 'missing'} of ") and "does not exist" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_an_unreachable_scheduler_leaves_no_task_running(study_file, capsys, monkeypatch):
+    import momentmatch.cli as cli
+    from momentmatch.errors import MomentMatchError
+
+    def unreachable(*args, **kwargs):
+        raise MomentMatchError("scheduler: cannot connect to tcp://127.0.0.1:1: refused")
+
+    monkeypatch.setattr(cli, "run_dask", unreachable)
+    out = study_file
+    assert main(["reproduce", "--config", str(out.parent / "study.toml"), "--out", str(out),
+                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    assert "--scheduler: cannot connect" in capsys.readouterr().err
+    with ResultStore(out) as store:
+        counts = store.counts()
+    assert counts["running"] == 0 and counts["pending"] == counts["total"] == 6
+
+
+def test_an_interrupted_session_puts_its_unfinished_tasks_back(study_file, capsys, monkeypatch):
+    import momentmatch.cli as cli
+
+    original = cli.run_serial
+
+    def interrupted_after_one(todo, on_result):
+        original(todo[:1], on_result)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "run_serial", interrupted_after_one)
+    out = study_file
+    assert _reproduce(out) == 130
+    with ResultStore(out) as store:
+        counts = store.counts()
+    assert (counts["done"], counts["running"], counts["pending"]) == (1, 0, 5)
+
+
+def test_list_imports_no_jax_matplotlib_or_distributed():
+    import subprocess
+    import sys
+
+    code = ("import sys; from momentmatch.cli import main; main(['list']); "
+            "print(sorted(m for m in ('jax', 'matplotlib', 'distributed', 'optuna') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"

@@ -181,22 +181,27 @@ def _reproduce(args: argparse.Namespace) -> int:
         console.print(f"[bold]{config.name}[/]: {len(config.benchmarks)} benchmark(s) x {len(config.methods)} "
                       f"method(s) x {config.runs} run(s) = {len(tasks)} tasks, {len(tasks) - len(todo)} already done, "
                       f"seed {config.seed} -> {out}")
-        store.mark_running([t.key for t in todo])
         compute, timing = [0.0], {"workers": 1, "start": time.perf_counter()}
+        unfinished = {t.key for t in todo}
 
         def on_start(client) -> None:
-            timing["workers"] = sum(client.nthreads().values())
+            # Only once a cluster is there: an unreachable scheduler leaves no task "running".
+            store.mark_running(sorted(unfinished))
+            if client is not None:
+                timing["workers"] = sum(client.nthreads().values())
             timing["start"] = time.perf_counter()
 
         interrupted = False
         with _Progress(console, len(tasks), len(tasks) - len(todo)) as progress:
             def on_result(result: TaskResult) -> None:
                 store.record(result.record, result.y_hat, result.t_test, result.y_test)
+                unfinished.discard(result.record.key)
                 compute[0] += result.record.wall_seconds or 0.0
                 progress.advance(result.record.status != "done")
 
             try:
                 if todo and args.scheduler is None and args.workers == 1:
+                    on_start(None)
                     run_serial(todo, on_result)
                 elif todo:
                     run_dask(todo, on_result, scheduler=args.scheduler, workers=args.workers, on_start=on_start)
@@ -204,6 +209,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                 interrupted = True
             except MomentMatchError as exc:
                 raise _as_flags(exc, {"scheduler": "--scheduler"}) from exc
+            finally:
+                store.release(sorted(unfinished))
         wall = time.perf_counter() - timing["start"]
         if todo and not interrupted:
             capacity = wall * timing["workers"]
@@ -235,16 +242,19 @@ def _status(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps(counts | {"name": config.get("name"), "config_hash": config_hash}))
         return 0
-    print(f"study {config.get('name')} in {args.dir}: planned {counts['planned']}, done {counts['done']}, "
-          f"failed {counts['failed']}, running {counts['running']} (or interrupted: the next run retries them), "
-          f"not started {counts['pending']}")
+    print(f"study {config.get('name')} in {args.dir}: total {counts['total']}, done {counts['done']}, "
+          f"failed {counts['failed']}, running {counts['running']}, pending {counts['pending']} "
+          "(failed and pending tasks run at the next `momentmatch reproduce`)")
     return 0
 
 
 def _export(args: argparse.Namespace) -> int:
     with _open_study(args.dir) as store:
         rows = store.rows()
-    export_csv(args.csv, rows)
+    try:
+        export_csv(args.csv, rows)
+    except ValidationError as exc:
+        raise _as_flags(exc, {"path": "--csv"}) from exc
     print(f"wrote {len(rows)} rows to {args.csv}")
     return 0
 
@@ -277,6 +287,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return commands[args.command](args) if args.command in commands else _list()
     except MomentMatchError as exc:
         print(f"momentmatch: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file or folder the user named: one line, no traceback
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"momentmatch: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
 
 

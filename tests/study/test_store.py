@@ -36,7 +36,7 @@ def test_records_round_trip_and_counts(tmp_path):
         rows = {r.run: r for r in store.rows()}
         assert rows[0].fit == 0.9 and rows[0].attempts == 1 and rows[0].hyperparameters == {"degree": 5}
         assert rows[1].status == "failed" and rows[1].error == "boom"
-        assert store.counts() == {"planned": 3, "done": 1, "failed": 1, "running": 0, "pending": 1}
+        assert store.counts() == {"total": 3, "done": 1, "failed": 1, "running": 0, "pending": 1}
         assert [p[2] for p in store.pending()] == [1, 2]
         np.testing.assert_array_equal(store.output("s2", "m1", 0), np.ones(4))
         t, y = store.truth("s2")

@@ -76,7 +76,12 @@ class ResultStore:
     def __init__(self, folder: str | os.PathLike):
         self.folder = Path(folder)
         self.path = self.folder / DB_NAME
-        self.folder.mkdir(parents=True, exist_ok=True)
+        if self.folder.exists() and not self.folder.is_dir():
+            raise ValidationError(f"folder: {self.folder} is a file; expected a folder for the study")
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ValidationError(f"folder: cannot create {self.folder}: {exc.strerror}") from exc
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
         try:
             self._db.execute("PRAGMA journal_mode=WAL")
@@ -181,6 +186,12 @@ class ResultStore:
             self._db.executemany(f"UPDATE runs SET status = 'running', attempts = attempts + 1 WHERE {_KEY}",
                                  list(keys))
 
+    def release(self, keys: Iterable[tuple[str, str, int]]) -> None:
+        """Put tasks marked running back to planned: a session that stops early leaves none behind."""
+        with self._db:
+            self._db.executemany(f"UPDATE runs SET status = 'planned' WHERE status = 'running' AND {_KEY}",
+                                 list(keys))
+
     def record(self, record: TaskRecord, y_hat: Optional[np.ndarray] = None, t_test: Optional[np.ndarray] = None,
                y_test: Optional[np.ndarray] = None) -> None:
         """Store one finished task in a single transaction (its attempts count stays the store's)."""
@@ -207,7 +218,7 @@ class ResultStore:
         counts = dict.fromkeys(STATUSES, 0)
         for status, n in self._db.execute("SELECT status, COUNT(*) FROM runs GROUP BY status"):
             counts[status] = n
-        return {"planned": sum(counts.values()), "done": counts["done"], "failed": counts["failed"],
+        return {"total": sum(counts.values()), "done": counts["done"], "failed": counts["failed"],
                 "running": counts["running"], "pending": counts["planned"]}
 
     def output(self, benchmark: str, method: str, run: int) -> Optional[np.ndarray]:
