@@ -43,3 +43,33 @@ def test_a_neural_method_is_labelled_with_its_tuner():
     rows = [TaskRecord("b", m, 0, 0, "done", 0.9, True, tuner=t) for m, t in (("m1", ""), ("m3", "fast"), ("m4", "glisr"))]
     labels = [s.label for s in summarize(rows, ["b"], ["m1", "m3", "m4"])]
     assert labels == ["M1", "M3 (fast)", "M4 (glisr)"]
+
+
+def _rows(benchmark="b"):
+    return [TaskRecord(benchmark, m, k, k, "done", 0.9 + k / 100, True) for m in ("m1", "m2") for k in range(3)]
+
+
+def test_the_box_plot_title_fits_above_a_single_benchmark_and_fit_stops_at_1():
+    from momentmatch.study.report import boxplot_figure
+
+    fig = boxplot_figure(_rows(), ["b"], ["m1", "m2"])
+    fig.canvas.draw()
+    title = fig._suptitle.get_window_extent()
+    assert 0 <= title.x0 and title.x1 <= fig.bbox.width
+    assert fig.axes[0].get_ylim()[1] == 1.0
+
+
+def test_a_study_without_description_has_no_dangling_dash():
+    from momentmatch.study.report import _study_line
+
+    assert _study_line({"description": "", "runs": 3, "seed": 0}) == "3 runs, seed 0"
+    assert _study_line({"description": "mine", "runs": 3, "seed": 0}) == "mine &mdash; 3 runs, seed 0"
+
+
+def test_a_module_attribute_benchmark_is_labelled_by_its_name():
+    from momentmatch.study.report import benchmark_label, boxplot_figure
+
+    assert benchmark_label("user_benchmark:lti") == "lti"
+    assert benchmark_label("nowhere_module:thing") == "nowhere_module:thing"  # unresolvable: shown as stored
+    fig = boxplot_figure(_rows("user_benchmark:lti"), ["user_benchmark:lti"], ["m1", "m2"])
+    assert fig.axes[0].get_title() == "lti"

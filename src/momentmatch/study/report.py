@@ -16,6 +16,8 @@ from typing import Sequence
 
 import numpy as np
 
+from .. import benchmarks as registry_of_benchmarks
+from ..errors import MomentMatchError, ValidationError
 from . import methods as registry
 from .records import COLUMNS, TaskRecord, to_csv
 from .store import ResultStore
@@ -48,6 +50,19 @@ class FitSummary:
 def method_label(method: str, tuner: str) -> str:
     """Display label of a method and the tuner its runs used."""
     return f"{registry.label(method)} ({tuner})" if tuner else registry.label(method)
+
+
+def benchmark_label(key: str) -> str:
+    """Display name of a benchmark: its ``Benchmark.name``, also for a ``module:attribute`` key.
+
+    A key that no longer resolves (a store read on another machine) is shown as it is.
+    """
+    if ":" not in key:
+        return key
+    try:
+        return registry_of_benchmarks.get(key).name
+    except (MomentMatchError, ImportError, AttributeError):
+        return key
 
 
 def _tuner(rows: Sequence[TaskRecord], benchmark: str, method: str) -> str:
@@ -104,7 +119,7 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
         table.add_column(column, justify="left" if column in ("benchmark", "method") else "right")
     best = _best(summaries)
     for s in summaries:
-        table.add_row(s.benchmark, s.label, _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
+        table.add_row(benchmark_label(s.benchmark), s.label, _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
                       str(s.done), str(s.failed), f"{s.attractive}/{s.done}",
                       style="bold" if s.median == best.get(s.benchmark) else None)
     console.print(table)
@@ -112,6 +127,9 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
 
 def export_csv(path: str | os.PathLike, rows: Sequence[TaskRecord]) -> None:
     """One row per (benchmark, method, run), one column per record field; a failed run has its error and no Fit."""
+    folder = Path(path).parent
+    if not folder.is_dir():
+        raise ValidationError(f"path: the folder {folder} of {path} does not exist; create it or name another file")
     tmp = Path(f"{path}.tmp")
     with open(tmp, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=COLUMNS)
@@ -135,8 +153,17 @@ def plot_boxplots(paths: Sequence[Path], rows: Sequence[TaskRecord], benchmarks:
     A benchmark whose Fits fall below -1 (S1 as printed extrapolates) gets a
     symmetric-log axis, so that every run stays visible.
     """
+    fig = boxplot_figure(rows, benchmarks, methods)
+    for path in paths:
+        fig.savefig(path, dpi=130)
+    _pyplot().close(fig)
+
+
+def boxplot_figure(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]):
+    """The figure of :func:`plot_boxplots`, not yet saved."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(benchmarks), figsize=(4.2 * len(benchmarks), 4.2), squeeze=False)
+    # At least 7 inches wide, so that the title fits above a single benchmark.
+    fig, axes = plt.subplots(1, len(benchmarks), figsize=(max(4.2 * len(benchmarks), 7.0), 4.2), squeeze=False)
     for ax, bench in zip(axes[0], benchmarks):
         fits = [_fits(rows, bench, m) for m in methods]
         boxes = ax.boxplot([f if f.size else np.array([np.nan]) for f in fits], patch_artist=True, widths=0.6,
@@ -152,20 +179,18 @@ def plot_boxplots(paths: Sequence[Path], rows: Sequence[TaskRecord], benchmarks:
             ax.set_ylabel("Fit (17), symmetric log scale")
         else:
             span = max(1.0 - finite.min(), 0.02)
-            ax.set_ylim(finite.min() - 0.1 * span, 1.0 + 0.1 * span)
+            ax.set_ylim(finite.min() - 0.1 * span, 1.0)  # a Fit never exceeds 1
             ax.set_ylabel("Fit (17)")
         for k, f in enumerate(fits, start=1):
             if f.size:
                 median = float(np.median(f))
                 ax.annotate(_fmt(median), (k, median), xytext=(0, 4), textcoords="offset points", ha="center",
                             va="bottom", fontsize=8, fontweight="bold", bbox={"fc": "white", "alpha": 0.8, "lw": 0})
-        ax.set_title(bench)
+        ax.set_title(benchmark_label(bench))
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("Fit over the Monte Carlo runs (median on each box)")
     fig.tight_layout()
-    for path in paths:
-        fig.savefig(path, dpi=130)
-    plt.close(fig)
+    return fig
 
 
 def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequence[str],
@@ -178,7 +203,7 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
         truth = store.truth(bench)
         for j, method in enumerate(methods):
             ax = axes[i][j]
-            ax.set_title(f"{bench} - {method_label(method, _tuner(rows, bench, method))}", fontsize=9)
+            ax.set_title(f"{benchmark_label(bench)} - {method_label(method, _tuner(rows, bench, method))}", fontsize=9)
             if truth is None:
                 ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
                 continue
@@ -218,7 +243,7 @@ def _markdown_table(summaries: Sequence[FitSummary]) -> str:
         median = _fmt(s.median)
         if s.median == best.get(s.benchmark):
             median = f"**{median}**"
-        lines.append(f"| {s.benchmark} | {s.label} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
+        lines.append(f"| {benchmark_label(s.benchmark)} | {s.label} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
                      f"| {s.done} | {s.failed} | {s.attractive}/{s.done} |")
     return "\n".join(lines) + "\n"
 
@@ -267,6 +292,13 @@ def write_report(folder: str | os.PathLike, store: ResultStore) -> Path:
     return out
 
 
+def _study_line(config: dict) -> str:
+    """The study's description (when it has one), its runs and its seed, HTML-escaped."""
+    description = str(config.get("description") or "").strip()
+    lead = f"{html.escape(description)} &mdash; " if description else ""
+    return f"{lead}{config.get('runs', '?')} runs, seed {config.get('seed', '?')}"
+
+
 def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequence[TaskRecord]) -> str:
     best = _best(summaries)
     esc = html.escape
@@ -274,7 +306,7 @@ def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequen
     for s in summaries:
         cell = _fmt(s.median)
         cell = f"<b>{cell}</b>" if s.median == best.get(s.benchmark) else cell
-        body.append(f"<tr><td>{esc(s.benchmark)}</td><td>{esc(s.label)}</td><td>{cell}</td>"
+        body.append(f"<tr><td>{esc(benchmark_label(s.benchmark))}</td><td>{esc(s.label)}</td><td>{cell}</td>"
                     f"<td>{_fmt(s.minimum)}</td><td>{_fmt(s.maximum)}</td><td>{s.done}</td><td>{s.failed}</td>"
                     f"<td>{s.attractive}/{s.done}</td></tr>")
     attract_items = "".join(f"<li>{esc(b)}: {a}/{n} runs attractive</li>" for b, a, n in attract)
@@ -287,7 +319,7 @@ td,th{{border:1px solid #ccc;padding:4px 8px;text-align:right}}td:first-child,td
 img{{max-width:100%;border:1px solid #eee}}</style></head>
 <body>
 <h1>Study {esc(str(config.get('name', '')))}</h1>
-<p>{esc(str(config.get('description', '')))} &mdash; {config.get('runs', '?')} runs, seed {config.get('seed', '?')}.
+<p>{_study_line(config)}.
 Fit index (17): median, min and max over the finished runs; the best median per benchmark in bold.</p>
 <table><tr><th>benchmark</th><th>method</th><th>median</th><th>min</th><th>max</th><th>runs done</th><th>failed</th>
 <th>ROM attractive</th></tr>
