@@ -2,16 +2,20 @@
 
 Prints the median of several fits per benchmark, and, as the baseline in the same
 run, the projected cost of the direct CV path: one eigendecomposition of the
-1350 x 1350 training kernel per (sigma, fold).
+1350 x 1350 training kernel per (sigma, fold). Then the S2 fit on an idle machine
+and with two busy processes on it, with BLAS pinned to one thread inside the fit
+(the default) and with BLAS left at its own thread count (the baseline).
 
-    python benchmarks/m2_fit_time.py [--repeats 5]
+    python benchmarks/m2_fit_time.py [--repeats 5] [--busy 2]
 """
 
 from __future__ import annotations
 
 import argparse
+import multiprocessing
 import os
 import sys
+import time
 import warnings
 
 import numpy as np
@@ -30,9 +34,38 @@ def dataset(name: str, seed: int = 0) -> mm.Dataset:
                            x0=b.sample_x0(rng), rng=rng, **b.solver)
 
 
+def _spin(stop: float) -> None:
+    while time.time() < stop:
+        pass
+
+
+def under_load(data: mm.Dataset, busy: int, repeats: int) -> None:
+    """S2 fit, idle and beside ``busy`` spinning processes, with BLAS pinned or not."""
+    from momentmatch.estimators import kernel
+
+    for blas in (1, None):
+        kernel.BLAS_THREADS = blas
+        label = "BLAS pinned to 1 thread" if blas else "BLAS threads left as they are"
+        idle, idle_samples = median_seconds(lambda: mm.KernelMoment().fit(data), repeats)
+        show(f"s2 idle, {label}", idle, idle_samples)
+        stop = time.time() + 3600
+        spinners = [multiprocessing.Process(target=_spin, args=(stop,), daemon=True) for _ in range(busy)]
+        for p in spinners:
+            p.start()
+        try:
+            loaded, loaded_samples = median_seconds(lambda: mm.KernelMoment().fit(data), repeats)
+        finally:
+            for p in spinners:
+                p.terminate()
+        show(f"s2 with {busy} busy processes, {label}", loaded, loaded_samples)
+        print(f"{'':<48s} loaded / idle: {loaded / idle:.2f}")
+    kernel.BLAS_THREADS = 1
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--busy", type=int, default=2, help="busy processes for the loaded measurement")
     args = parser.parse_args()
     mm.runtime.configure()
     print(f"M2 default grids: {DEFAULT_SIGMAS.size} sigmas x {DEFAULT_GAMMAS.size} gammas, 10 folds x 5 repetitions; "
@@ -53,6 +86,7 @@ def main() -> None:
         show(f"{name}: baseline eigh(1350 x 1350), one (sigma, fold)", eig_med, eig_samples)
         print(f"{'':<48s} projected direct CV ({DEFAULT_SIGMAS.size} sigmas x 50 folds): {projected:.1f} s; "
               f"speed-up {projected / med:.0f}x")
+    under_load(dataset("s2"), args.busy, args.repeats)
 
 
 if __name__ == "__main__":

@@ -120,3 +120,24 @@ def test_bad_hyperparameters_raise_at_fit(lti_data, kwargs, message):
         est.check_params()
     with pytest.raises(mm.ValidationError, match=message):
         est.fit(lti_data)
+
+
+def test_blas_is_pinned_to_one_thread_inside_the_fit_and_restored(lti_data, monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from momentmatch.estimators import kernel
+
+    seen = []
+    original = kernel.KernelMoment._cross_validate
+
+    def spy(self, *args):
+        seen.extend(p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas")
+        return original(self, *args)
+
+    monkeypatch.setattr(kernel.KernelMoment, "_cross_validate", spy)
+    with threadpool_limits(limits=2, user_api="blas"):
+        before = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+        mm.KernelMoment(sigmas=[0.5, 1.0], gammas=[1e-4, 1e-3], n_folds=3, n_repeats=1).fit(lti_data)
+        after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
+    assert seen and set(seen) == {1}
+    assert after == before

@@ -16,6 +16,7 @@ import warnings
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, lapack
+from threadpoolctl import threadpool_limits
 
 from .._checks import as_float_array, positive_int
 from ..errors import GridBoundaryWarning, MomentMatchError, ValidationError
@@ -76,6 +77,10 @@ def monte_carlo_folds(n: int, n_folds: int, n_repeats: int, seed: int) -> list[n
     """Held-out index sets of Monte Carlo k-fold CV: ``n_repeats`` random partitions into ``n_folds``."""
     rng = np.random.default_rng(seed)
     return [fold for _ in range(n_repeats) for fold in np.array_split(rng.permutation(n), n_folds)]
+
+
+#: BLAS threads inside a fit (None: leave BLAS as it is).
+BLAS_THREADS: int | None = 1
 
 
 def _check_grid(name: str, values, default: np.ndarray) -> np.ndarray:
@@ -146,6 +151,13 @@ class KernelMoment(MomentEstimator):
         return params["n_folds"]
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
+        # About 110 small eigh calls: BLAS threads only oversubscribe the cores for
+        # them, badly when other processes are busy (benchmarks/m2_fit_time.py).
+        # Scoped: the caller's thread settings come back on exit.
+        with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
+            self._fit_pinned(q, z, params)
+
+    def _fit_pinned(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         sigmas, gammas = params["sigmas"], params["gammas"]
         if sigmas.size == 1 and gammas.size == 1:
             self.cv_results_ = {}
@@ -161,7 +173,7 @@ class KernelMoment(MomentEstimator):
                         f"KernelMoment: cross-validation chose {name}={grid[k]:.3g}, the {edge} end of "
                         f"its grid [{grid[0]:.3g}, {grid[-1]:.3g}]; the optimum may lie outside it",
                         GridBoundaryWarning,
-                        stacklevel=3,  # _fit -> fit -> the caller
+                        stacklevel=4,  # _fit_pinned -> _fit -> fit -> the caller
                     )
         n = q.shape[0]
         gram = vanishing_gaussian_kernel(q, q, sigma)
