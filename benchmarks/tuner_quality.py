@@ -77,10 +77,11 @@ def load(store: Path) -> dict:
 
 
 def run_missing(store: Path, benchmarks, tuners, max_fits: int | None) -> None:
-    """Fit every missing (benchmark, tuner, run) in a fresh process, the paper protocol last; append each."""
+    """Fit every missing (benchmark, tuner, run) in a fresh process; append each to the store."""
     records = load(store)
     todo = [(b, t, r) for t in tuners for b in benchmarks for r in RUNS[t] if (b, t, r) not in records]
-    todo.sort(key=lambda key: (key[1] == "paper", key[2], key[0], key[1]))  # the paper protocol's long fits last
+    # The runs every tuner has first, the paper protocol's long fits after the cheap ones.
+    todo.sort(key=lambda key: (key[2] > max(RUNS["paper"]), key[1] == "paper", key[2], key[0], key[1]))
     for k, (benchmark, tuner, run) in enumerate(todo[:max_fits]):
         cold = not any(key[:2] == (benchmark, tuner) for key in records)
         print(f"[{k + 1}/{len(todo)}] {benchmark} {tuner} run {run} ({'cold' if cold else 'warm'}) ...", flush=True)

@@ -163,8 +163,14 @@ def test_fast_tuner_through_the_estimator(lti_data):
     assert np.all(est.predict(np.zeros(2)) == 0.0)
 
 
+def test_a_small_gamma_gets_a_default_budget_it_can_run(lti_data):
+    est = mm.NeuralMoment(tuner="fast", layers=(2,), widths=(8,), max_iter=10, seed=1).fit(lti_data)
+    expected = MF.default_trainings(SearchSpace(layers=(2,), widths=(8,)), 10, 10, 1)
+    assert len(est.trials_) == expected and sum(t["iterations"] for t in est.trials_) <= 100 * 10 / 10
+
+
 def test_fast_tuner_defaults_and_bad_budgets():
     params = mm.NeuralMoment(tuner="fast")._validated()
-    assert params["budget"] is None and params["n_initial"] == MF.WAVE_SIZE
+    assert params["budget"] is None and params["n_initial"] is None  # the tuner's own, set by fit
     with pytest.raises(mm.ValidationError, match="n_initial: expected fewer than budget=10, got 10"):
         mm.NeuralMoment(tuner="fast", budget=10, n_initial=10).check_params()

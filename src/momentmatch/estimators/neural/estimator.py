@@ -51,7 +51,8 @@ class NeuralMoment(MomentEstimator):
     n_initial : int, optional
         ``"glisr"`` and ``"random"``: initial Latin-hypercube points per pair
         (default 50). ``"fast"``: trainings drawn at random before TPE models the
-        results (default 27, the first wave). Always fewer than ``budget``.
+        results (default 27, the first wave, or fewer than ``budget`` when that is
+        smaller). Always fewer than ``budget``.
     max_iter, batch_size : int
         K_max and the mini-batch size.
     val_fraction : float
@@ -121,13 +122,15 @@ class NeuralMoment(MomentEstimator):
         tuners = (*TUNERS, *SAMPLERS)
         if not isinstance(self.tuner, str) or self.tuner not in tuners:
             raise ValidationError(f"tuner: expected one of {', '.join(tuners)}, got {self.tuner!r}")
-        fast = self.tuner in SAMPLERS
-        budget = self.budget if self.budget is not None else (None if fast else PAPER_BUDGET)
-        n_initial = self.n_initial if self.n_initial is not None else (WAVE_SIZE if fast else PAPER_N_INITIAL)
-        if budget is None:  # the fast tuner's own: it depends on the epochs, which the data fix
-            n_initial = positive_int("n_initial", n_initial)
+        if self.tuner in SAMPLERS:
+            # None: the fast tuner's own, which depends on the epochs that the data fix.
+            budget = None if self.budget is None else positive_int("budget", self.budget, minimum=2)
+            n_initial = None if self.n_initial is None else positive_int("n_initial", self.n_initial)
+            if budget is not None and n_initial is not None:
+                check_budget(budget, n_initial)
         else:
-            budget, n_initial = check_budget(budget, n_initial)
+            budget, n_initial = check_budget(PAPER_BUDGET if self.budget is None else self.budget,
+                                             PAPER_N_INITIAL if self.n_initial is None else self.n_initial)
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
@@ -166,10 +169,9 @@ class NeuralMoment(MomentEstimator):
         elif params["tuner"] in SAMPLERS:
             budget = params["budget"] or default_trainings(params["space"], params["max_iter"], trainer.n_epochs,
                                                            trainer.n_batches)
-            if params["n_initial"] >= budget:
-                raise ValidationError(f"n_initial: expected fewer than budget={budget}, got {params['n_initial']}")
-            results = fast_search(trainer, params["space"], budget, params["n_initial"], params["seed"],
-                                  params["tuner"])
+            n_initial = params["n_initial"] if params["n_initial"] is not None else min(WAVE_SIZE, budget - 1)
+            budget, n_initial = check_budget(budget, n_initial)
+            results = fast_search(trainer, params["space"], budget, n_initial, params["seed"], params["tuner"])
         else:
             results = gamma_search(trainer, params["space"], params["budget"], params["n_initial"], params["seed"],
                                    params["tuner"])
