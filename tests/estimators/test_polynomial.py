@@ -30,15 +30,57 @@ def test_m1_has_twenty_features_for_two_inputs():
 def test_too_few_samples_names_the_estimator(lti):
     data = mm.collect_data(lti.system, lti.generator, (30.0, 31.0), 15)
     with pytest.raises(mm.ValidationError,
-                       match=r"dataset: has 15 samples, but PolynomialMoment\(degree=5, rcond=1e-10\) needs at least 20"):
+                       match=r"dataset: has 15 samples, but PolynomialMoment\(degree=5, selection='bic', rcond=1e-10\) needs at least 20"):
         mm.PolynomialMoment(5).fit(data)
 
 
 @pytest.mark.parametrize(
     "kwargs, message",
-    [({"degree": 0}, "degree: expected an integer >= 1"), ({"rcond": -1}, "rcond: expected a finite number >= 0")],
+    [({"degree": 0}, "degree: expected an integer >= 1"), ({"rcond": -1}, "rcond: expected a finite number >= 0"),
+     ({"selection": "aic"}, "selection: expected 'bic' or None, got 'aic'")],
 )
 def test_bad_hyperparameters_raise_at_fit(lti_data, kwargs, message):
     est = mm.PolynomialMoment(**kwargs)  # stored verbatim, checked by fit
     with pytest.raises(mm.ValidationError, match=message):
         est.fit(lti_data)
+
+
+def _steady_state_error(lti, est):
+    """Max |W_hat - C Pi w| on a later window of the same orbit."""
+    later = mm.simulate(lti.system, lti.generator, np.linspace(100.0, 130.0, 2000))
+    return float(np.max(np.abs(est.predict(later.omega) - later.omega @ lti.moment_matrix.T)))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 6])
+def test_default_m1_does_not_amplify_noise_along_the_orbits_identities(lti, seed):
+    # On the harmonic generator's ellipse, monomials of degree 3 and 5 are dependent:
+    # plain least squares (selection=None) erred 50 times more than degree 1 here.
+    data = mm.collect_data(lti.system, lti.generator, (30.0, 60.0), 1000, noise_variance=1e-4, rng=seed)
+    linear = _steady_state_error(lti, mm.PolynomialMoment(degree=1).fit(data))
+    default = mm.PolynomialMoment().fit(data)
+    plain = _steady_state_error(lti, mm.PolynomialMoment(selection=None).fit(data))
+    assert _steady_state_error(lti, default) <= 2 * linear < plain
+    assert default.degree_ == 1 and default.used_.sum() == 2
+    assert np.all(default.coef_[~default.used_] == 0) and np.all(default.predict(np.zeros(2)) == 0.0)
+
+
+def test_dependent_monomials_are_dropped_on_a_circle():
+    from momentmatch.estimators.polynomial import graded_independent, monomial_exponents, polynomial_features
+
+    angle = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    q = np.column_stack((np.cos(angle), np.sin(angle)))  # w1^2 + w2^2 = 1
+    exponents = monomial_exponents(2, 3)
+    kept, basis = graded_independent(polynomial_features(q, exponents))
+    np.testing.assert_allclose(basis.T @ basis, np.eye(len(kept)), atol=1e-12)
+    # Of the 4 cubic monomials, w1 (w1^2 + w2^2) = w1 and w2 (w1^2 + w2^2) = w2 leave 2 independent.
+    assert [int(exponents[k].sum()) for k in kept] == [1, 1, 2, 2, 2, 3, 3]
+
+
+def test_selection_none_is_plain_least_squares(lti_data):
+    from momentmatch.estimators.polynomial import monomial_exponents, polynomial_features
+
+    est = mm.PolynomialMoment(degree=3, selection=None).fit(lti_data)
+    phi = polynomial_features(lti_data.q / est.input_scale_, monomial_exponents(2, 3))
+    expected, *_ = np.linalg.lstsq(phi, lti_data.z, rcond=1e-10)
+    np.testing.assert_array_equal(est.coef_, expected)
+    assert est.degree_ == 3 and est.used_.all()

@@ -7,6 +7,7 @@ from itertools import combinations_with_replacement
 import numpy as np
 
 from .._checks import nonnegative_float, positive_int
+from ..errors import ValidationError
 from .base import MomentEstimator
 
 
@@ -28,37 +29,83 @@ def polynomial_features(q: np.ndarray, exponents: np.ndarray) -> np.ndarray:
     return np.prod(q[:, None, :] ** exponents[None, :, :], axis=2)
 
 
+#: A monomial whose values on the data lie within this relative distance of the span
+#: of the lower ones is dependent on them there (an identity of the orbit) and dropped.
+DEPENDENCE_TOL = 1e-7
+
+#: How the degree is chosen from the data.
+SELECTIONS = ("bic", None)
+
+
+def graded_independent(phi: np.ndarray, tol: float = DEPENDENCE_TOL) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormalize the columns of ``phi`` in their order, dropping those dependent on earlier ones.
+
+    Returns the indices of the kept columns and their orthonormal basis ``Q`` (n x k).
+    Written out (modified Gram-Schmidt, twice) because the order is the point: a
+    pivoted QR would reorder the monomials and mix the degrees.
+    """
+    basis, kept = [], []
+    for j in range(phi.shape[1]):
+        v = phi[:, j].astype(float)
+        size = np.linalg.norm(v)
+        for _ in range(2):
+            for b in basis:
+                v -= (b @ v) * b
+        residual = np.linalg.norm(v)
+        if size > 0 and residual > tol * size:
+            basis.append(v / residual)
+            kept.append(j)
+    return np.array(kept, dtype=int), np.array(basis).T.reshape(phi.shape[0], len(kept))
+
+
 class PolynomialMoment(MomentEstimator):
     """M1: ``W_hat(w) = Theta^T phi(q(w))`` with monomials ``phi`` of degree 1..``degree``.
 
-    ``Theta`` minimizes ``sum_i ||z_i - Theta^T phi(q_i)||^2``: the minimum-norm
-    least-squares solution, by SVD. Inputs are scaled, never shifted
-    (docs/design.md, "Scale, never shift").
+    ``Theta`` minimizes ``sum_i ||z_i - Theta^T phi(q_i)||^2``. Inputs are scaled,
+    never shifted (docs/design.md, "Scale, never shift").
+
+    Generator orbits satisfy polynomial identities (a harmonic generator's orbit is
+    an ellipse, so ``w1 (w1^2 + w2^2 - r^2) = 0`` on the data): monomials are
+    dependent there, and plain least squares lets the noise through along those
+    directions (on an LTI plant, degree 5 erred 50 times more than degree 1). So by
+    default (``selection="bic"``) the monomials are orthonormalized on the data in
+    order of degree, those dependent on lower ones are dropped, and the degree
+    ``d <= degree`` is the one of least BIC ``n log(RSS_d / n) + k_d log n``;
+    ``Theta`` is then the least-squares solution on the kept monomials up to ``d``
+    (docs/design.md, "M1 on a generator's orbit").
 
     Parameters
     ----------
     degree : int
         Highest total degree, 5 in the paper.
+    selection : {"bic", None}
+        ``None``: least squares on every monomial up to ``degree``, singular values
+        below ``rcond`` cut (the previous default).
     rcond : float
-        Singular values of the feature matrix below ``rcond`` times the largest
-        count as zero. Generator orbits often satisfy polynomial identities (the
-        S1 orbit is a circle, so ``w1^3 + w1 w2^2 - r^2 w1 = 0`` on the data), which
-        make monomials dependent up to the simulation's accuracy; numpy's default
-        cutoff (~1e-13) keeps those directions and their huge coefficients, and on
-        ``s1-periodic`` the Fit drops from 0.99 to -1.7.
+        With ``selection=None``: singular values of the feature matrix below
+        ``rcond`` times the largest count as zero.
 
     Attributes
     ----------
     exponents_ : ndarray, shape (n_features, d_q)
     coef_ : ndarray, shape (n_features, d_y)
+        Zero for the monomials that are not used.
+    degree_ : int
+        The degree chosen (``degree`` with ``selection=None``).
+    used_ : ndarray of bool, shape (n_features,)
+        The monomials the fit uses.
     """
 
-    def __init__(self, degree: int = 5, rcond: float = 1e-10):
+    def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10):
         self.degree = degree
+        self.selection = selection
         self.rcond = rcond
 
     def _validated(self) -> dict:
-        return {"degree": positive_int("degree", self.degree), "rcond": nonnegative_float("rcond", self.rcond)}
+        if self.selection not in SELECTIONS:
+            raise ValidationError(f"selection: expected 'bic' or None, got {self.selection!r}")
+        return {"degree": positive_int("degree", self.degree), "selection": self.selection,
+                "rcond": nonnegative_float("rcond", self.rcond)}
 
     def _min_samples(self, d_q: int, params: dict) -> int:
         return len(monomial_exponents(d_q, params["degree"]))
@@ -66,7 +113,26 @@ class PolynomialMoment(MomentEstimator):
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         self.exponents_ = monomial_exponents(q.shape[1], params["degree"])
         phi = polynomial_features(q, self.exponents_)
-        self.coef_, *_ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
+        self.coef_ = np.zeros((phi.shape[1], z.shape[1]))
+        if params["selection"] is None:
+            self.degree_, self.used_ = params["degree"], np.ones(phi.shape[1], bool)
+            self.coef_[:], *_ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
+            return
+        kept, basis = graded_independent(phi)
+        degrees = self.exponents_[kept].sum(axis=1)
+        n = z.shape[0]
+        explained = np.cumsum(np.sum((basis.T @ z) ** 2, axis=1))
+        best = None
+        for d in np.unique(degrees):
+            k = int(np.count_nonzero(degrees <= d))
+            rss = max(float(np.sum(z**2) - explained[k - 1]), np.finfo(float).tiny)
+            bic = n * np.log(rss / n) + k * np.log(n)
+            if best is None or bic < best[0]:
+                best = (bic, int(d), kept[:k])
+        _, self.degree_, used = best
+        self.used_ = np.zeros(phi.shape[1], bool)
+        self.used_[used] = True
+        self.coef_[used], *_ = np.linalg.lstsq(phi[:, used], z, rcond=None)
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_
