@@ -280,6 +280,8 @@ def get(name: str) -> Benchmark:
     ValidationError
         If no benchmark of that name is registered or importable.
     """
+    if not isinstance(name, str):
+        raise ValidationError(f"benchmark: expected a name such as 's2' or 'module:attribute', got {name!r}")
     if ":" in name:
         return _import_benchmark(name)
     if name not in _FACTORIES:

@@ -29,10 +29,18 @@ def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strict
     -------
     ndarray, shape (n, d_q)
     """
+    if not isinstance(strictly_proper, (bool, np.bool_)):
+        raise ValidationError(f"strictly_proper: expected True or False, got {strictly_proper!r}")
+    omega = as_float_array("omega", omega, (1, 2))
+    omega = omega if omega.ndim == 2 else omega[None, :]
     if strictly_proper:
         return omega
-    if generator is None:
-        raise ValidationError("generator: needed to build q(w) = (w, l(w)) for a system that is not strictly proper")
+    if not isinstance(generator, SignalGenerator):
+        raise ValidationError("generator: a SignalGenerator is needed to build q(w) = (w, l(w)) for a system that "
+                              f"is not strictly proper, got {type(generator).__name__}")
+    if omega.shape[1] != generator.d_omega:
+        raise ValidationError(f"omega: expected {generator.d_omega} columns (the generator's d_omega), "
+                              f"got shape {omega.shape}")
     return np.hstack((omega, generator.input(omega)))
 
 
@@ -83,6 +91,8 @@ class Dataset:
         for arr in (t, omega, z):
             arr.setflags(write=False)
         self.t, self.omega, self.z = t, omega, z
+        if not isinstance(strictly_proper, (bool, np.bool_)):
+            raise ValidationError(f"strictly_proper: expected True or False, got {strictly_proper!r}")
         self.generator = generator
         self.strictly_proper = bool(strictly_proper)
         q = moment_input(omega, generator, self.strictly_proper)
@@ -123,6 +133,8 @@ class Dataset:
 
         ``rng`` (a Generator or seed) is required when ``noise_variance > 0``.
         """
+        if not isinstance(trajectory, Trajectory):
+            raise ValidationError(f"trajectory: expected a momentmatch.Trajectory, got {type(trajectory).__name__}")
         noise_variance = nonnegative_float("noise_variance", noise_variance)
         z = trajectory.y
         if noise_variance > 0:

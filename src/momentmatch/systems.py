@@ -161,8 +161,13 @@ class SignalGenerator:
         Raises
         ------
         ValidationError
-            If ``omega0`` is an equilibrium or no return happens before ``t_max``.
+            If ``omega0`` is an equilibrium, no return happens before ``t_max``, or
+            an argument is not a positive number.
         """
+        for name, value in (("t_max", t_max), ("rtol", rtol), ("atol", atol)):
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+                    or not (0 < value < np.inf):
+                raise ValidationError(f"{name}: expected a positive finite number, got {value!r}")
         w0 = self.omega0
         v0 = np.asarray(self.s(w0), dtype=float)
         if not np.any(v0):

@@ -1,0 +1,111 @@
+"""Property-based robustness of the public API: malformed input raises ValidationError, by type.
+
+Every callable of ``momentmatch.__all__`` and every public method has an entry in
+CALLS: a valid call, built from small objects. Hypothesis (derandomized) replaces
+one argument at a time by a malformed value. The call must then either succeed (the
+value happened to be acceptable) or raise a ValidationError, or a documented
+subclass. ``pytest.raises(ValueError)`` would not do: numpy's own ValueErrors, and
+TypeErrors from deep inside scipy or JAX, are exactly what this test is for.
+"""
+
+from __future__ import annotations
+
+import inspect
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import momentmatch as mm
+from closed_forms import make_lti
+
+MALFORMED = [
+    None, "abc", "", -1, 0, 2.5, -0.5, np.nan, np.inf, True, [], [[1.0, 2.0]], [np.nan, 1.0],
+    np.array([1 + 1j, 2.0]), np.zeros((2, 3, 4)), {"a": 1}, object(), (1, "x"),
+]
+
+LTI = make_lti()
+DATA = mm.collect_data(LTI.system, LTI.generator, (30.0, 40.0), 60, noise_variance=1e-4, rng=0)
+FITTED = mm.PolynomialMoment(degree=1).fit(DATA)
+ROM = mm.ReducedModel(LTI.generator, FITTED, np.ones(2))
+OMEGA = DATA.omega[:5]
+
+
+def _valid_neural():
+    # Small enough that a malformed value which is acceptable (hyperparameters=None: tune) stays cheap.
+    return {"hyperparameters": {"L": 2, "n1": 4, "rho": 0.5, "lam": 1e-4, "eps": 1e-2}, "max_iter": 2,
+            "layers": (2,), "widths": (4,), "budget": 2, "n_initial": 1, "tuner": "random"}
+
+
+#: name -> (the callable, its valid keyword arguments). A class's estimator entries
+#: are "constructor then fit"; the CALLS of methods bind a valid object.
+CALLS = {
+    "NonlinearSystem": (mm.NonlinearSystem, lambda: dict(f=lambda x, u: -x + u, h=lambda x, u: x, n_states=1)),
+    "SignalGenerator": (mm.SignalGenerator, lambda: dict(s=lambda w: np.array([w[1], -w[0]]), l=lambda w: w[:1],
+                                                          omega0=[1.0, 0.0])),
+    "Dataset": (mm.Dataset, lambda: dict(t=DATA.t, omega=DATA.omega, z=DATA.z)),
+    "collect_data": (mm.collect_data, lambda: dict(system=LTI.system, generator=LTI.generator, window=(0.0, 1.0),
+                                                   n_samples=10)),
+    "simulate": (mm.simulate, lambda: dict(system=LTI.system, generator=LTI.generator, t=[0.0, 0.5, 1.0])),
+    "fit_index": (mm.fit_index, lambda: dict(y=[1.0, 2.0, 3.0], y_hat=[1.0, 2.1, 2.9])),
+    "moment_input": (mm.moment_input, lambda: dict(omega=OMEGA, generator=LTI.generator, strictly_proper=False)),
+    "ReducedModel": (mm.ReducedModel, lambda: dict(generator=LTI.generator, moment=FITTED, delta=np.ones(2))),
+    "benchmarks.get": (mm.benchmarks.get, lambda: dict(name="s2")),
+    "PolynomialMoment": (lambda **kw: mm.PolynomialMoment(**kw).fit(DATA), lambda: dict(degree=1)),
+    "KernelMoment": (lambda **kw: mm.KernelMoment(**kw).fit(DATA),
+                     lambda: dict(sigmas=[1.0], gammas=[1e-3], n_folds=2, n_repeats=1)),
+    "NeuralMoment": (lambda **kw: mm.NeuralMoment(**kw).fit(DATA), _valid_neural),
+    "MomentEstimator.predict": (FITTED.predict, lambda: dict(omega=OMEGA)),
+    "MomentEstimator.set_params": (lambda **kw: mm.PolynomialMoment().set_params(**kw).fit(DATA),
+                                   lambda: dict(degree=2)),
+    "ReducedModel.steady_state_output": (ROM.steady_state_output, lambda: dict(omega=OMEGA)),
+    "ReducedModel.simulate": (ROM.simulate, lambda: dict(t=[0.0, 0.5, 1.0], u=lambda t: np.array([np.sin(t)]),
+                                                          xi0=[0.1, 0.0])),
+    "SignalGenerator.input": (LTI.generator.input, lambda: dict(omega=OMEGA)),
+    "SignalGenerator.period": (LTI.generator.period, lambda: dict(t_max=100.0)),
+    "Benchmark.sample_x0": (mm.benchmarks.get("s2").sample_x0, lambda: dict(rng=0)),
+    "Dataset.from_trajectory": (mm.Dataset.from_trajectory,
+                                lambda: dict(trajectory=mm.simulate(LTI.system, LTI.generator, [0.0, 1.0]))),
+}
+
+
+#: Public names that take no input of their own: exceptions, warnings, results, and the
+#: modules (runtime.configure changes the process; tests/test_runtime.py covers it).
+NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "GridBoundaryWarning", "MomentMatchError",
+              "NotFittedError", "ReducedTrajectory", "SampledRun", "SimulationError", "Trajectory",
+              "ValidationError", "benchmarks", "runtime", "MomentEstimator"}
+
+
+def test_every_public_callable_and_method_has_an_entry():
+    covered = {name.split(".")[0] for name in CALLS} | NOT_CALLED
+    assert set(mm.__all__) <= covered, sorted(set(mm.__all__) - covered)
+    for cls, methods in ((mm.ReducedModel, ("steady_state_output", "simulate")),
+                         (mm.SignalGenerator, ("input", "period")), (mm.MomentEstimator, ("predict", "set_params"))):
+        public = {n for n, _ in inspect.getmembers(cls, inspect.isfunction) if not n.startswith("_")}
+        documented = {n.split(".")[1] for n in CALLS if n.startswith(cls.__name__ + ".")}
+        assert set(methods) <= documented
+        assert public - documented <= {"vector_field", "attractivity", "is_attractive", "get_params", "fit",
+                                       "check_params", "check_fitted"}
+
+
+CASES = [(name, param) for name, (_, valid) in CALLS.items() for param in valid()]
+
+
+@pytest.mark.parametrize("name, param", CASES)
+@settings(max_examples=len(MALFORMED), derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(bad=st.sampled_from(MALFORMED))
+def test_malformed_arguments_raise_validation_error(name, param, bad):
+    func, valid = CALLS[name]
+    kwargs = valid() | {param: bad}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            func(**kwargs)
+        except mm.ValidationError:
+            pass
+        except mm.SimulationError:
+            # A well-formed value that stops the solver (a tiny bound) is a documented outcome.
+            assert name in ("simulate", "collect_data", "ReducedModel.simulate", "SignalGenerator.period")
