@@ -107,7 +107,7 @@ def test_dataset_validation(t, omega, z, message):
 def test_dataset_checks_generator(lti):
     with pytest.raises(mm.ValidationError, match="omega: expected 2 columns"):
         mm.Dataset([0, 1], [[1, 0, 0], [0, 1, 0]], [1, 2], generator=lti.generator)
-    with pytest.raises(mm.ValidationError, match="generator: needed to build q"):
+    with pytest.raises(mm.ValidationError, match="generator: a SignalGenerator is needed to build q"):
         mm.Dataset([0, 1], [[1, 0], [0, 1]], [1, 2], strictly_proper=False)
 
 

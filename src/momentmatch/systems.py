@@ -144,7 +144,9 @@ class SignalGenerator:
 
     def input(self, omega: Array) -> Array:
         """Evaluate ``u = l(w)`` (2b) for one state ``(d_omega,)`` or many ``(n, d_omega)``."""
-        omega = np.asarray(omega, dtype=float)
+        omega = as_float_array("omega", omega, (1, 2))
+        if omega.shape[-1] != self.d_omega:
+            raise ValidationError(f"omega: expected {self.d_omega} entries per state (d_omega), got shape {omega.shape}")
         if omega.ndim == 1:
             return np.atleast_1d(np.asarray(self.l(omega), dtype=float))
         return np.array([np.atleast_1d(np.asarray(self.l(w), dtype=float)) for w in omega]).reshape(

@@ -68,7 +68,7 @@ def test_set_params_takes_effect_in_fit(lti_data):
 
 
 def test_set_params_refuses_unknown_names():
-    with pytest.raises(mm.ValidationError, match="degre: not a parameter of PolynomialMoment; expected one of degree, rcond"):
+    with pytest.raises(mm.ValidationError, match="degre: not a parameter of PolynomialMoment; expected one of degree, selection, rcond"):
         mm.PolynomialMoment().set_params(degre=2)
 
 
@@ -108,9 +108,9 @@ def test_predict_validation(lti_data):
 
 
 def test_get_params():
-    assert mm.PolynomialMoment(3).get_params() == {"degree": 3, "rcond": 1e-10}
+    assert mm.PolynomialMoment(3).get_params() == {"degree": 3, "selection": "bic", "rcond": 1e-10}
     assert mm.KernelMoment(seed=2).get_params()["seed"] == 2
-    assert repr(mm.PolynomialMoment(3)) == "PolynomialMoment(degree=3, rcond=1e-10)"
+    assert repr(mm.PolynomialMoment(3)) == "PolynomialMoment(degree=3, selection='bic', rcond=1e-10)"
 
 
 def test_fit_with_arrays_x_y_is_a_clear_error(lti_data):
