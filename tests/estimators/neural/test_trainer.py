@@ -154,6 +154,19 @@ def test_advance_refuses_what_cannot_continue():
         trainer.advance(states, 6)
     with pytest.raises(mm.ValidationError, match="epochs: expected an integer >= 1"):
         trainer.advance(states, 0)
+    with pytest.raises(mm.ValidationError, match="epochs: expected one count or 1, got 2"):
+        trainer.advance(states, [1, 2])
+
+
+def test_one_epoch_count_per_training_equals_separate_calls():
+    trainer = BatchedTrainer(*split(), "tanh", max_iter=60, batch_size=64)
+    start = trainer.start(RESUME_CONFIGS[:2])
+    together = trainer.advance(start, [3, 7])
+    apart = [trainer.advance([start[0]], 3)[0], trainer.advance([start[1]], 7)[0]]
+    for a, b in zip(together, apart):
+        assert a.epoch == b.epoch and a.best_val == b.best_val
+        for wa, wb in zip(a.weights, b.weights):
+            np.testing.assert_array_equal(wa, wb)
 
 
 def test_every_epoch_is_a_fresh_permutation_from_the_trainings_own_stream():
