@@ -285,6 +285,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     commands = {"reproduce": _reproduce, "status": _status, "export": _export, "report": _report}
     try:
         return commands[args.command](args) if args.command in commands else _list()
+    except KeyboardInterrupt:  # before a study runs: nothing to store, no traceback
+        print("momentmatch: interrupted", file=sys.stderr)
+        return 130
     except MomentMatchError as exc:
         print(f"momentmatch: error: {exc}", file=sys.stderr)
         return 2

@@ -152,13 +152,14 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     config = tmp_path / "kill.toml"
     config.write_text(CONFIG.format(runs=6, repeats=5))
     out = tmp_path / "out"
-    study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(),
+    study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(), start_new_session=True,
                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     _wait(lambda: _done(out) >= 1, 120, "a finished task")
-    study.send_signal(signal.SIGINT)  # Ctrl-C reaches the client
+    os.killpg(study.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the client and its workers
     output, _ = study.communicate(timeout=120)
     assert study.returncode == 130, output
-    assert "interrupted" in output and "Traceback" not in output
+    assert "interrupted" in output
+    assert "Traceback" not in output and "distributed" not in output and "WARNING" not in output, output
     fits = _fits(out)
     done = [key for key, (status, fit) in fits.items() if status == "done"]
     assert 1 <= len(done) < 12 and all(fits[k][1] is not None for k in done)

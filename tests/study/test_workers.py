@@ -22,3 +22,20 @@ def test_every_worker_is_set_up_for_one_thread():
         (state,) = client.run(_worker_state).values()
     threads, blas, pools = state
     assert (threads, blas) == (1, 1) and pools <= {1}
+
+
+def _ignores_interrupts():
+    import signal
+
+    return signal.getsignal(signal.SIGINT) is signal.SIG_IGN
+
+
+@pytest.mark.parametrize("ignore", [True, False])
+def test_a_local_worker_leaves_ctrl_c_to_the_client(ignore):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        client.register_plugin(RuntimeSetup(ignore_interrupts=ignore))
+        (ignored,) = client.run(_ignores_interrupts).values()
+    assert ignored is ignore

@@ -9,7 +9,8 @@ replaces the dead worker.
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
+import signal
+from contextlib import contextmanager, nullcontext
 from typing import Callable, Iterator, Optional, Sequence
 
 from .. import runtime
@@ -35,6 +36,21 @@ def _worker_environment() -> Iterator[None]:
                 os.environ[key] = value
 
 
+@contextmanager
+def _interrupts_ignored() -> Iterator[None]:
+    """Ignore Ctrl-C while the local cluster starts (about a second), then handle it again.
+
+    A terminal sends SIGINT to the workers too, which would die with tracebacks. An
+    ignored signal is the one disposition a spawned process inherits, so the workers
+    started here never see Ctrl-C: this process alone handles it and closes the cluster.
+    """
+    saved = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, saved)
+
+
 def run_serial(tasks: Sequence[Task], on_result: OnResult) -> None:
     """Run the tasks one after the other in this process."""
     for task in tasks:
@@ -56,7 +72,7 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
     """
     from distributed import Client, LocalCluster, as_completed
 
-    from .workers import RuntimeSetup
+    from .workers import RuntimeSetup, shutdown_noise_dropped
 
     with _worker_environment():
         if scheduler:
@@ -67,10 +83,12 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
                 raise MomentMatchError(f"scheduler: cannot connect to {scheduler}: {exc}") from exc
         else:
             n = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
+            with _interrupts_ignored():
+                cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
+    interrupted = False
     try:
-        client.register_plugin(RuntimeSetup())
+        client.register_plugin(RuntimeSetup(ignore_interrupts=cluster is not None))
         if on_start:
             on_start(client)
         futures = {
@@ -88,8 +106,10 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
                 on_result(result)
         except KeyboardInterrupt:
             client.cancel(list(futures))
+            interrupted = True
             raise
     finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
+        with shutdown_noise_dropped() if interrupted else nullcontext():
+            client.close()
+            if cluster is not None:
+                cluster.close()
