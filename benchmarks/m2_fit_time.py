@@ -39,27 +39,32 @@ def _spin(stop: float) -> None:
         pass
 
 
+def _idle_and_loaded(data: mm.Dataset, busy: int, repeats: int, label: str) -> tuple[float, float]:
+    idle, idle_samples = median_seconds(lambda: mm.KernelMoment().fit(data), repeats)
+    show(f"s2 idle, {label}", idle, idle_samples)
+    stop = time.time() + 3600
+    spinners = [multiprocessing.Process(target=_spin, args=(stop,), daemon=True) for _ in range(busy)]
+    for p in spinners:
+        p.start()
+    try:
+        loaded, loaded_samples = median_seconds(lambda: mm.KernelMoment().fit(data), repeats)
+    finally:
+        for p in spinners:
+            p.terminate()
+    show(f"s2 with {busy} busy processes, {label}", loaded, loaded_samples)
+    return idle, loaded
+
+
 def under_load(data: mm.Dataset, busy: int, repeats: int) -> None:
     """S2 fit, idle and beside ``busy`` spinning processes, with BLAS pinned or not."""
+    from unittest import mock
+
     from momentmatch.estimators import kernel
 
-    for blas in (1, None):
-        kernel.BLAS_THREADS = blas
-        label = "BLAS pinned to 1 thread" if blas else "BLAS threads left as they are"
-        idle, idle_samples = median_seconds(lambda: mm.KernelMoment().fit(data), repeats)
-        show(f"s2 idle, {label}", idle, idle_samples)
-        stop = time.time() + 3600
-        spinners = [multiprocessing.Process(target=_spin, args=(stop,), daemon=True) for _ in range(busy)]
-        for p in spinners:
-            p.start()
-        try:
-            loaded, loaded_samples = median_seconds(lambda: mm.KernelMoment().fit(data), repeats)
-        finally:
-            for p in spinners:
-                p.terminate()
-        show(f"s2 with {busy} busy processes, {label}", loaded, loaded_samples)
+    for blas, label in ((1, "BLAS pinned to 1 thread"), (None, "BLAS threads left as they are")):
+        with mock.patch.object(kernel, "BLAS_THREADS", blas):  # the unpinned baseline, restored after
+            idle, loaded = _idle_and_loaded(data, busy, repeats, label)
         print(f"{'':<48s} loaded / idle: {loaded / idle:.2f}")
-    kernel.BLAS_THREADS = 1
 
 
 def main() -> None:

@@ -135,6 +135,14 @@ class TestGeneratorInvariants:
 
         assert lti.generator.period() == pytest.approx(2 * np.pi / FREQUENCY, rel=1e-9)
 
+    @pytest.mark.parametrize("frequency", [0.05, 0.3])
+    def test_a_period_beyond_the_first_horizons_is_found(self, frequency):
+        """The search doubles its horizon (16, 32, 64, 128 s) until the orbit returns."""
+        gen = mm.SignalGenerator(lambda w: frequency * np.array([w[1], -w[0]]), lambda w: w[:1], [1.0, 0.0])
+        assert gen.period() == pytest.approx(2 * np.pi / frequency, rel=1e-9)
+        with pytest.raises(mm.ValidationError, match="does not return to omega0 within t_max=100"):
+            mm.SignalGenerator(lambda w: 0.05 * np.array([w[1], -w[0]]), lambda w: w[:1], [1.0, 0.0]).period(t_max=100)
+
     def test_equilibrium_has_no_period(self):
         gen = mm.SignalGenerator(lambda w: np.array([w[1], -w[0]]) * 0.0, lambda w: w[:1], [1.0, 0.0])
         with pytest.raises(mm.ValidationError, match="omega0: is an equilibrium"):

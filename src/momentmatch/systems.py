@@ -15,6 +15,9 @@ from .errors import SimulationError, ValidationError
 #: an equilibrium, so anything above rounding level is a modelling error.
 ORIGIN_TOLERANCE = 1e-12
 
+#: First horizon, in seconds, of the search for the generator's period (doubled until a return).
+FIRST_PERIOD_HORIZON = 16.0
+
 Array = np.ndarray
 
 
@@ -185,16 +188,23 @@ class SignalGenerator:
         # follows a downward one (the orbit has left to the other side first).
         section.direction = 1.0  # type: ignore[attr-defined]
         section_down.direction = -1.0  # type: ignore[attr-defined]
-        sol = solve_ivp(
-            lambda _t, w: self.s(w), (0.0, t_max), w0, method="DOP853",
-            rtol=rtol, atol=atol, events=(section, section_down),
-        )
-        if sol.status < 0:
-            raise SimulationError(f"generator integration failed at t={sol.t[-1]:.6g}: {sol.message}", sol.t[-1])
-        if sol.t_events[1].size:
-            first_down = sol.t_events[1][0]
-            scale = max(float(np.linalg.norm(w0)), 1.0)
-            for t_event, w_event in zip(sol.t_events[0], sol.y_events[0]):
-                if t_event > first_down and np.linalg.norm(w_event - w0) < 1e-6 * scale:
-                    return float(t_event)
+        # Doubling horizons, not (0, t_max) at once: the return is found in at most about
+        # twice the work of integrating up to it (S1's period is 15.7 s; t_max is 1000).
+        scale = max(float(np.linalg.norm(w0)), 1.0)
+        horizon = min(t_max, FIRST_PERIOD_HORIZON)
+        while True:
+            sol = solve_ivp(
+                lambda _t, w: self.s(w), (0.0, horizon), w0, method="DOP853",
+                rtol=rtol, atol=atol, events=(section, section_down),
+            )
+            if sol.status < 0:
+                raise SimulationError(f"generator integration failed at t={sol.t[-1]:.6g}: {sol.message}", sol.t[-1])
+            if sol.t_events[1].size:
+                first_down = sol.t_events[1][0]
+                for t_event, w_event in zip(sol.t_events[0], sol.y_events[0]):
+                    if t_event > first_down and np.linalg.norm(w_event - w0) < 1e-6 * scale:
+                        return float(t_event)
+            if horizon >= t_max:
+                break
+            horizon = min(t_max, 2.0 * horizon)
         raise ValidationError(f"generator: w(t) does not return to omega0 within t_max={t_max}")

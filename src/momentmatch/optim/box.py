@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Optional, Sequence
 
 import numpy as np
-from scipy.stats import qmc
 
 from .._checks import as_float_array, positive_int
 from ..errors import ValidationError
@@ -18,6 +17,8 @@ from ..errors import ValidationError
 
 def latin_hypercube(dimension: int, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` points of a Latin hypercube design in [-1, 1]^dimension (``scipy.stats.qmc``)."""
+    from scipy.stats import qmc  # a quarter of a second to import: `momentmatch list` needs no design
+
     return 2.0 * qmc.LatinHypercube(d=dimension, seed=rng).random(n) - 1.0
 
 
