@@ -4,6 +4,7 @@ import pytest
 import momentmatch as mm
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 def test_steady_state_output_is_w_hat(lti, lti_data):
     est = mm.PolynomialMoment(1).fit(lti_data)
     rom = mm.ReducedModel(lti.generator, est, np.array([1.0, 0.0]))

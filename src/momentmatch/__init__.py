@@ -6,13 +6,12 @@ the Fit index (17). Reference: Scandella, Previtali & Moreschini, "Are Artificia
 Neural Networks suitable for data-driven moment matching?".
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
 from . import benchmarks, runtime
 from .benchmarks import Benchmark, SampledRun
 from .data import Dataset, collect_data, moment_input
 from .errors import (
     DivergenceError,
+    ExtrapolationWarning,
     GridBoundaryWarning,
     MomentMatchError,
     NotFittedError,
@@ -21,20 +20,19 @@ from .errors import (
 )
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 from .metrics import fit_index
+from .persist import load, package_version
 from .rom import Attractivity, ReducedModel, ReducedTrajectory
 from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
 
-try:
-    __version__ = version("momentmatch")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0+unknown"
+__version__ = package_version()
 
 __all__ = [
     "Attractivity",
     "Benchmark",
     "Dataset",
     "DivergenceError",
+    "ExtrapolationWarning",
     "GridBoundaryWarning",
     "KernelMoment",
     "MomentEstimator",
@@ -53,6 +51,7 @@ __all__ = [
     "benchmarks",
     "collect_data",
     "fit_index",
+    "load",
     "moment_input",
     "runtime",
     "simulate",

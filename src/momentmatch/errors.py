@@ -33,3 +33,7 @@ class DivergenceError(SimulationError):
 
 class GridBoundaryWarning(UserWarning):
     """A hyperparameter chosen by cross-validation lies on the edge of its grid."""
+
+
+class ExtrapolationWarning(UserWarning):
+    """A moment was evaluated far from the data it was fitted on; the message gives the share."""

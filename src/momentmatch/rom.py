@@ -8,6 +8,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from . import persist
 from ._checks import as_float_array, as_rng, strictly_increasing
 from .errors import DivergenceError, SimulationError, ValidationError
 from .estimators import MomentEstimator
@@ -43,6 +44,21 @@ class Attractivity:
         return self.attractive
 
 
+class ConstantDelta:
+    """A constant ``delta``: the same gain at every ``xi`` (saved as its value, not as code)."""
+
+    def __init__(self, value: np.ndarray):
+        self.value = value
+        value.setflags(write=False)
+
+    def __call__(self, _xi: np.ndarray) -> np.ndarray:
+        return self.value
+
+    def __repr__(self) -> str:
+        return f"ConstantDelta({self.value.tolist()})"
+
+
+@persist.register
 class ReducedModel:
     """Model (8): ``xi' = s(xi) - delta(xi) l(xi) + delta(xi) u``, ``y = W_hat(xi)``.
 
@@ -77,11 +93,7 @@ class ReducedModel:
         predict = getattr(moment, "predict", moment)
         if not callable(predict):
             raise ValidationError("moment: expected a fitted estimator or a callable W_hat(omega)")
-        if callable(delta):
-            delta_fn = delta
-        else:
-            constant = as_float_array("delta", delta, (1, 2))
-            delta_fn = lambda _xi: constant  # noqa: E731
+        delta_fn = delta if callable(delta) else ConstantDelta(as_float_array("delta", delta, (1, 2)).copy())
         d, m = generator.d_omega, generator.n_inputs
         try:
             value = np.asarray(delta_fn(generator.omega0), dtype=float)
@@ -97,9 +109,23 @@ class ReducedModel:
         self._predict = predict
 
     def steady_state_output(self, omega) -> np.ndarray:
-        """``W_hat(w)``, shape ``(n, d_y)``: the output on the invariant manifold ``xi = w``."""
+        """``W_hat(w)``, shape ``(n, d_y)``: the output on the invariant manifold ``xi = w``.
+
+        Warns
+        -----
+        ExtrapolationWarning
+            When the moment is an estimator and too many states lie far from its
+            data (:meth:`MomentEstimator.coverage`).
+        """
+        return self._output(omega, "ReducedModel.steady_state_output")
+
+    def _output(self, omega, caller: str) -> np.ndarray:
         omega = as_float_array("omega", omega, (1, 2))
-        out = np.asarray(self._predict(omega if omega.ndim == 2 else omega[None, :]), dtype=float)
+        omega = omega if omega.ndim == 2 else omega[None, :]
+        if isinstance(self.moment, MomentEstimator):
+            out = self.moment.predict_checked(omega, caller, user_frames=3)  # the user called _output's caller
+        else:
+            out = np.asarray(self._predict(omega), dtype=float)
         return out.reshape(out.shape[0], -1)
 
     def vector_field(self, xi: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -172,7 +198,7 @@ class ReducedModel:
         )
         xi = sol.y.T
         inputs = np.array([np.atleast_1d(u_of_t(tau)) for tau in t]).reshape(t.size, m)
-        return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self.steady_state_output(xi))
+        return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self._output(xi, "ReducedModel.simulate"))
 
     def attractivity(
         self, t_end: float, *, perturbation: float = 1e-3, seed=0, contraction: float = 0.1,
@@ -215,3 +241,59 @@ class ReducedModel:
     def is_attractive(self, t_end: float, **options) -> bool:
         """Whether ``xi`` returns to ``w`` from a perturbed start; see :meth:`attractivity`."""
         return bool(self.attractivity(t_end, **options))
+
+    def to_state(self) -> dict:
+        """The moment's state, the generator and ``delta``, for :func:`momentmatch.persist.save`."""
+        if not isinstance(self.moment, MomentEstimator):
+            raise ValidationError("moment: only a reduced model of a fitted estimator can be saved, "
+                                  f"not of a {type(self.moment).__name__}")
+        delta = self.delta.value if isinstance(self.delta, ConstantDelta) else persist.ObjectSlot("delta", self.delta)
+        return {"moment_class": type(self.moment).__name__, "moment": self.moment.to_state(),
+                "generator": persist.ObjectSlot("generator", self.generator), "delta": delta}
+
+    @classmethod
+    def from_state(cls, state: dict) -> "ReducedModel":
+        """The reduced model that :meth:`to_state` described."""
+        moment = persist.class_named(state["moment_class"]).from_state(state["moment"])
+        if moment.generator_ is None:
+            moment.generator_ = state["generator"]
+        return cls(state["generator"], moment, state["delta"])
+
+    def save(self, path, references=None):
+        """Save to the folder ``path`` (JSON and ``.npz``, no pickle); read it with :func:`momentmatch.load`.
+
+        A lambda ``delta`` or generator is recorded as one to pass again:
+        ``load(path, generator=..., delta=...)``. See :func:`momentmatch.persist.save`.
+        """
+        return persist.save(self, path, references)
+
+    def to_control(self, name: str = "reduced_model"):
+        """The model (8) as a ``control.NonlinearIOSystem`` (``pip install 'momentmatch[control]'``).
+
+        States ``xi``, input ``u`` and output ``y_hat = W_hat(xi)``; simulate it with
+        ``control.input_output_response``. Its output is not checked for
+        extrapolation: call :meth:`MomentEstimator.coverage` on the states.
+        """
+        if not isinstance(name, str) or not name:
+            raise ValidationError(f"name: expected a non-empty string, got {name!r}")
+        try:
+            import control
+        except ImportError as exc:
+            raise ValidationError("to_control: needs python-control: pip install 'momentmatch[control]'") from exc
+        d, m = self.generator.d_omega, self.generator.n_inputs
+        n_out = self._output(self.generator.omega0, "ReducedModel.to_control").shape[1]
+
+        def update(_t, xi, u, _params):
+            return self.vector_field(np.asarray(xi, dtype=float), np.asarray(u, dtype=float).reshape(m))
+
+        def output(_t, xi, _u, _params):
+            xi = np.asarray(xi, dtype=float).reshape(1, d)
+            if isinstance(self.moment, MomentEstimator):
+                return self.moment._predict(self.moment._scaled_input(xi))[0]
+            return np.asarray(self._predict(xi), dtype=float).reshape(n_out)
+
+        def names(base: str, n: int):
+            return base if n == 1 else [f"{base}[{i}]" for i in range(n)]
+
+        return control.NonlinearIOSystem(update, output, inputs=names("u", m), outputs=names("y_hat", n_out),
+                                         states=[f"xi[{i}]" for i in range(d)], name=name)

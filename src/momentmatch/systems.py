@@ -15,6 +15,9 @@ from .errors import SimulationError, ValidationError
 #: an equilibrium, so anything above rounding level is a modelling error.
 ORIGIN_TOLERANCE = 1e-12
 
+#: Random points at which from_control probes a python-control model for t and u dependence.
+CONTROL_PROBES = 3
+
 #: First horizon, in seconds, of the search for the generator's period (doubled until a return).
 FIRST_PERIOD_HORIZON = 16.0
 
@@ -84,6 +87,73 @@ class NonlinearSystem:
                     "strictly_proper: h depends on u (h(0, 1) != h(0, 0)); "
                     "pass strictly_proper=False so that q(w) = (w, l(w)) as in (10)"
                 )
+
+
+    @classmethod
+    def from_control(cls, sys, jac: Optional[Callable[[Array, Array], Array]] = None,
+                     params: Optional[dict] = None, strictly_proper: Optional[bool] = None) -> "NonlinearSystem":
+        """Wrap a python-control model (``pip install 'momentmatch[control]'``).
+
+        Parameters
+        ----------
+        sys : control.NonlinearIOSystem or control.StateSpace
+            A continuous-time, time-invariant system. A ``StateSpace`` gives
+            ``f = A x + B u``, ``h = C x + D u`` and the Jacobian ``A``.
+        jac : callable, optional
+            ``jac(x, u) -> df/dx`` for a ``NonlinearIOSystem`` (the implicit solvers use it).
+        params : dict, optional
+            Passed to the update and output functions, over ``sys.params``.
+        strictly_proper : bool, optional
+            Default: ``D == 0`` for a ``StateSpace``; for a ``NonlinearIOSystem``,
+            whether the output function ignores ``u`` at a few probe points.
+
+        Raises
+        ------
+        ValidationError
+            For another kind of object, a discrete-time system, an update or output
+            function that depends on ``t`` (probed at a few points), or ``f(0, 0)``
+            or ``h(0, 0)`` not zero.
+        """
+        try:
+            import control
+        except ImportError as exc:
+            raise ValidationError("sys: from_control needs python-control: pip install 'momentmatch[control]'") from exc
+        if params is not None and not isinstance(params, dict):
+            raise ValidationError(f"params: expected a dict of parameters or None, got {params!r}")
+        if strictly_proper is not None and not isinstance(strictly_proper, bool):
+            raise ValidationError(f"strictly_proper: expected True, False or None, got {strictly_proper!r}")
+        if not isinstance(sys, (control.StateSpace, control.NonlinearIOSystem)):
+            raise ValidationError(f"sys: expected a control.NonlinearIOSystem or StateSpace, got {type(sys).__name__}")
+        if sys.isdtime(strict=True):
+            raise ValidationError(f"sys: is a discrete-time system (dt = {sys.dt}); expected a continuous-time one")
+        if isinstance(sys, control.StateSpace):
+            A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
+            return cls(lambda x, u: A @ x + B @ u, lambda x, u: C @ x + D @ u, sys.nstates, sys.ninputs,
+                       sys.noutputs, strictly_proper=not np.any(D) if strictly_proper is None else strictly_proper,
+                       jac=jac if jac is not None else (lambda _x, _u: A))
+        merged = {**(sys.params or {}), **(params or {})}
+
+        def f(x: Array, u: Array) -> Array:
+            return np.asarray(sys.updfcn(0.0, x, u, merged), dtype=float).reshape(sys.nstates)
+
+        def h(x: Array, u: Array) -> Array:
+            y = x if sys.outfcn is None else sys.outfcn(0.0, x, u, merged)
+            return np.asarray(y, dtype=float).reshape(sys.noutputs)
+
+        probes = np.random.default_rng(0).standard_normal((CONTROL_PROBES, sys.nstates + 2 * sys.ninputs))
+        depends_on_u = False
+        for probe in probes:
+            x, u, other_u = np.split(probe, [sys.nstates, sys.nstates + sys.ninputs])
+            for name, fn in (("update", sys.updfcn), ("output", sys.outfcn)):
+                if fn is None:
+                    continue
+                at = [np.asarray(fn(t, x, u, merged), dtype=float) for t in (0.0, 1.7, -3.1)]
+                if any(not np.allclose(v, at[0], rtol=1e-12, atol=1e-12) for v in at[1:]):
+                    raise ValidationError(f"sys: its {name} function depends on t; expected a time-invariant system")
+            if sys.outfcn is not None:
+                depends_on_u |= not np.allclose(h(x, u), h(x, other_u), rtol=1e-12, atol=1e-12)
+        return cls(f, h, sys.nstates, sys.ninputs, sys.noutputs, jac=jac,
+                   strictly_proper=not depends_on_u if strictly_proper is None else strictly_proper)
 
 
 @dataclass(frozen=True, eq=False)

@@ -78,6 +78,7 @@ def test_not_fitted_error_is_a_validation_error():
         mm.KernelMoment().predict(np.zeros(2))
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 @pytest.mark.parametrize("make", ESTIMATORS)
 @pytest.mark.parametrize("strictly_proper", [True, False])
 def test_w_hat_vanishes_at_the_origin_exactly(make, strictly_proper):

@@ -6,6 +6,7 @@ from closed_forms import make_lti
 from momentmatch.estimators.polynomial import monomial_exponents, polynomial_features
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 def test_m1_degree_1_recovers_the_lti_moment(lti, lti_data):
     """The moment of an LTI system is W(w) = C Pi w with A Pi + B L = Pi S."""
     est = mm.PolynomialMoment(degree=1).fit(lti_data)
@@ -13,6 +14,7 @@ def test_m1_degree_1_recovers_the_lti_moment(lti, lti_data):
     np.testing.assert_allclose(identified, lti.moment_matrix, atol=1e-6)
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 def test_m1_not_strictly_proper_lti():
     case = make_lti(strictly_proper=False)
     data = mm.collect_data(case.system, case.generator, (30.0, 40.0), 300)
@@ -51,6 +53,7 @@ def _steady_state_error(lti, est):
     return float(np.max(np.abs(est.predict(later.omega) - later.omega @ lti.moment_matrix.T)))
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 @pytest.mark.parametrize("seed", [0, 1, 6])
 def test_default_m1_does_not_amplify_noise_along_the_orbits_identities(lti, seed):
     # On the harmonic generator's ellipse, monomials of degree 3 and 5 are dependent:

@@ -39,6 +39,16 @@ def test_summary_counts():
     assert (s.median, s.minimum, s.maximum, s.done, s.failed, s.attractive) == (0.55, 0.5, 0.6, 2, 1, 1)
 
 
+def test_the_share_outside_the_data_is_a_median_and_shown(tmp_path):
+    from momentmatch.study.report import _markdown_table
+
+    rows = [TaskRecord("b", "m1", k, k, "done", 0.9, True, outside_share=share) for k, share in enumerate((1.0, 0.9, 0.2))]
+    rows.append(TaskRecord("b", "m1", 3, 3, "failed", None, None, error="boom"))
+    (s,) = summarize(rows, ["b"], ["m1"])
+    assert s.outside == 0.9
+    assert _markdown_table([s]).splitlines()[-1].endswith("| 90% |")
+
+
 def test_a_neural_method_is_labelled_with_its_tuner():
     rows = [TaskRecord("b", m, 0, 0, "done", 0.9, True, tuner=t) for m, t in (("m1", ""), ("m3", "fast"), ("m4", "glisr"))]
     labels = [s.label for s in summarize(rows, ["b"], ["m1", "m3", "m4"])]

@@ -35,6 +35,14 @@ def test_run_task_is_reproducible_and_every_method_sees_the_same_data():
     assert run_task(_task("m1", run=1)).record.fit != m1.record.fit  # another run: other x0 and noise
 
 
+@pytest.mark.parametrize("bench, share", [("s1", 1.0), ("s2", 0.0)])
+def test_the_record_keeps_the_share_of_test_states_outside_the_data(bench, share):
+    """S1 as printed is tested on an arc the data never visit (F1); S2's orbit is covered."""
+    record = run_task(_task("m1", bench=bench)).record
+    assert record.status == "done" and record.outside_share == share
+    assert ("ExtrapolationWarning" in record.warnings or "extrapolated" in record.warnings) == (share == 1.0)
+
+
 def test_a_failing_method_is_a_row_with_its_message():
     record = run_task(_task("m1", {"degree": 60})).record
     assert record.status == "failed" and record.fit is None and "needs at least 1890" in record.error

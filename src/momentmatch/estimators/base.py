@@ -13,9 +13,11 @@ from typing import Any
 
 import numpy as np
 
+from .. import persist
 from .._checks import as_float_array
 from ..data import Dataset, moment_input
 from ..errors import NotFittedError, ValidationError
+from .coverage import data_region, distances, warn_if_extrapolated
 
 
 def input_scale(q: np.ndarray) -> np.ndarray:
@@ -38,6 +40,10 @@ class MomentEstimator:
     the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs and
     ``_predict(q)``, and may override ``_min_samples(d_q, params)``.
     """
+
+    def __init_subclass__(cls, **kwargs):
+        super().__init_subclass__(**kwargs)
+        persist.register(cls)  # so that momentmatch.load can rebuild it by name
 
     @classmethod
     def _param_names(cls) -> list[str]:
@@ -106,6 +112,7 @@ class MomentEstimator:
         self.d_omega_ = dataset.d_omega
         self.n_outputs_ = dataset.n_outputs
         self.input_scale_ = input_scale(dataset.q)
+        self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
         return self
 
@@ -121,15 +128,74 @@ class MomentEstimator:
         ------
         NotFittedError
             Before ``fit``.
+
+        Warns
+        -----
+        ExtrapolationWarning
+            When more than 10% of the states lie farther than 3 data spacings from
+            the data (:meth:`coverage`; ``estimators.coverage`` holds both numbers).
         """
+        return self.predict_checked(omega, f"{type(self).__name__}.predict", user_frames=2)
+
+    def predict_checked(self, omega, caller: str, user_frames: int = 1) -> np.ndarray:
+        """:meth:`predict`, with ``caller`` named in its :class:`~momentmatch.ExtrapolationWarning`.
+
+        The warning points at the line ``user_frames`` calls up from this one.
+        """
+        q = self._scaled_input(omega)
+        warn_if_extrapolated(distances(self.data_points_, self.data_spacings_, q), caller, stacklevel=2 + user_frames)
+        return self._predict(q)
+
+    def coverage(self, omega) -> np.ndarray:
+        """Distance of each state's ``q(w)`` to the fitted data, in data spacings, shape ``(n,)``.
+
+        The unit is the nearest data point's spacing, its distance to the samples
+        next to it in time (inputs scaled as in ``fit``): at most about 0.5 on the
+        data's own orbit, large where the moment is extrapolated.
+        """
+        return distances(self.data_points_, self.data_spacings_, self._scaled_input(omega))
+
+    def _scaled_input(self, omega) -> np.ndarray:
         self.check_fitted()
         omega = as_float_array("omega", omega, (1, 2))
         if omega.ndim == 1:
             omega = omega[None, :]
         if omega.shape[1] != self.d_omega_:
             raise ValidationError(f"omega: expected {self.d_omega_} columns, got shape {omega.shape}")
-        q = moment_input(omega, self.generator_, self.strictly_proper_)
-        return self._predict(q / self.input_scale_)
+        # C order whatever the caller's layout: BLAS rounds differently on a transposed view,
+        # and the same states must give the same numbers bit for bit (a CSV round trip, say).
+        return np.ascontiguousarray(moment_input(omega, self.generator_, self.strictly_proper_) / self.input_scale_)
+
+    def to_state(self) -> dict[str, Any]:
+        """Hyperparameters and learned attributes, for :func:`momentmatch.persist.save`.
+
+        The generator is an :class:`~momentmatch.persist.ObjectSlot`, needed again
+        only for a system that is not strictly proper.
+        """
+        learned = {k: v for k, v in vars(self).items() if k.endswith("_") and not k.startswith("_")}
+        generator = learned.pop("generator_", None)
+        state: dict[str, Any] = {"params": self.get_params(), "learned": learned}
+        if learned:
+            state["generator"] = persist.ObjectSlot("generator", generator, needed=not self.strictly_proper_)
+        return state
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> "MomentEstimator":
+        """The estimator that :meth:`to_state` described; its hyperparameters are checked."""
+        est = cls(**state["params"])
+        est._validated()
+        if state["learned"]:
+            est.generator_ = state["generator"]
+            for key, value in state["learned"].items():
+                setattr(est, key, value)
+        return est
+
+    def save(self, path, references=None):
+        """Save to the folder ``path`` (JSON and ``.npz``, no pickle); read it with :func:`momentmatch.load`.
+
+        See :func:`momentmatch.persist.save` for ``references``.
+        """
+        return persist.save(self, path, references)
 
     def check_fitted(self) -> None:
         """Raise :class:`NotFittedError` unless ``fit`` has run."""

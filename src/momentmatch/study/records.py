@@ -42,6 +42,8 @@ class TaskRecord:
     finished_at: Optional[float] = _column("REAL", "real", default=None)
     #: The neural methods' tuner ("glisr", "fast", ...); empty for M1 and M2.
     tuner: str = _column("TEXT", "text", default="")
+    #: Share of the test window's states that lie outside the data region (estimator.coverage).
+    outside_share: Optional[float] = _column("REAL", "real", default=None)
 
     @property
     def key(self) -> tuple[str, str, int]:

@@ -40,6 +40,8 @@ class FitSummary:
     attractive: int
     #: The tuner(s) of a neural method's runs, e.g. "glisr" or "fast"; empty for M1 and M2.
     tuner: str = ""
+    #: Median over the finished runs of the share of test states outside the data region.
+    outside: float = float("nan")
 
     @property
     def label(self) -> str:
@@ -74,6 +76,15 @@ def _fits(rows: Sequence[TaskRecord], benchmark: str, method: str) -> np.ndarray
                     dtype=float)
 
 
+def _median_outside(rows: Sequence[TaskRecord]) -> float:
+    shares = [r.outside_share for r in rows if r.status == "done" and r.outside_share is not None]
+    return float(np.median(shares)) if shares else float("nan")
+
+
+def _percent(share: float) -> str:
+    return f"{100 * share:.0f}%" if np.isfinite(share) else "-"
+
+
 def summarize(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]) -> list[FitSummary]:
     """One :class:`FitSummary` per (benchmark, method), in the study's order."""
     out = []
@@ -90,6 +101,7 @@ def summarize(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Se
                 int(fits.size), sum(r.status == "failed" for r in mine),
                 sum(bool(r.rom_attractive) for r in mine if r.status == "done"),
                 _tuner(rows, bench, method),
+                _median_outside(mine),
             ))
     return out
 
@@ -115,12 +127,13 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
 
     console = console or Console()
     table = Table(title="Fit index (17) over the Monte Carlo runs")
-    for column in ("benchmark", "method", "median", "min", "max", "runs done", "failed", "ROM attractive"):
+    for column in ("benchmark", "method", "median", "min", "max", "runs done", "failed", "ROM attractive",
+                   "outside data"):
         table.add_column(column, justify="left" if column in ("benchmark", "method") else "right")
     best = _best(summaries)
     for s in summaries:
         table.add_row(benchmark_label(s.benchmark), s.label, _fmt(s.median), _fmt(s.minimum), _fmt(s.maximum),
-                      str(s.done), str(s.failed), f"{s.attractive}/{s.done}",
+                      str(s.done), str(s.failed), f"{s.attractive}/{s.done}", _percent(s.outside),
                       style="bold" if s.median == best.get(s.benchmark) else None)
     console.print(table)
 
@@ -237,14 +250,14 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
 
 def _markdown_table(summaries: Sequence[FitSummary]) -> str:
     best = _best(summaries)
-    lines = ["| benchmark | method | median | min | max | runs done | failed | ROM attractive |",
-             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: |"]
+    lines = ["| benchmark | method | median | min | max | runs done | failed | ROM attractive | outside data |",
+             "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
     for s in summaries:
         median = _fmt(s.median)
         if s.median == best.get(s.benchmark):
             median = f"**{median}**"
         lines.append(f"| {benchmark_label(s.benchmark)} | {s.label} | {median} | {_fmt(s.minimum)} | {_fmt(s.maximum)} "
-                     f"| {s.done} | {s.failed} | {s.attractive}/{s.done} |")
+                     f"| {s.done} | {s.failed} | {s.attractive}/{s.done} | {_percent(s.outside)} |")
     return "\n".join(lines) + "\n"
 
 
@@ -253,10 +266,10 @@ def _write_table_csv(path: Path, summaries: Sequence[FitSummary]) -> None:
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(["benchmark", "method", "tuner", "median", "min", "max", "runs_done", "failed", "rom_attractive",
-                         "best"])
+                         "outside_share", "best"])
         for s in summaries:
             writer.writerow([s.benchmark, s.method, s.tuner, repr(s.median), repr(s.minimum), repr(s.maximum), s.done, s.failed,
-                             s.attractive, str(s.median == best.get(s.benchmark)).lower()])
+                             s.attractive, repr(s.outside), str(s.median == best.get(s.benchmark)).lower()])
 
 
 def _attractivity(rows: Sequence[TaskRecord], benchmarks: Sequence[str]) -> list[tuple[str, int, int]]:
@@ -308,7 +321,7 @@ def _html(config: dict, summaries: Sequence[FitSummary], attract, failed: Sequen
         cell = f"<b>{cell}</b>" if s.median == best.get(s.benchmark) else cell
         body.append(f"<tr><td>{esc(benchmark_label(s.benchmark))}</td><td>{esc(s.label)}</td><td>{cell}</td>"
                     f"<td>{_fmt(s.minimum)}</td><td>{_fmt(s.maximum)}</td><td>{s.done}</td><td>{s.failed}</td>"
-                    f"<td>{s.attractive}/{s.done}</td></tr>")
+                    f"<td>{s.attractive}/{s.done}</td><td>{_percent(s.outside)}</td></tr>")
     attract_items = "".join(f"<li>{esc(b)}: {a}/{n} runs attractive</li>" for b, a, n in attract)
     failed_items = "".join(f"<li>{esc(r.benchmark)} {esc(r.method)} run {r.run}: {esc(r.error or '')}</li>"
                            for r in failed) or "<li>none</li>"
@@ -320,9 +333,11 @@ img{{max-width:100%;border:1px solid #eee}}</style></head>
 <body>
 <h1>Study {esc(str(config.get('name', '')))}</h1>
 <p>{_study_line(config)}.
-Fit index (17): median, min and max over the finished runs; the best median per benchmark in bold.</p>
+Fit index (17): median, min and max over the finished runs; the best median per benchmark in bold.
+"Outside data": the median share of test-window states farther than 3 data spacings from the
+data the moment was fitted on, where it is extrapolated.</p>
 <table><tr><th>benchmark</th><th>method</th><th>median</th><th>min</th><th>max</th><th>runs done</th><th>failed</th>
-<th>ROM attractive</th></tr>
+<th>ROM attractive</th><th>outside data</th></tr>
 {''.join(body)}
 </table>
 <h2>Box plots</h2><img src="boxplots.png" alt="Fit box plots">

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import benchmarks
 from ..errors import MomentMatchError
+from ..estimators.coverage import EXTRAPOLATION_DISTANCE
 from ..metrics import fit_index
 from ..rom import ReducedModel
 from .config import StudyConfig
@@ -117,6 +118,7 @@ def run_task(task: Task) -> TaskResult:
             estimator.fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
             y_hat = rom.steady_state_output(test.omega)
+            record.outside_share = float(np.mean(estimator.coverage(test.omega) > EXTRAPOLATION_DISTANCE))
             record.fit = fit_index(test.y, y_hat)
             record.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
         except Exception as exc:  # a study never stops for one method's failure

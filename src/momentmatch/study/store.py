@@ -26,8 +26,8 @@ DB_NAME = "study.sqlite"
 
 #: Version of the database layout. 1: before the record had one definition (no
 #: ``schema_version`` in ``meta``); 2: the ``runs`` table derives from TaskRecord; 3: adds
-#: the ``tuner`` column.
-SCHEMA_VERSION = 3
+#: the ``tuner`` column; 4: adds ``outside_share``.
+SCHEMA_VERSION = 4
 
 _DEPENDENCIES = ("momentmatch", "numpy", "scipy", "jax", "jaxlib", "optax", "matplotlib", "rich", "dask", "distributed")
 

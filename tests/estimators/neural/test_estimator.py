@@ -11,6 +11,7 @@ def test_invalid_activations_cite_proposition_1(activation):
         mm.NeuralMoment(activation=activation).check_params()
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 @pytest.mark.parametrize("activation", ["gelu", "tanh"])
 @pytest.mark.parametrize("L", [2, 3, 4, 5])
 def test_trained_network_vanishes_at_the_origin(lti_data, activation, L):

@@ -151,6 +151,7 @@ def test_tpe_beats_random_sampling_on_the_same_schedule():
     assert np.median(best["fast"]) < 0.9 * np.median(best["fast-random"])
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 def test_fast_tuner_through_the_estimator(lti_data):
     est = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(20,), budget=12, n_initial=6, max_iter=30, seed=2)
     est.fit(lti_data)

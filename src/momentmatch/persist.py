@@ -1,0 +1,354 @@
+"""Saving and loading models without pickle: a folder with ``model.json`` and ``arrays.npz``.
+
+A model class turns itself into a *state* (``to_state``) and back (``from_state``).
+A state is a tree of dicts, lists, tuples, numbers, strings, numpy arrays and
+:class:`ObjectSlot` leaves. This module writes the tree as JSON, with every array
+moved to one ``.npz`` file, and reads it back:
+
+- arrays are read with ``np.load(..., allow_pickle=False)``, so a file holds data only;
+- a generator or a ``delta`` function cannot be stored, only referred to as
+  ``module:attribute``; :func:`load` imports such a reference only when its caller
+  passes ``allow_imports=True``, so that opening a file never runs code behind the
+  user's back; a lambda cannot be referred to, and must be passed again;
+- ``model.json`` carries the SHA-256 of the arrays file and of its own content, so a
+  truncated or edited folder is an error, not a model with wrong numbers.
+
+The classes register here (:func:`register`); this module imports none of them, so
+no import runs up the package's layers (docs/design.md, "Saving a model").
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import json
+import math
+import os
+import sys
+import zipfile
+from importlib.metadata import PackageNotFoundError
+from importlib.metadata import version as metadata_version
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Callable, Mapping, Optional
+
+import numpy as np
+
+from .errors import ValidationError
+from .systems import SignalGenerator
+
+#: Written into every ``model.json``; a file of another major version is refused.
+FORMAT = "momentmatch-model"
+FORMAT_VERSION = "1.0"
+METADATA_FILE = "model.json"
+ARRAYS_FILE = "arrays.npz"
+
+#: The roles of the objects a state may need, as keywords of :func:`load`.
+ROLES = ("generator", "delta")
+
+_REGISTRY: dict[str, type] = {}
+
+
+def register(cls: type) -> type:
+    """Class decorator: ``load`` may build ``cls`` (by its name) from a saved state."""
+    _REGISTRY[cls.__name__] = cls
+    return cls
+
+
+def class_named(name: str) -> type:
+    """The registered class ``name``."""
+    if name not in _REGISTRY:
+        raise ValidationError(f"class: {name!r} is not a model class; expected one of {', '.join(_REGISTRY)}")
+    return _REGISTRY[name]
+
+
+@dataclass(frozen=True)
+class ObjectSlot:
+    """A Python object that a state refers to but cannot hold: a generator or a function.
+
+    Parameters
+    ----------
+    role : {"generator", "delta"}
+        The keyword of :func:`load` that supplies the object again.
+    value : object
+        The object when saving; when loading, the object the caller passed or the
+        imported reference, or None where the model does not need it.
+    needed : bool
+        Whether the loaded model needs the object: an estimator needs its generator
+        only for a system that is not strictly proper; a reduced model needs both.
+    """
+
+    role: str
+    value: Any
+    needed: bool = True
+
+
+# --- references --------------------------------------------------------------------
+
+def reference_of(obj: Any) -> Optional[str]:
+    """``"module:attribute"`` of a module-level function or class, if it resolves to ``obj`` itself.
+
+    Only modules already imported are searched, so this imports nothing.
+    """
+    module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
+    if not module or not qualname or "<" in qualname or module not in sys.modules:
+        return None
+    target: Any = sys.modules[module]
+    for part in qualname.split("."):
+        target = getattr(target, part, None)
+    return f"{module}:{qualname}" if target is obj else None
+
+
+def resolve_reference(spec: str, role: str) -> Any:
+    """Import ``"module:attribute"`` (the attribute may be dotted); errors name ``role``."""
+    if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
+        raise ValidationError(f"{role}: expected a reference 'module:attribute', got {spec!r}")
+    module_name, attribute = spec.split(":")
+    try:
+        target: Any = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValidationError(f"{role}: cannot import module {module_name!r} of {spec!r}: {exc}") from exc
+    for part in attribute.split("."):
+        if not hasattr(target, part):
+            raise ValidationError(f"{role}: {spec!r} does not exist (no attribute {part!r})")
+        target = getattr(target, part)
+    return target
+
+
+def _slot_source(slot: ObjectSlot, references: Mapping[str, str]) -> dict:
+    """How a slot's object can be found again: a reference, a generator of references, or not at all."""
+    if slot.role in references:
+        return {"reference": references[slot.role]}
+    ref = reference_of(slot.value)
+    if ref is not None:
+        return {"reference": ref}
+    if isinstance(slot.value, SignalGenerator):
+        s, l = reference_of(slot.value.s), reference_of(slot.value.l)
+        if s and l:
+            return {"generator": {"s": s, "l": l, "omega0": slot.value.omega0}}
+    return {"unreferenceable": type(slot.value).__name__}
+
+
+def _resolve_slot(node: dict, given: Mapping[str, Any], allow_imports: bool) -> Any:
+    role, needed, source = node["__slot__"], node["needed"], node["source"]
+    if given.get(role) is not None:
+        return given[role]
+    if not needed:
+        return None
+    if "unreferenceable" in source:
+        raise ValidationError(
+            f"{role}: the model was saved with a {source['unreferenceable']} made of lambdas or local functions, "
+            f"which a file cannot hold; pass it again: load(path, {role}=...)"
+        )
+    refs = [source["reference"]] if "reference" in source else [source["generator"]["s"], source["generator"]["l"]]
+    if not allow_imports:
+        raise ValidationError(
+            f"{role}: the model refers to {' and '.join(repr(r) for r in refs)}; pass load(path, {role}=...), "
+            "or allow_imports=True to import it"
+        )
+    if "reference" in source:
+        return resolve_reference(source["reference"], role)
+    gen = source["generator"]
+    return SignalGenerator(resolve_reference(gen["s"], role), resolve_reference(gen["l"], role), gen["omega0"])
+
+
+# --- the tree <-> JSON + arrays --------------------------------------------------------
+
+class _Encoder:
+    def __init__(self, references: Mapping[str, str]):
+        self.references = references
+        self.arrays: dict[str, np.ndarray] = {}
+        self.must_pass: set[str] = set()
+
+    def array(self, value: np.ndarray, where: str) -> dict:
+        if value.dtype.kind not in "biuf":
+            raise ValidationError(f"{where}: cannot save an array of dtype {value.dtype}; expected numbers")
+        key = f"a{len(self.arrays)}"
+        self.arrays[key] = value  # as it is: .npy keeps Fortran order, and BLAS rounds by layout
+        return {"__array__": key}
+
+    def __call__(self, value: Any, where: str) -> Any:
+        if value is None or isinstance(value, (bool, str)):
+            return value
+        if isinstance(value, ObjectSlot):
+            source = _slot_source(value, self.references)
+            if "unreferenceable" in source and value.needed:
+                self.must_pass.add(value.role)
+            return {"__slot__": value.role, "needed": value.needed, "source": self(source, where)}
+        if isinstance(value, (np.bool_,)):
+            return bool(value)
+        if isinstance(value, (int, np.integer)):
+            return int(value)
+        if isinstance(value, (float, np.float64)):
+            value = float(value)
+            return value if math.isfinite(value) else {"__float__": repr(value)}  # strict JSON has no NaN
+        if isinstance(value, np.generic) or isinstance(value, np.ndarray):
+            return self.array(np.asarray(value), where)
+        if isinstance(value, tuple):
+            return {"__tuple__": [self(v, f"{where}[{i}]") for i, v in enumerate(value)]}
+        if isinstance(value, list):
+            return [self(v, f"{where}[{i}]") for i, v in enumerate(value)]
+        if isinstance(value, dict):
+            if not all(isinstance(k, str) and not k.startswith("__") for k in value):
+                raise ValidationError(f"{where}: cannot save a dict whose keys are not plain strings")
+            return {k: self(v, f"{where}.{k}") for k, v in value.items()}
+        raise ValidationError(f"{where}: cannot save a {type(value).__name__}; expected numbers, strings or arrays")
+
+
+def _decode(node: Any, arrays: Mapping[str, np.ndarray], given: Mapping[str, Any], allow_imports: bool) -> Any:
+    if isinstance(node, list):
+        return [_decode(v, arrays, given, allow_imports) for v in node]
+    if not isinstance(node, dict):
+        return node
+    if "__array__" in node:
+        key = node["__array__"]
+        if key not in arrays:
+            raise ValidationError(f"{ARRAYS_FILE}: has no array {key!r}; the model folder is damaged")
+        value = arrays[key]
+        return value[()] if value.ndim == 0 else value
+    if "__float__" in node:
+        return float(node["__float__"])
+    if "__tuple__" in node:
+        return tuple(_decode(v, arrays, given, allow_imports) for v in node["__tuple__"])
+    if "__slot__" in node:
+        source = _decode(node["source"], arrays, given, allow_imports)
+        return _resolve_slot({**node, "source": source}, given, allow_imports)
+    return {k: _decode(v, arrays, given, allow_imports) for k, v in node.items()}
+
+
+def _digest(metadata: Mapping[str, Any]) -> str:
+    text = json.dumps({k: v for k, v in metadata.items() if k != "metadata_sha256"}, sort_keys=True,
+                      separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _file_digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+# --- public --------------------------------------------------------------------------
+
+def package_version() -> str:
+    """The installed momentmatch's version (recorded in every saved model)."""
+    try:
+        return metadata_version("momentmatch")
+    except PackageNotFoundError:  # pragma: no cover - running from a source tree
+        return "0+unknown"
+
+
+def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, str]] = None) -> Path:
+    """Write ``model.to_state()`` to the folder ``path`` (created if needed).
+
+    Parameters
+    ----------
+    model : a registered class (M1-M4 estimators, ReducedModel)
+    path : path-like
+        A folder; its ``model.json`` and ``arrays.npz`` are replaced.
+    references : mapping, optional
+        ``{"generator": "module:attribute", "delta": ...}``: where ``load`` can import
+        an object that is not a module-level function itself (a generator object
+        defined in a module, say). Without one, a module-level function or class is
+        found by itself; anything else must be passed again to :func:`load`, which
+        ``model.json`` records under ``must_pass``.
+
+    Returns
+    -------
+    Path
+        The folder.
+    """
+    if type(model).__name__ not in _REGISTRY:
+        raise ValidationError(f"model: cannot save a {type(model).__name__}; expected one of {', '.join(_REGISTRY)}")
+    if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
+        raise ValidationError(f"path: expected a folder path, got {path!r}")
+    if references is not None and not isinstance(references, Mapping):
+        raise ValidationError(f"references: expected a mapping of role to 'module:attribute', got {references!r}")
+    references = dict(references or {})
+    for role, spec in references.items():
+        if role not in ROLES:
+            raise ValidationError(f"references: unknown role {role!r}; expected one of {', '.join(ROLES)}")
+        if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
+            raise ValidationError(f"references: {role} must be 'module:attribute', got {spec!r}")
+    folder = Path(os.fspath(path))
+    if folder.exists() and not folder.is_dir():
+        raise ValidationError(f"path: {folder} is a file; expected a folder to save the model in")
+    encoder = _Encoder(references)
+    state = encoder(model.to_state(), "state")
+    folder.mkdir(parents=True, exist_ok=True)
+    np.savez(folder / ARRAYS_FILE, **encoder.arrays)
+    metadata = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "package_version": package_version(),
+        "class": type(model).__name__,
+        "must_pass": sorted(encoder.must_pass),
+        "arrays_sha256": _file_digest(folder / ARRAYS_FILE),
+        "state": state,
+    }
+    metadata["metadata_sha256"] = _digest(metadata)
+    (folder / METADATA_FILE).write_text(json.dumps(metadata, indent=1, allow_nan=False) + "\n")
+    return folder
+
+
+def read_metadata(path: str | os.PathLike) -> dict:
+    """The checked ``model.json`` of a model folder (format, version, checksums)."""
+    folder = Path(os.fspath(path))
+    if not (folder / METADATA_FILE).is_file():
+        what = "does not exist" if not folder.exists() else f"holds no {METADATA_FILE}"
+        raise ValidationError(f"path: {folder} {what}; expected a folder written by save()")
+    try:
+        metadata = json.loads((folder / METADATA_FILE).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValidationError(f"{folder / METADATA_FILE}: not valid JSON ({exc}); the file is truncated or damaged") from None
+    if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
+        raise ValidationError(f"{folder / METADATA_FILE}: not a momentmatch model (expected format {FORMAT!r})")
+    version = str(metadata.get("format_version", ""))
+    if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
+        raise ValidationError(f"{folder / METADATA_FILE}: format version {version!r}; this momentmatch reads "
+                              f"version {FORMAT_VERSION.split('.')[0]}.x (written by momentmatch "
+                              f"{metadata.get('package_version', '?')})")
+    if metadata.get("metadata_sha256") != _digest(metadata):
+        raise ValidationError(f"{folder / METADATA_FILE}: its checksum does not match; the file was edited or damaged")
+    return metadata
+
+
+def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
+         delta: Optional[Callable | np.ndarray] = None, allow_imports: bool = False) -> Any:
+    """Read a model written by :func:`save` (``estimator.save`` or ``reduced_model.save``).
+
+    Parameters
+    ----------
+    path : path-like
+        The model's folder.
+    generator, delta : optional
+        The objects that the model needs and the file could not hold (a lambda, a
+        local function), or replacements for its references.
+    allow_imports : bool
+        Import the ``module:attribute`` references the file names. Off by default: a
+        model file never runs code unless its user says so.
+
+    Raises
+    ------
+    ValidationError
+        For a folder that is not a model, another major format version, a checksum
+        that does not match (a truncated or edited file), or a needed object that
+        was not passed (its name in the message).
+    """
+    if not isinstance(allow_imports, bool):
+        raise ValidationError(f"allow_imports: expected True or False, got {allow_imports!r}")
+    if generator is not None and not isinstance(generator, SignalGenerator):
+        raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+    if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
+        raise ValidationError(f"path: expected a folder path, got {path!r}")
+    folder = Path(os.fspath(path))
+    metadata = read_metadata(folder)
+    arrays_path = folder / ARRAYS_FILE
+    if not arrays_path.is_file() or _file_digest(arrays_path) != metadata.get("arrays_sha256"):
+        raise ValidationError(f"{arrays_path}: missing, or its checksum does not match; the file is truncated or damaged")
+    try:
+        with np.load(arrays_path, allow_pickle=False) as npz:
+            arrays = {key: npz[key] for key in npz.files}
+    except (ValueError, OSError, zipfile.BadZipFile) as exc:
+        raise ValidationError(f"{arrays_path}: cannot be read ({exc})") from None
+    cls = class_named(metadata.get("class"))
+    state = _decode(metadata["state"], arrays, {"generator": generator, "delta": delta}, allow_imports)
+    return cls.from_state(state)

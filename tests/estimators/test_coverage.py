@@ -1,0 +1,57 @@
+"""Extrapolation diagnostics: coverage in data spacings, and the ExtrapolationWarning."""
+
+import warnings
+
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch.estimators.coverage import EXTRAPOLATION_DISTANCE, MAX_POINTS, data_region
+
+
+def test_the_data_orbit_is_covered_and_far_states_are_not(lti, lti_data):
+    est = mm.PolynomialMoment(degree=1).fit(lti_data)
+    assert np.all(est.coverage(lti_data.omega) == 0.0)
+    # Halfway between neighbouring samples: half a spacing at most.
+    midpoints = 0.5 * (lti_data.omega[1:] + lti_data.omega[:-1])
+    assert np.all(est.coverage(midpoints) <= 0.5 + 1e-9)
+    assert est.coverage([[50.0, 0.0]])[0] > 1000
+
+
+def test_the_warning_gives_the_share_and_can_be_silenced(lti, lti_data):
+    est = mm.PolynomialMoment(degree=1).fit(lti_data)
+    inside = lti_data.omega[:80]
+    outside = 40.0 * lti_data.omega[:20]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", mm.ExtrapolationWarning)
+        est.predict(np.vstack((inside, outside[:8])))  # 8 of 88: not more than 10%
+    with pytest.warns(mm.ExtrapolationWarning, match=r"PolynomialMoment.predict: 20% of the 100 states lie farther "
+                                                     r"than 3 data spacings"):
+        est.predict(np.vstack((inside, outside)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.simplefilter("ignore", mm.ExtrapolationWarning)
+        est.predict(outside)
+
+
+def test_data_are_thinned_to_at_most_max_points():
+    t = np.linspace(0.0, 20.0, 5 * MAX_POINTS + 3)
+    q = np.column_stack((np.cos(t), np.sin(t)))
+    points, spacings = data_region(q)
+    assert len(points) <= MAX_POINTS and np.array_equal(points[0], q[0])
+    np.testing.assert_allclose(spacings, np.linalg.norm(points[1] - points[0]), rtol=1e-6)
+
+
+@pytest.mark.parametrize("name, extrapolated", [("s1", True), ("s1-periodic", False), ("s2", False)])
+def test_s1_as_printed_is_extrapolated_and_the_others_are_not(name, extrapolated):
+    """S1's test window lies on an arc the data window never visits (docs/design.md, F1)."""
+    b = mm.benchmarks.get(name)
+    data, test, _ = b.sample_run(0)
+    est = mm.PolynomialMoment().fit(data)
+    share = float(np.mean(est.coverage(test.omega) > EXTRAPOLATION_DISTANCE))
+    rom = mm.ReducedModel(b.generator, est, b.delta)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", mm.ExtrapolationWarning)
+        rom.steady_state_output(test.omega)
+    fired = [w for w in caught if issubclass(w.category, mm.ExtrapolationWarning)]
+    assert (share, len(fired)) == ((1.0, 1) if extrapolated else (0.0, 0))
