@@ -11,7 +11,9 @@ TypeErrors from deep inside scipy or JAX, are exactly what this test is for.
 from __future__ import annotations
 
 import inspect
+import tempfile
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -31,6 +33,33 @@ DATA = mm.collect_data(LTI.system, LTI.generator, (30.0, 40.0), 60, noise_varian
 FITTED = mm.PolynomialMoment(degree=1).fit(DATA)
 ROM = mm.ReducedModel(LTI.generator, FITTED, np.ones(2))
 OMEGA = DATA.omega[:5]
+SAVED = Path(tempfile.mkdtemp(prefix="momentmatch-api-"))
+FITTED.save(SAVED / "m1")
+DATA.to_csv(SAVED / "data.csv")
+
+
+def _under(path):
+    """A string path goes under SAVED, so that a malformed "abc" writes nothing in the working folder."""
+    return SAVED / (path or "empty") if isinstance(path, str) else path
+
+
+def _command(*argv) -> None:
+    """A CLI call: exit code 2 (a one-line error, or argparse's usage) is the command's ValidationError."""
+    from momentmatch.cli import main
+
+    try:
+        code = main([str(a) for a in argv])
+    except SystemExit as exc:  # argparse: a choice or a type it refuses
+        code = exc.code
+    if code == 2:
+        raise mm.ValidationError("the command refused its arguments")
+    assert code == 0
+
+
+def _control_sys():
+    import control
+
+    return control.ss(LTI.A, LTI.B, LTI.C, LTI.D)
 
 
 def _valid_neural():
@@ -68,26 +97,44 @@ CALLS = {
     "Benchmark.sample_x0": (mm.benchmarks.get("s2").sample_x0, lambda: dict(rng=0)),
     "Dataset.from_trajectory": (mm.Dataset.from_trajectory,
                                 lambda: dict(trajectory=mm.simulate(LTI.system, LTI.generator, [0.0, 1.0]))),
+    "load": (mm.load, lambda: dict(path=SAVED / "m1", generator=LTI.generator, delta=None, allow_imports=False)),
+    "MomentEstimator.coverage": (FITTED.coverage, lambda: dict(omega=OMEGA)),
+    "MomentEstimator.save": (lambda path, references: FITTED.save(_under(path), references),
+                             lambda: dict(path=SAVED / "m1-again", references={"generator": "user_benchmark:lti.generator"})),
+    "ReducedModel.save": (lambda path, references: ROM.save(_under(path), references),
+                          lambda: dict(path=SAVED / "rom", references=None)),
+    "ReducedModel.to_control": (ROM.to_control, lambda: dict(name="rom")),
+    "NonlinearSystem.from_control": (mm.NonlinearSystem.from_control,
+                                     lambda: dict(sys=_control_sys(), jac=None, params=None, strictly_proper=None)),
+    "cli fit": (lambda data, generator, method, out: _command("fit", data, "--generator", generator, "--method",
+                                                              method, "--out", _under(str(out))),
+                lambda: dict(data=SAVED / "data.csv", generator="user_benchmark:lti.generator", method="m1",
+                             out="fitted")),
+    "cli predict": (lambda model, omega, out: _command("predict", model, "--omega", omega, "--out", _under(str(out))),
+                    lambda: dict(model=SAVED / "m1", omega=SAVED / "data.csv", out="y.csv")),
 }
 
 
 #: Public names that take no input of their own: exceptions, warnings, results, and the
 #: modules (runtime.configure changes the process; tests/test_runtime.py covers it).
-NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "GridBoundaryWarning", "MomentMatchError",
+NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "ExtrapolationWarning", "GridBoundaryWarning",
+              "MomentMatchError",
               "NotFittedError", "ReducedTrajectory", "SampledRun", "SimulationError", "Trajectory",
               "ValidationError", "benchmarks", "runtime", "MomentEstimator"}
 
 
 def test_every_public_callable_and_method_has_an_entry():
     covered = {name.split(".")[0] for name in CALLS} | NOT_CALLED
+    assert {"cli fit", "cli predict"} <= set(CALLS)
     assert set(mm.__all__) <= covered, sorted(set(mm.__all__) - covered)
-    for cls, methods in ((mm.ReducedModel, ("steady_state_output", "simulate")),
-                         (mm.SignalGenerator, ("input", "period")), (mm.MomentEstimator, ("predict", "set_params"))):
+    for cls, methods in ((mm.ReducedModel, ("steady_state_output", "simulate", "save", "to_control")),
+                         (mm.SignalGenerator, ("input", "period")),
+                         (mm.MomentEstimator, ("predict", "set_params", "coverage", "save"))):
         public = {n for n, _ in inspect.getmembers(cls, inspect.isfunction) if not n.startswith("_")}
         documented = {n.split(".")[1] for n in CALLS if n.startswith(cls.__name__ + ".")}
         assert set(methods) <= documented
         assert public - documented <= {"vector_field", "attractivity", "is_attractive", "get_params", "fit",
-                                       "check_params", "check_fitted"}
+                                       "check_params", "check_fitted", "to_state", "predict_checked"}
 
 
 CASES = [(name, param) for name, (_, valid) in CALLS.items() for param in valid()]

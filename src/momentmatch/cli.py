@@ -1,4 +1,4 @@
-"""Command-line interface: ``momentmatch reproduce | status | export | report | list``."""
+"""Command-line interface: ``momentmatch reproduce | status | export | report | list | fit | predict``."""
 
 from __future__ import annotations
 
@@ -7,6 +7,7 @@ import json
 import sys
 import threading
 import time
+import warnings
 from pathlib import Path
 from typing import Sequence
 
@@ -80,6 +81,25 @@ def _parser() -> argparse.ArgumentParser:
     report.add_argument("dir", type=Path)
 
     sub.add_parser("list", help="list the benchmarks, methods and presets")
+
+    fit = sub.add_parser("fit", help="fit a moment estimator to measured data (a Dataset.to_csv file) and save it")
+    fit.add_argument("data", type=Path, help="CSV with columns t, omega_1.., z_1..")
+    fit.add_argument("--generator", required=True, help="MODULE:ATTR of the SignalGenerator that drove the data")
+    fit.add_argument("--method", required=True, choices=list(METHODS))
+    fit.add_argument("--delta", default=None, help="delta of the reduced model (8): VALUES (comma-separated) or "
+                     "MODULE:ATTR; also writes DIR/reduced_model")
+    fit.add_argument("--not-strictly-proper", action="store_true", help="the output depends on u: q(w) = (w, l(w))")
+    fit.add_argument("--config", type=Path, default=None, help="TOML with a [methods.mX] table of parameters")
+    fit.add_argument("--seed", type=int, default=0, help="seed of the neural methods' search")
+    fit.add_argument("--out", type=Path, required=True, help="output folder DIR")
+
+    predict = sub.add_parser("predict", help="evaluate a saved model on the omega_1.. columns of a CSV")
+    predict.add_argument("model", type=Path, help="a folder written by `momentmatch fit` or save()")
+    predict.add_argument("--omega", type=Path, required=True, help="CSV with columns omega_1..omega_d")
+    predict.add_argument("--out", type=Path, required=True, help="CSV to write: omega_1.., y_hat_1..")
+    predict.add_argument("--generator", default=None, help="MODULE:ATTR, for a model that needs its generator")
+    predict.add_argument("--allow-imports", action="store_true",
+                         help="import the MODULE:ATTR references saved in the model")
     return parser
 
 
@@ -279,10 +299,47 @@ def _list() -> int:
     return 0
 
 
+#: Library parameters that a flag of `fit` or `predict` sets.
+_FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--config", "out": "--out", "path": "MODEL",
+              "omega": "--omega", "methods": "--method"}
+
+
+def _fit(args: argparse.Namespace) -> int:
+    from .study.own_plant import REDUCED_MODEL_DIR, fit_csv
+
+    runtime.configure()
+    try:
+        outcome = fit_csv(args.data, args.generator, args.method, args.out, delta=args.delta,
+                          strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed)
+    except ValidationError as exc:
+        raise _as_flags(exc, _FIT_FLAGS) from exc
+    print(f"wrote {args.out} ({outcome.estimator!r})"
+          + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")
+          + f"; report {outcome.report}")
+    return 0
+
+
+def _predict(args: argparse.Namespace) -> int:
+    from .study.own_plant import predict_csv
+
+    try:
+        rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports)
+    except ValidationError as exc:
+        raise _as_flags(exc, _FIT_FLAGS | {"generator": "--generator (or --allow-imports)"}) from exc
+    print(f"wrote {rows} rows to {args.out}")
+    return 0
+
+
+def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:
+    return f"momentmatch: warning: {message}\n"
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``momentmatch`` command."""
     args = _parser().parse_args(argv)
-    commands = {"reproduce": _reproduce, "status": _status, "export": _export, "report": _report}
+    commands = {"reproduce": _reproduce, "status": _status, "export": _export, "report": _report, "fit": _fit,
+                "predict": _predict}
+    saved_format, warnings.formatwarning = warnings.formatwarning, _one_line_warning  # warnings for a user, one line
     try:
         return commands[args.command](args) if args.command in commands else _list()
     except KeyboardInterrupt:  # before a study runs: nothing to store, no traceback
@@ -295,6 +352,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{exc.filename}: " if exc.filename else ""
         print(f"momentmatch: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
+    finally:
+        warnings.formatwarning = saved_format
 
 
 if __name__ == "__main__":  # pragma: no cover

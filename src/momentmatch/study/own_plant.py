@@ -1,0 +1,250 @@
+"""A user's own plant from the command line: fit measured data, save the model, predict.
+
+``momentmatch fit`` reads a :meth:`Dataset.to_csv` file, fits one method, saves
+the estimator (and, given ``delta``, the reduced model (8)) with
+:mod:`momentmatch.persist`, and writes ``fit_report.html`` with its figures.
+``momentmatch predict`` evaluates a saved model on states read from a CSV file.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import os
+import tomllib
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Optional
+
+import numpy as np
+
+from .. import persist
+from ..data import Dataset
+from ..errors import ValidationError
+from ..estimators import MomentEstimator
+from ..rom import ReducedModel
+from ..systems import SignalGenerator
+from .methods import get_method
+
+#: Subfolder of the output folder that holds the reduced model, when ``delta`` is given.
+REDUCED_MODEL_DIR = "reduced_model"
+
+
+@dataclass
+class FitOutcome:
+    """What ``fit_csv`` made: the estimator, the reduced model (or None), and the files written."""
+
+    estimator: MomentEstimator
+    reduced_model: Optional[ReducedModel]
+    report: Path
+
+
+def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
+    """The ``[methods.<method>]`` table of a FIT.toml (as in a study file); empty if it has none."""
+    try:
+        with open(path, "rb") as fh:
+            table = tomllib.load(fh)
+    except FileNotFoundError:
+        raise ValidationError(f"config: no such file {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ValidationError(f"config: {path} is not valid TOML: {exc}") from None
+    unknown = set(table) - {"methods"}
+    if unknown:
+        raise ValidationError(f"config: {path} has unknown key(s) {sorted(unknown)}; expected [methods.{method}]")
+    methods = table.get("methods", {})
+    params = methods.get(method, {}) if isinstance(methods, Mapping) else None
+    if not isinstance(params, Mapping):
+        raise ValidationError(f"config: methods.{method} in {path} must be a table of parameters")
+    get_method(method).check(params)
+    return dict(params)
+
+
+def _generator(spec: str) -> SignalGenerator:
+    generator = persist.resolve_reference(spec, "generator")
+    if not isinstance(generator, SignalGenerator):
+        raise ValidationError(f"generator: {spec!r} is a {type(generator).__name__}, expected a SignalGenerator")
+    return generator
+
+
+def parse_delta(text: str) -> tuple[Any, Optional[str]]:
+    """``delta`` from the command line: comma-separated numbers, or a ``module:attribute`` reference."""
+    if ":" in text:
+        value = persist.resolve_reference(text, "delta")
+        if not callable(value) and not isinstance(value, (list, tuple, np.ndarray)):
+            raise ValidationError(f"delta: {text!r} is a {type(value).__name__}, expected a function or an array")
+        return value, text if callable(value) else None
+    try:
+        return np.array([float(v) for v in text.split(",")]), None
+    except ValueError:
+        raise ValidationError(f"delta: expected comma-separated numbers or module:attribute, got {text!r}") from None
+
+
+def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str | os.PathLike,
+            delta: Optional[str] = None, strictly_proper: bool = True, config: Optional[str | os.PathLike] = None,
+            seed: int = 0) -> FitOutcome:
+    """Fit ``method`` to a CSV of measured data and save the model in the folder ``out``.
+
+    Parameters
+    ----------
+    data_path : path-like
+        A file in the format of :meth:`Dataset.to_csv`.
+    generator : str
+        ``module:attribute`` of the :class:`SignalGenerator` that drove the data.
+    method : {"m1", "m2", "m3", "m4"}
+    out : path-like
+        The folder: the estimator, ``fit_report.html`` and its PNG figures, and with
+        ``delta`` the reduced model in ``out/reduced_model``.
+    delta : str, optional
+        Comma-separated numbers (a constant delta) or ``module:attribute``.
+    config : path-like, optional
+        A TOML file with a ``[methods.<method>]`` table, as in a study file.
+    """
+    folder = Path(os.fspath(out))
+    if folder.exists() and not folder.is_dir():
+        raise ValidationError(f"out: {folder} is a file; expected a folder for the model")
+    params = load_fit_config(config, method) if config else {}
+    gen = _generator(generator)
+    gain, delta_ref = parse_delta(delta) if delta is not None else (None, None)
+    data = Dataset.from_csv(data_path, generator=gen, strictly_proper=strictly_proper)
+    estimator = get_method(method).build(params, seed=seed).fit(data)
+    estimator.save(folder, references={"generator": generator})
+    rom = None
+    if gain is not None:
+        rom = ReducedModel(gen, estimator, gain)
+        references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
+        rom.save(folder / REDUCED_MODEL_DIR, references=references)
+    return FitOutcome(estimator, rom, write_fit_report(folder, estimator, data, method, Path(data_path).name))
+
+
+def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, method: str, source: str) -> Path:
+    """``fit_report.html`` with PNG figures: the data and the moment, the residuals, and the tuning."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # on its own data the moment is not extrapolated; nothing to tell
+        y_hat = estimator.predict(data.omega)
+    figures = {"fit_moment.png": "The data z and the estimated moment along them",
+               "fit_residuals.png": "Residuals z - W_hat(w)"}
+    fig, axes = plt.subplots(data.n_outputs, 1, figsize=(9, 2.6 * data.n_outputs), squeeze=False)
+    for j, ax in enumerate(axes[:, 0]):
+        ax.plot(data.t, data.z[:, j], ".", ms=2, color="0.6", label=f"z_{j + 1} (data)")
+        ax.plot(data.t, y_hat[:, j], color="#1f4e9c", lw=1.2, label=f"W_hat_{j + 1}")
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("t")
+    fig.tight_layout()
+    fig.savefig(folder / "fit_moment.png", dpi=110)
+    plt.close(fig)
+    fig, ax = plt.subplots(figsize=(9, 2.6))
+    ax.plot(data.t, data.z - y_hat, ".", ms=2)
+    ax.set_xlabel("t")
+    ax.set_ylabel("z - W_hat")
+    fig.tight_layout()
+    fig.savefig(folder / "fit_residuals.png", dpi=110)
+    plt.close(fig)
+    if getattr(estimator, "cv_results_", None):  # empty when the grid has one point: nothing to plot
+        figures["fit_cv.png"] = "Cross-validation error over (sigma, gamma)"
+        _cv_figure(plt, folder / "fit_cv.png", estimator.cv_results_)
+    if hasattr(estimator, "trials_"):
+        figures["fit_trials.png"] = "Validation MSE of the trials, and the best so far"
+        _trials_figure(plt, folder / "fit_trials.png", estimator.trials_)
+    rms = float(np.sqrt(np.mean((data.z - y_hat) ** 2)))
+    learned = {k: getattr(estimator, k) for k in ("degree_", "sigma_", "gamma_", "hyperparameters_", "val_mse_")
+               if hasattr(estimator, k)}
+    esc = html.escape
+    items = "".join(f"<li>{esc(k.rstrip('_'))}: {esc(str(v))}</li>" for k, v in learned.items())
+    images = "".join(f"<h2>{esc(title)}</h2><img src=\"{name}\" alt=\"{esc(title)}\">" for name, title in figures.items())
+    path = folder / "fit_report.html"
+    path.write_text(f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>momentmatch fit: {esc(method)} on {esc(source)}</title>
+<style>body{{font-family:sans-serif;margin:2em;max-width:1100px}}img{{max-width:100%}}</style></head><body>
+<h1>{esc(get_method(method).label)} on {esc(source)}</h1>
+<p>{esc(repr(estimator))}</p>
+<ul><li>samples: {data.n_samples}, d_omega = {data.d_omega}, outputs: {data.n_outputs}</li>
+<li>RMS residual: {rms:.4g}</li>{items}</ul>
+<p>Load it with <code>momentmatch.load("{esc(str(folder))}")</code>.</p>
+{images}
+</body></html>
+""")
+    return path
+
+
+def _cv_figure(plt, path: Path, cv: Mapping[str, Any]) -> None:
+    sigmas, gammas, grid = (np.asarray(cv[k], dtype=float) for k in ("sigma", "gamma", "mean_mse"))
+    fig, ax = plt.subplots(figsize=(7, 4))
+    image = ax.pcolormesh(np.log10(gammas), np.log10(sigmas), np.log10(grid), shading="nearest")
+    fig.colorbar(image, ax=ax, label="log10 CV mean MSE")
+    ax.set_xlabel("log10 gamma")
+    ax.set_ylabel("log10 sigma")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _trials_figure(plt, path: Path, trials: list) -> None:
+    mse = np.array([t["val_mse"] for t in trials], dtype=float)
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    ax.semilogy(np.arange(1, mse.size + 1), mse, ".", label="trial")
+    ax.semilogy(np.arange(1, mse.size + 1), np.fmin.accumulate(mse), "-", label="best so far")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("validation MSE")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_path: str | os.PathLike,
+                generator: Optional[str] = None, allow_imports: bool = False) -> int:
+    """Evaluate a saved model on the ``omega_1..omega_d`` columns of a CSV; write them back with ``y_hat_*``.
+
+    Returns the number of rows written. Numbers are written with ``repr``, so they
+    read back bit for bit.
+    """
+    loaded = persist.load(model, generator=_generator(generator) if generator else None, allow_imports=allow_imports)
+    d = loaded.generator.d_omega if isinstance(loaded, ReducedModel) else loaded.d_omega_
+    omega = _read_omega(omega_path, d)
+    y_hat = loaded.steady_state_output(omega) if isinstance(loaded, ReducedModel) else loaded.predict(omega)
+    header = [f"omega_{i + 1}" for i in range(d)] + [f"y_hat_{i + 1}" for i in range(y_hat.shape[1])]
+    out = Path(os.fspath(out_path))
+    if not out.parent.is_dir():
+        raise ValidationError(f"out: folder {out.parent} does not exist")
+    with open(out, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows([repr(float(v)) for v in row] for row in np.column_stack((omega, y_hat)))
+    return len(omega)
+
+
+def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
+    try:
+        with open(path, newline="", encoding="utf-8-sig") as fh:
+            rows = list(csv.reader(fh))
+    except FileNotFoundError:
+        raise ValidationError(f"omega: no such file {path}") from None
+    if not rows:
+        raise ValidationError(f"{path}: empty; expected a header row omega_1,...,omega_{d}")
+    header = [name.strip() for name in rows[0]]
+    wanted = [f"omega_{i + 1}" for i in range(d)]
+    missing = [name for name in wanted if name not in header]
+    if missing:
+        raise ValidationError(f"{path}: header lacks {', '.join(missing)}; expected columns {', '.join(wanted)}")
+    columns = [header.index(name) for name in wanted]
+    values = []
+    for line, row in enumerate(rows[1:], start=2):
+        if not row:
+            continue
+        if len(row) != len(header):
+            raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
+        try:
+            values.append([float(row[j]) for j in columns])
+        except ValueError:
+            raise ValidationError(f"{path}, line {line}: expected numbers in {', '.join(wanted)}") from None
+        if not np.all(np.isfinite(values[-1])):
+            raise ValidationError(f"{path}, line {line}: expected finite numbers in {', '.join(wanted)}")
+    if not values:
+        raise ValidationError(f"{path}: has a header but no rows")
+    return np.array(values)

@@ -1,0 +1,138 @@
+"""`momentmatch fit` and `momentmatch predict` on a user's own plant, against the library."""
+
+import csv
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch.cli import main
+
+PLANT = """
+import numpy as np
+import momentmatch as mm
+
+S = np.array([[0.0, 0.7], [-0.7, 0.0]])
+
+def s(w):
+    return S @ w
+
+def l(w):
+    return w[:1]
+
+generator = mm.SignalGenerator(s, l, np.array([1.0, 0.0]))
+
+def duffing(x, u):
+    return np.array([x[1], -x[0] - 0.5 * x[0] ** 3 - 0.4 * x[1] + u[0]])
+
+system = mm.NonlinearSystem(duffing, lambda x, u: x[:1], 2)
+
+def delta(xi):
+    return np.array([2.0, 0.0])
+"""
+
+
+@pytest.fixture
+def plant(tmp_path, monkeypatch):
+    (tmp_path / "my_plant.py").write_text(PLANT)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "my_plant", raising=False)
+    import my_plant
+
+    data = mm.collect_data(my_plant.system, my_plant.generator, (40.0, 49.0), 300, noise_variance=1e-4, rng=1)
+    data.to_csv(tmp_path / "lab.csv")
+    return my_plant, tmp_path
+
+
+def _read(path):
+    with open(path, newline="") as fh:
+        rows = list(csv.reader(fh))
+    return rows[0], np.array(rows[1:], dtype=float)
+
+
+@pytest.mark.parametrize("method, config, figures", [
+    ("m1", "", ["fit_moment.png", "fit_residuals.png"]),
+    ("m2", "[methods.m2]\nn_repeats = 1\n", ["fit_cv.png"]),
+    ("m3", "[methods.m3]\nbudget = 3\nn_initial = 2\nmax_iter = 20\n", ["fit_trials.png"]),
+])
+def test_fit_then_predict_equals_the_library(plant, capsys, method, config, figures):
+    module, tmp = plant
+    (tmp / "fit.toml").write_text(config)
+    out = tmp / "model"
+    assert main(["fit", str(tmp / "lab.csv"), "--generator", "my_plant:generator", "--method", method,
+                 "--delta", "2,0", "--config", str(tmp / "fit.toml"), "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    report = (out / "fit_report.html").read_text()
+    assert all((out / name).stat().st_size > 1000 and name in report for name in figures)
+
+    params = mm.load(out).get_params()
+    library = type(mm.load(out))(**params).fit(mm.Dataset.from_csv(tmp / "lab.csv", generator=module.generator))
+    query = mm.simulate(module.system, module.generator, np.linspace(60.0, 65.0, 40)).omega
+    with open(tmp / "omega.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows([["omega_1", "omega_2"]] + [[repr(float(v)) for v in row] for row in query])
+    assert main(["predict", str(out), "--omega", str(tmp / "omega.csv"), "--out", str(tmp / "y.csv")]) == 0
+    header, table = _read(tmp / "y.csv")
+    assert header == ["omega_1", "omega_2", "y_hat_1"]
+    assert np.array_equal(table[:, :2], query) and np.array_equal(table[:, 2:], library.predict(query))
+
+    rom = mm.load(out / "reduced_model", allow_imports=True)
+    assert rom.delta(query[0]).tolist() == [2.0, 0.0] and rom.generator.s is module.s
+    assert np.array_equal(rom.steady_state_output(query), library.predict(query))
+
+
+def test_a_delta_reference_is_kept(plant):
+    module, tmp = plant
+    out = tmp / "model"
+    assert main(["fit", str(tmp / "lab.csv"), "--generator", "my_plant:generator", "--method", "m1",
+                 "--delta", "my_plant:delta", "--out", str(out)]) == 0
+    assert mm.load(out / "reduced_model", allow_imports=True).delta is module.delta
+
+
+def _one_line_error(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("momentmatch: error: ") and "\n" not in err and message in err, err
+
+
+def test_fit_and_predict_errors_are_one_line(plant, capsys):
+    _, tmp = plant
+    lab = str(tmp / "lab.csv")
+    (tmp / "bad.csv").write_text("time,omega_1,omega_2,z_1\n0,1,0,0\n")
+    (tmp / "a_file").write_text("x")
+    fit = ["fit", lab, "--method", "m1", "--out", str(tmp / "m")]
+    _one_line_error(capsys, ["fit", str(tmp / "missing.csv"), "--generator", "my_plant:generator", "--method", "m1",
+                             "--out", str(tmp / "m")], "missing.csv")
+    _one_line_error(capsys, ["fit", str(tmp / "bad.csv"), "--generator", "my_plant:generator", "--method", "m1",
+                             "--out", str(tmp / "m")], "bad.csv")
+    _one_line_error(capsys, fit + ["--generator", "no_such_module:gen"], "--generator: cannot import module")
+    _one_line_error(capsys, fit + ["--generator", "my_plant:s"], "--generator: 'my_plant:s' is a function")
+    _one_line_error(capsys, ["fit", lab, "--method", "m1", "--generator", "my_plant:generator", "--out",
+                             str(tmp / "a_file")], "--out: ")
+    _one_line_error(capsys, fit + ["--generator", "my_plant:generator", "--delta", "1,x"], "--delta: expected")
+    (tmp / "fit.toml").write_text("[methods.m1]\ndegre = 2\n")
+    _one_line_error(capsys, fit + ["--generator", "my_plant:generator", "--config", str(tmp / "fit.toml")],
+                    "methods.m1.degre: not a parameter")
+    _one_line_error(capsys, ["predict", str(tmp / "nowhere"), "--omega", lab, "--out", str(tmp / "y.csv")],
+                    "MODEL: ")
+    assert main(fit + ["--generator", "my_plant:generator"]) == 0
+    _one_line_error(capsys, ["predict", str(tmp / "m"), "--omega", str(tmp / "bad.csv"), "--out",
+                             str(tmp / "nowhere" / "y.csv")], "does not exist")
+    (tmp / "w.csv").write_text("omega_2,z\n1,2\n")
+    _one_line_error(capsys, ["predict", str(tmp / "m"), "--omega", str(tmp / "w.csv"), "--out", str(tmp / "y.csv")],
+                    "header lacks omega_1")
+
+
+def test_predict_far_from_the_data_warns_in_one_line(plant, capsys):
+    _, tmp = plant
+    assert main(["fit", str(tmp / "lab.csv"), "--generator", "my_plant:generator", "--method", "m1",
+                 "--out", str(tmp / "m")]) == 0
+    (tmp / "far.csv").write_text("omega_1,omega_2\n50,0\n")
+    command = [str(Path(sys.executable).parent / "momentmatch"), "predict", str(tmp / "m"), "--omega",
+               str(tmp / "far.csv"), "--out", str(tmp / "y.csv")]
+    done = subprocess.run(command, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    err = done.stderr.strip()
+    assert err.startswith("momentmatch: warning: PolynomialMoment.predict: 100% of the 1 states") and "\n" not in err
