@@ -2,7 +2,8 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
-from momentmatch._checks import as_float_array, as_rng, call_checked, nonnegative_float, positive_int, strictly_increasing
+from momentmatch._checks import (as_float_array, as_rng, call_checked, nonnegative_float, positive_float, positive_int,
+                                 strictly_increasing)
 
 
 def test_as_float_array_copies_and_checks():
@@ -23,6 +24,10 @@ def test_scalar_checks_name_the_field():
         with pytest.raises(mm.ValidationError, match="n: expected an integer >= 1"):
             positive_int("n", bad)
     assert nonnegative_float("v", 0) == 0.0
+    assert positive_float("r", np.float32(0.5)) == 0.5 and positive_float("r", np.inf, allow_inf=True) == np.inf
+    for bad in (0, -1.0, True, "1", np.nan, np.inf):
+        with pytest.raises(mm.ValidationError, match="r: expected a positive finite number"):
+            positive_float("r", bad)
     with pytest.raises(mm.ValidationError, match="v: expected a finite number >= 0, got nan"):
         nonnegative_float("v", float("nan"))
     with pytest.raises(mm.ValidationError, match=r"t: expected strictly increasing times, but t\[2\]=1.0"):

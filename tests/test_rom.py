@@ -69,9 +69,9 @@ def test_bad_inputs(lti):
         rom.simulate([0.0, 1.0], lambda t: np.zeros(1), np.zeros(3))
     with pytest.raises(mm.ValidationError, match=r"u: expected a callable or samples of shape \(2, 1\)"):
         rom.simulate([0.0, 1.0], np.zeros(5), np.zeros(2))
-    with pytest.raises(mm.ValidationError, match="t_end: expected a positive time"):
+    with pytest.raises(mm.ValidationError, match="t_end: expected a positive finite number"):
         rom.attractivity(-1.0)
-    with pytest.raises(mm.ValidationError, match="perturbation: expected a positive number"):
+    with pytest.raises(mm.ValidationError, match="perturbation: expected a positive finite number"):
         rom.attractivity(1.0, perturbation=0.0)
 
 

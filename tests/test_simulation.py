@@ -96,8 +96,8 @@ def test_bad_arguments(lti, t, x0, message):
 @pytest.mark.parametrize(
     "options, message",
     [
-        ({"rtol": -1}, "rtol: expected a positive number, got -1"),
-        ({"atol": 0.0}, "atol: expected a positive number"),
+        ({"rtol": -1}, "rtol: expected a positive finite number, got -1"),
+        ({"atol": 0.0}, "atol: expected a positive finite number"),
         ({"max_step": "big"}, "max_step: expected a positive number"),
         ({"state_bound": -1.0}, "state_bound: expected a positive number"),
         ({"max_evaluations": 0}, "max_evaluations: expected an integer >= 1"),

@@ -64,6 +64,14 @@ def positive_int(name: str, value: Any, minimum: int = 1) -> int:
     return int(value)
 
 
+def positive_float(name: str, value: Any, allow_inf: bool = False) -> float:
+    """Return ``value`` as a float, raising unless it is a real number > 0 (finite unless ``allow_inf``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not value > 0 or (not allow_inf and not np.isfinite(value)):
+        raise ValidationError(f"{name}: expected a positive {'' if allow_inf else 'finite '}number, got {value!r}")
+    return float(value)
+
+
 def nonnegative_float(name: str, value: Any) -> float:
     """Return ``value`` as a float, raising unless it is finite and >= 0."""
     try:

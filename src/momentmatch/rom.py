@@ -9,7 +9,7 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from . import persist
-from ._checks import as_float_array, as_rng, strictly_increasing
+from ._checks import as_float_array, as_rng, positive_float, strictly_increasing
 from .errors import DivergenceError, SimulationError, ValidationError
 from .estimators import MomentEstimator
 from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method
@@ -211,10 +211,8 @@ class ReducedModel:
         ``|xi(t_end) - w(t_end)| <= contraction * |xi0 - omega0|`` without divergence
         (docs/design.md, "Attractivity rule").
         """
-        if not (np.isfinite(t_end) and t_end > 0):
-            raise ValidationError(f"t_end: expected a positive time, got {t_end!r}")
-        if not (np.isfinite(perturbation) and perturbation > 0):
-            raise ValidationError(f"perturbation: expected a positive number, got {perturbation!r}")
+        t_end = positive_float("t_end", t_end)
+        positive_float("perturbation", perturbation)
         check_solver_method(method)
         gen = self.generator
         d = gen.d_omega

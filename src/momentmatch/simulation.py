@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._checks import as_float_array, strictly_increasing
+from ._checks import as_float_array, positive_float, strictly_increasing
 from .errors import SimulationError, ValidationError
 from .systems import NonlinearSystem, SignalGenerator
 
@@ -161,9 +161,9 @@ def simulate(
             f"got {type(system).__name__} and {type(generator).__name__}"
         )
     check_solver_method(method)
-    for name, value in (("rtol", rtol), ("atol", atol), ("max_step", max_step)):
-        if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not value > 0:
-            raise ValidationError(f"{name}: expected a positive number, got {value!r}")
+    positive_float("rtol", rtol)
+    positive_float("atol", atol)
+    positive_float("max_step", max_step, allow_inf=True)
     if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 1:
         raise ValidationError(f"max_evaluations: expected an integer >= 1, got {max_evaluations!r}")
     t = as_float_array("t", t, 1)
@@ -185,8 +185,8 @@ def simulate(
     z0 = np.concatenate((generator.omega0, x0))
     if state_bound is None:
         state_bound = STATE_BOUND_FACTOR * max(1.0, float(np.linalg.norm(z0)))
-    elif isinstance(state_bound, bool) or not isinstance(state_bound, (int, float)) or not state_bound > 0:
-        raise ValidationError(f"state_bound: expected a positive number, got {state_bound!r}")
+    else:
+        state_bound = positive_float("state_bound", state_bound, allow_inf=True)
     # With t_eval, solve_ivp reports only sample times; the latest time the vector
     # field was evaluated at is where the solver actually got to.
     reached = [0.0]

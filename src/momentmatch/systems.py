@@ -8,7 +8,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._checks import as_float_array, call_checked, positive_int
+from ._checks import as_float_array, call_checked, positive_float, positive_int
 from .errors import SimulationError, ValidationError
 
 #: Largest magnitude accepted for f(0,0), h(0,0), s(0) and l(0); the origin must be
@@ -239,10 +239,8 @@ class SignalGenerator:
             If ``omega0`` is an equilibrium, no return happens before ``t_max``, or
             an argument is not a positive number.
         """
-        for name, value in (("t_max", t_max), ("rtol", rtol), ("atol", atol)):
-            if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-                    or not (0 < value < np.inf):
-                raise ValidationError(f"{name}: expected a positive finite number, got {value!r}")
+        t_max, rtol, atol = (positive_float(name, value) for name, value in (("t_max", t_max), ("rtol", rtol),
+                                                                              ("atol", atol)))
         w0 = self.omega0
         v0 = np.asarray(self.s(w0), dtype=float)
         if not np.any(v0):
