@@ -1,6 +1,6 @@
 """Tuner quality: the paper's GLIS-r protocol against the fast tuner and random sampling, for M3.
 
-On s2 and s1-periodic, the Monte Carlo runs 1-10 (run r uses seed r):
+On s2 and s1-periodic, the Monte Carlo runs 1-20 (run r uses seed r):
 
   paper        GLIS-r per (L, n1) pair, 12 x 100 trainings of 5000 iterations (runs 1-6);
   fast         NeuralMoment(tuner="fast"): TPE over all of Gamma with successive halving;
@@ -36,7 +36,7 @@ HERE = Path(__file__).resolve().parent
 DEFAULT_STORE = HERE / "results" / "tuner_quality.jsonl"
 
 #: Runs per tuner: the paper protocol's are the expensive ones.
-RUNS = {"paper": range(1, 7), "fast": range(1, 11), "fast-random": range(1, 11)}
+RUNS = {"paper": range(1, 7), "fast": range(1, 21), "fast-random": range(1, 21)}
 
 #: The estimator's tuner for each column of the comparison.
 ESTIMATOR_TUNER = {"paper": "glisr", "fast": "fast", "fast-random": "fast-random"}
@@ -121,9 +121,10 @@ def report(store: Path, benchmarks, tuners) -> None:
                           & {r for (rb, rt, r) in records if rb == b and rt == "fast"})
             if runs:
                 d_fit = [records[(b, "fast", r)]["fit"] - records[(b, other, r)]["fit"] for r in runs]
-                d_val = [records[(b, "fast", r)]["val_mse"] < records[(b, other, r)]["val_mse"] for r in runs]
-                print(f"  {b}: fast minus {other} on runs {runs}: median Fit difference {np.median(d_fit):+.4f}; "
-                      f"fast has the lower validation MSE in {sum(d_val)}/{len(runs)}")
+                ratio = [records[(b, "fast", r)]["val_mse"] / records[(b, other, r)]["val_mse"] - 1 for r in runs]
+                print(f"  {b}: fast minus {other} on runs {runs[0]}-{runs[-1]} ({len(runs)}): median Fit difference "
+                      f"{np.median(d_fit):+.4f}; fast has the lower validation MSE in {sum(v < 0 for v in ratio)}/"
+                      f"{len(runs)}, median relative difference {100 * np.median(ratio):+.2f}%")
 
 
 def main() -> None:
