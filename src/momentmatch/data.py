@@ -170,29 +170,13 @@ class Dataset:
             of the wrong length, times that do not strictly increase, or data that
             fail the other :class:`Dataset` checks. A ``;``-delimited file gets a hint.
         """
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
-        if not rows:
-            raise ValidationError(f"{path}: expected a header row 't,omega_1,...,z_1,...', the file is empty")
-        header = [name.strip() for name in rows[0]]
+        header, body = read_csv_rows(path, "a header row 't,omega_1,...,z_1,...'")
         t_col, omega_cols, z_cols = _csv_columns(path, header)
-        body = [(line, row) for line, row in enumerate(rows[1:], start=2) if row]
-        values = np.empty((len(body), len(header)))
-        for k, (line, row) in enumerate(body):
-            if len(row) != len(header):
-                raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
-            for j, cell in enumerate(row):
-                try:
-                    values[k, j] = float(cell)
-                except ValueError:
-                    values[k, j] = np.nan
-                if not np.isfinite(values[k, j]):
-                    raise ValidationError(
-                        f"{path}, line {line}, column {header[j]}: expected a finite number, got {cell.strip()!r}"
-                    )
-            if k and values[k, t_col] <= values[k - 1, t_col]:
+        values = csv_numbers(path, header, body, range(len(header)))
+        for k in range(1, len(body)):
+            if values[k, t_col] <= values[k - 1, t_col]:
                 raise ValidationError(
-                    f"{path}, line {line}: expected strictly increasing times, but t = {values[k, t_col]:.17g} "
+                    f"{path}, line {body[k][0]}: expected strictly increasing times, but t = {values[k, t_col]:.17g} "
                     f"does not exceed t = {values[k - 1, t_col]:.17g} on line {body[k - 1][0]}"
                 )
         try:
@@ -200,6 +184,37 @@ class Dataset:
                        strictly_proper=strictly_proper)
         except ValidationError as exc:
             raise ValidationError(f"{path}: {exc}") from None
+
+
+def read_csv_rows(path: str | os.PathLike, expected: str) -> tuple[list[str], list[tuple[int, list[str]]]]:
+    """The stripped header and the non-empty rows, with their line numbers, of a UTF-8 CSV (a BOM is accepted).
+
+    ``expected`` describes the header in the message for an empty file.
+    """
+    with open(path, newline="", encoding="utf-8-sig") as fh:
+        rows = list(csv.reader(fh))
+    if not rows:
+        raise ValidationError(f"{path}: expected {expected}, the file is empty")
+    return [name.strip() for name in rows[0]], [(line, row) for line, row in enumerate(rows[1:], start=2) if row]
+
+
+def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], columns) -> np.ndarray:
+    """The cells of ``columns`` (positions in ``header``) as finite floats; errors give the file, line and column."""
+    columns = list(columns)
+    values = np.empty((len(body), len(columns)))
+    for k, (line, row) in enumerate(body):
+        if len(row) != len(header):
+            raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
+        for i, j in enumerate(columns):
+            try:
+                values[k, i] = float(row[j])
+            except ValueError:
+                values[k, i] = np.nan
+            if not np.isfinite(values[k, i]):
+                raise ValidationError(
+                    f"{path}, line {line}, column {header[j]}: expected a finite number, got {row[j].strip()!r}"
+                )
+    return values
 
 
 _CSV_COLUMN = re.compile(r"(omega|z)_([1-9][0-9]*)")

@@ -20,7 +20,7 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from .. import persist
-from ..data import Dataset
+from ..data import Dataset, csv_numbers, read_csv_rows
 from ..errors import ValidationError
 from ..estimators import MomentEstimator
 from ..rom import ReducedModel
@@ -220,31 +220,14 @@ def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_pat
 
 
 def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
+    wanted = [f"omega_{i + 1}" for i in range(d)]
     try:
-        with open(path, newline="", encoding="utf-8-sig") as fh:
-            rows = list(csv.reader(fh))
+        header, body = read_csv_rows(path, f"a header row {','.join(wanted)}")
     except FileNotFoundError:
         raise ValidationError(f"omega: no such file {path}") from None
-    if not rows:
-        raise ValidationError(f"{path}: empty; expected a header row omega_1,...,omega_{d}")
-    header = [name.strip() for name in rows[0]]
-    wanted = [f"omega_{i + 1}" for i in range(d)]
     missing = [name for name in wanted if name not in header]
     if missing:
         raise ValidationError(f"{path}: header lacks {', '.join(missing)}; expected columns {', '.join(wanted)}")
-    columns = [header.index(name) for name in wanted]
-    values = []
-    for line, row in enumerate(rows[1:], start=2):
-        if not row:
-            continue
-        if len(row) != len(header):
-            raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
-        try:
-            values.append([float(row[j]) for j in columns])
-        except ValueError:
-            raise ValidationError(f"{path}, line {line}: expected numbers in {', '.join(wanted)}") from None
-        if not np.all(np.isfinite(values[-1])):
-            raise ValidationError(f"{path}, line {line}: expected finite numbers in {', '.join(wanted)}")
-    if not values:
+    if not body:
         raise ValidationError(f"{path}: has a header but no rows")
-    return np.array(values)
+    return csv_numbers(path, header, body, [header.index(name) for name in wanted])
