@@ -19,6 +19,21 @@ def split(n=200, seed=0, val_scale=1.0):
     return x[:k], y[:k], x[k:], val_scale * y[k:]
 
 
+def test_the_trainers_gelu_and_its_derivative_are_the_exact_ones():
+    import jax
+
+    p = jnp.linspace(-8.0, 8.0, 3201, dtype=jnp.float32)
+    reference = lambda a: jax.nn.gelu(a, approximate=False)  # noqa: E731  (JAX's own, through erfc)
+    np.testing.assert_allclose(T.exact_gelu(p), reference(p), rtol=1e-6, atol=1e-6)  # float32: 1 + erf cancels
+    np.testing.assert_allclose(T.exact_gelu(p), forward([np.eye(1), np.eye(1)], np.asarray(p, float)[:, None], "gelu")[:, 0],
+                               rtol=1e-6, atol=1e-6)
+    slope = jax.vmap(jax.grad(T.exact_gelu))(p)
+    np.testing.assert_allclose(slope, jax.vmap(jax.grad(reference))(p), rtol=1e-6, atol=2e-7)
+    phi = 0.5 * (1 + jax.scipy.special.erf(p / np.sqrt(2)))
+    np.testing.assert_allclose(slope, phi + p * jnp.exp(-p * p / 2) / np.sqrt(2 * np.pi), rtol=1e-6, atol=1e-7)
+    assert float(T.exact_gelu(jnp.float32(0.0))) == 0.0 and float(jax.grad(T.exact_gelu)(0.0)) == 0.5
+
+
 def test_padded_masked_network_equals_unpadded():
     rng = np.random.default_rng(1)
     config = TrainingConfig(4, 30, 0.4, 1e-4, 1e-3, seed=3)

@@ -24,13 +24,21 @@ from ...errors import ValidationError
 _SQRT_HALF = math.sqrt(0.5)
 
 
-def gelu(p, xp: ModuleType = np, special: ModuleType = scipy.special):
-    """Exact GeLU ``p Phi(p) = p erfc(-p / sqrt 2) / 2`` (Table 1).
+def gaussian_cdf(p, xp: ModuleType = np, special: ModuleType = scipy.special):
+    """``Phi(p) = (1 + erf(p / sqrt 2)) / 2``, the standard normal CDF of the exact GeLU."""
+    return 0.5 * (1.0 + special.erf(p * _SQRT_HALF))
 
-    Written as ``jax.nn.gelu(approximate=False)`` writes it, so that training in
-    JAX and prediction in NumPy evaluate the same formula.
+
+def gelu(p, xp: ModuleType = np, special: ModuleType = scipy.special):
+    """Exact GeLU ``p Phi(p)`` (Table 1), with ``Phi`` from :func:`gaussian_cdf`.
+
+    ``erf``, not ``erfc``: XLA's CPU ``erfc`` evaluates two branches and an
+    exponential, ``erf`` one rational polynomial, and training with it is 1.2
+    times as fast (docs/design.md, "Exact GeLU"). In float32 on [-10, 10] it is
+    within 1.1e-6 of the float64 value (the rounding of p near 10; where
+    ``1 + erf`` cancels, below p = -5, within 6e-7).
     """
-    return 0.5 * p * special.erfc(-p * _SQRT_HALF)
+    return p * gaussian_cdf(p, xp, special)
 
 
 def tanh(p, xp: ModuleType = np, special: ModuleType = scipy.special):
@@ -92,14 +100,17 @@ def glorot_uniform(rng: np.random.Generator, widths: Sequence[int]) -> list[np.n
     return weights
 
 
-def forward(weights: Sequence, x, activation: str, xp: ModuleType = np, special: ModuleType = scipy.special):
+def forward(weights: Sequence, x, activation: str, xp: ModuleType = np, special: ModuleType = scipy.special,
+            phi: Callable | None = None):
     """The network (11): ``zeta_l = phi(Xi_l zeta_{l-1})`` for hidden layers, linear output.
 
     ``x`` has shape ``(n, n_0)``; returns ``(n, n_L)``. With no biases and
     ``phi(0) = 0``, an input of 0 gives exactly 0. Pass ``xp=jax.numpy`` and
-    ``special=jax.scipy.special`` to trace it in JAX.
+    ``special=jax.scipy.special`` to trace it in JAX; ``phi`` replaces the
+    table's activation with the same function written otherwise (the trainer's
+    GeLU with its own derivative).
     """
-    phi = ACTIVATIONS[activation]
+    phi = phi or ACTIVATIONS[activation]
     h = x
     for w in weights[:-1]:
         h = phi(h @ w.T, xp, special)

@@ -33,7 +33,7 @@ import optax
 from ..._checks import positive_int
 from ...errors import ValidationError
 from ...runtime import trainer_threads
-from .network import forward, glorot_uniform, layer_widths
+from .network import forward, gaussian_cdf, gelu, glorot_uniform, layer_widths
 from .training import TrainingConfig, TrainingResult, TrainingState, shuffle_stream
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
@@ -80,9 +80,34 @@ def initial_weights(config: TrainingConfig, d_in: int, d_out: int) -> list[np.nd
 
 # --- the compiled core ------------------------------------------------------------
 
+_INV_SQRT_2PI = 1.0 / math.sqrt(2.0 * math.pi)
+
+
+@jax.custom_jvp
+def exact_gelu(p):
+    """The exact GeLU ``p Phi(p)`` of :func:`~.network.gelu`, with its derivative given by hand.
+
+    The derivative ``Phi(p) + p exp(-p^2 / 2) / sqrt(2 pi)`` reuses the forward
+    pass's ``Phi``; autodiff differentiates through ``erf`` instead. With it one
+    training takes 0.6 times as long (docs/design.md, "Exact GeLU").
+    """
+    return gelu(p, jnp, jax.scipy.special)
+
+
+@exact_gelu.defjvp
+def _exact_gelu_jvp(primals, tangents):
+    (p,), (dp,) = primals, tangents
+    cdf = gaussian_cdf(p, jnp, jax.scipy.special)
+    return p * cdf, (cdf + _INV_SQRT_2PI * p * jnp.exp(-0.5 * p * p)) * dp
+
+
+#: The trainer's JAX activations: the table's, but the GeLU with its own derivative.
+JAX_ACTIVATIONS = {"gelu": lambda p, xp, special: exact_gelu(p)}
+
+
 def network_forward(weights, x, activation: str):
     """JAX forward pass of (11)-(12): :func:`~.network.forward` traced with ``jax.numpy``."""
-    return forward(weights, x, activation, jnp, jax.scipy.special)
+    return forward(weights, x, activation, jnp, jax.scipy.special, phi=JAX_ACTIVATIONS.get(activation))
 
 
 def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, orders, count, x_tr, y_tr, x_val, y_val,
