@@ -101,6 +101,15 @@ def test_idw_distance_is_zero_at_samples_and_grows_away():
     assert z[0] == 0.0 and 0 < z[1] < z[2] < 1
 
 
+def test_idw_distance_is_the_definition_to_the_bit():
+    """GLIS-r's path depends on every bit of z: the fast form must equal the broadcast definition."""
+    rng = np.random.default_rng(5)
+    for n_points, n_samples in [(60, 100), (2000, 57), (1, 1), (7, 3)]:
+        x, samples = rng.uniform(-1, 1, (n_points, 3)), rng.uniform(-1, 1, (n_samples, 3))
+        inv = np.sum(1.0 / np.sum((x[:, None, :] - samples[None, :, :]) ** 2, axis=2), axis=1)
+        np.testing.assert_array_equal(idw_distance(x, samples), (2.0 / np.pi) * np.arctan(1.0 / inv))
+
+
 @pytest.mark.parametrize(
     "kwargs, message",
     [
