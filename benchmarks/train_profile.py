@@ -1,30 +1,30 @@
-"""Where one training's time goes: each part of the trainer timed as its own program.
+"""Where one training's time goes: the trainer's program built up one part at a time.
 
 For the smallest, a median and the widest configuration of Gamma, on S2 data, one
 training (one configuration, one thread, 5000 iterations = 1000 epochs of 5
-mini-batches) is split into parts. Each part runs alone inside the same two nested
-loops (epochs, then mini-batches), on the same shapes as the trainer, and carries a
-value from one iteration to the next so that XLA cannot drop or hoist it:
+mini-batches) is rebuilt in stages. Stage 0 is the trainer's two nested loops
+(epochs, then mini-batches) with a carried counter; each later stage switches on
+one more part, in this order, until the last stage is the trainer's program:
 
-  overhead      what an iteration costs whatever its size: the trainer's own program on
-                mini-batches of 8 samples (same loops, same kernels, almost no arithmetic)
-  matmul        forward and backward products of a mini-batch (autodiff's three per layer)
-  loss          the element-wise rest of the loss (13) and its gradient: squared errors,
-                sample weights, the regularizer and its gradient
+  gathers       the mini-batch gathers by each epoch's permutation, and the sample weights
+  matmul        forward and backward matrix products of a mini-batch (autodiff's three
+                per layer, on a linear network with a fixed output cotangent)
+  loss          the loss (13) in place of the fixed cotangent: squared errors, sample
+                weights, the regularizer and their gradients
   activation    the activation and its derivative on every hidden layer (exact GeLU or tanh)
-  rmsprop       the masked RMSProp update (optax, MATLAB's constants)
-  host shuffle  drawing every epoch's permutation on the host (numpy)
-  gather        the mini-batch gathers by those permutations
+  rmsprop       the masked RMSProp update (optax, MATLAB's constants) in place of a plain step
   validation    the validation forward pass and MSE, every epoch
-  best copy     the best-validation weights kept every epoch (a select per weight)
+  best copy     the best-validation weights, MSE and epoch kept every epoch
 
-Every part's program also runs the loops, so the time of the bare loops (a carried
-counter) is subtracted from each. The parts are timed separately, so their sum is an
-estimate of the whole, not a tautology; the script
-prints it next to the real BatchedTrainer's time for the same training. Each time
-is a median of --repeats runs.
+A part's cost is what switching it on adds, inside the fused program that XLA
+runs, so the parts include what XLA does around them (layout copies, kernels that
+do not fuse across parts); standalone programs miss that. Drawing the
+permutations on the host (numpy) is timed on its own. The parts therefore add up
+to the last stage plus the host draw by construction; the check is against the
+real BatchedTrainer's time for the same training, which also pays the call's
+host work (stacking the states, transfers). Each time is a median of --repeats runs.
 
-    python benchmarks/train_profile.py [--repeats 3] [--iterations 5000] [--activation gelu]
+    python benchmarks/train_profile.py [--repeats 5] [--iterations 5000] [--activation gelu]
 """
 
 from __future__ import annotations
@@ -43,6 +43,9 @@ import momentmatch as mm  # noqa: E402
 #: Smallest, median and widest configurations of Gamma (L, n1, rho).
 CONFIGS = {"smallest [2,20,1]": (2, 20, 0.1), "median [2,30,21,15,1]": (4, 30, 0.7), "widest [2,40,40,40,40,1]": (5, 40, 1.0)}
 
+#: The parts, in the order they are switched on after the bare loops.
+PARTS = ("gathers", "matmul", "loss", "activation", "rmsprop", "validation", "best copy")
+
 
 def s2_split(seed: int = 0):
     """The 80/20 split of one S2 run's scaled data, as the estimator makes it."""
@@ -55,119 +58,82 @@ def s2_split(seed: int = 0):
     return tuple(a.astype(np.float32) for a in (q[train], data.z[train], q[val], data.z[val]))
 
 
-def part_programs(shape, activation: str, n_epochs: int, n_batches: int, batch_size: int, n_train: int):
-    """name -> (jitted program, its inputs builder); each runs one part inside the trainer's loops."""
+def stage_program(n_parts: int, activation: str, n_batches: int, batch_size: int, n_train: int):
+    """The trainer's program with the first ``n_parts`` of :data:`PARTS` switched on (all of them: the trainer's)."""
     import jax
     import jax.numpy as jnp
     import optax
 
     from momentmatch.estimators.neural.network import ACTIVATIONS
-    from momentmatch.estimators.neural.trainer import RMSPROP_DECAY, RMSPROP_EPSILON, network_forward
+    from momentmatch.estimators.neural.trainer import JAX_ACTIVATIONS, RMSPROP_DECAY, RMSPROP_EPSILON
 
-    phi = ACTIVATIONS[activation]
+    def on(part: str) -> bool:
+        return PARTS.index(part) < n_parts
+
+    if on("activation"):
+        phi = JAX_ACTIVATIONS.get(activation, ACTIVATIONS[activation])  # what the trainer runs
+    else:
+        phi = lambda p, xp, special: p  # noqa: E731
     pad = n_batches * batch_size - n_train
     sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
+    optimizer = optax.rmsprop(1e-3, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
 
-    def loops(epoch_body, step_body, carry):
-        def epoch(e, carry):
-            carry = epoch_body(e, carry)
-            return jax.lax.fori_loop(0, n_batches, lambda b, c: step_body(e, b, c), carry)
+    def net(w, x):
+        h = x
+        for wi in w[:-1]:
+            h = phi(h @ wi.T, jnp, jax.scipy.special)
+        return h @ w[-1].T
 
-        return jax.lax.fori_loop(0, n_epochs, epoch, carry)
+    def loss(w, xb, yb, wb, lam):
+        err = jnp.sum((net(w, xb) - yb) ** 2, axis=1)
+        return jnp.sum(wb * err) / jnp.sum(wb) + lam * sum(jnp.sum(wi * wi) for wi in w)
 
-    def no_epoch(e, carry):
-        return carry
+    def program(w, masks, lam, orders, count, x_tr, y_tr, x_val, y_val):
+        def epoch(k, carry):
+            w, state, best_w, best_val, best_epoch, acc = carry
+            order = jnp.concatenate((orders[k], jnp.zeros(pad, jnp.int32)))
 
-    def loop(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        return loops(no_epoch, lambda e, b, c: c + 1.0, jnp.float32(0.0))
+            def step(inner, b):
+                w, state, acc = inner
+                if on("gathers"):
+                    idx = jax.lax.dynamic_slice(order, (b * batch_size,), (batch_size,))
+                    wb = jax.lax.dynamic_slice(sample_weight, (b * batch_size,), (batch_size,))
+                    xb, yb = x_tr[idx], y_tr[idx]
+                else:
+                    xb, yb, wb = x_tr[:batch_size], y_tr[:batch_size], sample_weight[:batch_size]
+                if not on("matmul"):
+                    return (w, state, acc + xb[0, 0] + yb[0, 0] + wb[0] + b.astype(jnp.float32)), None
+                if on("loss"):
+                    g = jax.grad(loss)(w, xb, yb, wb, lam)
+                else:
+                    out, vjp = jax.vjp(lambda w: net(w, xb), w)
+                    (g,) = vjp(jnp.ones_like(out) + yb[0, 0] + wb[0])
+                if on("rmsprop"):
+                    g = jax.tree.map(jnp.multiply, g, masks)
+                    updates, state = optimizer.update(g, state, w)
+                    return (optax.apply_updates(w, updates), state, acc), None
+                return (tuple(wi - 1e-9 * gi for wi, gi in zip(w, g)), state, acc), None
 
-    def matmul(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        def step(e, b, w):
-            hs = [x]
-            for wi in w:
-                hs.append(hs[-1] @ wi.T)
-            delta, grads = hs[-1] - y, []
-            for l in range(len(w) - 1, -1, -1):
-                grads.append(delta.T @ hs[l])
-                if l:
-                    delta = delta @ w[l]
-            return tuple(wi - 1e-9 * g for wi, g in zip(w, grads[::-1]))
+            (w, state, acc), _ = jax.lax.scan(step, (w, state, acc), jnp.arange(n_batches))
+            if on("validation"):
+                val = jnp.mean(jnp.sum((net(w, x_val) - y_val) ** 2, axis=1))
+                if on("best copy"):
+                    better = val < best_val
+                    best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
+                    best_val, best_epoch = jnp.where(better, val, best_val), jnp.where(better, k + 1, best_epoch)
+                else:
+                    acc = acc + val
+            return w, state, best_w, best_val, best_epoch, acc
 
-        return loops(no_epoch, step, w)
+        carry = (w, optimizer.init(w), w, jnp.float32(jnp.inf), jnp.int32(0), jnp.float32(0.0))
+        return jax.lax.fori_loop(0, count, epoch, carry)
 
-    def loss(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        wb = sample_weight[:batch_size]
-
-        def step(e, b, carry):
-            out, w = carry
-            err = out - y
-            value = jnp.sum(wb * jnp.sum(err**2, axis=1)) / jnp.sum(wb) + 1e-4 * sum(jnp.sum(wi * wi) for wi in w)
-            d_out = 2.0 * err * (wb / jnp.sum(wb))[:, None]
-            return out + 1e-9 * (d_out + value), tuple(wi - 1e-9 * (2e-4 * wi) for wi in w)
-
-        return loops(no_epoch, step, (jnp.full((batch_size, shape[-1]), 0.1, jnp.float32), w))
-
-    def activation_part(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        pre = tuple(jnp.full((batch_size, n), 0.1, jnp.float32) for n in shape[1:-1])
-
-        def step(e, b, pre):
-            out = []
-            for p in pre:
-                value, vjp = jax.vjp(lambda a: phi(a, jnp, jax.scipy.special), p)
-                out.append(p + 1e-9 * (value + vjp(jnp.ones_like(p))[0]))
-            return tuple(out)
-
-        return loops(no_epoch, step, pre)
-
-    def rmsprop(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        optimizer = optax.rmsprop(1e-3, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
-        masks = tuple(jnp.ones_like(wi) for wi in w)
-
-        def step(e, b, carry):
-            w, state = carry
-            updates, state = optimizer.update(jax.tree.map(jnp.multiply, w, masks), state, w)
-            return optax.apply_updates(w, updates), state
-
-        return loops(no_epoch, step, (w, optimizer.init(w)))
-
-    def gather(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        def epoch(e, carry):
-            order = jnp.concatenate((orders[e], jnp.zeros(pad, jnp.int32)))
-            return order, carry[1]
-
-        def step(e, b, carry):
-            order, total = carry
-            idx = jax.lax.dynamic_slice(order, (b * batch_size,), (batch_size,))
-            wb = jax.lax.dynamic_slice(sample_weight, (b * batch_size,), (batch_size,))
-            return order, total + x_tr[idx][0, 0] + y_tr[idx][0, 0] + wb[0]
-
-        return loops(epoch, step, (jnp.zeros(n_batches * batch_size, jnp.int32), jnp.float32(0.0)))
-
-    def validation(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        def epoch(e, w):
-            val = jnp.mean(jnp.sum((network_forward(w, x_val, activation) - y_val) ** 2, axis=1))
-            return tuple(wi * (1.0 + 1e-30 * val) for wi in w)
-
-        return loops(epoch, lambda e, b, c: c, w)
-
-    def best_copy(w, x, y, orders, x_tr, y_tr, x_val, y_val):
-        def epoch(e, carry):
-            w, best_w, best_val = carry
-            val = best_val * 0.999 + 1e-3 * (e % 3).astype(jnp.float32)
-            better = val < best_val
-            best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
-            return tuple(wi * 0.999 for wi in w), best_w, jnp.where(better, val, best_val)
-
-        return loops(epoch, lambda e, b, c: c, (w, w, jnp.float32(1.0)))
-
-    programs = {"loop": loop, "matmul": matmul, "loss": loss, "activation": activation_part, "rmsprop": rmsprop, "gather": gather,
-                "validation": validation, "best copy": best_copy}
-    return {name: jax.jit(fn) for name, fn in programs.items()}
+    return jax.jit(program)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--iterations", type=int, default=5000)
     parser.add_argument("--activation", default="gelu")
     args = parser.parse_args()
@@ -188,37 +154,26 @@ def main() -> None:
         trainer.train([config])
         total, _ = median_seconds(lambda: trainer.train([config]), args.repeats)
         shape = padded_widths(config, 2, 1)
-        w0 = tuple(jnp.asarray(w) for w in embed(initial_weights(config, 2, 1), shape)[0])
-        x_tr, y_tr, x_val, y_val = map(jnp.asarray, split)
+        weights, masks = embed(initial_weights(config, 2, 1), shape)
         (state,) = trainer.start([config])
         shuffle, _ = median_seconds(lambda: state.shuffles(len(split[0]), trainer.n_epochs), args.repeats)
         orders = jnp.asarray(state.shuffles(len(split[0]), trainer.n_epochs)[0])
-        inputs = (w0, x_tr[: trainer.batch_size], y_tr[: trainer.batch_size], orders, x_tr, y_tr, x_val, y_val)
-        programs = part_programs(shape, args.activation, trainer.n_epochs, trainer.n_batches, trainer.batch_size,
-                                 len(split[0]))
-        parts = []
-        for program in programs.values():
+        inputs = (tuple(map(jnp.asarray, weights)), tuple(map(jnp.asarray, masks)), jnp.float32(config.lam), orders,
+                  jnp.int32(trainer.n_epochs), *map(jnp.asarray, split))
+        stages = []
+        for n_parts in range(len(PARTS) + 1):
+            program = stage_program(n_parts, args.activation, trainer.n_batches, trainer.batch_size, len(split[0]))
             compiled = program.lower(*inputs).compile()
             jax.block_until_ready(compiled(*inputs))
-            seconds, _ = median_seconds(lambda: jax.block_until_ready(compiled(*inputs)), args.repeats)
-            parts.append(seconds)
-        # Every part's program runs inside the loops: their bare cost is in "overhead".
-        timed = dict(zip(programs, parts))
-        loops = timed.pop("loop")
-        tiny = BatchedTrainer(split[0][:40], split[1][:40], split[2][:8], split[3][:8], args.activation,
-                              max_iter=args.iterations, batch_size=8, n_threads=1, configs_per_call=1)
-        tiny.train([config])
-        overhead, _ = median_seconds(lambda: tiny.train([config]), args.repeats)
-        names = ["overhead", "matmul", "loss", "activation", "rmsprop", "host shuffle", "gather", "validation",
-                 "best copy"]
-        timed = {"overhead": overhead, "host shuffle": shuffle} | {k: v - loops for k, v in timed.items()}
-        parts = [timed[name] for name in names]
+            stages.append(median_seconds(lambda: jax.block_until_ready(compiled(*inputs)), args.repeats)[0])
+        names = ["loop overhead", "host shuffle", *PARTS]
+        parts = [stages[0], shuffle, *np.diff(stages)]
         per_iteration = 1e6 / trainer.iterations
         print(f"\n{label} (padded to {list(shape)}): BatchedTrainer {total:.3f} s, "
               f"{total * per_iteration:.1f} us/iteration")
         for name, seconds in zip(names, parts):
-            print(f"  {name:<12s} {seconds:7.3f} s  {seconds * per_iteration:6.1f} us/it  {100 * seconds / total:5.1f}%")
-        print(f"  {'sum':<12s} {sum(parts):7.3f} s  {sum(parts) * per_iteration:6.1f} us/it  "
+            print(f"  {name:<13s} {seconds:7.3f} s  {seconds * per_iteration:6.1f} us/it  {100 * seconds / total:5.1f}%")
+        print(f"  {'sum':<13s} {sum(parts):7.3f} s  {sum(parts) * per_iteration:6.1f} us/it  "
               f"{100 * sum(parts) / total:5.1f}% of the measured total")
 
 
