@@ -22,7 +22,8 @@ do not fuse across parts); standalone programs miss that. Drawing the
 permutations on the host (numpy) is timed on its own. The parts therefore add up
 to the last stage plus the host draw by construction; the check is against the
 real BatchedTrainer's time for the same training, which also pays the call's
-host work (stacking the states, transfers). Each time is a median of --repeats runs.
+host work (stacking the states, transfers). Each time is a median of --repeats
+runs, taken round-robin over the stages so that a slow spell of the machine hits all alike.
 
     python benchmarks/train_profile.py [--repeats 5] [--iterations 5000] [--activation gelu]
 """
@@ -151,21 +152,28 @@ def main() -> None:
     for label, (L, n1, rho) in CONFIGS.items():
         config = TrainingConfig(L, n1, rho, 1e-4, 1e-3, seed=0)
         trainer = BatchedTrainer(*split, args.activation, max_iter=args.iterations, n_threads=1, configs_per_call=1)
-        trainer.train([config])
-        total, _ = median_seconds(lambda: trainer.train([config]), args.repeats)
         shape = padded_widths(config, 2, 1)
         weights, masks = embed(initial_weights(config, 2, 1), shape)
         (state,) = trainer.start([config])
-        shuffle, _ = median_seconds(lambda: state.shuffles(len(split[0]), trainer.n_epochs), args.repeats)
         orders = jnp.asarray(state.shuffles(len(split[0]), trainer.n_epochs)[0])
         inputs = (tuple(map(jnp.asarray, weights)), tuple(map(jnp.asarray, masks)), jnp.float32(config.lam), orders,
                   jnp.int32(trainer.n_epochs), *map(jnp.asarray, split))
-        stages = []
+        runs = {"trainer": lambda: trainer.train([config]),
+                "host shuffle": lambda: state.shuffles(len(split[0]), trainer.n_epochs)}
         for n_parts in range(len(PARTS) + 1):
             program = stage_program(n_parts, args.activation, trainer.n_batches, trainer.batch_size, len(split[0]))
             compiled = program.lower(*inputs).compile()
-            jax.block_until_ready(compiled(*inputs))
-            stages.append(median_seconds(lambda: jax.block_until_ready(compiled(*inputs)), args.repeats)[0])
+            runs[n_parts] = lambda compiled=compiled: jax.block_until_ready(compiled(*inputs))
+        for run in runs.values():
+            run()
+        # Round-robin, so that a slow spell of the machine hits every stage alike.
+        samples = {name: [] for name in runs}
+        for _ in range(args.repeats):
+            for name, run in runs.items():
+                samples[name].append(median_seconds(run, 1)[0])
+        medians = {name: float(np.median(values)) for name, values in samples.items()}
+        total, shuffle = medians["trainer"], medians["host shuffle"]
+        stages = [medians[n] for n in range(len(PARTS) + 1)]
         names = ["loop overhead", "host shuffle", *PARTS]
         parts = [stages[0], shuffle, *np.diff(stages)]
         per_iteration = 1e6 / trainer.iterations
