@@ -25,7 +25,7 @@ real BatchedTrainer's time for the same training, which also pays the call's
 host work (stacking the states, transfers). Each time is a median of --repeats
 runs, taken round-robin over the stages so that a slow spell of the machine hits all alike.
 
-    python benchmarks/train_profile.py [--repeats 5] [--iterations 5000] [--activation gelu]
+    python benchmarks/train_profile.py [--repeats 7] [--iterations 5000] [--activation gelu]
 """
 
 from __future__ import annotations
@@ -134,7 +134,7 @@ def stage_program(n_parts: int, activation: str, n_batches: int, batch_size: int
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--iterations", type=int, default=5000)
     parser.add_argument("--activation", default="gelu")
     args = parser.parse_args()
