@@ -89,7 +89,7 @@ def exact_gelu(p):
 
     The derivative ``Phi(p) + p exp(-p^2 / 2) / sqrt(2 pi)`` reuses the forward
     pass's ``Phi``; autodiff differentiates through ``erf`` instead. With it one
-    training takes 0.6 times as long (docs/design.md, "Exact GeLU").
+    training takes 0.54 to 0.62 times as long (docs/design.md, "Exact GeLU").
     """
     return gelu(p, jnp, jax.scipy.special)
 
