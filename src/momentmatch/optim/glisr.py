@@ -18,7 +18,8 @@ adds the min-max rescaling of both terms and the cycle of exploitation weights.
 - Exploration: the IDW distance ``z(x) = (2/pi) atan(1 / sum_i 1/|x - x_i|^2)``.
 - Acquisition: ``a(x) = delta_k fbar(x) - (1 - delta_k) zbar(x)``, both terms
   min-max rescaled to [0, 1] over a reference set of points, ``delta_k`` cycling
-  through (0.95, 0.7, 0.35, 0); minimized globally by differential evolution.
+  through (0.95, 0.7, 0.35, 0); minimized globally by differential evolution
+  (``evolution.differential_evolution``, one vectorized call per generation).
 """
 
 from __future__ import annotations
@@ -27,11 +28,11 @@ import math
 from typing import Optional, Sequence
 
 import numpy as np
-from scipy.optimize import differential_evolution
 from scipy.spatial.distance import cdist
 
 from ..errors import ValidationError
 from .box import SearchBox, check_budget, latin_hypercube
+from .evolution import differential_evolution
 
 DELTA_CYCLE = (0.95, 0.7, 0.35, 0.0)
 
@@ -47,12 +48,9 @@ def plog(f: np.ndarray) -> np.ndarray:
     return np.sign(f) * np.log1p(np.abs(f))
 
 
-def _inverse_quadratic(dist: np.ndarray, shape: float) -> np.ndarray:
-    return 1.0 / (1.0 + (shape * dist) ** 2)
-
-
-def _distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.maximum(np.sum(a * a, 1)[:, None] + np.sum(b * b, 1)[None, :] - 2 * a @ b.T, 0.0))
+def _inverse_quadratic(squared_dist: np.ndarray, shape: float) -> np.ndarray:
+    """``phi(r) = 1 / (1 + (e r)^2)`` from ``r^2``: the basis needs no square root."""
+    return 1.0 / (1.0 + shape**2 * squared_dist)
 
 
 def idw_distance(x: np.ndarray, samples: np.ndarray) -> np.ndarray:
@@ -73,10 +71,10 @@ class RBFSurrogate:
         self.x = x
         self.offset, self.spread = float(np.mean(f)), float(np.std(f)) or 1.0
         target = (f - self.offset) / self.spread
-        dist = _distances(x, x)
+        squared_dist = cdist(x, x, "sqeuclidean")
         best = (math.inf, None, None)
         for shape in _SHAPE_GRID:
-            gram = _inverse_quadratic(dist, shape) + 1e-10 * np.eye(len(x))
+            gram = _inverse_quadratic(squared_dist, shape) + 1e-10 * np.eye(len(x))
             try:
                 inv = np.linalg.inv(gram)
             except np.linalg.LinAlgError:
@@ -90,7 +88,7 @@ class RBFSurrogate:
         _, self.shape, self.coef = best
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self.offset + self.spread * (_inverse_quadratic(_distances(x, self.x), self.shape) @ self.coef)
+        return self.offset + self.spread * (_inverse_quadratic(cdist(x, self.x, "sqeuclidean"), self.shape) @ self.coef)
 
 
 class GLISr:
@@ -229,12 +227,8 @@ class GLISr:
         f_lo, f_span = f_ref.min(), max(np.ptp(f_ref), 1e-12)
         z_span = max(z_ref.max(), 1e-12)
 
-        def acquisition(u: np.ndarray) -> np.ndarray:
-            pts = np.atleast_2d(u.T)
+        def acquisition(pts: np.ndarray) -> np.ndarray:
             return delta * (surrogate(pts) - f_lo) / f_span - (1.0 - delta) * idw_distance(pts, explored) / z_span
 
-        result = differential_evolution(
-            acquisition, [(-1.0, 1.0)] * n, seed=int(self._rng.integers(2**31)), vectorized=True,
-            updating="deferred", popsize=20, maxiter=150, tol=1e-8, polish=False, init="latinhypercube",
-        )
-        return np.clip(result.x, -1.0, 1.0)
+        rng = np.random.default_rng(int(self._rng.integers(2**31)))
+        return differential_evolution(acquisition, n, rng, popsize=20, maxiter=150, tol=1e-8)
