@@ -22,10 +22,11 @@ do not fuse across parts); standalone programs miss that. Drawing the
 permutations on the host (numpy) is timed on its own. The parts therefore add up
 to the last stage plus the host draw by construction; the check is against the
 real BatchedTrainer's time for the same training, which also pays the call's
-host work (stacking the states, transfers). Each time is a median of --repeats
-runs, taken round-robin over the stages so that a slow spell of the machine hits all alike.
+host work (stacking the states, transfers). The runs are taken round-robin over the
+stages, so that a slow spell of the machine hits all alike. Each figure is the median
+over --rounds rounds of the fastest of --repeats runs in the round.
 
-    python benchmarks/train_profile.py [--repeats 7] [--iterations 5000] [--activation gelu]
+    python benchmarks/train_profile.py [--rounds 3] [--repeats 5] [--iterations 5000] [--activation gelu]
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
+from _data import s2_split  # noqa: E402
 from _timing import median_seconds  # noqa: E402
 
 import momentmatch as mm  # noqa: E402
@@ -46,17 +48,6 @@ CONFIGS = {"smallest [2,20,1]": (2, 20, 0.1), "median [2,30,21,15,1]": (4, 30, 0
 
 #: The parts, in the order they are switched on after the bare loops.
 PARTS = ("gathers", "matmul", "loss", "activation", "rmsprop", "validation", "best copy")
-
-
-def s2_split(seed: int = 0):
-    """The 80/20 split of one S2 run's scaled data, as the estimator makes it."""
-    from momentmatch.estimators.base import input_scale
-
-    data = mm.benchmarks.get("s2").sample_run(seed).data
-    q = data.q / input_scale(data.q)
-    order = np.random.default_rng(seed).permutation(len(q))
-    val, train = order[:300], order[300:]
-    return tuple(a.astype(np.float32) for a in (q[train], data.z[train], q[val], data.z[val]))
 
 
 def stage_program(n_parts: int, activation: str, n_batches: int, batch_size: int, n_train: int):
@@ -134,7 +125,8 @@ def stage_program(n_parts: int, activation: str, n_batches: int, batch_size: int
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeats", type=int, default=7)
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5, help="runs per round; a round keeps the fastest")
     parser.add_argument("--iterations", type=int, default=5000)
     parser.add_argument("--activation", default="gelu")
     args = parser.parse_args()
@@ -148,7 +140,7 @@ def main() -> None:
 
     split = s2_split()
     print(f"one training, {args.iterations} iterations, activation {args.activation}, one thread, "
-          f"median of {args.repeats}; jax {jax.__version__}")
+          f"median of {args.rounds} rounds of the fastest of {args.repeats}; jax {jax.__version__}")
     for label, (L, n1, rho) in CONFIGS.items():
         config = TrainingConfig(L, n1, rho, 1e-4, 1e-3, seed=0)
         trainer = BatchedTrainer(*split, args.activation, max_iter=args.iterations, n_threads=1, configs_per_call=1)
@@ -166,24 +158,29 @@ def main() -> None:
             runs[n_parts] = lambda compiled=compiled: jax.block_until_ready(compiled(*inputs))
         for run in runs.values():
             run()
-        # Round-robin, so that a slow spell of the machine hits every stage alike.
-        samples = {name: [] for name in runs}
-        for _ in range(args.repeats):
-            for name, run in runs.items():
-                samples[name].append(median_seconds(run, 1)[0])
-        medians = {name: float(np.median(values)) for name, values in samples.items()}
-        total, shuffle = medians["trainer"], medians["host shuffle"]
-        stages = [medians[n] for n in range(len(PARTS) + 1)]
+        # Round-robin, so that a slow spell of the machine hits every stage alike; within
+        # a round each time is the fastest of --repeats runs, because the machine's noise
+        # only ever adds time (identical calls ranged over +-15%, their minima over +-3%),
+        # and differences of medians came out negative. The figures are medians of the rounds.
+        rounds = []
+        for _ in range(args.rounds):
+            samples = {name: [] for name in runs}
+            for _ in range(args.repeats):
+                for name, run in runs.items():
+                    samples[name].append(median_seconds(run, 1)[0])
+            fastest = {name: min(values) for name, values in samples.items()}
+            stages = [fastest[n] for n in range(len(PARTS) + 1)]
+            rounds.append([fastest["trainer"], stages[0], fastest["host shuffle"], *np.diff(stages)])
+        total, *parts = np.median(np.array(rounds), axis=0)
         names = ["loop overhead", "host shuffle", *PARTS]
-        parts = [stages[0], shuffle, *np.diff(stages)]
         per_iteration = 1e6 / trainer.iterations
         print(f"\n{label} (padded to {list(shape)}): BatchedTrainer {total:.3f} s, "
               f"{total * per_iteration:.1f} us/iteration")
         for name, seconds in zip(names, parts):
             print(f"  {name:<13s} {seconds:7.3f} s  {seconds * per_iteration:6.1f} us/it  {100 * seconds / total:5.1f}%")
+        ratios = ", ".join(f"{100 * sum(r[1:]) / r[0]:.0f}%" for r in rounds)
         print(f"  {'sum':<13s} {sum(parts):7.3f} s  {sum(parts) * per_iteration:6.1f} us/it  "
-              f"{100 * sum(parts) / total:5.1f}% of the measured total")
-
+              f"{100 * sum(parts) / total:5.1f}% of the measured total (rounds: {ratios})")
 
 if __name__ == "__main__":
     main()

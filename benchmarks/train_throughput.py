@@ -30,27 +30,15 @@ import numpy as np
 from scipy.stats import qmc
 
 sys.path.insert(0, os.path.dirname(__file__))
+from _data import s2_split  # noqa: E402
 from _timing import median_seconds  # noqa: E402
 
 import momentmatch as mm  # noqa: E402
-from momentmatch.estimators.base import input_scale  # noqa: E402
 from momentmatch.estimators.neural.search import SearchSpace, training_seed  # noqa: E402
 from momentmatch.estimators.neural.trainer import BatchedTrainer  # noqa: E402
 from momentmatch.estimators.neural.training import TrainingConfig  # noqa: E402
 
 WIDEST = TrainingConfig(5, 40, 1.0, 1e-4, 1e-3, seed=0)
-
-
-def s2_split(seed: int = 0):
-    b = mm.benchmarks.get("s2")
-    rng = np.random.default_rng(seed)
-    data = mm.collect_data(b.system, b.generator, b.data_window, b.n_samples, b.noise_variance,
-                           x0=b.sample_x0(rng), rng=rng)
-    q = data.q / input_scale(data.q)
-    order = rng.permutation(len(q))
-    val, train = order[:300], order[300:]
-    return (q[train].astype(np.float32), data.z[train].astype(np.float32),
-            q[val].astype(np.float32), data.z[val].astype(np.float32))
 
 
 def lhd_configs(n: int, seed: int = 0) -> list[TrainingConfig]:
