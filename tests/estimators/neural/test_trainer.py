@@ -34,12 +34,23 @@ def test_the_trainers_gelu_and_its_derivative_are_the_exact_ones():
     assert float(T.exact_gelu(jnp.float32(0.0))) == 0.0 and float(jax.grad(T.exact_gelu)(0.0)) == 0.5
 
 
+@pytest.mark.parametrize("L, n1", [(L, n1) for L in (2, 3, 4, 5) for n1 in (1, 3, 20, 30, 40)])
+def test_buckets_hold_the_network_with_aligned_hidden_widths(L, n1):
+    for rho in np.linspace(0.1, 1.0, 91):
+        config = TrainingConfig(L, n1, float(rho), 1e-4, 1e-3, seed=0)
+        true, shape = config.widths(2, 1), T.padded_widths(config, 2, 1)
+        assert len(shape) == len(true) and shape[0] == 2 and shape[-1] == 1
+        assert all(p >= w for p, w in zip(shape, true))
+        assert all(h == T.SMALL_WIDTH or h % T.WIDTH_MULTIPLE == 0 for h in shape[1:-1])
+        assert all(T.aligned_width(w) - w < T.WIDTH_MULTIPLE for w in true[1:-1])
+
+
 def test_padded_masked_network_equals_unpadded():
     rng = np.random.default_rng(1)
     config = TrainingConfig(4, 30, 0.4, 1e-4, 1e-3, seed=3)
     weights = T.initial_weights(config, 2, 1)
     shape = T.padded_widths(config, 2, 1)
-    assert shape == (2, 30, 15, 8, 1) and config.widths(2, 1) == [2, 30, 12, 5, 1]
+    assert shape == (2, 32, 16, 8, 1) and config.widths(2, 1) == [2, 30, 12, 5, 1]
     padded, masks = T.embed(weights, shape)
     x = rng.normal(size=(64, 2)).astype(np.float32)
     unpadded = np.asarray(T.network_forward([jnp.asarray(w) for w in weights], jnp.asarray(x), "gelu"))
@@ -67,12 +78,14 @@ def test_padding_stays_zero_and_padded_training_equals_exact_shapes(monkeypatch)
 
     monkeypatch.setattr(T, "compiled_program", spy)
     (padded,) = padded_run.train([config])
-    assert T.padded_widths(config, 2, 1) == (2, 20, 10, 1) and config.widths(2, 1) == [2, 20, 6, 1]
+    assert T.padded_widths(config, 2, 1) == (2, 24, 16, 1) and config.widths(2, 1) == [2, 20, 6, 1]
     assert any(np.any(m == 0) for m in seen["masks"])  # there is padding
     for w, m in zip(seen["best_w"], seen["masks"]):
         assert np.all(w[m == 0] == 0.0)  # masked weights stayed exactly zero under RMSProp
     monkeypatch.setattr(T, "compiled_program", original)
-    monkeypatch.setattr(T, "RHO_LEVELS", (config.rho,))  # a bucket of exactly this shape: no padding
+    for name, value in [("RHO_LEVELS", (config.rho,)), ("WIDTH_MULTIPLE", 1), ("SMALL_WIDTH", 1)]:
+        monkeypatch.setattr(T, name, value)  # a bucket of exactly this shape: no padding
+    assert T.padded_widths(config, 2, 1) == (2, 20, 6, 1)
     (exact,) = BatchedTrainer(*data, "tanh", max_iter=200).train([config])
     assert exact.best_epoch == padded.best_epoch
     assert exact.val_mse == pytest.approx(padded.val_mse, rel=1e-5)

@@ -41,15 +41,36 @@ from .training import TrainingConfig, TrainingResult, TrainingState, shuffle_str
 #: and the number of compiled programs.
 RHO_LEVELS = (0.25, 0.5, 0.75, 1.0)
 
+#: Hidden widths of a bucket are rounded up to a multiple of WIDTH_MULTIPLE, and
+#: widths of at most SMALL_WIDTH to SMALL_WIDTH. XLA's CPU kernels ran widths such as
+#: 20, 23 or 30 slower than 24 or 32, despite the extra (zero) units: one training of
+#: each of 48 buckets of the paper's grid took 21.5 s in all as they were, 17.3 s with
+#: every width at a multiple of 8, 16.3 s with the small widths at 4
+#: (docs/design.md, "Shape buckets").
+WIDTH_MULTIPLE = 8
+SMALL_WIDTH = 4
+
 #: RMSProp constants of MATLAB's trainingOptions, which the paper used.
 RMSPROP_DECAY = 0.9
 RMSPROP_EPSILON = 1e-8
 
 
+def aligned_width(width: int) -> int:
+    """A hidden width rounded up as the buckets round it (:data:`WIDTH_MULTIPLE`, :data:`SMALL_WIDTH`)."""
+    if width <= SMALL_WIDTH:
+        return SMALL_WIDTH
+    return -(-width // WIDTH_MULTIPLE) * WIDTH_MULTIPLE
+
+
 def padded_widths(config: TrainingConfig, d_in: int, d_out: int) -> tuple[int, ...]:
-    """The shape bucket of a configuration: its widths with rho rounded up to a level."""
+    """The shape bucket of a configuration: its widths with rho rounded up to a level, then aligned.
+
+    The input and output widths stay as they are; each hidden width is
+    :func:`aligned_width` of the width at the rho level.
+    """
     level = next(level for level in RHO_LEVELS if config.rho <= level + 1e-12)
-    return tuple(layer_widths(d_in, d_out, config.L, config.n1, level))
+    widths = layer_widths(d_in, d_out, config.L, config.n1, level)
+    return (widths[0], *(aligned_width(w) for w in widths[1:-1]), widths[-1])
 
 
 def padding_masks(widths: Sequence[int], shape: Sequence[int]) -> list[np.ndarray]:
