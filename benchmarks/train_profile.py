@@ -18,11 +18,12 @@ one more part, in this order, until the last stage is the trainer's program:
 
 A part's cost is what switching it on adds, inside the fused program that XLA
 runs, so the parts include what XLA does around them (layout copies, kernels that
-do not fuse across parts); standalone programs miss that. Drawing the
-permutations on the host (numpy) is timed on its own. The parts therefore add up
-to the last stage plus the host draw by construction; the check is against the
-real BatchedTrainer's time for the same training, which also pays the call's
-host work (stacking the states, transfers). The runs are taken round-robin over the
+do not fuse across parts); standalone programs miss that. The call's host work
+(the fresh state, the epochs' permutations drawn with numpy, stacking, transfers
+and reading back) is timed on its own, by a trainer call whose program returns its
+inputs. The parts therefore add up to the last stage plus the host work by
+construction; the check is against the real BatchedTrainer's time for the same
+training. The runs are taken round-robin over the
 stages, so that a slow spell of the machine hits all alike. Each figure is the median
 over --rounds rounds of the fastest of --repeats runs in the round.
 
@@ -123,6 +124,25 @@ def stage_program(n_parts: int, activation: str, n_batches: int, batch_size: int
     return jax.jit(program)
 
 
+def host_work(trainer, config) -> None:
+    """One ``trainer.train`` call with its compiled program replaced by one that returns its inputs.
+
+    What is left is the call's host work: the fresh state, the epochs' permutations,
+    stacking and transferring the arrays, and reading the results back. The program's
+    first five inputs are its outputs' structure (weights, nu, best weights, best MSE
+    and epoch), so the rest of the call runs unchanged.
+    """
+    from unittest import mock
+
+    from momentmatch.estimators.neural import trainer as trainer_module
+
+    def returns_inputs(*_key_and_options):
+        return lambda *args: args[:5]
+
+    with mock.patch.object(trainer_module, "compiled_program", returns_inputs):
+        trainer.train([config])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=3)
@@ -151,7 +171,7 @@ def main() -> None:
         inputs = (tuple(map(jnp.asarray, weights)), tuple(map(jnp.asarray, masks)), jnp.float32(config.lam), orders,
                   jnp.int32(trainer.n_epochs), *map(jnp.asarray, split))
         runs = {"trainer": lambda: trainer.train([config]),
-                "host shuffle": lambda: state.shuffles(len(split[0]), trainer.n_epochs)}
+                "host work": lambda: host_work(trainer, config)}
         for n_parts in range(len(PARTS) + 1):
             program = stage_program(n_parts, args.activation, trainer.n_batches, trainer.batch_size, len(split[0]))
             compiled = program.lower(*inputs).compile()
@@ -170,9 +190,9 @@ def main() -> None:
                     samples[name].append(median_seconds(run, 1)[0])
             fastest = {name: min(values) for name, values in samples.items()}
             stages = [fastest[n] for n in range(len(PARTS) + 1)]
-            rounds.append([fastest["trainer"], stages[0], fastest["host shuffle"], *np.diff(stages)])
+            rounds.append([fastest["trainer"], stages[0], fastest["host work"], *np.diff(stages)])
         total, *parts = np.median(np.array(rounds), axis=0)
-        names = ["loop overhead", "host shuffle", *PARTS]
+        names = ["loop overhead", "host work", *PARTS]
         per_iteration = 1e6 / trainer.iterations
         print(f"\n{label} (padded to {list(shape)}): BatchedTrainer {total:.3f} s, "
               f"{total * per_iteration:.1f} us/iteration")
