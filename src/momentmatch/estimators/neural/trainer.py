@@ -46,7 +46,7 @@ RHO_LEVELS = (0.25, 0.5, 0.75, 1.0)
 #: 20, 23 or 30 slower than 24 or 32, despite the extra (zero) units: one training of
 #: each of 48 buckets of the paper's grid took 21.5 s in all as they were, 17.3 s with
 #: every width at a multiple of 8, 16.3 s with the small widths at 4
-#: (docs/design.md, "Shape buckets").
+#: (docs/design.md, "Aligned widths").
 WIDTH_MULTIPLE = 8
 SMALL_WIDTH = 4
 
