@@ -58,9 +58,13 @@ def idw_distance(x: np.ndarray, samples: np.ndarray) -> np.ndarray:
     # cdist sums the squared differences over the dimensions in order, as the
     # broadcast form would, to the same bits, and is 8 times as fast on GLIS-r's
     # (60, 100, 3) shapes: differential evolution calls this 100 times an acquisition.
-    d2 = cdist(x, samples, "sqeuclidean")
+    return _idw_from_squared(cdist(x, samples, "sqeuclidean"))
+
+
+def _idw_from_squared(squared_dist: np.ndarray) -> np.ndarray:
+    """:func:`idw_distance` from the squared distances of the points (rows) to the samples (columns)."""
     with np.errstate(divide="ignore"):
-        inv = np.sum(1.0 / d2, axis=1)
+        inv = np.sum(1.0 / squared_dist, axis=1)
     return np.where(np.isfinite(inv), (2.0 / math.pi) * np.arctan(1.0 / inv), 0.0)
 
 
@@ -88,7 +92,11 @@ class RBFSurrogate:
         _, self.shape, self.coef = best
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        return self.offset + self.spread * (_inverse_quadratic(cdist(x, self.x, "sqeuclidean"), self.shape) @ self.coef)
+        return self.from_squared_distances(cdist(x, self.x, "sqeuclidean"))
+
+    def from_squared_distances(self, squared_dist: np.ndarray) -> np.ndarray:
+        """The interpolant at points given by their squared distances (rows) to the samples ``x`` (columns)."""
+        return self.offset + self.spread * (_inverse_quadratic(squared_dist, self.shape) @ self.coef)
 
 
 class GLISr:
@@ -227,8 +235,15 @@ class GLISr:
         f_lo, f_span = f_ref.min(), max(np.ptp(f_ref), 1e-12)
         z_span = max(z_ref.max(), 1e-12)
 
+        # The surrogate's samples are the first rows of `explored` (see _acquire), so one
+        # cdist a generation serves both terms; per pair it gives the bits of a cdist of its own.
+        n_samples = len(surrogate.x)
+        assert np.array_equal(explored[:n_samples], surrogate.x)
+
         def acquisition(pts: np.ndarray) -> np.ndarray:
-            return delta * (surrogate(pts) - f_lo) / f_span - (1.0 - delta) * idw_distance(pts, explored) / z_span
+            squared_dist = cdist(pts, explored, "sqeuclidean")
+            fbar = (surrogate.from_squared_distances(squared_dist[:, :n_samples]) - f_lo) / f_span
+            return delta * fbar - (1.0 - delta) * _idw_from_squared(squared_dist) / z_span
 
         rng = np.random.default_rng(int(self._rng.integers(2**31)))
         return differential_evolution(acquisition, n, rng, popsize=20, maxiter=150, tol=1e-8)
