@@ -1,3 +1,6 @@
+from functools import partial
+
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -91,6 +94,22 @@ def test_padding_stays_zero_and_padded_training_equals_exact_shapes(monkeypatch)
     assert exact.val_mse == pytest.approx(padded.val_mse, rel=1e-5)
     for a, b in zip(exact.weights, padded.weights):
         np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_a_single_configuration_runs_what_vmap_over_one_would(monkeypatch):
+    trainer = BatchedTrainer(*split(), "gelu", max_iter=40, batch_size=64, n_threads=1)
+    calls = []
+    original = T.compiled_program
+    monkeypatch.setattr(T, "compiled_program", lambda key, args, *rest: calls.append(args) or original(key, args, *rest))
+    trainer.advance(trainer.start([TrainingConfig(3, 20, 0.6, 1e-4, 5e-3, seed=4)]), 3)
+    (args,) = calls
+    one = partial(T._advance_one, activation="gelu", batch_size=trainer.batch_size)
+    plain = jax.jit(T.over_configurations(one, 1))(*args)
+    vmapped = jax.jit(jax.vmap(one, in_axes=(0,) * T.PER_CONFIGURATION_ARGS + (None,) * 5))(*args)
+    assert jax.tree.structure(plain) == jax.tree.structure(vmapped)
+    for a, b in zip(jax.tree.leaves(plain), jax.tree.leaves(vmapped)):
+        assert a.shape == b.shape and a.shape[0] == 1
+        np.testing.assert_array_equal(a, b)
 
 
 def test_batched_training_equals_one_at_a_time():

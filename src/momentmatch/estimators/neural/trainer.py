@@ -177,6 +177,30 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, or
     return w, tuple(jax.tree.leaves(state)), best_w, best_val, best_epoch
 
 
+#: ``_advance_one``'s first arguments, one row per configuration; the rest (the
+#: epoch count and the data) are shared by the configurations of a call.
+PER_CONFIGURATION_ARGS = 10
+
+
+def over_configurations(advance_one, n_configs: int):
+    """``advance_one`` mapped over a leading axis of ``n_configs`` configurations.
+
+    ``vmap``, except for a single configuration (a CPU's every call): then a plain
+    call on the one row. XLA optimizes both to the same program, but tracing and
+    lowering a plain call skip vmap's batching of the loops, and the paper grid's
+    38 programs compiled in 23.1 and 27.0 s against 28.5 and 30.5 s with vmap
+    (docs/design.md, "Compiling").
+    """
+    if n_configs > 1:
+        return jax.vmap(advance_one, in_axes=(0,) * PER_CONFIGURATION_ARGS + (None,) * 5)
+
+    def one(*args):
+        rows = [jax.tree.map(lambda a: a[0], a) for a in args[:PER_CONFIGURATION_ARGS]]
+        return jax.tree.map(lambda a: a[None], advance_one(*rows, *args[PER_CONFIGURATION_ARGS:]))
+
+    return one
+
+
 _COMPILED: dict = {}
 _COMPILE_LOCK = threading.Lock()
 
@@ -199,8 +223,8 @@ def compiled_program(key, example_args, activation, batch_size):
             owner = False
     if owner:
         start = time.perf_counter()
-        fn = jax.jit(jax.vmap(partial(_advance_one, activation=activation, batch_size=batch_size),
-                              in_axes=(0,) * 10 + (None,) * 5))
+        fn = jax.jit(over_configurations(partial(_advance_one, activation=activation, batch_size=batch_size),
+                                         len(example_args[3])))
         try:
             event[1] = fn.lower(*example_args).compile()
             event[2] = time.perf_counter() - start
