@@ -122,6 +122,7 @@ def test_bad_hyperparameters_raise_at_fit(lti_data, kwargs, message):
         est.fit(lti_data)
 
 
+@pytest.mark.filterwarnings("ignore::momentmatch.GridBoundaryWarning")  # a 2 x 2 grid: only the threads count
 def test_blas_is_pinned_to_one_thread_inside_the_fit_and_restored(lti_data, monkeypatch):
     from threadpoolctl import threadpool_info, threadpool_limits
 
