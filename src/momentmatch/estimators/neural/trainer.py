@@ -223,8 +223,8 @@ def compiled_program(key, example_args, activation, batch_size):
             owner = False
     if owner:
         start = time.perf_counter()
-        fn = jax.jit(over_configurations(partial(_advance_one, activation=activation, batch_size=batch_size),
-                                         len(example_args[3])))
+        n_configs = len(example_args[3])  # best_val: one entry per configuration
+        fn = jax.jit(over_configurations(partial(_advance_one, activation=activation, batch_size=batch_size), n_configs))
         try:
             event[1] = fn.lower(*example_args).compile()
             event[2] = time.perf_counter() - start
