@@ -202,5 +202,6 @@ def main() -> None:
         print(f"  {'sum':<13s} {sum(parts):7.3f} s  {sum(parts) * per_iteration:6.1f} us/it  "
               f"{100 * sum(parts) / total:5.1f}% of the measured total (rounds: {ratios})")
 
+
 if __name__ == "__main__":
     main()

@@ -105,7 +105,7 @@ def test_a_single_configuration_runs_what_vmap_over_one_would(monkeypatch):
     (args,) = calls
     one = partial(T._advance_one, activation="gelu", batch_size=trainer.batch_size)
     plain = jax.jit(T.over_configurations(one, 1))(*args)
-    vmapped = jax.jit(jax.vmap(one, in_axes=(0,) * T.PER_CONFIGURATION_ARGS + (None,) * 5))(*args)
+    vmapped = jax.jit(jax.vmap(one, in_axes=T.CONFIGURATION_AXES))(*args)
     assert jax.tree.structure(plain) == jax.tree.structure(vmapped)
     for a, b in zip(jax.tree.leaves(plain), jax.tree.leaves(vmapped)):
         assert a.shape == b.shape and a.shape[0] == 1

@@ -181,6 +181,9 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, or
 #: epoch count and the data) are shared by the configurations of a call.
 PER_CONFIGURATION_ARGS = 10
 
+#: ``vmap``'s ``in_axes`` for ``_advance_one``: the per-configuration arguments, then the 5 shared ones.
+CONFIGURATION_AXES = (0,) * PER_CONFIGURATION_ARGS + (None,) * 5
+
 
 def over_configurations(advance_one, n_configs: int):
     """``advance_one`` mapped over a leading axis of ``n_configs`` configurations.
@@ -192,7 +195,7 @@ def over_configurations(advance_one, n_configs: int):
     (docs/design.md, "Compiling").
     """
     if n_configs > 1:
-        return jax.vmap(advance_one, in_axes=(0,) * PER_CONFIGURATION_ARGS + (None,) * 5)
+        return jax.vmap(advance_one, in_axes=CONFIGURATION_AXES)
 
     def one(*args):
         rows = [jax.tree.map(lambda a: a[0], a) for a in args[:PER_CONFIGURATION_ARGS]]
