@@ -1,22 +1,52 @@
 import math
+import time
 
 import numpy as np
 import pytest
 
 import momentmatch as mm
-from momentmatch.estimators.neural.search import SearchSpace, gamma_search, objective, training_seed
-from momentmatch.estimators.neural.training import TrainingResult
+from momentmatch.estimators.neural.search import (LOG_SCALE, TUNERS, SearchSpace, gamma_search, objective,
+                                                  training_seed)
+from momentmatch.estimators.neural.training import TrainingConfig, TrainingResult
 
 
 class RecordingTrainer:
-    """Stands in for BatchedTrainer: records each round and scores a configuration by a known function."""
+    """Stands in for BatchedTrainer: records each call and scores a configuration by a known function.
 
-    def __init__(self):
+    With ``n_threads`` above one the search calls it from that many threads; each
+    call then sleeps a few milliseconds that depend on its configurations, so that
+    the threads finish in an order of their own.
+    """
+
+    def __init__(self, n_threads: int = 1):
         self.rounds = []
+        self.n_threads = n_threads
 
     def train(self, configs):
         self.rounds.append(list(configs))
-        return [TrainingResult(c, (c.rho - 0.5) ** 2 + c.L * 1e-3 + 1e-9, 1, []) for c in configs]
+        if self.n_threads > 1:
+            time.sleep(0.002 * (configs[0].seed % 5))
+        return [TrainingResult(c, (c.rho - 0.5) ** 2 + c.L * 1e-3 + c.eps + 1e-9, 1, []) for c in configs]
+
+
+def lockstep_search(trainer, space, budget, n_initial, seed, tuner):
+    """The search as rounds in lockstep: every pair's next points trained together, then told."""
+    tuners = [TUNERS[tuner](space.lower, space.upper, LOG_SCALE, budget, n_initial,
+                            int(np.random.SeedSequence(seed, spawn_key=(k,)).generate_state(1)[0]))
+              for k in range(len(space.pairs))]
+    counts = [0] * len(tuners)
+    results = []
+    while not all(t.done for t in tuners):
+        batch = [(k, x) for k, t in enumerate(tuners) if not t.done for x in t.ask()]
+        configs = []
+        for k, x in batch:
+            configs.append(TrainingConfig(*space.pairs[k], *map(float, x), training_seed(seed, k, counts[k])))
+            counts[k] += 1
+        trained = trainer.train(configs)
+        for (k, x), result in zip(batch, trained):
+            tuners[k].tell(x[None, :], [objective(result.val_mse)])
+        results.extend(trained)
+    return results
 
 
 def test_search_space_checks_every_field():
@@ -29,16 +59,39 @@ def test_search_space_checks_every_field():
         SearchSpace(layers=(True,))
 
 
-def test_gamma_search_runs_one_tuner_per_pair_in_lockstep():
+def test_gamma_search_trains_the_designs_together_then_one_point_per_pair():
     trainer = RecordingTrainer()
     space = SearchSpace(layers=(2, 3), widths=(20, 30))
     results = gamma_search(trainer, space, budget=5, n_initial=3, seed=1, tuner="random")
     assert len(results) == 4 * 5
-    assert [len(r) for r in trainer.rounds] == [12, 4, 4]  # the designs together, then one point per pair
+    assert [len(r) for r in trainer.rounds] == [12] + [1] * 8
     assert {(r.config.L, r.config.n1) for r in results} == set(space.pairs)
     seeds = [r.config.seed for r in results]
     assert len(set(seeds)) == len(seeds)
     assert training_seed(1, 0, 0) in seeds
+
+
+@pytest.mark.parametrize("n_threads", [1, 3])
+def test_gamma_search_on_threads_is_the_lockstep_search(n_threads):
+    space = SearchSpace(layers=(2, 3), widths=(20, 30))
+    expected = lockstep_search(RecordingTrainer(), space, 8, 4, seed=3, tuner="glisr")
+    trainer = RecordingTrainer(n_threads)
+    results = gamma_search(trainer, space, 8, 4, seed=3, tuner="glisr")
+    assert [(r.config, r.val_mse) for r in results] == [(r.config, r.val_mse) for r in expected]
+    assert [len(r) for r in trainer.rounds] == [16] + [1] * 16
+
+
+def test_an_error_in_one_thread_stops_the_search():
+    class FailingTrainer(RecordingTrainer):
+        def train(self, configs):
+            if len(self.rounds) == 3:
+                raise RuntimeError("training failed")
+            return super().train(configs)
+
+    trainer = FailingTrainer(n_threads=2)
+    with pytest.raises(RuntimeError, match="training failed"):
+        gamma_search(trainer, SearchSpace(layers=(2, 3), widths=(20, 30)), 20, 4, seed=0, tuner="random")
+    assert len(trainer.rounds) <= 4  # the other thread took at most the pair it had
 
 
 def test_same_seed_same_search():

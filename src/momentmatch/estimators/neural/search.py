@@ -2,13 +2,16 @@
 
 GLIS-r handles real variables only, so one GLIS-r run searches (rho, lambda, eps)
 for each (L, n1) pair, lambda and eps on a log scale, and the best training of
-all pairs is kept. The runs step in lockstep, so that each round's trainings,
-one per pair (or a whole initial design each), go to the batched trainer together.
+all pairs is kept. The initial designs of all pairs go to the batched trainer
+together; after them each pair's run goes on as soon as its last training is
+done, on as many threads as the trainer has, with the results of lockstep rounds.
 """
 
 from __future__ import annotations
 
 import math
+import threading
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,10 +93,21 @@ def objective(val_mse: float) -> float:
 
 def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed: int,
                  tuner: str = "glisr") -> list[TrainingResult]:
-    """Run one tuner per (L, n1) pair in lockstep; return every training, in the order run.
+    """Run one tuner per (L, n1) pair; return every training, in the order of lockstep rounds.
+
+    The first round, every tuner's initial design, goes to ``trainer.train`` in one
+    call. After it the pairs are independent chains: a tuner proposes its next
+    points only once told the last ones. ``trainer.n_threads`` threads (one if the
+    trainer has no such attribute) each take the ready pair with the fewest rounds
+    run, ask its tuner, train the points and tell the results. So no round waits
+    for its slowest training, and one thread's acquisition runs while another
+    trains (docs/design.md, "Scheduling the 12 searches"). Each tuner is asked and told in the
+    order that rounds in lockstep would ask and tell it, so the search and its
+    results are those of lockstep rounds, whatever the threads' timing.
 
     ``trainer`` is a :class:`~.trainer.BatchedTrainer`, or anything whose
-    ``train(configs)`` returns one :class:`TrainingResult` per configuration.
+    ``train(configs)`` returns one :class:`TrainingResult` per configuration, and
+    is safe to call from several threads when it has ``n_threads`` above one.
     """
     make = TUNERS[tuner]
     tuners = [
@@ -102,19 +116,62 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
         for k in range(len(space.pairs))
     ]
     counts = [0] * len(tuners)
-    results: list[TrainingResult] = []
-    while not all(t.done for t in tuners):
-        batch: list[tuple[int, np.ndarray]] = []
-        for k, t in enumerate(tuners):
-            if not t.done:
-                batch.extend((k, x) for x in t.ask())
+    rounds: list[list[list[TrainingResult]]] = [[] for _ in tuners]  # per pair, per round
+
+    def configs_of(k: int, points: np.ndarray) -> list[TrainingConfig]:
+        L, n1 = space.pairs[k]
         configs = []
-        for k, x in batch:
-            L, n1 = space.pairs[k]
+        for x in points:
             configs.append(TrainingConfig(L, n1, float(x[0]), float(x[1]), float(x[2]), training_seed(seed, k, counts[k])))
             counts[k] += 1
-        trained = trainer.train(configs)
-        for (k, x), result in zip(batch, trained):
+        return configs
+
+    def tell(k: int, points: np.ndarray, trained: list[TrainingResult]) -> None:
+        for x, result in zip(points, trained):
             tuners[k].tell(x[None, :], [objective(result.val_mse)])
-        results.extend(trained)
-    return results
+        rounds[k].append(trained)
+
+    designs = [t.ask() for t in tuners]
+    batch = [configs_of(k, x) for k, x in enumerate(designs)]
+    trained = iter(trainer.train([c for configs in batch for c in configs]))
+    for k, (points, configs) in enumerate(zip(designs, batch)):
+        tell(k, points, [next(trained) for _ in configs])
+
+    ready = [k for k, t in enumerate(tuners) if not t.done]
+    lock = threading.Lock()
+    stop = threading.Event()
+
+    def take() -> int | None:
+        with lock:
+            if stop.is_set() or not ready:
+                return None  # every pair left is in another thread's hands
+            k = min(ready, key=lambda k: (len(rounds[k]), k))
+            ready.remove(k)
+            return k
+
+    def work() -> None:
+        try:
+            while (k := take()) is not None:
+                points = tuners[k].ask()
+                tell(k, points, trainer.train(configs_of(k, points)))
+                if not tuners[k].done:
+                    with lock:
+                        ready.append(k)
+        except BaseException:
+            stop.set()  # the other threads take no further pair
+            raise
+
+    n_threads = getattr(trainer, "n_threads", 1)
+    if n_threads == 1:
+        work()
+    else:
+        with ThreadPoolExecutor(n_threads) as pool:
+            futures = [pool.submit(work) for _ in range(n_threads)]
+            try:
+                for future in futures:
+                    future.result()
+            finally:
+                stop.set()  # on an interrupt, too, the threads finish their trainings and stop
+    # The lockstep order: round by round, each round pair by pair.
+    n_rounds = max(len(r) for r in rounds)
+    return [result for j in range(n_rounds) for per_pair in rounds if j < len(per_pair) for result in per_pair[j]]
