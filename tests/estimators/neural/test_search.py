@@ -1,4 +1,5 @@
 import math
+import threading
 import time
 
 import numpy as np
@@ -83,15 +84,24 @@ def test_gamma_search_on_threads_is_the_lockstep_search(n_threads):
 
 def test_an_error_in_one_thread_stops_the_search():
     class FailingTrainer(RecordingTrainer):
+        """Fails its fourth call, and only that one."""
+
+        calls = 0
+        lock = threading.Lock()
+
         def train(self, configs):
-            if len(self.rounds) == 3:
+            with self.lock:
+                self.calls += 1
+                fail = self.calls == 4
+            if fail:
                 raise RuntimeError("training failed")
             return super().train(configs)
 
     trainer = FailingTrainer(n_threads=2)
     with pytest.raises(RuntimeError, match="training failed"):
         gamma_search(trainer, SearchSpace(layers=(2, 3), widths=(20, 30)), 20, 4, seed=0, tuner="random")
-    assert len(trainer.rounds) <= 4  # the other thread took at most the pair it had
+    # Of the 65 calls of the whole search, the other thread made at most one after the failure.
+    assert trainer.calls <= 5
 
 
 def test_same_seed_same_search():
