@@ -13,6 +13,7 @@ import math
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from itertools import zip_longest
 
 import numpy as np
 
@@ -162,16 +163,12 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
             raise
 
     n_threads = getattr(trainer, "n_threads", 1)
-    if n_threads == 1:
-        work()
-    else:
-        with ThreadPoolExecutor(n_threads) as pool:
-            futures = [pool.submit(work) for _ in range(n_threads)]
-            try:
-                for future in futures:
-                    future.result()
-            finally:
-                stop.set()  # on an interrupt, too, the threads finish their trainings and stop
+    with ThreadPoolExecutor(n_threads) as pool:
+        futures = [pool.submit(work) for _ in range(n_threads)]
+        try:
+            for future in futures:
+                future.result()
+        finally:
+            stop.set()  # on an interrupt, too, the threads finish their trainings and stop
     # The lockstep order: round by round, each round pair by pair.
-    n_rounds = max(len(r) for r in rounds)
-    return [result for j in range(n_rounds) for per_pair in rounds if j < len(per_pair) for result in per_pair[j]]
+    return [result for per_round in zip_longest(*rounds, fillvalue=[]) for trained in per_round for result in trained]
