@@ -18,7 +18,7 @@ PACKAGE = Path(momentmatch.__file__).parent
 REPO = PACKAGE.parents[1]
 
 #: The package's parts from the bottom up: a module may import its own part and those below.
-LAYERS = ["errors", "_checks", "runtime", "systems", "simulation", "data", "metrics", "persist", "optim", "estimators", "rom",
+LAYERS = ["errors", "_checks", "seeds", "runtime", "systems", "simulation", "data", "metrics", "persist", "optim", "estimators", "rom",
           "benchmarks", "study", "", "cli"]  # "": the package's __init__, the public API
 
 

@@ -22,6 +22,7 @@ from ..errors import MomentMatchError
 from ..estimators.coverage import EXTRAPOLATION_DISTANCE
 from ..metrics import fit_index
 from ..rom import ReducedModel
+from ..seeds import derive_seed
 from .config import StudyConfig
 from .methods import METHODS, get_method
 from .records import TaskRecord
@@ -33,9 +34,7 @@ def run_seed(study_seed: int, benchmark: str, run: int) -> int:
     It depends only on (study seed, benchmark name, run index), so a run gives the
     same data whatever else the study contains, in which order or on which worker.
     """
-    key = (zlib.crc32(benchmark.encode()), run)
-    # 63 bits, so that the seed is a signed 64-bit integer in SQLite and CSV readers.
-    return int(np.random.SeedSequence(study_seed, spawn_key=key).generate_state(1, dtype=np.uint64)[0] >> 1)
+    return derive_seed(study_seed, zlib.crc32(benchmark.encode()), run, bits=63)
 
 
 @dataclass(frozen=True)

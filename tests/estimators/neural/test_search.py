@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from momentmatch.seeds import derive_seed
 from momentmatch.estimators.neural.search import (LOG_SCALE, TUNERS, SearchSpace, gamma_search, objective,
                                                   training_seed)
 from momentmatch.estimators.neural.training import TrainingConfig, TrainingResult
@@ -33,7 +34,7 @@ class RecordingTrainer:
 def lockstep_search(trainer, space, budget, n_initial, seed, tuner):
     """The search as rounds in lockstep: every pair's next points trained together, then told."""
     tuners = [TUNERS[tuner](space.lower, space.upper, LOG_SCALE, budget, n_initial,
-                            int(np.random.SeedSequence(seed, spawn_key=(k,)).generate_state(1)[0]))
+                            derive_seed(seed, k))
               for k in range(len(space.pairs))]
     counts = [0] * len(tuners)
     results = []

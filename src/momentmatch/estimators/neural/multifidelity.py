@@ -35,6 +35,7 @@ from typing import Sequence
 
 import numpy as np
 
+from ...seeds import derive_seed
 from .search import PAPER_BUDGET, SearchSpace, objective, training_seed
 from .training import TrainingConfig, TrainingResult
 
@@ -161,7 +162,7 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_initial: int, s
     """
     import optuna  # about half a second to import: only the fast tuner needs it
 
-    sampler_seed = int(np.random.SeedSequence(seed).generate_state(1)[0])
+    sampler_seed = derive_seed(seed)
     if SAMPLERS[tuner] == "tpe":
         # The constant liar keeps a wave's asks apart. On a known 5-D objective it
         # measured better than none (median best 0.175 against 0.259 over 6 seeds),

@@ -19,6 +19,7 @@ import numpy as np
 
 from ...errors import ValidationError
 from ...optim import GLISr, RandomSearch
+from ...seeds import derive_seed
 from .training import TrainingConfig, TrainingResult
 
 #: Tuner name -> ask/tell optimizer over (rho, lambda, eps).
@@ -84,7 +85,7 @@ class SearchSpace:
 
 def training_seed(seed: int, pair: int, trial: int) -> int:
     """Seed of one training (initial weights and shuffling), independent of batching."""
-    return int(np.random.SeedSequence(seed, spawn_key=(pair, trial)).generate_state(1)[0])
+    return derive_seed(seed, pair, trial)
 
 
 def objective(val_mse: float) -> float:
@@ -113,7 +114,7 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
     make = TUNERS[tuner]
     tuners = [
         make(space.lower, space.upper, LOG_SCALE, budget, n_initial,
-             int(np.random.SeedSequence(seed, spawn_key=(k,)).generate_state(1)[0]))
+             derive_seed(seed, k))
         for k in range(len(space.pairs))
     ]
     counts = [0] * len(tuners)
