@@ -22,11 +22,11 @@ test: $(VENV)/bin/python
 # `pip install torch==2.13.0` (a CPU build) and is skipped without it.
 bench: $(VENV)/bin/python
 	$(PIP) install -e ".[bench]"
-	$(VENV)/bin/python benchmarks/m2_fit_time.py
-	$(VENV)/bin/python benchmarks/simulation_time.py
-	$(VENV)/bin/python benchmarks/findings.py
-	$(VENV)/bin/python benchmarks/train_throughput.py
-	$(VENV)/bin/python benchmarks/train_profile.py
+	$(VENV)/bin/python bench/m2_fit_time.py
+	$(VENV)/bin/python bench/simulation_time.py
+	$(VENV)/bin/python bench/findings.py
+	$(VENV)/bin/python bench/train_throughput.py
+	$(VENV)/bin/python bench/train_profile.py
 
 clean:
 	rm -rf $(VENV) results

@@ -18,8 +18,9 @@ PACKAGE = Path(momentmatch.__file__).parent
 REPO = PACKAGE.parents[1]
 
 #: The package's parts from the bottom up: a module may import its own part and those below.
-LAYERS = ["errors", "_checks", "seeds", "runtime", "systems", "simulation", "data", "metrics", "persist", "optim", "estimators", "rom",
-          "benchmarks", "study", "", "cli"]  # "": the package's __init__, the public API
+LAYERS = ["errors", "_checks", "seeds", "references", "runtime", "pages", "systems", "simulation", "data", "metrics",
+          "persist", "optim", "estimators", "rom", "methods", "benchmarks", "plant", "study",
+          "", "cli"]  # "": the package's __init__, the public API
 
 
 def module_names(root: Path) -> dict[str, Path]:
@@ -161,7 +162,7 @@ def test_library_errors_name_parameters_not_flags():
 
 def test_nothing_cites_files_outside_the_repository():
     outside = re.compile("SP" + "EC|sha" + "red/|DES" + r"IGN\.md")
-    files = [REPO / "README.md", *(REPO / d for d in ("src", "tests", "benchmarks"))]
+    files = [REPO / "README.md", *(REPO / d for d in ("src", "tests", "bench"))]
     texts = [p for f in files for p in ([f] if f.is_file() else f.rglob("*.py"))]
     assert [str(p) for p in texts if outside.search(p.read_text())] == []
     assert (REPO / "docs" / "design.md").is_file()

@@ -89,7 +89,7 @@ def test_another_config_is_refused_unless_new(study_file, capsys):
     capsys.readouterr()
     assert _reproduce(out, "--runs", "2") == 2
     err = capsys.readouterr().err
-    assert f"--out: {out} holds a study with another configuration" in err and "--new does that" in err
+    assert f"--out: {out} holds a study with another configuration" in err and "--new starts over" in err
     assert _reproduce(out, "--runs", "2", "--new") == 0
     assert list(out.glob("study.sqlite.*.bak"))
     with ResultStore(out) as store:
@@ -132,13 +132,13 @@ def test_filesystem_problems_are_one_line_with_exit_code_2(study_file, tmp_path,
 
 
 def test_an_unreachable_scheduler_leaves_no_task_running(study_file, capsys, monkeypatch):
-    import momentmatch.cli as cli
+    import momentmatch.study.run as study_run
     from momentmatch.errors import MomentMatchError
 
     def unreachable(*args, **kwargs):
         raise MomentMatchError("scheduler: cannot connect to tcp://127.0.0.1:1: refused")
 
-    monkeypatch.setattr(cli, "run_dask", unreachable)
+    monkeypatch.setattr(study_run, "run_dask", unreachable)
     out = study_file
     assert main(["reproduce", "--config", str(out.parent / "study.toml"), "--out", str(out),
                  "--scheduler", "tcp://127.0.0.1:1"]) == 2
@@ -149,15 +149,15 @@ def test_an_unreachable_scheduler_leaves_no_task_running(study_file, capsys, mon
 
 
 def test_an_interrupted_session_puts_its_unfinished_tasks_back(study_file, capsys, monkeypatch):
-    import momentmatch.cli as cli
+    import momentmatch.study.run as study_run
 
-    original = cli.run_serial
+    original = study_run.run_serial
 
     def interrupted_after_one(todo, on_result):
         original(todo[:1], on_result)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "run_serial", interrupted_after_one)
+    monkeypatch.setattr(study_run, "run_serial", interrupted_after_one)
     out = study_file
     assert _reproduce(out) == 130
     with ResultStore(out) as store:

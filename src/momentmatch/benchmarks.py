@@ -7,7 +7,6 @@ one generator period later, onto the arc the data cover (docs/design.md, "F1").
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from typing import Callable, Mapping, NamedTuple
@@ -17,6 +16,7 @@ import numpy as np
 from ._checks import as_rng
 from .data import Dataset
 from .errors import ValidationError
+from .references import resolve_reference
 from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
 
@@ -166,7 +166,7 @@ def _s1_benchmark() -> Benchmark:
         test_times=np.linspace(10.0, 15.0, N_TEST),
         # Stiff (g' reaches 40 e^{40 v}). LSODA runs BDF with the analytic Jacobian
         # once it detects stiffness; at rtol 1e-9 it is 3x faster than scipy's BDF
-        # and at least as accurate (benchmarks/simulation_time.py).
+        # and at least as accurate (bench/simulation_time.py).
         solver={"method": "LSODA"},
     )
 
@@ -250,15 +250,7 @@ def _get_cached(name: str) -> Benchmark:
 
 @lru_cache(maxsize=None)
 def _import_benchmark(spec: str) -> Benchmark:
-    module_name, _, attribute = spec.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValidationError(f"benchmark: cannot import module {module_name!r} of {spec!r}: {exc}") from exc
-    try:
-        value = getattr(module, attribute)
-    except AttributeError as exc:
-        raise ValidationError(f"benchmark: module {module_name!r} has no attribute {attribute!r}") from exc
+    value = resolve_reference(spec, "benchmark")
     if not isinstance(value, Benchmark):
         raise ValidationError(f"benchmark: {spec!r} is a {type(value).__name__}, expected a momentmatch.Benchmark")
     return value

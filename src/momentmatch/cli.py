@@ -12,13 +12,14 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__, benchmarks, runtime
-from .errors import MomentMatchError, ValidationError
+from .errors import MomentMatchError, StudyNotFound, ValidationError
+from .methods import METHODS
 from .study.config import StudyConfig, load_config, load_preset, preset_names
-from .study.executor import run_dask, run_serial
-from .study.methods import METHODS
-from .study.report import copy_figures, export_csv, print_table, summarize, write_report
-from .study.runner import TaskResult, plan
-from .study.store import ResultStore, StudyMismatchError, start_over
+from .study.report import export_csv, print_table, write_report
+from .study.run import StudyPlan, run_study
+from .study.runner import TaskResult
+from .study.store import ResultStore, StudyMismatchError
+from .study.summary import summarize
 
 #: Seconds between plain progress lines when the output is not a terminal.
 PLAIN_PROGRESS_EVERY = 5.0
@@ -29,13 +30,14 @@ class _FlagError(MomentMatchError):
 
 
 def _as_flags(exc: MomentMatchError, flags: dict[str, str], hint: str = "") -> _FlagError:
-    """Name the command-line flag instead of the library parameter that a message starts with.
+    """Name the command-line flag instead of the library parameter at fault (``exc.field``).
 
     Library messages start with the parameter's name (``"scheduler: cannot connect"``);
     only this module knows which flag set it.
     """
-    field, sep, rest = str(exc).partition(": ")
-    text = f"{flags[field]}: {rest}" if sep and field in flags else str(exc)
+    text, prefix = str(exc), f"{exc.field}: "
+    if exc.field in flags and text.startswith(prefix):
+        text = f"{flags[exc.field]}: {text[len(prefix):]}"
     return _FlagError(f"{text}{hint}")
 
 
@@ -166,9 +168,10 @@ def _study_config(args: argparse.Namespace) -> StudyConfig:
 def _open_study(folder: Path) -> ResultStore:
     try:
         return ResultStore.open_existing(folder)
+    except StudyNotFound as exc:
+        raise _as_flags(exc, {"folder": "DIR"}, hint="; run `momentmatch reproduce` first") from exc
     except ValidationError as exc:
-        raise _as_flags(exc, {"folder": "DIR"}, hint="; run `momentmatch reproduce` first"
-                        if "holds no study" in str(exc) else "") from exc
+        raise _as_flags(exc, {"folder": "DIR"}) from exc
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -177,80 +180,53 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValidationError(f"--workers: expected an integer >= 1, got {args.workers}")
     config = _study_config(args)
-    runtime.configure()  # XLA flags, trainer threads and the on-disk JAX cache, for this process
     out = args.out or Path("results") / config.name
     console = Console()
     if not console.is_terminal:
         console = Console(width=120)  # logs and CI: do not squeeze the table to 80 columns
-    if args.new:
-        backup = start_over(out)
-        if backup:
-            console.print(f"--new: the previous study is kept as {backup}")
-    tasks = plan(config)
-    try:
-        store = ResultStore(out)
-    except ValidationError as exc:
-        raise _as_flags(exc, {"folder": "--out"}) from exc
-    with store:
-        try:
-            store.begin_study(config.to_dict(), config.hash, [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
-        except StudyMismatchError as exc:
-            raise _as_flags(exc, {"folder": "--out"}, hint=" (--new does that, keeping the old database as a backup)") from exc
-        pending = set(store.pending())
-        todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
+    progress: list[_Progress] = []
+
+    def on_begin(planned: StudyPlan) -> None:
+        if planned.backup:
+            console.print(f"--new: the previous study is kept as {planned.backup}")
         console.print(f"[bold]{config.name}[/]: {len(config.benchmarks)} benchmark(s) x {len(config.methods)} "
-                      f"method(s) x {config.runs} run(s) = {len(tasks)} tasks, {len(tasks) - len(todo)} already done, "
+                      f"method(s) x {config.runs} run(s) = {planned.total} tasks, {planned.done} already done, "
                       f"seed {config.seed} -> {out}")
-        compute, timing = [0.0], {"workers": 1, "start": time.perf_counter()}
-        unfinished = {t.key for t in todo}
+        progress.append(_Progress(console, planned.total, planned.done).__enter__())
 
-        def on_start(client) -> None:
-            # Only once a cluster is there: an unreachable scheduler leaves no task "running".
-            store.mark_running(sorted(unfinished))
-            if client is not None:
-                timing["workers"] = sum(client.nthreads().values())
-            timing["start"] = time.perf_counter()
+    def on_result(result: TaskResult) -> None:
+        progress[0].advance(result.record.status != "done")
 
-        interrupted = False
-        with _Progress(console, len(tasks), len(tasks) - len(todo)) as progress:
-            def on_result(result: TaskResult) -> None:
-                store.record(result.record, result.y_hat, result.t_test, result.y_test)
-                unfinished.discard(result.record.key)
-                compute[0] += result.record.wall_seconds or 0.0
-                progress.advance(result.record.status != "done")
-
-            try:
-                if todo and args.scheduler is None and args.workers == 1:
-                    on_start(None)
-                    run_serial(todo, on_result)
-                elif todo:
-                    run_dask(todo, on_result, scheduler=args.scheduler, workers=args.workers, on_start=on_start)
-            except KeyboardInterrupt:
-                interrupted = True
-            except MomentMatchError as exc:
-                raise _as_flags(exc, {"scheduler": "--scheduler"}) from exc
-            finally:
-                store.release(sorted(unfinished))
-        wall = time.perf_counter() - timing["start"]
-        if todo and not interrupted:
-            capacity = wall * timing["workers"]
-            overhead = 1.0 - compute[0] / capacity if capacity > 0 else 0.0
-            store.set_meta("last_session", json.dumps({"tasks": len(todo), "task_seconds": compute[0],
-                                                       "wall_seconds": wall, "workers": timing["workers"],
-                                                       "overhead": overhead}))
-            console.print(f"{len(todo)} tasks: {compute[0]:.1f} s of task compute in {wall:.1f} s on "
-                          f"{timing['workers']} worker(s); orchestration overhead {100 * overhead:.1f}%")
-        rows = store.rows()
-        export_csv(out / "fits.csv", rows)
-        write_report(out, store)
-        copy_figures(out)
+    interrupted = False
+    try:
+        result = run_study(config, out, workers=args.workers, scheduler=args.scheduler, new=args.new,
+                           on_result=on_result, on_begin=on_begin)
+    except KeyboardInterrupt:
+        interrupted = True
+    except StudyMismatchError as exc:
+        raise _FlagError(str(StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="--out",
+                                                remedy="--new starts over, keeping the old database as a backup")))
+    except MomentMatchError as exc:
+        raise _as_flags(exc, {"scheduler": "--scheduler", "out": "--out", "folder": "--out"}) from exc
+    finally:
+        if progress:
+            progress[0].__exit__(None, None, None)
+    if interrupted:
+        with ResultStore.open_existing(out) as store:
+            rows = store.rows()
+    else:
+        rows = result.records
+        if result.session is not None:
+            stats = result.session
+            console.print(f"{stats.tasks} tasks: {stats.task_seconds:.1f} s of task compute in {stats.wall_seconds:.1f} s "
+                          f"on {stats.workers} worker(s); orchestration overhead {100 * stats.overhead:.1f}%")
     print_table(summarize(rows, config.benchmarks, list(config.methods)), console)
     for r in [r for r in rows if r.status == "failed"][:10]:
         console.print(f"[red]failed[/] {r.benchmark} {r.method} run {r.run}: {r.error}")
     if interrupted:
         console.print("[yellow]interrupted[/]: finished tasks are stored; run the same command again to resume")
         return 130
-    console.print(f"wrote {out / 'fits.csv'} and {out / 'report' / 'index.html'}")
+    console.print(f"wrote {out / 'fits.csv'} and {result.report}")
     return 0
 
 
@@ -305,7 +281,7 @@ _FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--confi
 
 
 def _fit(args: argparse.Namespace) -> int:
-    from .study.own_plant import REDUCED_MODEL_DIR, fit_csv
+    from .plant import REDUCED_MODEL_DIR, fit_csv
 
     runtime.configure()
     try:
@@ -320,7 +296,7 @@ def _fit(args: argparse.Namespace) -> int:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from .study.own_plant import predict_csv
+    from .plant import predict_csv
 
     try:
         rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import csv
 import os
 import re
-from typing import Optional
+from pathlib import Path
+from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
@@ -144,13 +145,9 @@ class Dataset:
         return cls(trajectory.t, trajectory.omega, z, generator=generator, strictly_proper=strictly_proper)
 
     def to_csv(self, path: str | os.PathLike) -> None:
-        """Write columns ``t, omega_1..omega_d, z_1..z_m`` with a header row."""
+        """Write columns ``t, omega_1..omega_d, z_1..z_m`` with a header row (numbers read back bit for bit)."""
         header = ["t"] + [f"omega_{i + 1}" for i in range(self.d_omega)] + [f"z_{i + 1}" for i in range(self.n_outputs)]
-        table = np.column_stack((self.t, self.omega, self.z))
-        with open(path, "w", newline="") as fh:
-            writer = csv.writer(fh)
-            writer.writerow(header)
-            writer.writerows([repr(float(v)) for v in row] for row in table)
+        write_csv(path, header, np.column_stack((self.t, self.omega, self.z)))
 
     @classmethod
     def from_csv(
@@ -184,6 +181,30 @@ class Dataset:
                        strictly_proper=strictly_proper)
         except ValidationError as exc:
             raise ValidationError(f"{path}: {exc}") from None
+
+
+def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Sequence], field: str = "path") -> None:
+    """Write a CSV file with a header row: floats by ``repr`` (they read back bit for bit), the rest by ``str``.
+
+    The file appears whole or not at all (written beside it, then renamed), so a
+    reader never sees half of it.
+
+    Raises
+    ------
+    ValidationError
+        On ``field`` when the file's folder does not exist.
+    """
+    target = Path(os.fspath(path))
+    if not target.parent.is_dir():
+        raise ValidationError(f"{field}: the folder {target.parent} of {target} does not exist; create it or name "
+                              "another file")
+    tmp = target.with_name(f"{target.name}.tmp")
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(header)
+        writer.writerows([repr(float(v)) if isinstance(v, (float, np.floating)) else str(v) for v in row]
+                         for row in rows)
+    os.replace(tmp, target)
 
 
 def read_csv_rows(path: str | os.PathLike, expected: str) -> tuple[list[str], list[tuple[int, list[str]]]]:

@@ -20,11 +20,9 @@ no import runs up the package's layers (docs/design.md, "Saving a model").
 from __future__ import annotations
 
 import hashlib
-import importlib
 import json
 import math
 import os
-import sys
 import zipfile
 from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as metadata_version
@@ -35,6 +33,7 @@ from typing import Any, Callable, Mapping, Optional
 import numpy as np
 
 from .errors import ValidationError
+from .references import check_reference, reference_of, resolve_reference
 from .systems import SignalGenerator
 
 #: Written into every ``model.json``; a file of another major version is refused.
@@ -81,38 +80,6 @@ class ObjectSlot:
     role: str
     value: Any
     needed: bool = True
-
-
-# --- references --------------------------------------------------------------------
-
-def reference_of(obj: Any) -> Optional[str]:
-    """``"module:attribute"`` of a module-level function or class, if it resolves to ``obj`` itself.
-
-    Only modules already imported are searched, so this imports nothing.
-    """
-    module, qualname = getattr(obj, "__module__", None), getattr(obj, "__qualname__", None)
-    if not module or not qualname or "<" in qualname or module not in sys.modules:
-        return None
-    target: Any = sys.modules[module]
-    for part in qualname.split("."):
-        target = getattr(target, part, None)
-    return f"{module}:{qualname}" if target is obj else None
-
-
-def resolve_reference(spec: str, role: str) -> Any:
-    """Import ``"module:attribute"`` (the attribute may be dotted); errors name ``role``."""
-    if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
-        raise ValidationError(f"{role}: expected a reference 'module:attribute', got {spec!r}")
-    module_name, attribute = spec.split(":")
-    try:
-        target: Any = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValidationError(f"{role}: cannot import module {module_name!r} of {spec!r}: {exc}") from exc
-    for part in attribute.split("."):
-        if not hasattr(target, part):
-            raise ValidationError(f"{role}: {spec!r} does not exist (no attribute {part!r})")
-        target = getattr(target, part)
-    return target
 
 
 def _slot_source(slot: ObjectSlot, references: Mapping[str, str]) -> dict:
@@ -266,8 +233,7 @@ def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, 
     for role, spec in references.items():
         if role not in ROLES:
             raise ValidationError(f"references: unknown role {role!r}; expected one of {', '.join(ROLES)}")
-        if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
-            raise ValidationError(f"references: {role} must be 'module:attribute', got {spec!r}")
+        check_reference(spec, f"references: {role}")
     folder = Path(os.fspath(path))
     if folder.exists() and not folder.is_dir():
         raise ValidationError(f"path: {folder} is a file; expected a folder to save the model in")

@@ -4,7 +4,7 @@ This is the one module that changes lasting process state, and only when
 :func:`configure` is called. Importing momentmatch or fitting an estimator
 changes nothing of the kind: a library user who never calls it keeps JAX's and
 the BLAS's defaults. The command line, the study's Dask workers and the scripts
-in ``benchmarks/`` call it. docs/design.md ("Runtime set-up") explains each setting.
+in ``bench/`` call it. docs/design.md ("Runtime set-up") explains each setting.
 """
 
 from __future__ import annotations

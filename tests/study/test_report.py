@@ -8,7 +8,7 @@ import pytest
 
 from momentmatch.cli import main
 from momentmatch.study.records import TaskRecord
-from momentmatch.study.report import summarize
+from momentmatch.study.summary import summarize
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
@@ -60,7 +60,7 @@ def _rows(benchmark="b"):
 
 
 def test_the_box_plot_title_fits_above_a_single_benchmark_and_fit_stops_at_1():
-    from momentmatch.study.report import boxplot_figure
+    from momentmatch.study.figures import boxplot_figure
 
     fig = boxplot_figure(_rows(), ["b"], ["m1", "m2"])
     fig.canvas.draw()
@@ -77,7 +77,8 @@ def test_a_study_without_description_has_no_dangling_dash():
 
 
 def test_a_module_attribute_benchmark_is_labelled_by_its_name():
-    from momentmatch.study.report import benchmark_label, boxplot_figure
+    from momentmatch.study.figures import boxplot_figure
+    from momentmatch.study.summary import benchmark_label
 
     assert benchmark_label("user_benchmark:lti") == "lti"
     assert benchmark_label("nowhere_module:thing") == "nowhere_module:thing"  # unresolvable: shown as stored

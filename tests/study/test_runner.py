@@ -3,7 +3,7 @@ import pytest
 
 import momentmatch as mm
 from momentmatch.study.config import load_preset
-from momentmatch.study.methods import METHODS, Method
+from momentmatch.methods import METHODS, Method
 from momentmatch.study.runner import Task, plan, run_seed, run_task
 
 

@@ -152,7 +152,7 @@ class KernelMoment(MomentEstimator):
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         # About 110 small eigh calls: BLAS threads only oversubscribe the cores for
-        # them, badly when other processes are busy (benchmarks/m2_fit_time.py).
+        # them, badly when other processes are busy (bench/m2_fit_time.py).
         # Scoped: the caller's thread settings come back on exit.
         with threadpool_limits(limits=BLAS_THREADS, user_api="blas"):
             self._fit_pinned(q, z, params)

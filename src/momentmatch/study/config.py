@@ -13,7 +13,7 @@ from typing import Any, Mapping, Sequence
 from .. import benchmarks
 from .._checks import positive_int
 from ..errors import ValidationError
-from .methods import get_method
+from ..methods import get_method
 
 _KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods"}
 

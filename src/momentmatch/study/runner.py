@@ -24,7 +24,7 @@ from ..metrics import fit_index
 from ..rom import ReducedModel
 from ..seeds import derive_seed
 from .config import StudyConfig
-from .methods import METHODS, get_method
+from ..methods import METHODS, get_method
 from .records import TaskRecord
 
 

@@ -19,7 +19,7 @@ from typing import Iterable, Optional
 
 import numpy as np
 
-from ..errors import ValidationError
+from ..errors import StudyNotFound, ValidationError
 from .records import COLUMNS, STATUSES, TaskRecord, column_sql, create_table_sql, from_sql, to_sql
 
 DB_NAME = "study.sqlite"
@@ -63,7 +63,20 @@ def _array(b: bytes) -> np.ndarray:
 
 
 class StudyMismatchError(ValidationError):
-    """The folder holds a study with another configuration."""
+    """The folder holds a study with another configuration.
+
+    Attributes
+    ----------
+    folder : Path
+    stored_hash, new_hash : str
+        The configuration hashes of the stored study and of the one asked for.
+    """
+
+    def __init__(self, folder: Path, stored_hash: str, new_hash: str, remedy: str = "start_over(folder) moves it aside",
+                 field: str = "folder"):
+        super().__init__(f"{field}: {folder} holds a study with another configuration (hash {stored_hash[:12]}, "
+                         f"this one {new_hash[:12]}); {remedy}", field=field)
+        self.folder, self.stored_hash, self.new_hash = folder, stored_hash, new_hash
 
 
 class ResultStore:
@@ -118,9 +131,15 @@ class ResultStore:
 
     @classmethod
     def open_existing(cls, folder: str | os.PathLike) -> "ResultStore":
-        """Open the store of a folder that must already hold one."""
+        """Open the store of a folder that must already hold one.
+
+        Raises
+        ------
+        StudyNotFound
+            If the folder holds no store.
+        """
         if not (Path(folder) / DB_NAME).exists():
-            raise ValidationError(f"folder: {folder} holds no study ({DB_NAME} not found)")
+            raise StudyNotFound(f"folder: {folder} holds no study ({DB_NAME} not found)", folder=os.fspath(folder))
         return cls(folder)
 
     def close(self) -> None:
@@ -151,10 +170,7 @@ class ResultStore:
         """
         stored = self.meta("config_hash")
         if stored is not None and stored != config_hash:
-            raise StudyMismatchError(
-                f"folder: {self.folder} holds a study with another configuration (hash {stored[:12]}, this one "
-                f"{config_hash[:12]}); start_over(folder) moves it aside"
-            )
+            raise StudyMismatchError(self.folder, stored, config_hash)
         with self._db:
             self._db.execute("BEGIN IMMEDIATE")
             if stored is None:

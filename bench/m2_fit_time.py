@@ -6,7 +6,7 @@ run, the projected cost of the direct CV path: one eigendecomposition of the
 and with two busy processes on it, with BLAS pinned to one thread inside the fit
 (the default) and with BLAS left at its own thread count (the baseline).
 
-    python benchmarks/m2_fit_time.py [--repeats 5] [--busy 2]
+    python bench/m2_fit_time.py [--repeats 5] [--busy 2]
 """
 
 from __future__ import annotations

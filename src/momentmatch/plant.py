@@ -1,4 +1,4 @@
-"""A user's own plant from the command line: fit measured data, save the model, predict.
+"""A user's own plant: fit measured data, save the model, predict; what ``momentmatch fit``/``predict`` run.
 
 ``momentmatch fit`` reads a :meth:`Dataset.to_csv` file, fits one method, saves
 the estimator (and, given ``delta``, the reduced model (8)) with
@@ -8,7 +8,6 @@ the estimator (and, given ``delta``, the reduced model (8)) with
 
 from __future__ import annotations
 
-import csv
 import html
 import os
 import tomllib
@@ -19,13 +18,15 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from .. import persist
-from ..data import Dataset, csv_numbers, read_csv_rows
-from ..errors import ValidationError
-from ..estimators import MomentEstimator
-from ..rom import ReducedModel
-from ..systems import SignalGenerator
+from . import persist
+from .data import Dataset, csv_numbers, read_csv_rows, write_csv
+from .errors import ValidationError
+from .estimators import MomentEstimator
 from .methods import get_method
+from .pages import figure_section, pyplot, write_page
+from .references import resolve_reference
+from .rom import ReducedModel
+from .systems import SignalGenerator
 
 #: Subfolder of the output folder that holds the reduced model, when ``delta`` is given.
 REDUCED_MODEL_DIR = "reduced_model"
@@ -61,7 +62,7 @@ def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
 
 
 def _generator(spec: str) -> SignalGenerator:
-    generator = persist.resolve_reference(spec, "generator")
+    generator = resolve_reference(spec, "generator")
     if not isinstance(generator, SignalGenerator):
         raise ValidationError(f"generator: {spec!r} is a {type(generator).__name__}, expected a SignalGenerator")
     return generator
@@ -70,7 +71,7 @@ def _generator(spec: str) -> SignalGenerator:
 def parse_delta(text: str) -> tuple[Any, Optional[str]]:
     """``delta`` from the command line: comma-separated numbers, or a ``module:attribute`` reference."""
     if ":" in text:
-        value = persist.resolve_reference(text, "delta")
+        value = resolve_reference(text, "delta")
         if not callable(value) and not isinstance(value, (list, tuple, np.ndarray)):
             raise ValidationError(f"delta: {text!r} is a {type(value).__name__}, expected a function or an array")
         return value, text if callable(value) else None
@@ -119,11 +120,7 @@ def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str 
 
 def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, method: str, source: str) -> Path:
     """``fit_report.html`` with PNG figures: the data and the moment, the residuals, and the tuning."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = pyplot()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # on its own data the moment is not extrapolated; nothing to tell
         y_hat = estimator.predict(data.omega)
@@ -152,24 +149,15 @@ def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, me
         figures["fit_trials.png"] = "Validation MSE of the trials, and the best so far"
         _trials_figure(plt, folder / "fit_trials.png", estimator.trials_)
     rms = float(np.sqrt(np.mean((data.z - y_hat) ** 2)))
-    learned = {k: getattr(estimator, k) for k in ("degree_", "sigma_", "gamma_", "hyperparameters_", "val_mse_")
-               if hasattr(estimator, k)}
     esc = html.escape
-    items = "".join(f"<li>{esc(k.rstrip('_'))}: {esc(str(v))}</li>" for k, v in learned.items())
-    images = "".join(f"<h2>{esc(title)}</h2><img src=\"{name}\" alt=\"{esc(title)}\">" for name, title in figures.items())
-    path = folder / "fit_report.html"
-    path.write_text(f"""<!DOCTYPE html>
-<html lang="en"><head><meta charset="utf-8"><title>momentmatch fit: {esc(method)} on {esc(source)}</title>
-<style>body{{font-family:sans-serif;margin:2em;max-width:1100px}}img{{max-width:100%}}</style></head><body>
-<h1>{esc(get_method(method).label)} on {esc(source)}</h1>
+    items = "".join(f"<li>{esc(k)}: {esc(str(v))}</li>" for k, v in estimator.best_params_.items())
+    images = "".join(figure_section(name, title) for name, title in figures.items())
+    return write_page(folder / "fit_report.html", f"momentmatch fit: {method} on {source}", f"""<h1>{esc(get_method(method).label)} on {esc(source)}</h1>
 <p>{esc(repr(estimator))}</p>
 <ul><li>samples: {data.n_samples}, d_omega = {data.d_omega}, outputs: {data.n_outputs}</li>
 <li>RMS residual: {rms:.4g}</li>{items}</ul>
 <p>Load it with <code>momentmatch.load("{esc(str(folder))}")</code>.</p>
-{images}
-</body></html>
-""")
-    return path
+{images}""")
 
 
 def _cv_figure(plt, path: Path, cv: Mapping[str, Any]) -> None:
@@ -209,13 +197,7 @@ def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_pat
     omega = _read_omega(omega_path, d)
     y_hat = loaded.steady_state_output(omega) if isinstance(loaded, ReducedModel) else loaded.predict(omega)
     header = [f"omega_{i + 1}" for i in range(d)] + [f"y_hat_{i + 1}" for i in range(y_hat.shape[1])]
-    out = Path(os.fspath(out_path))
-    if not out.parent.is_dir():
-        raise ValidationError(f"out: folder {out.parent} does not exist")
-    with open(out, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows([repr(float(v)) for v in row] for row in np.column_stack((omega, y_hat)))
+    write_csv(out_path, header, np.column_stack((omega, y_hat)), field="out")
     return len(omega)
 
 

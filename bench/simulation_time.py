@@ -3,7 +3,7 @@
 For S1 it also compares solvers and the analytic Jacobian against finite differences,
 as ratios to the benchmark's own solver setting in the same run.
 
-    python benchmarks/simulation_time.py [--repeats 5]
+    python bench/simulation_time.py [--repeats 5]
 """
 
 from __future__ import annotations

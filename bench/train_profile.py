@@ -27,7 +27,7 @@ training. The runs are taken round-robin over the
 stages, so that a slow spell of the machine hits all alike. Each figure is the median
 over --rounds rounds of the fastest of --repeats runs in the round.
 
-    python benchmarks/train_profile.py [--rounds 3] [--repeats 5] [--iterations 5000] [--activation gelu]
+    python bench/train_profile.py [--rounds 3] [--repeats 5] [--iterations 5000] [--activation gelu]
 """
 
 from __future__ import annotations

@@ -6,8 +6,8 @@ import inspect
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from ..errors import ValidationError
-from ..estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
+from .errors import ValidationError
+from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,7 @@ and the resulting Fit. Each of the --repeats fits runs in a fresh process, so
 that every one of them compiles (with --cold) as a new user's first fit does;
 the last lines give the medians.
 
-    python benchmarks/full_protocol.py [--benchmark s2] [--activation gelu] [--cold] [--repeats 3]
+    python bench/full_protocol.py [--benchmark s2] [--activation gelu] [--cold] [--repeats 3]
 """
 
 from __future__ import annotations

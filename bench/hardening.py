@@ -8,7 +8,7 @@
    (``m2_fit_time.under_load``).
 3. The wall time of ``momentmatch list`` in a fresh process.
 
-    python benchmarks/hardening.py [--repeats 5] [--busy 2]
+    python bench/hardening.py [--repeats 5] [--busy 2]
 """
 
 from __future__ import annotations

@@ -15,7 +15,7 @@ and of the validation MSE, the iterations per fit, the warm and cold wall times,
 and, on the runs every tuner has, the median of the per-run Fit differences
 (fast minus paper).
 
-    python benchmarks/tuner_quality.py [--store benchmarks/results/tuner_quality.jsonl]
+    python bench/tuner_quality.py [--store bench/results/tuner_quality.jsonl]
                                        [--benchmarks s2 s1-periodic] [--tuners fast fast-random paper]
                                        [--max-fits N] [--report]
 """

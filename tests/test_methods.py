@@ -1,8 +1,8 @@
 import pytest
 
 import momentmatch as mm
-from momentmatch.study import methods
-from momentmatch.study.methods import METHODS, get_method
+from momentmatch import methods
+from momentmatch.methods import METHODS, get_method
 
 
 def test_one_registry_holds_every_methods_metadata():

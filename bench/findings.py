@@ -1,6 +1,6 @@
 """Re-measure the findings F1-F3 of docs/design.md on the benchmarks as printed.
 
-    python benchmarks/findings.py
+    python bench/findings.py
 
 F1: the S1 generator orbit (radius, period) and the disjoint data/test arcs.
 F2: attractivity of the reduced models (8) from a perturbed start.

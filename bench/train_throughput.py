@@ -13,7 +13,7 @@ iterations each. Prints trainings per second (median of the repetitions) for
 the ratios a/c and b/c, and the achieved GFLOP/s of the trainer on the widest
 configuration against a measured float32 GEMM peak (numpy 2048 x 2048 matmul).
 
-    python benchmarks/train_throughput.py [--repeats 3] [--iterations 5000] [--configs 24]
+    python bench/train_throughput.py [--repeats 3] [--iterations 5000] [--configs 24]
                                           [--skip-torch] [--library-defaults]
 """
 

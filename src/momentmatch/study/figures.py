@@ -1,0 +1,105 @@
+"""The study's figures: Fit box plots (Fig. 4 style) and time histories (Fig. 5 style), from the store."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from .. import methods as registry
+from ..pages import pyplot
+from .records import TaskRecord
+from .store import ResultStore
+from .summary import benchmark_label, fits_of, format_fit, method_label, tuner_of
+
+#: Below this Fit, box plots switch to a symmetric-log axis.
+_FIT_FLOOR = -1.0
+
+
+def plot_boxplots(paths: Sequence[Path], rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]) -> None:
+    """Fig. 4 style: per benchmark, one box of Fits per method, side by side, the median written on it.
+
+    A benchmark whose Fits fall below -1 (S1 as printed extrapolates) gets a
+    symmetric-log axis, so that every run stays visible.
+    """
+    fig = boxplot_figure(rows, benchmarks, methods)
+    for path in paths:
+        fig.savefig(path, dpi=130)
+    pyplot().close(fig)
+
+
+def boxplot_figure(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]):
+    """The figure of :func:`plot_boxplots`, not yet saved."""
+    plt = pyplot()
+    # At least 7 inches wide, so that the title fits above a single benchmark.
+    fig, axes = plt.subplots(1, len(benchmarks), figsize=(max(4.2 * len(benchmarks), 7.0), 4.2), squeeze=False)
+    for ax, bench in zip(axes[0], benchmarks):
+        fits = [fits_of(rows, bench, m) for m in methods]
+        boxes = ax.boxplot([f if f.size else np.array([np.nan]) for f in fits], patch_artist=True, widths=0.6,
+                           medianprops={"color": "black"})
+        ax.set_xticks(range(1, len(methods) + 1), [method_label(m, tuner_of(rows, bench, m)) for m in methods])
+        for patch, method in zip(boxes["boxes"], methods):
+            patch.set_facecolor(registry.colour(method))
+            patch.set_alpha(0.55)
+        finite = np.concatenate([f for f in fits if f.size] or [np.array([0.0])])
+        if finite.min() < _FIT_FLOOR:
+            ax.set_yscale("symlog", linthresh=1.0)
+            ax.set_ylim(top=2.0)
+            ax.set_ylabel("Fit (17), symmetric log scale")
+        else:
+            span = max(1.0 - finite.min(), 0.02)
+            ax.set_ylim(finite.min() - 0.1 * span, 1.0)  # a Fit never exceeds 1
+            ax.set_ylabel("Fit (17)")
+        for k, f in enumerate(fits, start=1):
+            if f.size:
+                median = float(np.median(f))
+                ax.annotate(format_fit(median), (k, median), xytext=(0, 4), textcoords="offset points", ha="center",
+                            va="bottom", fontsize=8, fontweight="bold", bbox={"fc": "white", "alpha": 0.8, "lw": 0})
+        ax.set_title(benchmark_label(bench))
+        ax.grid(axis="y", alpha=0.3)
+    fig.suptitle("Fit over the Monte Carlo runs (median on each box)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequence[str],
+                        methods: Sequence[str]) -> None:
+    """Fig. 5 style: true output dashed, the median-Fit model solid, the min-max band shaded."""
+    plt = pyplot()
+    fig, axes = plt.subplots(len(benchmarks), len(methods), figsize=(4.0 * len(methods), 2.8 * len(benchmarks)),
+                             squeeze=False, sharex="row")
+    for i, bench in enumerate(benchmarks):
+        truth = store.truth(bench)
+        for j, method in enumerate(methods):
+            ax = axes[i][j]
+            ax.set_title(f"{benchmark_label(bench)} - {method_label(method, tuner_of(rows, bench, method))}", fontsize=9)
+            if truth is None:
+                ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
+                continue
+            t, y = truth
+            done = [r for r in rows if r.benchmark == bench and r.method == method and r.status == "done"]
+            outputs = [(r, store.output(bench, method, r.run)) for r in done]
+            outputs = [(r, o) for r, o in outputs if o is not None]
+            colour = registry.colour(method)
+            median_out = None
+            if outputs:
+                stack = np.array([o for _, o in outputs])
+                ax.fill_between(t, stack.min(axis=0), stack.max(axis=0), color=colour, alpha=0.25, lw=0, label="min-max")
+                fits = np.array([r.fit for r, _ in outputs])
+                median_row, median_out = outputs[int(np.argmin(np.abs(fits - np.median(fits))))]
+                ax.plot(t, median_out, color=colour, lw=1.4, label=f"median Fit {format_fit(median_row.fit)}")
+            ax.plot(t, y, "k--", lw=1.0, label="true y")
+            # Keep the truth readable when an extrapolating model leaves its range.
+            pad = 0.5 * max(float(np.ptp(y)), 1e-6)
+            low, high = float(y.min()) - pad, float(y.max()) + pad
+            ax.set_ylim(low, high)
+            if median_out is not None and (median_out.min() < low or median_out.max() > high):
+                ax.text(0.02, 0.04, "median model leaves this range", transform=ax.transAxes, fontsize=7, color=colour)
+            ax.legend(fontsize=6, loc="best")
+            if i == len(benchmarks) - 1:
+                ax.set_xlabel("t [s]")
+    fig.tight_layout()
+    for path in paths:
+        fig.savefig(path, dpi=120)
+    plt.close(fig)

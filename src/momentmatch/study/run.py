@@ -1,0 +1,224 @@
+"""Running a study from Python: :func:`run_study`, what ``momentmatch reproduce`` runs.
+
+A study is a folder: its results store (``study.sqlite``), ``fits.csv`` and the
+report. :func:`run_study` plans the study's tasks, skips those the store already
+holds, runs the rest (in this process, on a local Dask cluster or on a remote one),
+stores each result as it comes, and writes ``fits.csv`` and the report. Stopped by
+Ctrl-C, it keeps every finished result; the same call then resumes.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Optional
+
+from .. import runtime
+from .._checks import positive_int
+from ..errors import ValidationError
+from .config import StudyConfig, load_config, load_preset, preset_names
+from .executor import run_dask, run_serial
+from .records import TaskRecord
+from .report import copy_figures, export_csv, write_report
+from .runner import TaskResult, plan
+from .store import DB_NAME, ResultStore, StudyMismatchError, start_over
+from .summary import FitSummary, summarize
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """What a call of :func:`run_study` is about to run, for a progress display.
+
+    Attributes
+    ----------
+    config : StudyConfig
+    out : Path
+        The study's folder.
+    total : int
+        Tasks of the study: benchmarks x methods x runs.
+    done : int
+        Those the store already holds as done.
+    backup : Path or None
+        Where ``new=True`` moved the previous database, if there was one.
+    """
+
+    config: StudyConfig
+    out: Path
+    total: int
+    done: int
+    backup: Optional[Path] = None
+
+
+@dataclass(frozen=True)
+class SessionStats:
+    """The tasks one call ran, their summed compute, its wall time and the workers' share idle."""
+
+    tasks: int
+    task_seconds: float
+    wall_seconds: float
+    workers: int
+    overhead: float
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """What :func:`run_study` returns.
+
+    Attributes
+    ----------
+    records : list of TaskRecord
+        The store's records, one per (benchmark, method, run).
+    summary : list of FitSummary
+        The rows of the summary table: median, min and max Fit (17) per (benchmark, method).
+    report : Path
+        The report's ``index.html``.
+    store : Path
+        The results store, ``study.sqlite``.
+    session : SessionStats or None
+        The tasks this call ran; None when the store already held them all.
+    """
+
+    records: list[TaskRecord]
+    summary: list[FitSummary]
+    report: Path
+    store: Path
+    session: Optional[SessionStats] = field(default=None)
+
+    @property
+    def failed(self) -> list[TaskRecord]:
+        """The records of failed tasks (a later call retries them)."""
+        return [r for r in self.records if r.status == "failed"]
+
+
+def resolve_config(config) -> StudyConfig:
+    """A :class:`StudyConfig` from itself, a preset name or the path of a TOML file."""
+    if isinstance(config, StudyConfig):
+        return config
+    if isinstance(config, str) and config in preset_names():
+        return load_preset(config)
+    if isinstance(config, (str, os.PathLike)) and (str(config).endswith(".toml") or Path(config).is_file()):
+        return load_config(config)
+    raise ValidationError(
+        f"config: expected a StudyConfig, a preset name ({', '.join(preset_names())}) or the path of a TOML "
+        f"file, got {config!r}"
+    )
+
+
+def write_outputs(out: Path, store: ResultStore) -> Path:
+    """``fits.csv``, the report and its figures from the store; returns the report's ``index.html``."""
+    export_csv(out / "fits.csv", store.rows())
+    report = write_report(out, store)
+    copy_figures(out)
+    return report / "index.html"
+
+
+def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional[str] = None, new: bool = False,
+              on_result: Optional[Callable[[TaskResult], None]] = None,
+              on_begin: Optional[Callable[[StudyPlan], None]] = None) -> StudyResult:
+    """Run, or resume, the Monte Carlo study ``config`` in the folder ``out``.
+
+    Parameters
+    ----------
+    config : StudyConfig, str or path-like
+        The study, a preset name (``"quick"``, ``"paper"``...) or a TOML file.
+    out : path-like
+        The study's folder; created if needed. A folder that holds this study
+        resumes it: only the tasks not yet done (planned, failed, or left running
+        by a killed session) run.
+    workers : int, optional
+        Local Dask worker processes, one per core by default; 1 runs the tasks in
+        this process, one after another.
+    scheduler : str, optional
+        Address of an existing Dask scheduler (``tcp://HOST:8786``); ``workers``
+        is then not used.
+    new : bool
+        Start over in a folder that holds another study; its database is kept as
+        a backup (:attr:`StudyPlan.backup`).
+    on_result : callable, optional
+        Called with each :class:`~.runner.TaskResult` once it is stored.
+    on_begin : callable, optional
+        Called with the :class:`StudyPlan` before any task runs.
+
+    Returns
+    -------
+    StudyResult
+
+    Raises
+    ------
+    ValidationError
+        On a bad ``config``, ``workers`` or ``out``; :class:`~.store.StudyMismatchError`
+        when ``out`` holds another study and ``new`` is False.
+    KeyboardInterrupt
+        Re-raised after Ctrl-C, once every finished result is stored, the running
+        tasks are released and ``fits.csv`` and the report are written.
+    """
+    if workers is not None:
+        workers = positive_int("workers", workers)
+    if not isinstance(new, bool):
+        raise ValidationError(f"new: expected True or False, got {new!r}")
+    config = resolve_config(config)
+    if not isinstance(out, (str, os.PathLike)) or not os.fspath(out):
+        raise ValidationError(f"out: expected a folder path, got {out!r}")
+    out = Path(os.fspath(out))
+    runtime.configure()  # XLA flags, trainer threads and the on-disk JAX cache, for this process
+    backup = start_over(out) if new else None
+    tasks = plan(config)
+    with ResultStore(out) as store:
+        try:
+            store.begin_study(config.to_dict(), config.hash, [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
+        except StudyMismatchError as exc:
+            raise StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="out",
+                                     remedy="new=True starts over, keeping the old database as a backup") from None
+        pending = set(store.pending())
+        todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
+        if on_begin is not None:
+            on_begin(StudyPlan(config, out, len(tasks), len(tasks) - len(todo), backup))
+        session = _run(store, todo, workers, scheduler, on_result) if todo else None
+        report = write_outputs(out, store)
+        rows = store.rows()
+    return StudyResult(rows, summarize(rows, config.benchmarks, list(config.methods)), report, out / DB_NAME, session)
+
+
+def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[str],
+         on_result: Optional[Callable[[TaskResult], None]]) -> SessionStats:
+    """Run ``todo`` and store each result as it comes; on Ctrl-C, release the rest and write the outputs."""
+    compute, timing = [0.0], {"workers": 1, "start": time.perf_counter()}
+    unfinished = {t.key for t in todo}
+
+    def on_start(client) -> None:
+        # Only once a cluster is there: an unreachable scheduler leaves no task "running".
+        store.mark_running(sorted(unfinished))
+        if client is not None:
+            timing["workers"] = sum(client.nthreads().values())
+        timing["start"] = time.perf_counter()
+
+    def stored(result: TaskResult) -> None:
+        store.record(result.record, result.y_hat, result.t_test, result.y_test)
+        unfinished.discard(result.record.key)
+        compute[0] += result.record.wall_seconds or 0.0
+        if on_result is not None:
+            on_result(result)
+
+    try:
+        if scheduler is None and workers == 1:
+            on_start(None)
+            run_serial(todo, stored)
+        else:
+            run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start)
+    except KeyboardInterrupt:
+        store.release(sorted(unfinished))
+        write_outputs(store.folder, store)
+        raise
+    finally:
+        store.release(sorted(unfinished))
+    wall = time.perf_counter() - timing["start"]
+    capacity = wall * timing["workers"]
+    stats = SessionStats(len(todo), compute[0], wall, timing["workers"],
+                         1.0 - compute[0] / capacity if capacity > 0 else 0.0)
+    store.set_meta("last_session", json.dumps({"tasks": stats.tasks, "task_seconds": stats.task_seconds,
+                                               "wall_seconds": stats.wall_seconds, "workers": stats.workers,
+                                               "overhead": stats.overhead}))
+    return stats

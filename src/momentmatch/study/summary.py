@@ -1,0 +1,107 @@
+"""The study's summary: median, min and max Fit (17) of each (benchmark, method), and their labels."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .. import benchmarks as paper_benchmarks
+from .. import methods as registry
+from ..errors import MomentMatchError
+from .records import TaskRecord
+
+
+@dataclass(frozen=True)
+class FitSummary:
+    """Median, min and max Fit of one (benchmark, method) over its finished runs."""
+
+    benchmark: str
+    method: str
+    median: float
+    minimum: float
+    maximum: float
+    done: int
+    failed: int
+    attractive: int
+    #: The tuner(s) of a neural method's runs, e.g. "glisr" or "fast"; empty for M1 and M2.
+    tuner: str = ""
+    #: Median over the finished runs of the share of test states outside the data region.
+    outside: float = float("nan")
+
+    @property
+    def label(self) -> str:
+        """The method's label with its tuner, e.g. "M3 (fast)"."""
+        return method_label(self.method, self.tuner)
+
+
+def method_label(method: str, tuner: str) -> str:
+    """Display label of a method and the tuner its runs used."""
+    return f"{registry.label(method)} ({tuner})" if tuner else registry.label(method)
+
+
+def benchmark_label(key: str) -> str:
+    """Display name of a benchmark: its ``Benchmark.name``, also for a ``module:attribute`` key.
+
+    A key that no longer resolves (a store read on another machine) is shown as it is.
+    """
+    if ":" not in key:
+        return key
+    try:
+        return paper_benchmarks.get(key).name
+    except (MomentMatchError, ImportError, AttributeError):
+        return key
+
+
+def tuner_of(rows: Sequence[TaskRecord], benchmark: str, method: str) -> str:
+    return "/".join(sorted({r.tuner for r in rows if r.benchmark == benchmark and r.method == method and r.tuner}))
+
+
+def fits_of(rows: Sequence[TaskRecord], benchmark: str, method: str) -> np.ndarray:
+    return np.array([r.fit for r in rows if r.benchmark == benchmark and r.method == method and r.status == "done"],
+                    dtype=float)
+
+
+def _median_outside(rows: Sequence[TaskRecord]) -> float:
+    shares = [r.outside_share for r in rows if r.status == "done" and r.outside_share is not None]
+    return float(np.median(shares)) if shares else float("nan")
+
+
+def format_share(share: float) -> str:
+    return f"{100 * share:.0f}%" if np.isfinite(share) else "-"
+
+
+def summarize(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]) -> list[FitSummary]:
+    """One :class:`FitSummary` per (benchmark, method), in the study's order."""
+    out = []
+    for bench in benchmarks:
+        for method in methods:
+            mine = [r for r in rows if r.benchmark == bench and r.method == method]
+            fits = fits_of(rows, bench, method)
+            nan = float("nan")
+            out.append(FitSummary(
+                bench, method,
+                float(np.median(fits)) if fits.size else nan,
+                float(fits.min()) if fits.size else nan,
+                float(fits.max()) if fits.size else nan,
+                int(fits.size), sum(r.status == "failed" for r in mine),
+                sum(bool(r.rom_attractive) for r in mine if r.status == "done"),
+                tuner_of(rows, bench, method),
+                _median_outside(mine),
+            ))
+    return out
+
+
+def best_medians(summaries: Sequence[FitSummary]) -> dict[str, float]:
+    best: dict[str, float] = {}
+    for s in summaries:
+        if np.isfinite(s.median) and s.median > best.get(s.benchmark, -np.inf):
+            best[s.benchmark] = s.median
+    return best
+
+
+def format_fit(value: float) -> str:
+    if value is None or not np.isfinite(value):
+        return "-"
+    return f"{value:.4f}" if abs(value) < 1e4 else f"{value:.3e}"
