@@ -46,7 +46,7 @@ def test_f2_s2_reduced_model_is_not_attractive_and_diverges():
     carrier = mm.NonlinearSystem(lambda x, u: -x + 0 * u, lambda x, u: x, 1)
     t = np.linspace(0.0, 20.0, 4001)
     drive = mm.simulate(carrier, b.generator, t, method="DOP853", rtol=1e-12, atol=1e-14)
-    with pytest.raises(mm.DivergenceError, match=r"left \|xi\| <= 1.41e\+06 at t=") as info:
+    with pytest.raises(mm.DivergenceError, match=r"reduced model: .*passed the bound 1.41e\+06 at t=") as info:
         rom.simulate(t, drive.u, np.zeros(2))
     assert info.value.t_reached < 10.0
 
@@ -82,3 +82,33 @@ def test_an_unfitted_or_mismatched_moment_is_refused(lti, lti_data):
     fitted = mm.PolynomialMoment(degree=1).fit(lti_data)
     with pytest.raises(mm.ValidationError, match="moment: fitted on data with d_omega = 2, but the generator has d_omega = 1"):
         mm.ReducedModel(one_state, fitted, np.ones(1))
+
+
+def test_the_reduced_model_integrates_through_the_one_ode_path(monkeypatch):
+    """simulate and attractivity both go through simulation.integrate, |xi| (not |w|) bounded."""
+    import momentmatch.rom as rom_module
+    from momentmatch.simulation import integrate
+
+    calls = []
+
+    def recorded(*args, **kwargs):
+        calls.append(kwargs["bounded"])
+        return integrate(*args, **kwargs)
+
+    monkeypatch.setattr(rom_module, "integrate", recorded)
+    b = mm.benchmarks.get("s1")
+    rom = mm.ReducedModel(b.generator, lambda w: w[:, :1], b.delta)
+    rom.attractivity(1.0, seed=0)
+    rom.simulate(np.linspace(0.0, 1.0, 11), np.zeros(11), b.generator.omega0)
+    assert calls == [slice(2, 4), slice(0, 2)]
+
+
+def test_integrate_bounds_only_the_chosen_components():
+    from momentmatch.simulation import integrate
+
+    grow = lambda _t, z: np.array([z[0], -z[1]])  # noqa: E731 - z0 grows like e^t, z1 decays
+    sol = integrate(grow, (0.0, 5.0), np.array([1.0, 1.0]), None, state_bound=10.0, bounded=slice(1, 2))
+    assert sol.y[0, -1] > 100.0
+    with pytest.raises(mm.SimulationError, match="passed the bound 10 at t=") as info:
+        integrate(grow, (0.0, 5.0), np.array([1.0, 1.0]), None, state_bound=10.0, bounded=slice(0, 1))
+    assert 2.2 < info.value.t_reached < 2.4  # e^t = 10 at t = 2.30

@@ -16,6 +16,7 @@ from .errors import (
     MomentMatchError,
     NotFittedError,
     SimulationError,
+    StudyNotFound,
     ValidationError,
 )
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
@@ -46,6 +47,7 @@ __all__ = [
     "SampledRun",
     "SignalGenerator",
     "SimulationError",
+    "StudyNotFound",
     "Trajectory",
     "ValidationError",
     "benchmarks",

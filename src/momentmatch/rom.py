@@ -6,13 +6,12 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from . import persist
 from ._checks import as_float_array, as_rng, positive_float, strictly_increasing
 from .errors import DivergenceError, SimulationError, ValidationError
 from .estimators import MomentEstimator
-from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method
+from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method, integrate
 from .systems import SignalGenerator
 
 #: Default bound on |xi|, relative to max(1, |omega0|), beyond which a reduced model
@@ -134,19 +133,12 @@ class ReducedModel:
         return self.generator.s(xi) + gain @ (np.atleast_1d(u) - self.generator.input(xi))
 
     def _integrate(self, rhs, t_span, y0, t_eval, bound, n_xi, method, rtol, atol, offset=0):
-        def escape(_t, z):
-            return bound - np.linalg.norm(z[offset:offset + n_xi])
-
-        escape.terminal = True  # type: ignore[attr-defined]
-        with np.errstate(over="ignore", invalid="ignore"):
-            sol = solve_ivp(rhs, t_span, y0, method=method, t_eval=t_eval, rtol=rtol, atol=atol, events=escape)
-        if sol.status == 1 or (sol.y.size and not np.all(np.isfinite(sol.y))):
-            t_hit = float(sol.t_events[0][0]) if sol.t_events[0].size else float(sol.t[-1])
-            raise DivergenceError(f"reduced model state left |xi| <= {bound:.3g} at t={t_hit:.6g}", t_hit)
-        if sol.status < 0:
-            reached = float(sol.t[-1]) if sol.t.size else float(t_span[0])
-            raise DivergenceError(f"reduced model integration stopped at t={reached:.6g}: {sol.message}", reached)
-        return sol
+        """:func:`~momentmatch.simulation.integrate` with ``|xi|`` bounded: a stop is a :class:`DivergenceError`."""
+        try:
+            return integrate(rhs, t_span, y0, t_eval, method=method, rtol=rtol, atol=atol, state_bound=bound,
+                             bounded=slice(offset, offset + n_xi))
+        except SimulationError as exc:
+            raise DivergenceError(f"reduced model: {exc}", exc.t_reached) from None
 
     def _bound(self, bound: Optional[float]) -> float:
         return DEFAULT_BOUND * max(1.0, float(np.linalg.norm(self.generator.omega0))) if bound is None else float(bound)

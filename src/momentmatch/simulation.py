@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable, Optional
 
 import numpy as np
 from scipy.integrate import solve_ivp
@@ -104,6 +105,83 @@ def _interconnection(system: NonlinearSystem, generator: SignalGenerator):
     return rhs, jac
 
 
+def integrate(
+    field: Callable[[float, np.ndarray], np.ndarray],
+    t_span: tuple[float, float],
+    z0: np.ndarray,
+    t_eval: Optional[np.ndarray],
+    *,
+    method: str = "LSODA",
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    max_step: float = np.inf,
+    jac: Optional[Callable[[float, np.ndarray], np.ndarray]] = None,
+    state_bound: float = np.inf,
+    bounded: slice = slice(None),
+    max_evaluations: int = MAX_EVALUATIONS,
+):
+    """The package's one ODE path: :func:`scipy.integrate.solve_ivp` with its bound rules.
+
+    Every integration (the interconnection (3) in :func:`simulate`, the reduced
+    model (8) and its attractivity check) runs here, so all stop the same way: when
+    the norm of the ``bounded`` part of the state passes ``state_bound`` (or turns
+    NaN), after ``max_evaluations`` evaluations of ``field``, or when the solver fails.
+
+    Parameters
+    ----------
+    field : callable
+        ``field(t, z) -> dz``.
+    t_span, z0, t_eval
+        As for :func:`scipy.integrate.solve_ivp`.
+    jac : callable, optional
+        Jacobian of ``field``, used by the implicit methods only.
+    bounded : slice
+        The components of the state whose norm is bounded (all by default).
+
+    Returns
+    -------
+    The ``solve_ivp`` solution, finite at every ``t_eval``.
+
+    Raises
+    ------
+    SimulationError
+        With the time reached and the reason.
+    """
+    options = {"jac": jac} if (jac is not None and method in IMPLICIT_METHODS) else {}
+    # With t_eval, solve_ivp reports only sample times; the latest time the vector
+    # field was evaluated at is where the solver actually got to.
+    reached = [float(t_span[0])]
+    evaluations = [0]
+
+    def rhs(t_now: float, z: np.ndarray) -> np.ndarray:
+        reached[0] = max(reached[0], t_now)
+        evaluations[0] += 1
+        norm = float(np.linalg.norm(z[bounded]))
+        if not norm <= state_bound:  # NaN too
+            raise _Stop(f"the state norm {norm:.3g} passed the bound {state_bound:.3g} at t={t_now:.6g}")
+        if evaluations[0] > max_evaluations:
+            raise _Stop(f"the solver needed more than max_evaluations={max_evaluations} evaluations "
+                        f"(it got to t={reached[0]:.6g})")
+        return field(t_now, z)
+
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            sol = solve_ivp(rhs, t_span, z0, method=method, t_eval=t_eval, rtol=rtol, atol=atol, max_step=max_step,
+                            **options)
+        except _Stop as stop:
+            raise SimulationError(f"solver {method!r} stopped: {stop}", reached[0]) from None
+        except (ValueError, ArithmeticError) as exc:
+            raise SimulationError(f"solver {method!r} could not run: {exc}") from exc
+    if sol.status < 0:
+        raise SimulationError(
+            f"solver {method!r} failed at t={reached[0]:.6g} of {float(t_span[1]):.6g}: {sol.message}", reached[0]
+        )
+    if sol.y.size and not np.all(np.isfinite(sol.y)):
+        first = int(np.argmax(~np.all(np.isfinite(sol.y), axis=0)))
+        raise SimulationError(f"state became non-finite at t={sol.t[first]:.6g}", float(sol.t[first]))
+    return sol
+
+
 def simulate(
     system: NonlinearSystem,
     generator: SignalGenerator,
@@ -181,47 +259,14 @@ def simulate(
         raise ValidationError(f"x0: expected shape ({system.n_states},), got {x0.shape}")
 
     field, jac = _interconnection(system, generator)
-    options = {"jac": jac} if (jac is not None and method in IMPLICIT_METHODS) else {}
     z0 = np.concatenate((generator.omega0, x0))
     if state_bound is None:
         state_bound = STATE_BOUND_FACTOR * max(1.0, float(np.linalg.norm(z0)))
     else:
         state_bound = positive_float("state_bound", state_bound, allow_inf=True)
-    # With t_eval, solve_ivp reports only sample times; the latest time the vector
-    # field was evaluated at is where the solver actually got to.
-    reached = [0.0]
-    evaluations = [0]
-
-    def rhs(t_now: float, z: np.ndarray) -> np.ndarray:
-        reached[0] = max(reached[0], t_now)
-        evaluations[0] += 1
-        norm = float(np.linalg.norm(z))
-        if not norm <= state_bound:  # NaN too
-            raise _Stop(f"the state norm {norm:.3g} passed the bound {state_bound:.3g} at t={t_now:.6g}")
-        if evaluations[0] > max_evaluations:
-            raise _Stop(f"the solver needed more than max_evaluations={max_evaluations} evaluations "
-                        f"(it got to t={reached[0]:.6g})")
-        return field(t_now, z)
-
-    t_end = float(t[-1])
-    with np.errstate(over="ignore", invalid="ignore"):
-        try:
-            sol = solve_ivp(
-                rhs, (0.0, t_end), z0, method=method, t_eval=t, rtol=rtol, atol=atol,
-                max_step=max_step, **options,
-            )
-        except _Stop as stop:
-            raise SimulationError(f"solver {method!r} stopped: {stop}", reached[0]) from None
-        except (ValueError, ArithmeticError) as exc:
-            raise SimulationError(f"solver {method!r} could not run: {exc}") from exc
-    if sol.status < 0:
-        raise SimulationError(
-            f"solver {method!r} failed at t={reached[0]:.6g} of {t_end:.6g}: {sol.message}", reached[0]
-        )
+    sol = integrate(field, (0.0, float(t[-1])), z0, t, method=method, rtol=rtol, atol=atol, max_step=max_step,
+                    jac=jac, state_bound=state_bound, max_evaluations=max_evaluations)
     z = sol.y.T
-    if not np.all(np.isfinite(z)):
-        first = int(np.argmax(~np.all(np.isfinite(z), axis=1)))
-        raise SimulationError(f"state became non-finite at t={t[first]:.6g}", float(t[first]))
     d = generator.d_omega
     omega, x = z[:, :d], z[:, d:]
     u = generator.input(omega)

@@ -35,6 +35,16 @@ def test_run_task_is_reproducible_and_every_method_sees_the_same_data():
     assert run_task(_task("m1", run=1)).record.fit != m1.record.fit  # another run: other x0 and noise
 
 
+def test_the_record_holds_the_degree_m1_chose_not_the_one_asked_for():
+    """The moment x1 + 0.2 x2^2 of the user's LTI benchmark is quadratic on its orbit: BIC stops below 5."""
+    task = Task("user_benchmark:lti", "m1", 0, run_seed(0, "user_benchmark:lti", 0), {"degree": 5})
+    record = run_task(task).record
+    data, _, _ = mm.benchmarks.get(task.benchmark).sample_run(task.seed)
+    chosen = mm.PolynomialMoment(degree=5).fit(data)
+    assert record.hyperparameters == chosen.best_params_
+    assert record.hyperparameters["degree"] == chosen.degree_ < 5
+
+
 @pytest.mark.parametrize("bench, share", [("s1", 1.0), ("s2", 0.0)])
 def test_the_record_keeps_the_share_of_test_states_outside_the_data(bench, share):
     """S1 as printed is tested on an arc the data never visit (F1); S2's orbit is covered."""

@@ -60,8 +60,25 @@ def test_a_schema_1_database_is_migrated(tmp_path):
     con.close()
     with ResultStore(tmp_path) as store:
         (row,) = store.rows()
-        assert (row.benchmark, row.fit, row.hyperparameters, row.error, row.tuner) == ("s2", 0.96, {"degree": 5}, "", "")
+        # The degree a schema-1 store recorded was the one asked for: unknown since schema 5.
+        assert (row.benchmark, row.fit, row.hyperparameters, row.error, row.tuner) == ("s2", 0.96, {"degree": None}, "", "")
         assert store.meta("schema_version") == str(SCHEMA_VERSION)
+
+
+def test_a_schema_4_store_forgets_the_requested_m1_degree_and_keeps_the_rest(tmp_path):
+    with ResultStore(tmp_path) as store:
+        store.begin_study({"name": "x"}, "abc", [("s2", "m1", 0, 11), ("s2", "m2", 0, 11)])
+        store.record(TaskRecord("s2", "m1", 0, 11, "done", 0.96, True, {"degree": 5}))
+        store.record(TaskRecord("s2", "m2", 0, 11, "done", 0.97, True, {"sigma": 1.5, "gamma": 1e-6}))
+        store.set_meta("schema_version", "4")
+    with ResultStore(tmp_path) as store:
+        assert [r.hyperparameters for r in store.rows()] == [{"degree": None}, {"sigma": 1.5, "gamma": 1e-6}]
+        assert [r.fit for r in store.rows()] == [0.96, 0.97]
+        assert store.meta("schema_version") == str(SCHEMA_VERSION) == "5"
+    with ResultStore(tmp_path) as store:  # a schema-5 store is left alone
+        store.record(TaskRecord("s2", "m1", 0, 11, "done", 0.96, True, {"degree": 2}))
+    with ResultStore(tmp_path) as store:
+        assert store.rows()[0].hyperparameters == {"degree": 2}
 
 
 def test_a_database_of_another_layout_is_refused(tmp_path):

@@ -71,16 +71,6 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
-def _learned(estimator) -> dict:
-    """The chosen hyperparameters of a fitted estimator, JSON-ready."""
-    out = {}
-    for key in ("sigma_", "gamma_", "degree", "hyperparameters_", "val_mse_"):
-        if hasattr(estimator, key):
-            value = getattr(estimator, key)
-            out[key.rstrip("_")] = value.item() if isinstance(value, np.generic) else value
-    return out
-
-
 def _worker_name() -> str:
     try:
         from distributed import get_worker
@@ -113,7 +103,6 @@ def run_task(task: Task) -> TaskResult:
         warnings.simplefilter("always")
         try:
             estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32)
-            record.tuner = str(getattr(estimator, "tuner", "") or "")
             estimator.fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
             y_hat = rom.steady_state_output(test.omega)
@@ -125,7 +114,8 @@ def run_task(task: Task) -> TaskResult:
             record.fit = None
             return finish(out)
     record.status, out.y_hat = "done", y_hat
-    record.hyperparameters = _learned(estimator)
+    record.hyperparameters = estimator.best_params_
+    record.tuner = str(record.hyperparameters.get("tuner") or "")
     record.warnings = " | ".join(sorted({str(w.message) for w in caught}))
     return finish(out)
 

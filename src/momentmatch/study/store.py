@@ -26,8 +26,10 @@ DB_NAME = "study.sqlite"
 
 #: Version of the database layout. 1: before the record had one definition (no
 #: ``schema_version`` in ``meta``); 2: the ``runs`` table derives from TaskRecord; 3: adds
-#: the ``tuner`` column; 4: adds ``outside_share``.
-SCHEMA_VERSION = 4
+#: the ``tuner`` column; 4: adds ``outside_share``; 5: ``hyperparameters`` holds the estimator's
+#: ``best_params_``, so M1's ``degree`` is the one the fit chose. Before 5 it was the degree asked
+#: for, and the chosen one cannot be recovered: migration sets it to null (unknown).
+SCHEMA_VERSION = 5
 
 _DEPENDENCIES = ("momentmatch", "numpy", "scipy", "jax", "jaxlib", "optax", "matplotlib", "rich", "dask", "distributed")
 
@@ -128,6 +130,19 @@ class ResultStore:
             for name in COLUMNS:
                 if name not in columns:
                     self._db.execute(f"ALTER TABLE runs ADD COLUMN {column_sql(name).replace(' NOT NULL', '')}")
+            if (stored or 1) < 5:
+                self._forget_requested_degrees()
+
+    def _forget_requested_degrees(self) -> None:
+        """Schema 5: an M1 record's ``degree`` before it was the requested degree, not the chosen one; mark it unknown."""
+        rows = self._db.execute("SELECT benchmark, method, run, hyperparameters FROM runs WHERE method = 'm1' "
+                                "AND hyperparameters IS NOT NULL").fetchall()
+        for *key, text in rows:
+            learned = json.loads(text)
+            if isinstance(learned, dict) and learned.get("degree") is not None:
+                learned["degree"] = None
+                self._db.execute(f"UPDATE runs SET hyperparameters = ? WHERE {_KEY}",
+                                 (json.dumps(learned, sort_keys=True), *key))
 
     @classmethod
     def open_existing(cls, folder: str | os.PathLike) -> "ResultStore":
