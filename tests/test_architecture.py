@@ -166,3 +166,22 @@ def test_nothing_cites_files_outside_the_repository():
     texts = [p for f in files for p in ([f] if f.is_file() else f.rglob("*.py"))]
     assert [str(p) for p in texts if outside.search(p.read_text())] == []
     assert (REPO / "docs" / "design.md").is_file()
+
+
+def _layout_entries() -> list[str]:
+    """The module paths listed in docs/design.md's layout block, in order."""
+    text = (REPO / "docs" / "design.md").read_text()
+    section = text[text.index("## Layout: every import points down"):]
+    block = section[section.index("```\n") + 4:]
+    block = block[:block.index("```")]
+    return [line.split()[0] for line in block.splitlines() if line.strip()]
+
+
+def test_every_module_appears_in_the_design_layout_and_nothing_else_does():
+    modules = sorted(str(p.relative_to(PACKAGE)) for p in PACKAGE.rglob("*.py"))
+    listed = _layout_entries()
+    assert sorted(listed) == modules
+    # The list runs up the layers, as LAYERS does.
+    parts = [LAYERS.index(entry.split("/")[0].removesuffix(".py") if entry != "__init__.py" else "")
+             for entry in listed]
+    assert parts == sorted(parts)
