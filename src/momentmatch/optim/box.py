@@ -17,7 +17,7 @@ from ..errors import ValidationError
 
 def latin_hypercube(dimension: int, n: int, rng: np.random.Generator) -> np.ndarray:
     """``n`` points of a Latin hypercube design in [-1, 1]^dimension (``scipy.stats.qmc``)."""
-    from scipy.stats import qmc  # a quarter of a second to import: `momentmatch list` needs no design
+    from scipy.stats import qmc  # slow to import: `momentmatch list` needs no design
 
     return 2.0 * qmc.LatinHypercube(d=dimension, seed=rng).random(n) - 1.0
 

@@ -4,9 +4,9 @@ GLIS-r minimizes its acquisition with it (about a hundred generations per propos
 point). It is scipy's ``differential_evolution`` with ``strategy="best1bin"``,
 ``updating="deferred"``, ``init="latinhypercube"``, ``vectorized=True`` and
 ``polish=False``, written again for one reason: scipy draws each member's donors
-with a Python-level shuffle of the whole population (``_select_samples``), and on
-GLIS-r's 60 members and 3 dimensions that was 80% of an acquisition's time. Here one
-generation draws all the donors in three array calls.
+with a Python-level shuffle of the whole population (``_select_samples``), which
+dominates an acquisition's time on GLIS-r's small populations. Here one generation
+draws all the donors in three array calls.
 """
 
 from __future__ import annotations

@@ -56,8 +56,8 @@ def _inverse_quadratic(squared_dist: np.ndarray, shape: float) -> np.ndarray:
 def idw_distance(x: np.ndarray, samples: np.ndarray) -> np.ndarray:
     """Exploration term ``z(x) = (2/pi) atan(1 / sum_i |x - x_i|^-2)``; 0 at the samples."""
     # cdist sums the squared differences over the dimensions in order, as the
-    # broadcast form would, to the same bits, and is 8 times as fast on GLIS-r's
-    # (60, 100, 3) shapes: differential evolution calls this 100 times an acquisition.
+    # broadcast form would, to the same bits, in less time on GLIS-r's small shapes;
+    # differential evolution calls this about a hundred times an acquisition.
     return _idw_from_squared(cdist(x, samples, "sqeuclidean"))
 
 

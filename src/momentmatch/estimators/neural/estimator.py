@@ -154,7 +154,7 @@ class NeuralMoment(MomentEstimator):
         return max(4, math.ceil(2 / min(fraction, 1 - fraction)))
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
-        # JAX takes about a second to import: only training a network needs it.
+        # JAX is slow to import: only training a network needs it.
         from .trainer import BatchedTrainer
 
         n = q.shape[0]

@@ -160,7 +160,7 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_initial: int, s
         Each with the iterations it ran; a stopped training's best-validation
         outcome is the one at its last rung.
     """
-    import optuna  # about half a second to import: only the fast tuner needs it
+    import optuna  # slow to import: only the fast tuner needs it
 
     sampler_seed = derive_seed(seed)
     if SAMPLERS[tuner] == "tpe":

@@ -33,8 +33,8 @@ def gelu(p, xp: ModuleType = np, special: ModuleType = scipy.special):
     """Exact GeLU ``p Phi(p)`` (Table 1), with ``Phi`` from :func:`gaussian_cdf`.
 
     ``erf``, not ``erfc``: XLA's CPU ``erfc`` evaluates two branches and an
-    exponential, ``erf`` one rational polynomial, and training with it is 1.2 to
-    1.5 times as fast (docs/design.md, "Exact GeLU"). In float32 it is within
+    exponential, ``erf`` one rational polynomial, so training with it is faster
+    (docs/design.md, "Exact GeLU"). In float32 it is within
     1.2e-6 of the float64 value on [-10, 10], the rounding of p near 10 (below
     p = -5, where ``1 + erf`` cancels, within 9e-7).
     """

@@ -43,9 +43,7 @@ RHO_LEVELS = (0.25, 0.5, 0.75, 1.0)
 
 #: Hidden widths of a bucket are rounded up to a multiple of WIDTH_MULTIPLE, and
 #: widths of at most SMALL_WIDTH to SMALL_WIDTH. XLA's CPU kernels ran widths such as
-#: 20, 23 or 30 slower than 24 or 32, despite the extra (zero) units: one training of
-#: each of 48 buckets of the paper's grid took 21.5 s in all as they were, 17.3 s with
-#: every width at a multiple of 8, 16.3 s with the small widths at 4
+#: 20, 23 or 30 slower than 24 or 32, despite the extra (zero) units
 #: (docs/design.md, "Aligned widths").
 WIDTH_MULTIPLE = 8
 SMALL_WIDTH = 4
@@ -109,8 +107,8 @@ def exact_gelu(p):
     """The exact GeLU ``p Phi(p)`` of :func:`~.network.gelu`, with its derivative given by hand.
 
     The derivative ``Phi(p) + p exp(-p^2 / 2) / sqrt(2 pi)`` reuses the forward
-    pass's ``Phi``; autodiff differentiates through ``erf`` instead. With it one
-    training takes 0.54 to 0.62 times as long (docs/design.md, "Exact GeLU").
+    pass's ``Phi``; autodiff differentiates through ``erf`` instead, a longer
+    program for every training (docs/design.md, "Exact GeLU").
     """
     return gelu(p, jnp, jax.scipy.special)
 
@@ -136,9 +134,9 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, or
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
 
     ``orders[k]`` is the permutation of the training samples for the ``k``-th of
-    these epochs, drawn on the host: XLA's CPU sort made an in-graph
-    ``jax.random.permutation`` cost 180 us an epoch, about 36 us an iteration
-    (benchmarks/train_profile.py), against 14 us an epoch for numpy.
+    these epochs, drawn on the host: an in-graph ``jax.random.permutation`` goes
+    through XLA's CPU sort, which costs more than numpy's permutation
+    (benchmarks/train_profile.py).
     """
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
@@ -190,9 +188,8 @@ def over_configurations(advance_one, n_configs: int):
 
     ``vmap``, except for a single configuration (a CPU's every call): then a plain
     call on the one row. XLA optimizes both to the same program, but tracing and
-    lowering a plain call skip vmap's batching of the loops, and the paper grid's
-    38 programs compiled in 23.1 and 27.0 s against 28.5 and 30.5 s with vmap
-    (docs/design.md, "Compiling").
+    lowering a plain call skip vmap's batching of the loops, so it compiles
+    sooner (docs/design.md, "Compiling").
     """
     if n_configs > 1:
         return jax.vmap(advance_one, in_axes=CONFIGURATION_AXES)
@@ -261,8 +258,7 @@ class BatchedTrainer:
     configs_per_call : int, optional
         Largest vmap batch of one call; default 1 on a CPU, 64 on a GPU. Batches are
         padded to a power of two so that few programs get compiled. On a CPU the time
-        per configuration is flat in the batch size (16 trainings took 4.90, 5.23,
-        5.11 and 5.15 s at 1, 2, 4 and 8 per call), so one size, and one program per
+        per configuration is flat in the batch size, so one size, and one program per
         bucket, costs nothing.
     """
 
