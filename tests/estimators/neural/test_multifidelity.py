@@ -29,7 +29,7 @@ class FakeTrainer:
         self.calls = []
 
     def score(self, config, epoch):
-        base = (math.log10(config.eps) + 2.5) ** 2 + (config.rho - 0.4) ** 2 + 0.01 * config.L + 0.001 * config.n1
+        base = (math.log10(config.learning_rate) + 2.5) ** 2 + (config.rho - 0.4) ** 2 + 0.01 * config.L + 0.001 * config.n1
         return base + (10.0 / epoch if self.monotone else 0.01 * epoch)
 
     def start(self, configs):
@@ -134,14 +134,14 @@ def test_same_seed_same_trials_and_the_sampler_is_what_differs(real_search):
     assert [r.config for r in other] != [r.config for r in results]
     for r in results:
         assert r.config.L in (2, 3) and r.config.n1 in (8, 16) and 0.1 <= r.config.rho <= 1.0
-        assert 1e-6 <= r.config.lam <= 1e-1 and 1e-5 <= r.config.eps <= 1e-1
+        assert 1e-6 <= r.config.lam <= 1e-1 and 1e-5 <= r.config.learning_rate <= 1e-1
 
 
 class SharpTrainer(FakeTrainer):
     """A narrower optimum in all five hyperparameters, where the sampler matters."""
 
     def score(self, c, epoch):
-        return (10 * (math.log10(c.eps) + 2.5) ** 2 + 10 * (c.rho - 0.4) ** 2 + (math.log10(c.lam) + 4) ** 2 / 3
+        return (10 * (math.log10(c.learning_rate) + 2.5) ** 2 + 10 * (c.rho - 0.4) ** 2 + (math.log10(c.lam) + 4) ** 2 / 3
                 + 0.05 * abs(c.L - 4) + 0.002 * abs(c.n1 - 30) + 10.0 / epoch)
 
 

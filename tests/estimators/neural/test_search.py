@@ -28,7 +28,7 @@ class RecordingTrainer:
         self.rounds.append(list(configs))
         if self.n_threads > 1:
             time.sleep(0.002 * (configs[0].seed % 5))
-        return [TrainingResult(c, (c.rho - 0.5) ** 2 + c.L * 1e-3 + c.eps + 1e-9, 1, []) for c in configs]
+        return [TrainingResult(c, (c.rho - 0.5) ** 2 + c.L * 1e-3 + c.learning_rate + 1e-9, 1, []) for c in configs]
 
 
 def lockstep_search(trainer, space, budget, n_initial, seed, tuner):

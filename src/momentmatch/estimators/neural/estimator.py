@@ -164,7 +164,9 @@ class NeuralMoment(MomentEstimator):
         trainer = BatchedTrainer(q[train], z[train], q[val], z[val], params["activation"], params["max_iter"],
                                  params["batch_size"], n_threads=params["n_threads"])
         if params["hyperparameters"] is not None:
-            config = TrainingConfig(**params["hyperparameters"], seed=training_seed(params["seed"], 0, 0))
+            hp = params["hyperparameters"]
+            config = TrainingConfig(hp["L"], hp["n1"], hp["rho"], hp["lam"], hp["eps"],
+                                    seed=training_seed(params["seed"], 0, 0))
             results = trainer.train([config])
         elif params["tuner"] in SAMPLERS:
             budget = params["budget"] or default_trainings(params["space"], params["max_iter"], trainer.n_epochs,
@@ -176,8 +178,9 @@ class NeuralMoment(MomentEstimator):
             results = gamma_search(trainer, params["space"], params["budget"], params["n_initial"], params["seed"],
                                    params["tuner"])
         self.iterations_ = trainer.iterations
+        # The public key "eps" is the paper's symbol for the learning rate (TrainingConfig.learning_rate).
         self.trials_ = [
-            {"L": r.config.L, "n1": r.config.n1, "rho": r.config.rho, "lam": r.config.lam, "eps": r.config.eps,
+            {"L": r.config.L, "n1": r.config.n1, "rho": r.config.rho, "lam": r.config.lam, "eps": r.config.learning_rate,
              "val_mse": r.val_mse, "best_epoch": r.best_epoch, "iterations": r.iterations}
             for r in results
         ]
@@ -188,7 +191,7 @@ class NeuralMoment(MomentEstimator):
                 "(non-finite validation MSE)"
             )
         c = best.config
-        self.hyperparameters_ = {"L": c.L, "n1": c.n1, "rho": c.rho, "lam": c.lam, "eps": c.eps}
+        self.hyperparameters_ = {"L": c.L, "n1": c.n1, "rho": c.rho, "lam": c.lam, "eps": c.learning_rate}
         self.val_mse_ = best.val_mse
         self.weights_ = best.weights
         self.activation_ = params["activation"]

@@ -116,7 +116,9 @@ def _suggest(trial, space: SearchSpace, seed: int) -> TrainingConfig:
         n1=widths[trial.suggest_int("n1_level", 0, len(widths) - 1)],
         rho=trial.suggest_float("rho", *space.rho_bounds),
         lam=trial.suggest_float("lam", *space.lambda_bounds, log=True),
-        eps=trial.suggest_float("eps", *space.lr_bounds, log=True),
+        # The Optuna parameter is the paper's "eps" (the public key); its name matters, since
+        # multivariate TPE orders the search space by parameter name.
+        learning_rate=trial.suggest_float("eps", *space.lr_bounds, log=True),
         seed=seed,
     )
 

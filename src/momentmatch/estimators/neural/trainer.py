@@ -129,7 +129,7 @@ def network_forward(weights, x, activation: str):
     return forward(weights, x, activation, jnp, jax.scipy.special, phi=JAX_ACTIVATIONS.get(activation))
 
 
-def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, orders, count, x_tr, y_tr, x_val, y_val,
+def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders, count, x_tr, y_tr, x_val, y_val,
                  *, activation, batch_size):
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
 
@@ -142,7 +142,7 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, or
     n_batches = -(-n_train // batch_size)
     pad = n_batches * batch_size - n_train
     sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
-    optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
+    optimizer = optax.rmsprop(learning_rate, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
     state = jax.tree.unflatten(jax.tree.structure(optimizer.init(w)), list(nu))
 
     def loss(w, xb, yb, wb):
@@ -368,7 +368,7 @@ class BatchedTrainer:
             stack([s.weights for s in padded]), stack([s.nu for s in padded]), stack([s.best_weights for s in padded]),
             jnp.asarray([s.best_val for s in padded], jnp.float32), jnp.asarray([s.best_epoch for s in padded], jnp.int32),
             jnp.asarray([s.epoch for s in padded], jnp.int32), stack(masks),
-            jnp.asarray([s.config.lam for s in padded], jnp.float32), jnp.asarray([s.config.eps for s in padded], jnp.float32),
+            jnp.asarray([s.config.lam for s in padded], jnp.float32), jnp.asarray([s.config.learning_rate for s in padded], jnp.float32),
             jnp.asarray(orders), jnp.asarray(epochs, jnp.int32), *self.data,
         )
         key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))

@@ -11,13 +11,17 @@ from .network import layer_widths
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    """Hyperparameters gamma = {L, n1, rho, lambda, eps} of one training, and its seed."""
+    """Hyperparameters gamma = {L, n1, rho, lambda, eps} of one training, and its seed.
+
+    ``learning_rate`` is the paper's eps, RMSProp's step size; in code it is not
+    called eps, which is also the name of RMSProp's own stabilizing constant.
+    """
 
     L: int
     n1: int
     rho: float
     lam: float
-    eps: float
+    learning_rate: float
     seed: int
 
     def widths(self, d_in: int, d_out: int) -> list[int]:
