@@ -74,7 +74,7 @@ def test_padding_stays_zero_and_padded_training_equals_exact_shapes(monkeypatch)
 
         def call(*a):
             out = fn(*a)
-            seen["best_w"], seen["masks"] = [np.asarray(w) for w in out[2]], [np.asarray(m) for m in a[6]]
+            seen["best_w"], seen["masks"] = [np.asarray(w) for w in out[2]], [np.asarray(m) for m in a[0].masks]
             return out
 
         return call

@@ -22,7 +22,7 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
-from typing import Sequence
+from typing import Any, NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -129,15 +129,49 @@ def network_forward(weights, x, activation: str):
     return forward(weights, x, activation, jnp, jax.scipy.special, phi=JAX_ACTIVATIONS.get(activation))
 
 
-def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders, count, x_tr, y_tr, x_val, y_val,
-                 *, activation, batch_size):
+class Configurations(NamedTuple):
+    """A compiled call's inputs of its own for each configuration: one row each, stacked on a leading axis.
+
+    A NamedTuple is a JAX pytree, so that ``vmap`` maps every field over the
+    configurations with one ``in_axes`` entry. The first five fields are also the
+    call's outputs, in this order.
+    """
+
+    weights: tuple  #: the padded weights, one array per layer
+    nu: tuple  #: RMSProp's running mean of squared gradients, one array per layer
+    best_weights: tuple  #: the weights of the best validation MSE so far
+    best_val: Any  #: that MSE (float32)
+    best_epoch: Any  #: the epoch that reached it (int32)
+    start: Any  #: epochs run before this call (int32)
+    masks: tuple  #: 0/1 padding masks, one per layer
+    lam: Any  #: lambda of (13) (float32)
+    learning_rate: Any  #: RMSProp's step size, the paper's eps (float32)
+    orders: Any  #: one permutation of the training samples per epoch of K_max (int32)
+
+
+class Shared(NamedTuple):
+    """A compiled call's inputs common to all its configurations: the epoch count and the data."""
+
+    count: Any  #: epochs to run (int32)
+    x_train: Any
+    y_train: Any
+    x_val: Any
+    y_val: Any
+
+
+def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size):
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
+
+    ``row`` is one configuration's :class:`Configurations` (no leading axis); the
+    new state is its first five fields, a tuple in the same order.
 
     ``orders[k]`` is the permutation of the training samples for the ``k``-th of
     these epochs, drawn on the host: an in-graph ``jax.random.permutation`` goes
     through XLA's CPU sort, which costs more than numpy's permutation
     (benchmarks/train_profile.py).
     """
+    w, nu, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders = row
+    count, x_tr, y_tr, x_val, y_val = shared
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
     pad = n_batches * batch_size - n_train
@@ -175,12 +209,9 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, learnin
     return w, tuple(jax.tree.leaves(state)), best_w, best_val, best_epoch
 
 
-#: ``_advance_one``'s first arguments, one row per configuration; the rest (the
-#: epoch count and the data) are shared by the configurations of a call.
-PER_CONFIGURATION_ARGS = 10
-
-#: ``vmap``'s ``in_axes`` for ``_advance_one``: the per-configuration arguments, then the 5 shared ones.
-CONFIGURATION_AXES = (0,) * PER_CONFIGURATION_ARGS + (None,) * 5
+#: ``vmap``'s ``in_axes`` for ``_advance_one(row, shared)``: every field of the
+#: :class:`Configurations` over its leading axis, the :class:`Shared` inputs unmapped.
+CONFIGURATION_AXES = (0, None)
 
 
 def over_configurations(advance_one, n_configs: int):
@@ -194,9 +225,8 @@ def over_configurations(advance_one, n_configs: int):
     if n_configs > 1:
         return jax.vmap(advance_one, in_axes=CONFIGURATION_AXES)
 
-    def one(*args):
-        rows = [jax.tree.map(lambda a: a[0], a) for a in args[:PER_CONFIGURATION_ARGS]]
-        return jax.tree.map(lambda a: a[None], advance_one(*rows, *args[PER_CONFIGURATION_ARGS:]))
+    def one(rows: Configurations, shared: Shared):
+        return jax.tree.map(lambda a: a[None], advance_one(jax.tree.map(lambda a: a[0], rows), shared))
 
     return one
 
@@ -223,7 +253,7 @@ def compiled_program(key, example_args, activation, batch_size):
             owner = False
     if owner:
         start = time.perf_counter()
-        n_configs = len(example_args[3])  # best_val: one entry per configuration
+        n_configs = len(example_args[0].best_val)
         fn = jax.jit(over_configurations(partial(_advance_one, activation=activation, batch_size=batch_size), n_configs))
         try:
             event[1] = fn.lower(*example_args).compile()
@@ -364,13 +394,17 @@ class BatchedTrainer:
             orders[j, :epochs], after = s.shuffles(len(self.data[0]), epochs)
             shuffle_states.append(after)
         orders[len(members):] = orders[len(members) - 1]
-        args = (
-            stack([s.weights for s in padded]), stack([s.nu for s in padded]), stack([s.best_weights for s in padded]),
-            jnp.asarray([s.best_val for s in padded], jnp.float32), jnp.asarray([s.best_epoch for s in padded], jnp.int32),
-            jnp.asarray([s.epoch for s in padded], jnp.int32), stack(masks),
-            jnp.asarray([s.config.lam for s in padded], jnp.float32), jnp.asarray([s.config.learning_rate for s in padded], jnp.float32),
-            jnp.asarray(orders), jnp.asarray(epochs, jnp.int32), *self.data,
+        rows = Configurations(
+            weights=stack([s.weights for s in padded]), nu=stack([s.nu for s in padded]),
+            best_weights=stack([s.best_weights for s in padded]),
+            best_val=jnp.asarray([s.best_val for s in padded], jnp.float32),
+            best_epoch=jnp.asarray([s.best_epoch for s in padded], jnp.int32),
+            start=jnp.asarray([s.epoch for s in padded], jnp.int32), masks=stack(masks),
+            lam=jnp.asarray([s.config.lam for s in padded], jnp.float32),
+            learning_rate=jnp.asarray([s.config.learning_rate for s in padded], jnp.float32),
+            orders=jnp.asarray(orders),
         )
+        args = (rows, Shared(jnp.asarray(epochs, jnp.int32), *self.data))
         key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
         w, nu, best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.batch_size)(*args)
         w, nu, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, best_w))
