@@ -4,7 +4,11 @@ On s2 and s1-periodic, the Monte Carlo runs 1-20 (run r uses seed r):
 
   paper        GLIS-r per (L, n1) pair, 12 x 100 trainings of 5000 iterations (runs 1-6);
   fast         NeuralMoment(tuner="fast"): TPE over all of Gamma with successive halving;
-  fast-random  the same schedule and iterations with random sampling (isolates the sampler).
+  fast-random  the same schedule and iterations with random sampling (isolates the sampler);
+  random       the paper's schedule with random search for GLIS-r (runs 1-6; not run by default).
+
+The two random baselines are not the library's: _tuner_baselines.py runs the
+library's schedules with random samplers, through the searches' hooks.
 
 Each fit runs in a fresh process. The first run of each (benchmark, tuner) runs
 cold (no persistent compilation cache), the others warm (compiled programs on
@@ -16,7 +20,7 @@ and, on the runs every tuner has, the median of the per-run Fit differences
 (fast minus paper).
 
     python benchmarks/tuner_quality.py [--store benchmarks/results/tuner_quality.jsonl]
-                                       [--benchmarks s2 s1-periodic] [--tuners fast fast-random paper]
+                                       [--benchmarks s2 s1-periodic] [--tuners fast fast-random paper random]
                                        [--max-fits N] [--report]
 """
 
@@ -35,11 +39,25 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 DEFAULT_STORE = HERE / "results" / "tuner_quality.jsonl"
 
-#: Runs per tuner: the paper protocol's are the expensive ones.
-RUNS = {"paper": range(1, 7), "fast": range(1, 21), "fast-random": range(1, 21)}
+#: Runs per tuner: the paper protocol's (and its schedule's) are the expensive ones.
+RUNS = {"paper": range(1, 7), "fast": range(1, 21), "fast-random": range(1, 21), "random": range(1, 7)}
 
-#: The estimator's tuner for each column of the comparison.
-ESTIMATOR_TUNER = {"paper": "glisr", "fast": "fast", "fast-random": "fast-random"}
+#: The tuners compared when --tuners is not given.
+DEFAULT_TUNERS = ["fast", "fast-random", "paper"]
+
+
+def estimator(tuner: str, **params):
+    """The estimator of one column of the comparison, with NeuralMoment's ``params``."""
+    import momentmatch as mm
+
+    sys.path.insert(0, str(HERE))
+    from _tuner_baselines import fast_random_estimator, random_estimator
+
+    if tuner == "paper":
+        return mm.NeuralMoment(tuner="glisr", **params)
+    if tuner == "fast":
+        return mm.NeuralMoment(tuner="fast", **params)
+    return {"fast-random": fast_random_estimator, "random": random_estimator}[tuner](**params)
 
 
 def fit_once(benchmark: str, tuner: str, run: int, cold: bool) -> dict:
@@ -51,7 +69,7 @@ def fit_once(benchmark: str, tuner: str, run: int, cold: bool) -> dict:
     bench = mm.benchmarks.get(benchmark)
     data, test, _ = bench.sample_run(run)
     load_before = os.getloadavg()[0]
-    est = mm.NeuralMoment(activation="gelu", tuner=ESTIMATOR_TUNER[tuner], seed=run)
+    est = estimator(tuner, activation="gelu", seed=run)
     start = time.perf_counter()
     est.fit(data)
     wall = time.perf_counter() - start
@@ -81,7 +99,7 @@ def run_missing(store: Path, benchmarks, tuners, max_fits: int | None) -> None:
     records = load(store)
     todo = [(b, t, r) for t in tuners for b in benchmarks for r in RUNS[t] if (b, t, r) not in records]
     # The runs every tuner has first, the paper protocol's long fits after the cheap ones.
-    todo.sort(key=lambda key: (key[2] > max(RUNS["paper"]), key[1] == "paper", key[2], key[0], key[1]))
+    todo.sort(key=lambda key: (key[2] > max(RUNS["paper"]), key[1] in ("paper", "random"), key[2], key[0], key[1]))
     for k, (benchmark, tuner, run) in enumerate(todo[:max_fits]):
         cold = not any(key[:2] == (benchmark, tuner) for key in records)
         print(f"[{k + 1}/{len(todo)}] {benchmark} {tuner} run {run} ({'cold' if cold else 'warm'}) ...", flush=True)
@@ -131,7 +149,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--store", type=Path, default=DEFAULT_STORE)
     parser.add_argument("--benchmarks", nargs="+", default=["s2", "s1-periodic"])
-    parser.add_argument("--tuners", nargs="+", default=["fast", "fast-random", "paper"], choices=list(RUNS))
+    parser.add_argument("--tuners", nargs="+", default=DEFAULT_TUNERS, choices=list(RUNS))
     parser.add_argument("--max-fits", type=int, default=None, help="stop after this many new fits")
     parser.add_argument("--report", action="store_true", help="print the table of the stored fits only")
     parser.add_argument("--one", nargs=3, metavar=("BENCHMARK", "TUNER", "RUN"), help=argparse.SUPPRESS)

@@ -34,7 +34,7 @@ def test_m3_recovers_the_lti_moment(lti, lti_data):
 
 
 def test_trials_count_per_pair(lti_data):
-    est = mm.NeuralMoment(layers=(2, 3), widths=(20, 30), budget=3, n_initial=2, max_iter=10, tuner="random").fit(lti_data)
+    est = mm.NeuralMoment(layers=(2, 3), widths=(20, 30), budget=3, n_initial=2, max_iter=10).fit(lti_data)
     assert len(est.trials_) == 2 * 2 * 3
     assert {(t["L"], t["n1"]) for t in est.trials_} == {(2, 20), (2, 30), (3, 20), (3, 30)}
     for t in est.trials_:
@@ -52,7 +52,8 @@ def test_same_seed_same_network(lti_data):
 def test_defaults_are_the_paper_protocol():
     params = mm.NeuralMoment().get_params()
     expected = dict(activation="gelu", layers=(2, 3, 4, 5), widths=(20, 30, 40), rho_bounds=(0.1, 1.0),
-                    lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1), budget=None, n_initial=None, max_iter=5000,
+                    lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1), budget=None, n_initial=None, n_trainings=None,
+                    n_random=None, max_iter=5000,
                     batch_size=256, val_fraction=0.2, tuner="glisr", hyperparameters=None, seed=0)
     assert {k: params[k] for k in expected} == expected
     # None is the tuner's own: for GLIS-r, the paper's 100 trainings per pair, 50 of them initial.
@@ -69,7 +70,7 @@ def test_defaults_are_the_paper_protocol():
         ({"lambda_bounds": (0.0, 1.0)}, "lambda_bounds: expected 0 < low < high"),
         ({"budget": 10, "n_initial": 10}, "n_initial: expected fewer than budget=10"),
         ({"val_fraction": 1.0}, r"val_fraction: expected a number in \(0, 1\)"),
-        ({"tuner": "bayes"}, "tuner: expected one of glisr, random, fast, fast-random"),
+        ({"tuner": "bayes"}, "tuner: expected one of glisr, fast, got 'bayes'"),
         ({"hyperparameters": {"L": 2}}, "hyperparameters: expected exactly the keys"),
         ({"hyperparameters": {"L": 2, "n1": 20, "rho": 0.5, "lam": -1.0, "eps": 0.1}}, r"hyperparameters\['lam'\]"),
         ({"max_iter": 0}, "max_iter: expected an integer >= 1"),

@@ -7,6 +7,7 @@ import pytest
 
 import momentmatch as mm
 from momentmatch.estimators.neural import multifidelity as MF
+from momentmatch.seeds import derive_seed
 from momentmatch.estimators.neural.search import SearchSpace
 from momentmatch.estimators.neural.trainer import BatchedTrainer
 from momentmatch.estimators.neural.training import TrainingConfig, TrainingResult
@@ -145,15 +146,37 @@ class SharpTrainer(FakeTrainer):
                 + 0.05 * abs(c.L - 4) + 0.002 * abs(c.n1 - 30) + 10.0 / epoch)
 
 
+def random_sampler(seed):
+    import optuna
+
+    return optuna.samplers.RandomSampler(seed=seed)
+
+
 def test_tpe_beats_random_sampling_on_the_same_schedule():
-    best = {tuner: [min(r.val_mse for r in MF.fast_search(SharpTrainer(), SearchSpace(), 336, 27, seed, tuner))
-                    for seed in range(6)] for tuner in ("fast", "fast-random")}
-    assert np.median(best["fast"]) < 0.9 * np.median(best["fast-random"])
+    best = {name: [min(r.val_mse for r in MF.fast_search(SharpTrainer(), SearchSpace(), 336, 27, seed,
+                                                          make_sampler=make_sampler))
+                   for seed in range(6)] for name, make_sampler in (("tpe", None), ("random", random_sampler))}
+    assert np.median(best["tpe"]) < 0.9 * np.median(best["random"])
+
+
+def test_make_sampler_gets_the_seed_tpe_would_and_runs_the_same_schedule():
+    seeds = []
+
+    def make_sampler(seed):
+        seeds.append(seed)
+        return random_sampler(seed)
+
+    space = SearchSpace(layers=(2, 3), widths=(8, 16))
+    results = MF.fast_search(FakeTrainer(), space, 30, 6, seed=5, make_sampler=make_sampler)
+    assert seeds == [derive_seed(5)]
+    tpe = MF.fast_search(FakeTrainer(), space, 30, 6, seed=5)
+    assert sorted(r.iterations for r in results) == sorted(r.iterations for r in tpe)
+    assert [r.config for r in results] != [r.config for r in tpe]
 
 
 @pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 def test_fast_tuner_through_the_estimator(lti_data):
-    est = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(20,), budget=12, n_initial=6, max_iter=30, seed=2)
+    est = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(20,), n_trainings=12, n_random=6, max_iter=30, seed=2)
     est.fit(lti_data)
     assert len(est.trials_) == 12
     iterations = [t["iterations"] for t in est.trials_]
@@ -172,6 +195,38 @@ def test_a_small_gamma_gets_a_default_budget_it_can_run(lti_data):
 
 def test_fast_tuner_defaults_and_bad_budgets():
     params = mm.NeuralMoment(tuner="fast")._validated()
-    assert params["budget"] is None and params["n_initial"] is None  # the tuner's own, set by fit
-    with pytest.raises(mm.ValidationError, match="n_initial: expected fewer than budget=10, got 10"):
-        mm.NeuralMoment(tuner="fast", budget=10, n_initial=10).check_params()
+    assert params["n_trainings"] is None and params["n_random"] is None  # the tuner's own, set by fit
+    with pytest.raises(mm.ValidationError, match="n_random: expected fewer than n_trainings=10, got 10"):
+        mm.NeuralMoment(tuner="fast", n_trainings=10, n_random=10).check_params()
+    with pytest.raises(mm.ValidationError, match="n_trainings: expected an integer >= 2"):
+        mm.NeuralMoment(tuner="fast", n_trainings=1).check_params()
+
+
+@pytest.mark.parametrize("old, new", [("budget", "n_trainings"), ("n_initial", "n_random")])
+def test_the_per_pair_names_with_the_fast_tuner_warn_and_map_across(old, new):
+    est = mm.NeuralMoment(tuner="fast", **{old: 5})
+    with pytest.warns(DeprecationWarning, match=f"{old} with tuner='fast' is deprecated.*use {new}=5"):
+        params = est._validated()
+    assert params[new] == 5 and params["budget"] is None and params["n_initial"] is None
+    assert est.get_params()[old] == 5 and est.get_params()[new] is None  # the arguments stay verbatim
+
+
+def test_the_old_names_give_the_trials_of_the_new(lti_data):
+    kwargs = dict(tuner="fast", layers=(2, 3), widths=(8,), max_iter=20, seed=4)
+    with pytest.warns(DeprecationWarning) as caught:
+        old = mm.NeuralMoment(budget=12, n_initial=6, **kwargs).fit(lti_data)
+    assert {str(w.message).split(" with ")[0] for w in caught} == {"NeuralMoment: budget", "NeuralMoment: n_initial"}
+    new = mm.NeuralMoment(n_trainings=12, n_random=6, **kwargs).fit(lti_data)
+    assert len(new.trials_) == 12 and old.trials_ == new.trials_
+
+
+@pytest.mark.parametrize("old, new", [("budget", "n_trainings"), ("n_initial", "n_random")])
+def test_an_old_and_a_new_name_together_raise(old, new):
+    with pytest.raises(mm.ValidationError, match=f"{old}, {new}: got both"):
+        mm.NeuralMoment(tuner="fast", **{old: 8, new: 8}).check_params()
+
+
+@pytest.mark.parametrize("name", ["n_trainings", "n_random"])
+def test_the_fast_totals_are_only_for_the_fast_tuner(name):
+    with pytest.raises(mm.ValidationError, match=f"{name}: only tuner='fast' takes it"):
+        mm.NeuralMoment(tuner="glisr", **{name: 8}).check_params()

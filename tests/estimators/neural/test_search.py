@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from momentmatch.optim import GLISr
 from momentmatch.seeds import derive_seed
-from momentmatch.estimators.neural.search import (LOG_SCALE, TUNERS, SearchSpace, gamma_search, objective,
-                                                  training_seed)
+from momentmatch.estimators.neural.search import LOG_SCALE, SearchSpace, gamma_search, objective, training_seed
 from momentmatch.estimators.neural.training import TrainingConfig, TrainingResult
 
 
@@ -31,10 +31,34 @@ class RecordingTrainer:
         return [TrainingResult(c, (c.rho - 0.5) ** 2 + c.L * 1e-3 + c.learning_rate + 1e-9, 1, []) for c in configs]
 
 
-def lockstep_search(trainer, space, budget, n_initial, seed, tuner):
+class DrawingTuner:
+    """GLIS-r's ask/tell interface with no model: ``n_initial`` uniform draws, then one at a time."""
+
+    made = []
+
+    def __init__(self, lower, upper, log_scale, budget, n_initial, seed):
+        self.lower, self.upper, self.log_scale = np.asarray(lower), np.asarray(upper), tuple(log_scale)
+        self.budget, self.n_initial, self.seed = budget, n_initial, seed
+        self.rng = np.random.default_rng(seed)
+        self.asked, self.told = 0, []
+        DrawingTuner.made.append(self)
+
+    @property
+    def done(self):
+        return self.asked >= self.budget
+
+    def ask(self):
+        k = self.n_initial if self.asked == 0 else 1
+        self.asked += k
+        return self.lower + self.rng.uniform(size=(k, len(self.lower))) * (self.upper - self.lower)
+
+    def tell(self, x, f):
+        self.told.extend(f)
+
+
+def lockstep_search(trainer, space, budget, n_initial, seed, make_tuner=GLISr):
     """The search as rounds in lockstep: every pair's next points trained together, then told."""
-    tuners = [TUNERS[tuner](space.lower, space.upper, LOG_SCALE, budget, n_initial,
-                            derive_seed(seed, k))
+    tuners = [make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial, derive_seed(seed, k))
               for k in range(len(space.pairs))]
     counts = [0] * len(tuners)
     results = []
@@ -64,7 +88,12 @@ def test_search_space_checks_every_field():
 def test_gamma_search_trains_the_designs_together_then_one_point_per_pair():
     trainer = RecordingTrainer()
     space = SearchSpace(layers=(2, 3), widths=(20, 30))
-    results = gamma_search(trainer, space, budget=5, n_initial=3, seed=1, tuner="random")
+    DrawingTuner.made = []
+    results = gamma_search(trainer, space, budget=5, n_initial=3, seed=1, make_tuner=DrawingTuner)
+    # make_tuner builds one optimizer per pair, over (rho, lambda, eps), from the pair's seed.
+    assert [t.seed for t in DrawingTuner.made] == [derive_seed(1, k) for k in range(4)]
+    assert all(t.log_scale == LOG_SCALE and (t.budget, t.n_initial) == (5, 3) for t in DrawingTuner.made)
+    assert all(len(t.told) == 5 for t in DrawingTuner.made)
     assert len(results) == 4 * 5
     assert [len(r) for r in trainer.rounds] == [12] + [1] * 8
     assert {(r.config.L, r.config.n1) for r in results} == set(space.pairs)
@@ -76,9 +105,9 @@ def test_gamma_search_trains_the_designs_together_then_one_point_per_pair():
 @pytest.mark.parametrize("n_threads", [1, 3])
 def test_gamma_search_on_threads_is_the_lockstep_search(n_threads):
     space = SearchSpace(layers=(2, 3), widths=(20, 30))
-    expected = lockstep_search(RecordingTrainer(), space, 8, 4, seed=3, tuner="glisr")
+    expected = lockstep_search(RecordingTrainer(), space, 8, 4, seed=3)
     trainer = RecordingTrainer(n_threads)
-    results = gamma_search(trainer, space, 8, 4, seed=3, tuner="glisr")
+    results = gamma_search(trainer, space, 8, 4, seed=3)
     assert [(r.config, r.val_mse) for r in results] == [(r.config, r.val_mse) for r in expected]
     assert [len(r) for r in trainer.rounds] == [16] + [1] * 16
 
@@ -100,7 +129,8 @@ def test_an_error_in_one_thread_stops_the_search():
 
     trainer = FailingTrainer(n_threads=2)
     with pytest.raises(RuntimeError, match="training failed"):
-        gamma_search(trainer, SearchSpace(layers=(2, 3), widths=(20, 30)), 20, 4, seed=0, tuner="random")
+        gamma_search(trainer, SearchSpace(layers=(2, 3), widths=(20, 30)), 20, 4, seed=0,
+                     make_tuner=DrawingTuner)
     # Of the 65 calls of the whole search, the other thread made at most one after the failure.
     assert trainer.calls <= 5
 

@@ -3,20 +3,36 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from ..._checks import positive_int
 from ...errors import MomentMatchError, ValidationError
-from ...optim import check_budget
+from ...optim import GLISr, check_budget
 from ..base import MomentEstimator
 from .network import check_activation, forward, layer_widths
-from .multifidelity import SAMPLERS, WAVE_SIZE, default_trainings, fast_search
-from .search import PAPER_BUDGET, PAPER_N_INITIAL, TUNERS, SearchSpace, gamma_search, training_seed
+from .multifidelity import WAVE_SIZE, default_trainings, fast_search
+from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
 from .training import TrainingConfig
 
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
+
+#: The tuners: GLIS-r per (L, n1) pair (the paper's), and the fast multi-fidelity search.
+_TUNERS = ("glisr", "fast")
+
+#: The fast tuner's totals, and the per-pair names they had before (deprecated for it).
+_FAST_TOTALS = (("n_trainings", "budget"), ("n_random", "n_initial"))
+
+
+def _check_fast_totals(n_trainings, n_random) -> tuple[int, int]:
+    """The fast tuner's ``(n_trainings, n_random)`` as ints, raising unless ``1 <= n_random < n_trainings``."""
+    n_trainings = positive_int("n_trainings", n_trainings, minimum=2)
+    n_random = positive_int("n_random", n_random)
+    if n_random >= n_trainings:
+        raise ValidationError(f"n_random: expected fewer than n_trainings={n_trainings}, got {n_random}")
+    return n_trainings, n_random
 
 
 class NeuralMoment(MomentEstimator):
@@ -31,7 +47,8 @@ class NeuralMoment(MomentEstimator):
     Tuning (Section 5.2): one GLIS-r run over (rho, lambda, eps) per (L, n1) pair,
     each with ``budget`` trainings of which ``n_initial`` form a Latin hypercube;
     the best training of all is kept (footnote 5). ``tuner="fast"`` goes beyond
-    the paper: one TPE search over all five hyperparameters, with poor trainings
+    the paper: one TPE search over all five hyperparameters, ``n_trainings`` in
+    all of which the first ``n_random`` are drawn at random, with poor trainings
     stopped early by successive halving (:mod:`.multifidelity`), in a tenth of the
     paper protocol's iterations.
 
@@ -44,23 +61,28 @@ class NeuralMoment(MomentEstimator):
     rho_bounds, lambda_bounds, lr_bounds : (float, float)
         Intervals of rho, lambda and eps.
     budget : int, optional
-        ``"glisr"`` and ``"random"``: trainings per (L, n1) pair (default 100, the
-        paper's). ``"fast"`` and ``"fast-random"``: trainings started in all; the
-        default is as many as fit in a tenth of the paper protocol's iterations on
-        the same Gamma (336 on the default one at K_max = 5000).
+        ``tuner="glisr"``: trainings per (L, n1) pair (default 100, the paper's).
+        With ``tuner="fast"`` it is deprecated: it warns and stands for
+        ``n_trainings``.
     n_initial : int, optional
-        ``"glisr"`` and ``"random"``: initial Latin-hypercube points per pair
-        (default 50). ``"fast"``: trainings drawn at random before TPE models the
-        results (default 27, the first wave, or fewer than ``budget`` when that is
-        smaller). Always fewer than ``budget``.
+        ``tuner="glisr"``: initial Latin-hypercube points per pair (default 50),
+        fewer than ``budget``. With ``tuner="fast"`` it is deprecated: it warns and
+        stands for ``n_random``.
+    n_trainings : int, optional
+        ``tuner="fast"``: trainings started in all; the default is as many as fit
+        in a tenth of the paper protocol's iterations on the same Gamma (336 on
+        the default one at K_max = 5000).
+    n_random : int, optional
+        ``tuner="fast"``: trainings drawn at random before TPE models the results
+        (default 27, the first wave, or fewer than ``n_trainings`` when that is
+        smaller). Always fewer than ``n_trainings``.
     max_iter, batch_size : int
         K_max and the mini-batch size.
     val_fraction : float
         Share of the data held out for validation, drawn from ``seed``.
-    tuner : {"glisr", "random", "fast", "fast-random"}
-        GLIS-r per pair (the paper's protocol), random search per pair, the fast
-        multi-fidelity TPE search, or that search's schedule with random sampling
-        (a baseline that isolates the sampler).
+    tuner : {"glisr", "fast"}
+        GLIS-r per pair (the paper's protocol), or the fast multi-fidelity TPE
+        search.
     hyperparameters : dict, optional
         ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
         configuration instead of tuning.
@@ -84,6 +106,14 @@ class NeuralMoment(MomentEstimator):
         The trained weight matrices Xi_1..Xi_L.
     """
 
+    #: The searches' optimizers: each (L, n1) pair's for ``tuner="glisr"`` (see
+    #: :func:`.search.gamma_search`'s ``make_tuner``), and the Optuna sampler's factory
+    #: for ``tuner="fast"`` (:func:`.multifidelity.fast_search`'s ``make_sampler``;
+    #: None: TPE). A subclass may replace them to run the same schedules with another
+    #: optimizer, as the random baselines of benchmarks/tuner_quality.py do.
+    _make_tuner = GLISr
+    _make_sampler = None
+
     def __init__(
         self,
         activation: str = "gelu",
@@ -94,6 +124,8 @@ class NeuralMoment(MomentEstimator):
         lr_bounds=(1e-5, 1e-1),
         budget: Optional[int] = None,
         n_initial: Optional[int] = None,
+        n_trainings: Optional[int] = None,
+        n_random: Optional[int] = None,
         max_iter: int = 5000,
         batch_size: int = 256,
         val_fraction: float = 0.2,
@@ -110,6 +142,8 @@ class NeuralMoment(MomentEstimator):
         self.lr_bounds = lr_bounds
         self.budget = budget
         self.n_initial = n_initial
+        self.n_trainings = n_trainings
+        self.n_random = n_random
         self.max_iter = max_iter
         self.batch_size = batch_size
         self.val_fraction = val_fraction
@@ -119,18 +153,36 @@ class NeuralMoment(MomentEstimator):
         self.n_threads = n_threads
 
     def _validated(self) -> dict:
-        tuners = (*TUNERS, *SAMPLERS)
-        if not isinstance(self.tuner, str) or self.tuner not in tuners:
-            raise ValidationError(f"tuner: expected one of {', '.join(tuners)}, got {self.tuner!r}")
-        if self.tuner in SAMPLERS:
+        if not isinstance(self.tuner, str) or self.tuner not in _TUNERS:
+            raise ValidationError(f"tuner: expected one of {', '.join(_TUNERS)}, got {self.tuner!r}")
+        if self.tuner == "fast":
+            budget = n_initial = None
+            totals = {}
+            for new, old in _FAST_TOTALS:
+                value = getattr(self, new)
+                if getattr(self, old) is not None:
+                    if value is not None:
+                        raise ValidationError(f"{old}, {new}: got both; with tuner='fast' give {new} only "
+                                              f"({old} counts per (L, n1) pair, for tuner='glisr')")
+                    warnings.warn(f"NeuralMoment: {old} with tuner='fast' is deprecated and will be removed; "
+                                  f"use {new}={getattr(self, old)!r} ({old} counts per (L, n1) pair, for "
+                                  "tuner='glisr')", DeprecationWarning, stacklevel=3)
+                    value = getattr(self, old)
+                totals[new] = value
             # None: the fast tuner's own, which depends on the epochs that the data fix.
-            budget = None if self.budget is None else positive_int("budget", self.budget, minimum=2)
-            n_initial = None if self.n_initial is None else positive_int("n_initial", self.n_initial)
-            if budget is not None and n_initial is not None:
-                check_budget(budget, n_initial)
+            n_trainings = totals["n_trainings"]
+            n_trainings = None if n_trainings is None else positive_int("n_trainings", n_trainings, minimum=2)
+            n_random = None if totals["n_random"] is None else positive_int("n_random", totals["n_random"])
+            if n_trainings is not None and n_random is not None:
+                _check_fast_totals(n_trainings, n_random)
         else:
+            for new, _ in _FAST_TOTALS:
+                if getattr(self, new) is not None:
+                    raise ValidationError(f"{new}: only tuner='fast' takes it, got {getattr(self, new)!r} with "
+                                          f"tuner={self.tuner!r} (which takes budget and n_initial per (L, n1) pair)")
             budget, n_initial = check_budget(PAPER_BUDGET if self.budget is None else self.budget,
                                              PAPER_N_INITIAL if self.n_initial is None else self.n_initial)
+            n_trainings = n_random = None
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
@@ -139,6 +191,8 @@ class NeuralMoment(MomentEstimator):
             "space": SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds),
             "budget": budget,
             "n_initial": n_initial,
+            "n_trainings": n_trainings,
+            "n_random": n_random,
             "max_iter": positive_int("max_iter", self.max_iter),
             "batch_size": positive_int("batch_size", self.batch_size),
             "val_fraction": float(val_fraction),
@@ -168,15 +222,16 @@ class NeuralMoment(MomentEstimator):
             config = TrainingConfig(hp["L"], hp["n1"], hp["rho"], hp["lam"], hp["eps"],
                                     seed=training_seed(params["seed"], 0, 0))
             results = trainer.train([config])
-        elif params["tuner"] in SAMPLERS:
-            budget = params["budget"] or default_trainings(params["space"], params["max_iter"], trainer.n_epochs,
-                                                           trainer.n_batches)
-            n_initial = params["n_initial"] if params["n_initial"] is not None else min(WAVE_SIZE, budget - 1)
-            budget, n_initial = check_budget(budget, n_initial)
-            results = fast_search(trainer, params["space"], budget, n_initial, params["seed"], params["tuner"])
+        elif params["tuner"] == "fast":
+            n_trainings = params["n_trainings"] or default_trainings(params["space"], params["max_iter"],
+                                                                     trainer.n_epochs, trainer.n_batches)
+            n_random = params["n_random"] if params["n_random"] is not None else min(WAVE_SIZE, n_trainings - 1)
+            n_trainings, n_random = _check_fast_totals(n_trainings, n_random)
+            results = fast_search(trainer, params["space"], n_trainings, n_random, params["seed"],
+                                  make_sampler=type(self)._make_sampler)
         else:
             results = gamma_search(trainer, params["space"], params["budget"], params["n_initial"], params["seed"],
-                                   params["tuner"])
+                                   make_tuner=type(self)._make_tuner)
         self.iterations_ = trainer.iterations
         # The public key "eps" is the paper's symbol for the learning rate (TrainingConfig.learning_rate).
         self.trials_ = [

@@ -48,10 +48,6 @@ RUNG_FRACTIONS = (0.2, 0.5, 1.0)
 #: The best 1/ETA of a rung go on to the next.
 ETA = 3
 
-#: Fast tuner name -> Optuna sampler. "fast-random" keeps the schedule and draws at
-#: random: a baseline that isolates what the sampler adds.
-SAMPLERS = {"fast": "tpe", "fast-random": "random"}
-
 #: Share of the paper protocol's iterations the default search may use.
 ITERATION_SHARE = 0.1
 
@@ -132,8 +128,8 @@ class _Wave:
         self.rung = 0  # index of the next rung to reach
 
 
-def fast_search(trainer, space: SearchSpace, n_trainings: int, n_initial: int, seed: int,
-                tuner: str = "fast") -> list[TrainingResult]:
+def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, seed: int, *,
+                make_sampler=None) -> list[TrainingResult]:
     """Run the multi-fidelity search; return every training, in the order started.
 
     The waves are pipelined so that both cores stay busy: each step advances every
@@ -149,12 +145,14 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_initial: int, s
     space : SearchSpace
     n_trainings : int
         Trainings started in all.
-    n_initial : int
+    n_random : int
         Trainings drawn at random before TPE models the results (its startup trials).
     seed : int
         Seed of the sampler, the initial weights and the shuffling.
-    tuner : {"fast", "fast-random"}
-        TPE, or random sampling on the same schedule.
+    make_sampler : callable, optional
+        ``make_sampler(sampler_seed)`` returns the Optuna sampler to use instead of
+        TPE, for the same schedule (benchmarks/tuner_quality.py's random baseline);
+        ``sampler_seed`` is the one TPE would get. ``n_random`` is then unused.
 
     Returns
     -------
@@ -165,14 +163,14 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_initial: int, s
     import optuna  # slow to import: only the fast tuner needs it
 
     sampler_seed = derive_seed(seed)
-    if SAMPLERS[tuner] == "tpe":
+    if make_sampler is None:
         # The constant liar keeps a wave's asks apart. On a known 5-D objective it
         # measured better than none (median best 0.175 against 0.259 over 6 seeds),
         # although it also counts the survivors in flight as poor.
-        sampler = optuna.samplers.TPESampler(n_startup_trials=n_initial, multivariate=True, constant_liar=True,
+        sampler = optuna.samplers.TPESampler(n_startup_trials=n_random, multivariate=True, constant_liar=True,
                                              seed=sampler_seed)
     else:
-        sampler = optuna.samplers.RandomSampler(seed=sampler_seed)
+        sampler = make_sampler(sampler_seed)
     rungs = rung_epochs(trainer.n_epochs)
     sizes = wave_sizes(n_trainings)
     waves: list[_Wave] = []

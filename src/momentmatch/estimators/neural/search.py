@@ -18,12 +18,9 @@ from itertools import zip_longest
 import numpy as np
 
 from ...errors import ValidationError
-from ...optim import GLISr, RandomSearch
+from ...optim import GLISr
 from ...seeds import derive_seed
 from .training import TrainingConfig, TrainingResult
-
-#: Tuner name -> ask/tell optimizer over (rho, lambda, eps).
-TUNERS = {"glisr": GLISr, "random": RandomSearch}
 
 #: The paper's protocol: 100 trainings per (L, n1) pair, 50 of them a Latin hypercube.
 PAPER_BUDGET, PAPER_N_INITIAL = 100, 50
@@ -93,8 +90,8 @@ def objective(val_mse: float) -> float:
     return math.log10(val_mse) if 0 < val_mse < math.inf else math.inf
 
 
-def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed: int,
-                 tuner: str = "glisr") -> list[TrainingResult]:
+def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed: int, *,
+                 make_tuner=GLISr) -> list[TrainingResult]:
     """Run one tuner per (L, n1) pair; return every training, in the order of lockstep rounds.
 
     The first round, every tuner's initial design, goes to ``trainer.train`` in one
@@ -110,11 +107,15 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
     ``trainer`` is a :class:`~.trainer.BatchedTrainer`, or anything whose
     ``train(configs)`` returns one :class:`TrainingResult` per configuration, and
     is safe to call from several threads when it has ``n_threads`` above one.
+
+    ``make_tuner(lower, upper, log_scale, budget, n_initial, seed)`` builds each
+    pair's ask/tell optimizer over (rho, lambda, eps): :class:`~momentmatch.optim.GLISr`,
+    the paper's, by default. Another optimizer with GLIS-r's ``ask()``, ``tell(x, f)``
+    and ``done`` runs the same schedule (benchmarks/tuner_quality.py's random baseline).
     """
-    make = TUNERS[tuner]
     tuners = [
-        make(space.lower, space.upper, LOG_SCALE, budget, n_initial,
-             derive_seed(seed, k))
+        make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial,
+                   derive_seed(seed, k))
         for k in range(len(space.pairs))
     ]
     counts = [0] * len(tuners)
