@@ -22,7 +22,7 @@ import threading
 import time
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
-from typing import Sequence
+from typing import Any, NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -43,9 +43,7 @@ RHO_LEVELS = (0.25, 0.5, 0.75, 1.0)
 
 #: Hidden widths of a bucket are rounded up to a multiple of WIDTH_MULTIPLE, and
 #: widths of at most SMALL_WIDTH to SMALL_WIDTH. XLA's CPU kernels ran widths such as
-#: 20, 23 or 30 slower than 24 or 32, despite the extra (zero) units: one training of
-#: each of 48 buckets of the paper's grid took 21.5 s in all as they were, 17.3 s with
-#: every width at a multiple of 8, 16.3 s with the small widths at 4
+#: 20, 23 or 30 slower than 24 or 32, despite the extra (zero) units
 #: (docs/design.md, "Aligned widths").
 WIDTH_MULTIPLE = 8
 SMALL_WIDTH = 4
@@ -109,8 +107,8 @@ def exact_gelu(p):
     """The exact GeLU ``p Phi(p)`` of :func:`~.network.gelu`, with its derivative given by hand.
 
     The derivative ``Phi(p) + p exp(-p^2 / 2) / sqrt(2 pi)`` reuses the forward
-    pass's ``Phi``; autodiff differentiates through ``erf`` instead. With it one
-    training takes 0.54 to 0.62 times as long (docs/design.md, "Exact GeLU").
+    pass's ``Phi``; autodiff differentiates through ``erf`` instead, a longer
+    program for every training (docs/design.md, "Exact GeLU").
     """
     return gelu(p, jnp, jax.scipy.special)
 
@@ -131,20 +129,54 @@ def network_forward(weights, x, activation: str):
     return forward(weights, x, activation, jnp, jax.scipy.special, phi=JAX_ACTIVATIONS.get(activation))
 
 
-def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, orders, count, x_tr, y_tr, x_val, y_val,
-                 *, activation, batch_size):
+class Configurations(NamedTuple):
+    """A compiled call's inputs of its own for each configuration: one row each, stacked on a leading axis.
+
+    A NamedTuple is a JAX pytree, so that ``vmap`` maps every field over the
+    configurations with one ``in_axes`` entry. The first five fields are also the
+    call's outputs, in this order.
+    """
+
+    weights: tuple  #: the padded weights, one array per layer
+    nu: tuple  #: RMSProp's running mean of squared gradients, one array per layer
+    best_weights: tuple  #: the weights of the best validation MSE so far
+    best_val: Any  #: that MSE (float32)
+    best_epoch: Any  #: the epoch that reached it (int32)
+    start: Any  #: epochs run before this call (int32)
+    masks: tuple  #: 0/1 padding masks, one per layer
+    lam: Any  #: lambda of (13) (float32)
+    learning_rate: Any  #: RMSProp's step size, the paper's eps (float32)
+    orders: Any  #: one permutation of the training samples per epoch of K_max (int32)
+
+
+class Shared(NamedTuple):
+    """A compiled call's inputs common to all its configurations: the epoch count and the data."""
+
+    count: Any  #: epochs to run (int32)
+    x_train: Any
+    y_train: Any
+    x_val: Any
+    y_val: Any
+
+
+def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size):
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
 
+    ``row`` is one configuration's :class:`Configurations` (no leading axis); the
+    new state is its first five fields, a tuple in the same order.
+
     ``orders[k]`` is the permutation of the training samples for the ``k``-th of
-    these epochs, drawn on the host: XLA's CPU sort made an in-graph
-    ``jax.random.permutation`` cost 180 us an epoch, about 36 us an iteration
-    (benchmarks/train_profile.py), against 14 us an epoch for numpy.
+    these epochs, drawn on the host: an in-graph ``jax.random.permutation`` goes
+    through XLA's CPU sort, which costs more than numpy's permutation
+    (benchmarks/train_profile.py).
     """
+    w, nu, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders = row
+    count, x_tr, y_tr, x_val, y_val = shared
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
     pad = n_batches * batch_size - n_train
     sample_weight = jnp.concatenate((jnp.ones(n_train, jnp.float32), jnp.zeros(pad, jnp.float32)))
-    optimizer = optax.rmsprop(eps, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
+    optimizer = optax.rmsprop(learning_rate, decay=RMSPROP_DECAY, eps=RMSPROP_EPSILON, initial_scale=0.0, eps_in_sqrt=False)
     state = jax.tree.unflatten(jax.tree.structure(optimizer.init(w)), list(nu))
 
     def loss(w, xb, yb, wb):
@@ -177,12 +209,9 @@ def _advance_one(w, nu, best_w, best_val, best_epoch, start, masks, lam, eps, or
     return w, tuple(jax.tree.leaves(state)), best_w, best_val, best_epoch
 
 
-#: ``_advance_one``'s first arguments, one row per configuration; the rest (the
-#: epoch count and the data) are shared by the configurations of a call.
-PER_CONFIGURATION_ARGS = 10
-
-#: ``vmap``'s ``in_axes`` for ``_advance_one``: the per-configuration arguments, then the 5 shared ones.
-CONFIGURATION_AXES = (0,) * PER_CONFIGURATION_ARGS + (None,) * 5
+#: ``vmap``'s ``in_axes`` for ``_advance_one(row, shared)``: every field of the
+#: :class:`Configurations` over its leading axis, the :class:`Shared` inputs unmapped.
+CONFIGURATION_AXES = (0, None)
 
 
 def over_configurations(advance_one, n_configs: int):
@@ -190,16 +219,14 @@ def over_configurations(advance_one, n_configs: int):
 
     ``vmap``, except for a single configuration (a CPU's every call): then a plain
     call on the one row. XLA optimizes both to the same program, but tracing and
-    lowering a plain call skip vmap's batching of the loops, and the paper grid's
-    38 programs compiled in 23.1 and 27.0 s against 28.5 and 30.5 s with vmap
-    (docs/design.md, "Compiling").
+    lowering a plain call skip vmap's batching of the loops, so it compiles
+    sooner (docs/design.md, "Compiling").
     """
     if n_configs > 1:
         return jax.vmap(advance_one, in_axes=CONFIGURATION_AXES)
 
-    def one(*args):
-        rows = [jax.tree.map(lambda a: a[0], a) for a in args[:PER_CONFIGURATION_ARGS]]
-        return jax.tree.map(lambda a: a[None], advance_one(*rows, *args[PER_CONFIGURATION_ARGS:]))
+    def one(rows: Configurations, shared: Shared):
+        return jax.tree.map(lambda a: a[None], advance_one(jax.tree.map(lambda a: a[0], rows), shared))
 
     return one
 
@@ -226,7 +253,7 @@ def compiled_program(key, example_args, activation, batch_size):
             owner = False
     if owner:
         start = time.perf_counter()
-        n_configs = len(example_args[3])  # best_val: one entry per configuration
+        n_configs = len(example_args[0].best_val)
         fn = jax.jit(over_configurations(partial(_advance_one, activation=activation, batch_size=batch_size), n_configs))
         try:
             event[1] = fn.lower(*example_args).compile()
@@ -261,8 +288,7 @@ class BatchedTrainer:
     configs_per_call : int, optional
         Largest vmap batch of one call; default 1 on a CPU, 64 on a GPU. Batches are
         padded to a power of two so that few programs get compiled. On a CPU the time
-        per configuration is flat in the batch size (16 trainings took 4.90, 5.23,
-        5.11 and 5.15 s at 1, 2, 4 and 8 per call), so one size, and one program per
+        per configuration is flat in the batch size, so one size, and one program per
         bucket, costs nothing.
     """
 
@@ -368,13 +394,17 @@ class BatchedTrainer:
             orders[j, :epochs], after = s.shuffles(len(self.data[0]), epochs)
             shuffle_states.append(after)
         orders[len(members):] = orders[len(members) - 1]
-        args = (
-            stack([s.weights for s in padded]), stack([s.nu for s in padded]), stack([s.best_weights for s in padded]),
-            jnp.asarray([s.best_val for s in padded], jnp.float32), jnp.asarray([s.best_epoch for s in padded], jnp.int32),
-            jnp.asarray([s.epoch for s in padded], jnp.int32), stack(masks),
-            jnp.asarray([s.config.lam for s in padded], jnp.float32), jnp.asarray([s.config.eps for s in padded], jnp.float32),
-            jnp.asarray(orders), jnp.asarray(epochs, jnp.int32), *self.data,
+        rows = Configurations(
+            weights=stack([s.weights for s in padded]), nu=stack([s.nu for s in padded]),
+            best_weights=stack([s.best_weights for s in padded]),
+            best_val=jnp.asarray([s.best_val for s in padded], jnp.float32),
+            best_epoch=jnp.asarray([s.best_epoch for s in padded], jnp.int32),
+            start=jnp.asarray([s.epoch for s in padded], jnp.int32), masks=stack(masks),
+            lam=jnp.asarray([s.config.lam for s in padded], jnp.float32),
+            learning_rate=jnp.asarray([s.config.learning_rate for s in padded], jnp.float32),
+            orders=jnp.asarray(orders),
         )
+        args = (rows, Shared(jnp.asarray(epochs, jnp.int32), *self.data))
         key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
         w, nu, best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.batch_size)(*args)
         w, nu, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, best_w))
