@@ -137,7 +137,7 @@ def host_work(trainer, config) -> None:
     from momentmatch.estimators.neural import trainer as trainer_module
 
     def returns_inputs(*_key_and_options):
-        return lambda *args: args[:5]
+        return lambda rows, shared: tuple(rows)[:5]
 
     with mock.patch.object(trainer_module, "compiled_program", returns_inputs):
         trainer.train([config])

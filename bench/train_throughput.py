@@ -91,7 +91,7 @@ def torch_trainings_per_second(split, configs, iterations, repeats):
             if i < len(widths) - 2:
                 layers.append(torch.nn.GELU())
         net = torch.nn.Sequential(*layers)
-        opt = torch.optim.RMSprop(net.parameters(), lr=c.eps, alpha=0.9, eps=1e-8)
+        opt = torch.optim.RMSprop(net.parameters(), lr=c.learning_rate, alpha=0.9, eps=1e-8)
         best, best_state = math.inf, None
         for _ in range(epochs):
             perm = torch.randperm(len(x_tr))

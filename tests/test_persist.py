@@ -14,7 +14,7 @@ ESTIMATORS = {
     "m1": lambda: mm.PolynomialMoment(),
     "m2": lambda: mm.KernelMoment(n_repeats=1),
     "m3": lambda: mm.NeuralMoment(activation="gelu", budget=3, n_initial=2, max_iter=20),
-    "m4": lambda: mm.NeuralMoment(activation="tanh", tuner="random", budget=3, n_initial=2, max_iter=20),
+    "m4": lambda: mm.NeuralMoment(activation="tanh", tuner="glisr", budget=3, n_initial=2, max_iter=20),
 }
 
 
@@ -186,7 +186,7 @@ def test_save_errors(lti_data, tmp_path):
         est.save(tmp_path / "file")
     with pytest.raises(mm.ValidationError, match="^references: unknown role 'moment'"):
         est.save(tmp_path / "x", references={"moment": "a:b"})
-    with pytest.raises(mm.ValidationError, match="^references: generator must be 'module:attribute'"):
+    with pytest.raises(mm.ValidationError, match="^references: generator: expected a reference 'module:attribute'"):
         est.save(tmp_path / "x", references={"generator": "no colon"})
     with pytest.raises(mm.ValidationError, match="^moment: only a reduced model of a fitted estimator"):
         mm.ReducedModel(mm.benchmarks.get("s2").generator, lambda w: w[:, :1], [1.0, 0.0]).save(tmp_path / "y")

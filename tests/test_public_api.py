@@ -65,7 +65,7 @@ def _control_sys():
 def _valid_neural():
     # Small enough that a malformed value which is acceptable (hyperparameters=None: tune) stays cheap.
     return {"hyperparameters": {"L": 2, "n1": 4, "rho": 0.5, "lam": 1e-4, "eps": 1e-2}, "max_iter": 2,
-            "layers": (2,), "widths": (4,), "budget": 2, "n_initial": 1, "tuner": "random"}
+            "layers": (2,), "widths": (4,), "budget": 2, "n_initial": 1, "tuner": "glisr"}
 
 
 #: name -> (the callable, its valid keyword arguments). A class's estimator entries
@@ -118,7 +118,7 @@ CALLS = {
 #: Public names that take no input of their own: exceptions, warnings, results, and the
 #: modules (runtime.configure changes the process; tests/test_runtime.py covers it).
 NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "ExtrapolationWarning", "GridBoundaryWarning",
-              "MomentMatchError",
+              "MomentMatchError", "StudyNotFound",
               "NotFittedError", "ReducedTrajectory", "SampledRun", "SimulationError", "Trajectory",
               "ValidationError", "benchmarks", "runtime", "MomentEstimator"}
 

@@ -17,7 +17,7 @@ NON_DEFAULT = [
     lambda: mm.PolynomialMoment(degree=3, rcond=1e-8),
     lambda: mm.KernelMoment(sigmas=(0.5, 2.0), gammas=np.array([1e-6, 1e-3]), n_folds=4, n_repeats=2, seed=3),
     lambda: mm.NeuralMoment(activation="tanh", layers=(2, 3), widths=(20,), rho_bounds=(0.2, 0.9), budget=4,
-                            n_initial=2, max_iter=20, tuner="random", seed=5),
+                            n_initial=2, max_iter=20, tuner="glisr", seed=5),
     lambda: mm.NeuralMoment(hyperparameters=dict(ONE_NETWORK), max_iter=20, n_threads=1),
 ]
 

@@ -9,7 +9,7 @@ import pytest
 import momentmatch as mm
 from momentmatch.seeds import derive_seed
 
-_PATH = Path(__file__).resolve().parents[3] / "benchmarks" / "_tuner_baselines.py"
+_PATH = Path(__file__).resolve().parents[3] / "bench" / "_tuner_baselines.py"
 _spec = importlib.util.spec_from_file_location("_tuner_baselines", _PATH)
 B = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(B)

@@ -110,7 +110,7 @@ class NeuralMoment(MomentEstimator):
     #: :func:`.search.gamma_search`'s ``make_tuner``), and the Optuna sampler's factory
     #: for ``tuner="fast"`` (:func:`.multifidelity.fast_search`'s ``make_sampler``;
     #: None: TPE). A subclass may replace them to run the same schedules with another
-    #: optimizer, as the random baselines of benchmarks/tuner_quality.py do.
+    #: optimizer, as the random baselines of bench/tuner_quality.py do.
     _make_tuner = GLISr
     _make_sampler = None
 

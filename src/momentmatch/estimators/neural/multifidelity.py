@@ -151,7 +151,7 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
         Seed of the sampler, the initial weights and the shuffling.
     make_sampler : callable, optional
         ``make_sampler(sampler_seed)`` returns the Optuna sampler to use instead of
-        TPE, for the same schedule (benchmarks/tuner_quality.py's random baseline);
+        TPE, for the same schedule (bench/tuner_quality.py's random baseline);
         ``sampler_seed`` is the one TPE would get. ``n_random`` is then unused.
 
     Returns

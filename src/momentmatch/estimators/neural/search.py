@@ -111,7 +111,7 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
     ``make_tuner(lower, upper, log_scale, budget, n_initial, seed)`` builds each
     pair's ask/tell optimizer over (rho, lambda, eps): :class:`~momentmatch.optim.GLISr`,
     the paper's, by default. Another optimizer with GLIS-r's ``ask()``, ``tell(x, f)``
-    and ``done`` runs the same schedule (benchmarks/tuner_quality.py's random baseline).
+    and ``done`` runs the same schedule (bench/tuner_quality.py's random baseline).
     """
     tuners = [
         make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial,

@@ -168,7 +168,7 @@ def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size)
     ``orders[k]`` is the permutation of the training samples for the ``k``-th of
     these epochs, drawn on the host: an in-graph ``jax.random.permutation`` goes
     through XLA's CPU sort, which costs more than numpy's permutation
-    (benchmarks/train_profile.py).
+    (bench/train_profile.py).
     """
     w, nu, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders = row
     count, x_tr, y_tr, x_val, y_val = shared
