@@ -165,8 +165,8 @@ def _s1_benchmark() -> Benchmark:
         n_samples=1500,
         test_times=np.linspace(10.0, 15.0, N_TEST),
         # Stiff (g' reaches 40 e^{40 v}). LSODA runs BDF with the analytic Jacobian
-        # once it detects stiffness; at rtol 1e-9 it is 3x faster than scipy's BDF
-        # and at least as accurate (bench/simulation_time.py).
+        # once it detects stiffness: at rtol 1e-9 faster than scipy's BDF and at least
+        # as accurate (bench/simulation_time.py; docs/performance.md has the figures).
         solver={"method": "LSODA"},
     )
 
