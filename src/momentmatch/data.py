@@ -41,7 +41,20 @@ def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strict
     if omega.shape[1] != generator.d_omega:
         raise ValidationError(f"omega: expected {generator.d_omega} columns (the generator's d_omega), "
                               f"got shape {omega.shape}")
-    return np.hstack((omega, generator.input(omega)))
+    return checked_moment_input(omega, generator, strictly_proper)
+
+
+def checked_moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strictly_proper: bool) -> np.ndarray:
+    """:func:`moment_input` for arguments checked by the caller: no check repeated.
+
+    ``omega`` must be a finite float array of shape ``(n, d_omega)`` and, unless
+    ``strictly_proper``, ``generator`` the :class:`SignalGenerator` it belongs to.
+    An estimator's ``predict`` checks its states once and then calls this, so that
+    a prediction validates ``omega`` once rather than once per layer.
+    """
+    if strictly_proper:
+        return omega
+    return np.hstack((omega, generator.input_rows(omega)))
 
 
 class Dataset:

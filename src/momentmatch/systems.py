@@ -222,6 +222,16 @@ class SignalGenerator:
             raise ValidationError(f"omega: expected {self.d_omega} entries per state (d_omega), got shape {omega.shape}")
         if omega.ndim == 1:
             return np.atleast_1d(np.asarray(self.l(omega), dtype=float))
+        return self.input_rows(omega)
+
+    def input_rows(self, omega: Array) -> Array:
+        """``u = l(w)`` for each row of ``omega``, shape ``(n, n_inputs)``, without checking ``omega``.
+
+        For callers that have checked ``omega`` already, a finite float array of
+        shape ``(n, d_omega)`` (:func:`momentmatch.data.moment_input`, an
+        estimator's ``predict``): a prediction checks its states once, not once per
+        layer. Users call :meth:`input`, which checks them.
+        """
         return np.array([np.atleast_1d(np.asarray(self.l(w), dtype=float)) for w in omega]).reshape(
             len(omega), self.n_inputs
         )
