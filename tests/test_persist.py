@@ -80,7 +80,7 @@ def test_a_reduced_model_round_trips_bit_identically(delta, lti, lti_data, tmp_p
     back = mm.load(tmp_path / "rom", generator=lti.generator, delta=gain if delta == "function" else None)
     t = np.linspace(0.0, 5.0, 50)
     u = np.sin(t)
-    with pytest.warns(mm.ExtrapolationWarning, match="ReducedModel.simulate: 100% of the 50 states"):
+    with pytest.warns(mm.ExtrapolationWarning, match="PolynomialMoment.predict: 100% of the 50 states"):
         assert np.array_equal(back.simulate(t, u, [0.1, 0.2]).y, rom.simulate(t, u, [0.1, 0.2]).y)
     assert np.array_equal(back.steady_state_output(lti_data.omega), rom.steady_state_output(lti_data.omega))
 

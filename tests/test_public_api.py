@@ -87,6 +87,7 @@ CALLS = {
                      lambda: dict(sigmas=[1.0], gammas=[1e-3], n_folds=2, n_repeats=1)),
     "NeuralMoment": (lambda **kw: mm.NeuralMoment(**kw).fit(DATA), _valid_neural),
     "MomentEstimator.predict": (FITTED.predict, lambda: dict(omega=OMEGA)),
+    "MomentEstimator.score": (FITTED.score, lambda: dict(X=OMEGA, y=DATA.z[:5])),
     "MomentEstimator.set_params": (lambda **kw: mm.PolynomialMoment().set_params(**kw).fit(DATA),
                                    lambda: dict(degree=2)),
     "ReducedModel.steady_state_output": (ROM.steady_state_output, lambda: dict(omega=OMEGA)),
@@ -129,12 +130,13 @@ def test_every_public_callable_and_method_has_an_entry():
     assert set(mm.__all__) <= covered, sorted(set(mm.__all__) - covered)
     for cls, methods in ((mm.ReducedModel, ("steady_state_output", "simulate", "save", "to_control")),
                          (mm.SignalGenerator, ("input", "period")),
-                         (mm.MomentEstimator, ("predict", "set_params", "coverage", "save"))):
+                         (mm.MomentEstimator, ("predict", "score", "set_params", "coverage", "save"))):
         public = {n for n, _ in inspect.getmembers(cls, inspect.isfunction) if not n.startswith("_")}
         documented = {n.split(".")[1] for n in CALLS if n.startswith(cls.__name__ + ".")}
         assert set(methods) <= documented
         assert public - documented <= {"vector_field", "attractivity", "is_attractive", "get_params", "fit",
-                                       "check_params", "check_fitted", "to_state", "predict_checked"}
+                                       "check_params", "check_fitted", "to_state",
+                                       "input_rows"}  # input_rows: for arrays checked by its caller
 
 
 CASES = [(name, param) for name, (_, valid) in CALLS.items() for param in valid()]

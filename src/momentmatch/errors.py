@@ -6,6 +6,13 @@ input raises :class:`ValidationError`, which is also a :class:`ValueError`.
 
 from __future__ import annotations
 
+import inspect
+import os
+import warnings
+
+#: The package's folder: frames of files below it are the library's, the others the user's.
+_PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
+
 
 class MomentMatchError(Exception):
     """Base class of all momentmatch errors."""
@@ -15,8 +22,14 @@ class ValidationError(MomentMatchError, ValueError):
     """Invalid user input; the message names the field and what was expected."""
 
 
-class NotFittedError(ValidationError):
-    """An estimator was used before ``fit``."""
+class NotFittedError(ValidationError, AttributeError):
+    """An estimator was used before ``fit``.
+
+    Also an :class:`AttributeError`, as scikit-learn's ``NotFittedError`` is: a
+    learned attribute that a property computes (``best_params_``,
+    ``n_features_in_``) raises it before ``fit``, and ``hasattr`` then says False,
+    as it does for the learned attributes that ``fit`` sets.
+    """
 
 
 class SimulationError(MomentMatchError, RuntimeError):
@@ -37,3 +50,23 @@ class GridBoundaryWarning(UserWarning):
 
 class ExtrapolationWarning(UserWarning):
     """A moment was evaluated far from the data it was fitted on; the message gives the share."""
+
+
+def warn(message: str, category: type[Warning]) -> None:
+    """Issue ``warnings.warn(message, category)`` attributed to the user's line.
+
+    The warning points at the first frame, walking up the stack, whose file lies
+    outside the momentmatch package, so it names the user's call wherever inside
+    the package it was raised (``estimator.predict``, or ``ReducedModel.simulate``
+    calling it), and no call site counts frames. Python 3.12's
+    ``warnings.warn(skip_file_prefixes=...)`` does this itself; the package
+    supports Python 3.11, which lacks it, hence the walk (as pandas'
+    ``find_stack_level``).
+    """
+    frame = inspect.currentframe()
+    level = 1  # warnings.warn's stacklevel of the frame `frame`: 1 is this function
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE_DIR):
+        frame = frame.f_back
+        level += 1
+    del frame  # a frame refers to its locals, this one included: break the cycle
+    warnings.warn(message, category, stacklevel=level)

@@ -117,15 +117,14 @@ class ReducedModel:
             When the moment is an estimator and too many states lie far from its
             data (:meth:`MomentEstimator.coverage`).
         """
-        return self._output(omega, "ReducedModel.steady_state_output")
+        return self._output(omega)
 
-    def _output(self, omega, caller: str) -> np.ndarray:
-        omega = as_float_array("omega", omega, (1, 2))
-        omega = omega if omega.ndim == 2 else omega[None, :]
+    def _output(self, omega) -> np.ndarray:
         if isinstance(self.moment, MomentEstimator):
-            out = self.moment.predict_checked(omega, caller, user_frames=3)  # the user called _output's caller
+            out = self.moment.predict(omega)  # checks omega, and warns at the user's line
         else:
-            out = np.asarray(self._predict(omega), dtype=float)
+            omega = as_float_array("omega", omega, (1, 2))
+            out = np.asarray(self._predict(omega if omega.ndim == 2 else omega[None, :]), dtype=float)
         return out.reshape(out.shape[0], -1)
 
     def vector_field(self, xi: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -198,7 +197,7 @@ class ReducedModel:
         )
         xi = sol.y.T
         inputs = np.array([np.atleast_1d(u_of_t(tau)) for tau in t]).reshape(t.size, m)
-        return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self._output(xi, "ReducedModel.simulate"))
+        return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self._output(xi))
 
     def attractivity(
         self, t_end: float, *, perturbation: float = 1e-3, seed=0, contraction: float = 0.1,
@@ -279,7 +278,7 @@ class ReducedModel:
         except ImportError as exc:
             raise ValidationError("to_control: needs python-control: pip install 'momentmatch[control]'") from exc
         d, m = self.generator.d_omega, self.generator.n_inputs
-        n_out = self._output(self.generator.omega0, "ReducedModel.to_control").shape[1]
+        n_out = self._output(self.generator.omega0).shape[1]
 
         def update(_t, xi, u, _params):
             return self.vector_field(np.asarray(xi, dtype=float), np.asarray(u, dtype=float).reshape(m))
@@ -287,7 +286,7 @@ class ReducedModel:
         def output(_t, xi, _u, _params):
             xi = np.asarray(xi, dtype=float).reshape(1, d)
             if isinstance(self.moment, MomentEstimator):
-                return self.moment._predict(self.moment._scaled_input(xi))[0]
+                return self.moment.predict(xi, check_extrapolation=False).reshape(n_out)
             return np.asarray(self._predict(xi), dtype=float).reshape(n_out)
 
         def names(base: str, n: int):

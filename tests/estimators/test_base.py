@@ -104,7 +104,7 @@ def test_predict_validation(lti_data):
         est.predict(np.zeros((4, 3)))
     with pytest.raises(mm.ValidationError, match="omega: expected finite values"):
         est.predict([[np.nan, 0.0]])
-    with pytest.raises(mm.ValidationError, match="dataset: expected one momentmatch.Dataset"):
+    with pytest.raises(mm.ValidationError, match="y: PolynomialMoment requires y to be passed"):
         est.fit(np.zeros((3, 3)))
 
 
@@ -114,8 +114,42 @@ def test_get_params():
     assert repr(mm.PolynomialMoment(3)) == "PolynomialMoment(degree=3, selection='bic', rcond=1e-10)"
 
 
-def test_fit_with_arrays_x_y_is_a_clear_error(lti_data):
-    with pytest.raises(mm.ValidationError, match=r"dataset: expected one momentmatch.Dataset, as in fit\(mm.Dataset"):
-        mm.PolynomialMoment().fit(lti_data.q, lti_data.z)
-    with pytest.raises(mm.ValidationError, match="got ndarray"):
+def test_fit_with_arrays_x_y_fits_a_strictly_proper_dataset_of_them(lti_data):
+    from_arrays = mm.PolynomialMoment().fit(lti_data.omega, lti_data.z[:, 0])
+    from_dataset = mm.PolynomialMoment().fit(mm.Dataset(np.arange(lti_data.n_samples), lti_data.omega, lti_data.z))
+    assert from_arrays.n_features_in_ == 2 and from_arrays.best_params_ == from_dataset.best_params_
+    assert np.array_equal(from_arrays.coef_, from_dataset.coef_)
+    # A 1-D y predicts 1-D, as scikit-learn's regressors; a Dataset or a 2-D y predicts (n, d_y).
+    assert np.array_equal(from_arrays.predict(lti_data.omega), from_dataset.predict(lti_data.omega)[:, 0])
+    assert mm.PolynomialMoment().fit(lti_data.omega, lti_data.z).predict(lti_data.omega).shape == (300, 1)
+    assert from_arrays.score(lti_data.omega, lti_data.z[:, 0]) > 0.999
+
+
+def test_fit_refuses_a_dataset_with_y_and_arrays_without_y(lti_data):
+    with pytest.raises(mm.ValidationError, match=r"y: expected None with a momentmatch.Dataset"):
+        mm.PolynomialMoment().fit(lti_data, lti_data.z)
+    with pytest.raises(mm.ValidationError, match=r"y: PolynomialMoment requires y to be passed, .* as in "
+                                                 r"fit\(mm.Dataset\(t, omega, z\)\).*got ndarray"):
         mm.PolynomialMoment().fit(lti_data.q)
+    with pytest.raises(mm.ValidationError, match=r"y: expected 300 rows \(one per row of X\), got 299"):
+        mm.PolynomialMoment().fit(lti_data.omega, lti_data.z[1:])
+    with pytest.raises(mm.ValidationError, match=r"X: expected a 2-D array"):
+        mm.PolynomialMoment().fit(lti_data.omega[:, 0], lti_data.z)
+
+
+def test_score_is_r2_averaged_uniformly_over_the_outputs(lti_data):
+    sklearn_metrics = pytest.importorskip("sklearn.metrics")
+    rng = np.random.default_rng(0)
+    y = np.column_stack((lti_data.z[:, 0], -lti_data.z[:, 0])) + 0.1 * rng.standard_normal((300, 2))
+    est = mm.PolynomialMoment(degree=1).fit(lti_data.omega, y)
+    assert est.score(lti_data.omega, y) == pytest.approx(
+        sklearn_metrics.r2_score(y, est.predict(lti_data.omega)), rel=1e-12)
+    constant = np.zeros(300)  # zero variance: 1 when predicted exactly, as scikit-learn scores it
+    assert mm.PolynomialMoment(degree=1).fit(lti_data.omega, constant).score(lti_data.omega, constant) == 1.0
+
+
+def test_n_features_in_and_best_params_are_absent_before_fit():
+    est = mm.PolynomialMoment()
+    assert not hasattr(est, "n_features_in_") and not hasattr(est, "best_params_")
+    with pytest.raises(mm.NotFittedError, match="PolynomialMoment: not fitted yet"):
+        est.best_params_

@@ -3,7 +3,9 @@
 Estimators follow scikit-learn's contract: ``__init__`` stores its arguments
 verbatim, ``fit`` validates them (so that changing an attribute, or
 :meth:`~MomentEstimator.set_params`, takes effect at the next fit), learned state
-ends in ``_``, and ``sklearn.base.clone`` works.
+ends in ``_``, and ``sklearn.base.clone`` works. They are scikit-learn regressors
+too (``fit(X, y)``, ``score``, ``__sklearn_tags__``), so that model selection such
+as ``GridSearchCV`` applies; scikit-learn itself stays optional.
 """
 
 from __future__ import annotations
@@ -12,10 +14,11 @@ import inspect
 from typing import Any
 
 import numpy as np
+from scipy.sparse import issparse
 
 from .. import persist
 from .._checks import as_float_array
-from ..data import Dataset, moment_input
+from ..data import Dataset, checked_moment_input
 from ..errors import NotFittedError, ValidationError
 from .coverage import data_region, distances, warn_if_extrapolated
 
@@ -32,13 +35,28 @@ def input_scale(q: np.ndarray) -> np.ndarray:
     return np.where(scale > 0, scale, 1.0)
 
 
+def dense_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.ndarray:
+    """``as_float_array``, refusing sparse matrices and complex numbers in scikit-learn's words.
+
+    scikit-learn's estimator checks pass such inputs and look for "sparse" and
+    "Complex data not supported" in the error.
+    """
+    if issparse(value):
+        raise ValidationError(f"{name}: got a {type(value).__name__}; sparse input is not supported, pass a dense "
+                              "array (value.toarray())")
+    if np.iscomplexobj(value):
+        raise ValidationError(f"{name}: Complex data not supported; expected real numbers")
+    return as_float_array(name, value, ndim)
+
+
 class MomentEstimator:
     """Base class of the moment estimators.
 
     A subclass lists its hyperparameters as ``__init__`` arguments and stores
     them unchanged. It implements ``_validated()``, which checks them and returns
-    the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs and
-    ``_predict(q)``, and may override ``_min_samples(d_q, params)``.
+    the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs,
+    ``_predict(q)`` and ``_best_params()`` (from the learned attributes), and may
+    override ``_min_samples(d_q, params)``.
     """
 
     def __init_subclass__(cls, **kwargs):
@@ -80,28 +98,31 @@ class MomentEstimator:
     def _min_samples(self, d_q: int, params: dict[str, Any]) -> int:
         return 1
 
-    def fit(self, dataset: Dataset, y=None) -> "MomentEstimator":
+    def fit(self, X, y=None) -> "MomentEstimator":
         """Estimate ``mu`` with ``W(w) = mu(q(w))`` from the dataset (9).
 
         Parameters
         ----------
-        dataset : Dataset
-        y : None
-            Not used: a :class:`Dataset` carries its outputs. Present so that
-            scikit-learn's ``fit(X, y)`` habit gets a clear error, not a TypeError.
+        X : Dataset or array_like, shape (n, d_omega)
+            A :class:`Dataset`; or, as scikit-learn passes them, the generator
+            states ``w_i``, one row each, with their outputs in ``y``.
+        y : None or array_like, shape (n,) or (n, d_y)
+            With a Dataset, None: it carries its outputs. With states ``X``, the
+            measured outputs ``z_i``; ``X`` and ``y`` then make a strictly proper
+            Dataset with ``t = arange(n)``. The times only order the samples (the
+            data spacings of :meth:`coverage` are distances between neighbours in
+            time), so pass the rows in time order where they have one. A 1-D ``y``
+            makes :meth:`predict` return 1-D, as scikit-learn's regressors do.
 
         Raises
         ------
         ValidationError
-            If a hyperparameter is invalid, ``dataset`` is not a :class:`Dataset`
-            (or ``y`` is given), or it has too few samples.
+            If a hyperparameter is invalid, ``X`` is neither a :class:`Dataset`
+            nor a 2-D array of finite numbers (with ``y``), or there are too few
+            samples.
         """
         params = self._validated()
-        if y is not None or not isinstance(dataset, Dataset):
-            raise ValidationError(
-                f"dataset: expected one momentmatch.Dataset, as in fit(mm.Dataset(t, omega, z)), got "
-                f"{type(dataset).__name__}{'' if y is None else ' and y'}"
-            )
+        dataset, y_ndim = self._dataset(X, y)
         needed = self._min_samples(dataset.q.shape[1], params)
         if dataset.n_samples < needed:
             raise ValidationError(
@@ -111,18 +132,52 @@ class MomentEstimator:
         self.strictly_proper_ = dataset.strictly_proper
         self.d_omega_ = dataset.d_omega
         self.n_outputs_ = dataset.n_outputs
+        self.y_ndim_ = y_ndim
         self.input_scale_ = input_scale(dataset.q)
         self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
         return self
 
-    def predict(self, omega) -> np.ndarray:
+    def _dataset(self, X, y) -> tuple[Dataset, int]:
+        """The Dataset that ``fit(X, y)`` fits, and the number of dimensions of its outputs as given."""
+        if isinstance(X, Dataset):
+            if y is not None:
+                raise ValidationError(f"y: expected None with a momentmatch.Dataset, which carries its outputs, "
+                                      f"got {type(y).__name__}")
+            return X, 2
+        if y is None:
+            raise ValidationError(
+                f"y: {type(self).__name__} requires y to be passed, but the target y is None: call fit(dataset) "
+                f"with one momentmatch.Dataset, as in fit(mm.Dataset(t, omega, z)), or fit(X, y) with states X "
+                f"(n, d_omega) and outputs y; got {type(X).__name__}"
+            )
+        omega = dense_float_array("X", X, 2)
+        if 0 in omega.shape:
+            what = "sample" if omega.shape[0] == 0 else "feature"
+            raise ValidationError(f"X: found array with 0 {what}(s) (shape={omega.shape}) while a minimum of 1 "
+                                  "is required.")
+        z = dense_float_array("y", y, (1, 2))
+        if z.shape[0] != omega.shape[0]:
+            raise ValidationError(f"y: expected {omega.shape[0]} rows (one per row of X), got {z.shape[0]}")
+        return Dataset(np.arange(omega.shape[0], dtype=float), omega, z), z.ndim
+
+    def predict(self, omega, *, check_extrapolation: bool = True) -> np.ndarray:
         """Estimated moment ``W_hat(w) = mu_hat(q(w))``, shape ``(n, d_y)``.
 
         Parameters
         ----------
         omega : array_like, shape (n, d_omega) or (d_omega,)
             Generator states; ``q(w)`` of (10) is built here when needed.
+        check_extrapolation : bool
+            Whether to warn when the states lie far from the data. False skips the
+            check, and its cost, where the caller checks :meth:`coverage` itself
+            or evaluates one state at a time (``ReducedModel.to_control``).
+
+        Returns
+        -------
+        ndarray, shape (n, d_y)
+            Or ``(n,)`` after ``fit(X, y)`` with a 1-D ``y``, as scikit-learn's
+            regressors return.
 
         Raises
         ------
@@ -134,17 +189,40 @@ class MomentEstimator:
         ExtrapolationWarning
             When more than 10% of the states lie farther than 3 data spacings from
             the data (:meth:`coverage`; ``estimators.coverage`` holds both numbers).
-        """
-        return self.predict_checked(omega, f"{type(self).__name__}.predict", user_frames=2)
-
-    def predict_checked(self, omega, caller: str, user_frames: int = 1) -> np.ndarray:
-        """:meth:`predict`, with ``caller`` named in its :class:`~momentmatch.ExtrapolationWarning`.
-
-        The warning points at the line ``user_frames`` calls up from this one.
+            It points at the user's line, also when a ``ReducedModel`` called this.
         """
         q = self._scaled_input(omega)
-        warn_if_extrapolated(distances(self.data_points_, self.data_spacings_, q), caller, stacklevel=2 + user_frames)
-        return self._predict(q)
+        if check_extrapolation:
+            warn_if_extrapolated(distances(self.data_points_, self.data_spacings_, q), f"{type(self).__name__}.predict")
+        out = self._predict(q)
+        # An estimator saved before fit(X, y) existed has no y_ndim_: it was fitted on a Dataset.
+        return out[:, 0] if getattr(self, "y_ndim_", 2) == 1 else out
+
+    def score(self, X, y) -> float:
+        """Coefficient of determination ``R^2`` of :meth:`predict` on ``X`` against ``y``.
+
+        As scikit-learn's regressors: per output ``1 - SS_res / SS_tot``, averaged
+        uniformly over the outputs; an output of zero variance scores 1 when
+        predicted exactly, else 0. :class:`~sklearn.model_selection.GridSearchCV`
+        ranks candidates by it unless given a ``scoring``.
+
+        Parameters
+        ----------
+        X : array_like, shape (n, d_omega)
+            Generator states.
+        y : array_like, shape (n,) or (n, d_y)
+            Their outputs.
+        """
+        y_hat = self.predict(X)
+        y = dense_float_array("y", y, (1, 2))
+        y, y_hat = y.reshape(y.shape[0], -1), y_hat.reshape(y_hat.shape[0], -1)
+        if y.shape != y_hat.shape:
+            raise ValidationError(f"y: expected shape {y_hat.shape}, as predict(X) returns, got {y.shape}")
+        ss_res = np.sum((y - y_hat) ** 2, axis=0)
+        ss_tot = np.sum((y - y.mean(axis=0)) ** 2, axis=0)
+        fallback = np.where(ss_res == 0.0, 1.0, 0.0)
+        r2 = np.divide(ss_res, ss_tot, out=np.ones_like(ss_res), where=ss_tot > 0)
+        return float(np.mean(np.where(ss_tot > 0, 1.0 - r2, fallback)))
 
     def coverage(self, omega) -> np.ndarray:
         """Distance of each state's ``q(w)`` to the fitted data, in data spacings, shape ``(n,)``.
@@ -156,15 +234,57 @@ class MomentEstimator:
         return distances(self.data_points_, self.data_spacings_, self._scaled_input(omega))
 
     def _scaled_input(self, omega) -> np.ndarray:
+        """``q(w)`` of the states ``omega``, scaled as in ``fit``; ``omega`` is checked here, once."""
         self.check_fitted()
-        omega = as_float_array("omega", omega, (1, 2))
+        omega = dense_float_array("omega", omega, (1, 2))
         if omega.ndim == 1:
             omega = omega[None, :]
         if omega.shape[1] != self.d_omega_:
-            raise ValidationError(f"omega: expected {self.d_omega_} columns, got shape {omega.shape}")
+            raise ValidationError(
+                f"omega: expected {self.d_omega_} columns, got shape {omega.shape}: X has {omega.shape[1]} "
+                f"features, but {type(self).__name__} is expecting {self.d_omega_} features as input"
+            )
         # C order whatever the caller's layout: BLAS rounds differently on a transposed view,
         # and the same states must give the same numbers bit for bit (a CSV round trip, say).
-        return np.ascontiguousarray(moment_input(omega, self.generator_, self.strictly_proper_) / self.input_scale_)
+        q = checked_moment_input(omega, self.generator_, self.strictly_proper_)
+        return np.ascontiguousarray(q / self.input_scale_)
+
+    @property
+    def n_features_in_(self) -> int:
+        """Columns of the states ``omega`` seen in ``fit`` (scikit-learn's name for ``d_omega_``)."""
+        self.check_fitted()
+        return self.d_omega_
+
+    @property
+    def best_params_(self) -> dict[str, Any]:
+        """What the fit chose, as plain JSON-ready Python values (see the subclass's Attributes)."""
+        self.check_fitted()
+        return self._best_params()
+
+    def _best_params(self) -> dict[str, Any]:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def __sklearn_is_fitted__(self) -> bool:
+        """Whether ``fit`` has run, for ``sklearn.utils.validation.check_is_fitted``."""
+        return hasattr(self, "input_scale_")
+
+    def __sklearn_tags__(self):
+        """scikit-learn's description of the estimator (its Tags API of 1.6).
+
+        A regressor of one or several outputs on dense, finite 2-D inputs. The
+        moment's constraint ``W_hat(0) = 0`` (no intercept) rules out no check:
+        the checks' targets are centred or not scored; tests/estimators/test_sklearn.py
+        lists the checks that fail by design, with their reasons. scikit-learn is
+        imported here, so that it stays optional.
+        """
+        from sklearn.utils import InputTags, RegressorTags, Tags, TargetTags
+
+        return Tags(
+            estimator_type="regressor",
+            target_tags=TargetTags(required=True, single_output=True, multi_output=True),
+            regressor_tags=RegressorTags(),
+            input_tags=InputTags(two_d_array=True, sparse=False, allow_nan=False),
+        )
 
     def to_state(self) -> dict[str, Any]:
         """Hyperparameters and learned attributes, for :func:`momentmatch.persist.save`.

@@ -13,12 +13,10 @@ of the generator's orbit that the data window never visits (docs/design.md,
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ..errors import ExtrapolationWarning
+from ..errors import ExtrapolationWarning, warn
 
 #: Most data points kept (every k-th sample beyond that): 2000 x d_q floats.
 MAX_POINTS = 2000
@@ -50,15 +48,18 @@ def distances(points: np.ndarray, spacings: np.ndarray, q: np.ndarray) -> np.nda
     return np.asarray(nearest, dtype=float).reshape(len(q)) / spacings[np.asarray(index).reshape(len(q))]
 
 
-def warn_if_extrapolated(distance: np.ndarray, caller: str, stacklevel: int) -> None:
-    """Raise an :class:`~momentmatch.ExtrapolationWarning` when too many queries lie far from the data."""
+def warn_if_extrapolated(distance: np.ndarray, caller: str) -> None:
+    """Raise an :class:`~momentmatch.ExtrapolationWarning`, naming ``caller``, when too many queries lie far from the data.
+
+    The warning points at the user's line (:func:`momentmatch.errors.warn`).
+    """
     if distance.size == 0:
         return
     share = float(np.mean(distance > EXTRAPOLATION_DISTANCE))
     if share > EXTRAPOLATION_SHARE:
-        warnings.warn(
+        warn(
             f"{caller}: {100 * share:.0f}% of the {distance.size} states lie farther than "
             f"{EXTRAPOLATION_DISTANCE:g} data spacings from the data the moment was fitted on "
             "(estimator.coverage), so the moment there is extrapolated",
-            ExtrapolationWarning, stacklevel=stacklevel,
+            ExtrapolationWarning,
         )

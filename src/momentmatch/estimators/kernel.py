@@ -12,14 +12,12 @@ so that every function of its RKHS, and the estimate, vanishes at 0.
 
 from __future__ import annotations
 
-import warnings
-
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve, lapack
 from threadpoolctl import threadpool_limits
 
 from .._checks import as_float_array, positive_int
-from ..errors import GridBoundaryWarning, MomentMatchError, ValidationError
+from ..errors import GridBoundaryWarning, MomentMatchError, ValidationError, warn
 from .base import MomentEstimator
 
 #: Default log grid of the Gaussian width, in units of the scaled inputs (each
@@ -117,6 +115,9 @@ class KernelMoment(MomentEstimator):
     ----------
     sigma_, gamma_ : float
         The chosen hyperparameters.
+    best_params_ : dict
+        ``{"sigma": sigma_, "gamma": gamma_}`` as Python floats (JSON-ready);
+        read-only, computed from them.
     coef_ : ndarray, shape (N, d_y)
     centers_ : ndarray, shape (N, d_q)
         Scaled training inputs.
@@ -169,11 +170,10 @@ class KernelMoment(MomentEstimator):
             for name, grid, k in (("sigma", sigmas, i), ("gamma", gammas, j)):
                 if grid.size > 1 and k in (0, grid.size - 1):
                     edge = "lower" if k == 0 else "upper"
-                    warnings.warn(
+                    warn(
                         f"KernelMoment: cross-validation chose {name}={grid[k]:.3g}, the {edge} end of "
                         f"its grid [{grid[0]:.3g}, {grid[-1]:.3g}]; the optimum may lie outside it",
                         GridBoundaryWarning,
-                        stacklevel=4,  # _fit_pinned -> _fit -> fit -> the caller
                     )
         n = q.shape[0]
         gram = vanishing_gaussian_kernel(q, q, sigma)
@@ -213,6 +213,9 @@ class KernelMoment(MomentEstimator):
             "rank": ranks,
             "best_index": (int(best[0]), int(best[1])),
         }
+
+    def _best_params(self) -> dict:
+        return {"sigma": float(self.sigma_), "gamma": float(self.gamma_)}
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         out = np.empty((q.shape[0], self.coef_.shape[1]))

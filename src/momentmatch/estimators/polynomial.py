@@ -94,6 +94,11 @@ class PolynomialMoment(MomentEstimator):
         The degree chosen (``degree`` with ``selection=None``).
     used_ : ndarray of bool, shape (n_features,)
         The monomials the fit uses.
+    best_params_ : dict
+        What the fit chose, in plain Python values (JSON-ready):
+        ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
+        lists of the monomials used, e.g. ``[[1, 0], [0, 1], [3, 0]]``.
+        Read-only, computed from the attributes above.
     """
 
     def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10):
@@ -136,3 +141,6 @@ class PolynomialMoment(MomentEstimator):
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_
+
+    def _best_params(self) -> dict:
+        return {"degree": int(self.degree_), "terms": self.exponents_[self.used_].tolist()}

@@ -82,6 +82,12 @@ class NeuralMoment(MomentEstimator):
         (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
         The trained weight matrices Xi_1..Xi_L.
+    best_params_ : dict
+        What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
+        and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
+        when ``hyperparameters`` fixed the configuration; and ``"ensemble"``, the
+        number of networks averaged (1). Read-only, computed from the learned
+        attributes and the parameters.
     """
 
     def __init__(
@@ -192,6 +198,11 @@ class NeuralMoment(MomentEstimator):
         self.val_mse_ = best.val_mse
         self.weights_ = best.weights
         self.activation_ = params["activation"]
+
+    def _best_params(self) -> dict:
+        hp = self.hyperparameters_
+        chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
+        return {**chosen, "tuner": None if self.hyperparameters is not None else str(self.tuner), "ensemble": 1}
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return forward([np.asarray(w, dtype=float) for w in self.weights_], q, self.activation_)
