@@ -6,8 +6,10 @@ input raises :class:`ValidationError`, which is also a :class:`ValueError`.
 
 from __future__ import annotations
 
+import functools
 import inspect
 import os
+import sys
 import warnings
 
 #: The package's folder: frames of files below it are the library's, the others the user's.
@@ -30,6 +32,28 @@ class NotFittedError(ValidationError, AttributeError):
     ``n_features_in_``) raises it before ``fit``, and ``hasattr`` then says False,
     as it does for the learned attributes that ``fit`` sets.
     """
+
+
+def not_fitted_error(message: str) -> NotFittedError:
+    """A :class:`NotFittedError`; also scikit-learn's ``NotFittedError`` once scikit-learn is imported.
+
+    So ``except sklearn.exceptions.NotFittedError`` catches it, as scikit-learn's
+    model selection and estimator checks expect, while momentmatch never imports
+    scikit-learn itself (code that can name scikit-learn's class has imported it).
+    """
+    sklearn_exceptions = sys.modules.get("sklearn.exceptions")
+    if sklearn_exceptions is None:
+        return NotFittedError(message)
+    return _also_sklearns(sklearn_exceptions.NotFittedError)(message)
+
+
+@functools.lru_cache(maxsize=None)
+def _also_sklearns(sklearn_not_fitted: type) -> type:
+    def __reduce__(self):  # pickled (to another process) as the plain class, which is importable
+        return NotFittedError, self.args
+
+    return type("NotFittedError", (NotFittedError, sklearn_not_fitted),
+                {"__module__": __name__, "__doc__": NotFittedError.__doc__, "__reduce__": __reduce__})
 
 
 class SimulationError(MomentMatchError, RuntimeError):

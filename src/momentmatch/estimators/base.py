@@ -19,7 +19,7 @@ from scipy.sparse import issparse
 from .. import persist
 from .._checks import as_float_array
 from ..data import Dataset, checked_moment_input
-from ..errors import NotFittedError, ValidationError
+from ..errors import ValidationError, not_fitted_error
 from .coverage import data_region, distances, warn_if_extrapolated
 
 
@@ -39,8 +39,12 @@ def dense_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.
     """``as_float_array``, refusing sparse matrices and complex numbers in scikit-learn's words.
 
     scikit-learn's estimator checks pass such inputs and look for "sparse" and
-    "Complex data not supported" in the error.
+    "Complex data not supported" in the error. An object that is not an ndarray
+    but converts to one (a pandas DataFrame, anything with ``__array__``) is
+    converted first, as numpy's functions may refuse it.
     """
+    if not isinstance(value, np.ndarray) and hasattr(value, "__array__") and not issparse(value):
+        value = np.asarray(value)
     if issparse(value):
         raise ValidationError(f"{name}: got a {type(value).__name__}; sparse input is not supported, pass a dense "
                               "array (value.toarray())")
@@ -320,7 +324,7 @@ class MomentEstimator:
     def check_fitted(self) -> None:
         """Raise :class:`NotFittedError` unless ``fit`` has run."""
         if not hasattr(self, "input_scale_"):
-            raise NotFittedError(f"{type(self).__name__}: not fitted yet; call fit(dataset) before predict")
+            raise not_fitted_error(f"{type(self).__name__}: not fitted yet; call fit(dataset) before predict")
 
     def __repr__(self) -> str:
         args = ", ".join(f"{k}={v!r}" for k, v in self.get_params().items())

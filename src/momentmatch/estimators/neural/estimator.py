@@ -87,7 +87,11 @@ class NeuralMoment(MomentEstimator):
         and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
         when ``hyperparameters`` fixed the configuration; and ``"ensemble"``, the
         number of networks averaged (1). Read-only, computed from the learned
-        attributes and the parameters.
+        attributes and the parameters ``hyperparameters`` and ``tuner`` (fit
+        again after changing them).
+    n_iter_ : int
+        Iterations the chosen network trained for (scikit-learn's name; from
+        ``trials_``).
     """
 
     def __init__(
@@ -203,6 +207,12 @@ class NeuralMoment(MomentEstimator):
         hp = self.hyperparameters_
         chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
         return {**chosen, "tuner": None if self.hyperparameters is not None else str(self.tuner), "ensemble": 1}
+
+    @property
+    def n_iter_(self) -> int:
+        self.check_fitted()
+        # The first of least validation MSE, as _fit chooses it.
+        return int(min(self.trials_, key=lambda trial: trial["val_mse"])["iterations"])
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return forward([np.asarray(w, dtype=float) for w in self.weights_], q, self.activation_)

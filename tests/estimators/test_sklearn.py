@@ -1,0 +1,63 @@
+"""scikit-learn compatibility: its estimator checks on M1, M2 and M3, and GridSearchCV on M2.
+
+scikit-learn is optional for users (the ``test`` extra has it): the file is skipped
+without it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("sklearn")
+
+from sklearn.model_selection import GridSearchCV, KFold  # noqa: E402
+from sklearn.utils.estimator_checks import parametrize_with_checks  # noqa: E402
+
+import momentmatch as mm  # noqa: E402
+
+M3 = dict(L=2, n1=8, rho=1.0, lam=1e-6, eps=1e-2)
+
+#: M1 at degree 1: the default degree 5 needs as many samples as monomials of degree
+#: 1..5 (C(d + 5, 5) - 1: 251 for 5 features), more than the checks' 10 to 56 samples,
+#: and fit refuses fewer (tests/estimators/test_polynomial.py). Degree 1 runs the same
+#: code: the graded Gram-Schmidt and the BIC choice of the degree.
+ESTIMATORS = [
+    mm.PolynomialMoment(degree=1),
+    mm.KernelMoment(sigmas=[0.5, 2.0], gammas=[1e-6, 1e-3], n_folds=3, n_repeats=1),
+    mm.NeuralMoment(hyperparameters=M3, max_iter=100),
+]
+
+#: The checks that fail by design, the same for every estimator.
+EXPECTED_FAILED = {
+    "check_fit2d_predict1d": "predict(omega) reads a 1-D omega as one generator state (d_omega,), "
+                             "by design, where scikit-learn wants an error",
+    "check_dtype_object": "an object array holding a dict raises momentmatch.ValidationError, a ValueError "
+                          "as for all bad input, where scikit-learn wants a TypeError",
+}
+
+
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # the checks' data are random points
+@pytest.mark.filterwarnings("ignore::momentmatch.GridBoundaryWarning")  # a 2 x 2 grid
+@parametrize_with_checks(ESTIMATORS, expected_failed_checks=lambda estimator: EXPECTED_FAILED)
+def test_sklearn_estimator_checks(estimator, check):
+    check(estimator)
+
+
+def test_grid_search_cv_picks_the_sigma_of_least_cv_error(lti):
+    data = mm.collect_data(lti.system, lti.generator, (30.0, 60.0), 600, noise_variance=1e-4, rng=0)
+    X, y = data.omega, data.z[:, 0]  # three periods of the harmonic generator in each third
+    sigmas = [[0.5], [1.0], [2.0]]
+    search = GridSearchCV(mm.KernelMoment(gammas=[1e-6]), {"sigmas": sigmas}, cv=3).fit(X, y)
+    cv_error = []
+    for sigma in sigmas:
+        errors = []
+        for train, test in KFold(3).split(X):
+            est = mm.KernelMoment(sigmas=sigma, gammas=[1e-6]).fit(X[train], y[train])
+            errors.append(np.mean((est.predict(X[test]) - y[test]) ** 2))
+        cv_error.append(np.mean(errors))
+    assert search.best_params_ == {"sigmas": sigmas[int(np.argmin(cv_error))]}
+    best = search.best_estimator_
+    assert best.best_params_ == {"sigma": sigmas[int(np.argmin(cv_error))][0], "gamma": 1e-6}
+    test = mm.simulate(lti.system, lti.generator, np.linspace(60.0, 70.0, 200))
+    assert best.predict(test.omega).shape == (200,) and best.score(test.omega, test.y[:, 0]) > 0.99
