@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from closed_forms import make_lti
 from momentmatch.estimators.coverage import EXTRAPOLATION_DISTANCE, MAX_POINTS, data_region
 
 
@@ -55,3 +56,50 @@ def test_s1_as_printed_is_extrapolated_and_the_others_are_not(name, extrapolated
         rom.steady_state_output(test.omega)
     fired = [w for w in caught if issubclass(w.category, mm.ExtrapolationWarning)]
     assert (share, len(fired)) == ((1.0, 1) if extrapolated else (0.0, 0))
+
+
+def test_check_extrapolation_false_skips_the_warning_and_changes_no_number(lti_data):
+    est = mm.PolynomialMoment(degree=1).fit(lti_data)
+    outside = 40.0 * lti_data.omega[:20]
+    with pytest.warns(mm.ExtrapolationWarning) as caught:
+        warned = est.predict(outside)
+    assert caught[0].filename == __file__  # the user's line, not the library's
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert np.array_equal(est.predict(outside, check_extrapolation=False), warned)
+
+
+@pytest.mark.parametrize("call", ["steady_state_output", "simulate"])
+def test_a_warning_through_the_reduced_model_points_at_the_users_line(lti, lti_data, call):
+    est = mm.PolynomialMoment(degree=1).fit(lti_data)
+    rom = mm.ReducedModel(lti.generator, est, np.array([1.0, 0.0]))
+    with pytest.warns(mm.ExtrapolationWarning, match="PolynomialMoment.predict: 100% of the") as caught:
+        if call == "steady_state_output":
+            rom.steady_state_output(40.0 * lti_data.omega[:20])
+        else:
+            rom.simulate(np.linspace(0.0, 1.0, 20), np.zeros(20), [40.0, 0.0])
+    assert [w.filename for w in caught] == [__file__]
+
+
+def test_predict_checks_omega_once(lti_data):
+    """One conversion and check of the states per call, not one per layer (task 3 of issue 20)."""
+    from unittest import mock
+
+    from momentmatch import _checks, data, rom, systems
+    from momentmatch.estimators import base
+
+    case = make_lti(strictly_proper=False)
+    fitted = mm.PolynomialMoment(degree=1).fit(
+        mm.collect_data(case.system, case.generator, (30.0, 40.0), 100))
+    assert not fitted.strictly_proper_  # so q(w) = (w, l(w)) calls the generator too
+    model = mm.ReducedModel(case.generator, fitted, np.array([1.0, 0.0]))
+    checker = mock.Mock(wraps=_checks.as_float_array)
+    with mock.patch.object(base, "as_float_array", checker), mock.patch.object(data, "as_float_array", checker), \
+            mock.patch.object(systems, "as_float_array", checker), mock.patch.object(rom, "as_float_array", checker):
+        for call in (fitted.predict, fitted.coverage, model.steady_state_output):
+            checker.reset_mock()
+            call(case.generator.omega0[None, :])
+            assert [c.args[0] for c in checker.call_args_list] == ["omega"], call
+        checker.reset_mock()
+        mm.moment_input(case.generator.omega0[None, :], case.generator, False)  # a user's call checks, once
+        assert [c.args[0] for c in checker.call_args_list] == ["omega"]

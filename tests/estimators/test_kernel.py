@@ -142,3 +142,17 @@ def test_blas_is_pinned_to_one_thread_inside_the_fit_and_restored(lti_data, monk
         after = [p["num_threads"] for p in threadpool_info() if p["user_api"] == "blas"]
     assert seen and set(seen) == {1}
     assert after == before
+
+
+def test_best_params_are_the_chosen_sigma_and_gamma_as_floats(lti_data):
+    import json
+
+    est = mm.KernelMoment(sigmas=[0.5, 1.0, 2.0], gammas=[1e-8, 1e-6, 1e-4], n_folds=3, n_repeats=1)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mm.GridBoundaryWarning)
+        est.fit(lti_data)
+    assert est.best_params_ == {"sigma": est.sigma_, "gamma": est.gamma_}
+    assert json.loads(json.dumps(est.best_params_)) == est.best_params_
+    assert all(type(v) is float for v in est.best_params_.values())
+    with pytest.raises(mm.NotFittedError):
+        mm.KernelMoment().best_params_

@@ -87,3 +87,17 @@ def test_selection_none_is_plain_least_squares(lti_data):
     expected, *_ = np.linalg.lstsq(phi, lti_data.z, rcond=1e-10)
     np.testing.assert_array_equal(est.coef_, expected)
     assert est.degree_ == 3 and est.used_.all()
+
+
+def test_best_params_are_json_ready_and_name_the_terms_used(lti_data, tmp_path):
+    import json
+
+    est = mm.PolynomialMoment(degree=3).fit(lti_data)
+    params = est.best_params_
+    assert json.loads(json.dumps(params)) == params and type(params["degree"]) is int
+    assert params == {"degree": est.degree_, "terms": est.exponents_[est.used_].tolist()}
+    assert params["degree"] == 1 and params["terms"] == [[1, 0], [0, 1]]  # an LTI moment: linear
+    est.save(tmp_path / "m1")
+    assert mm.load(tmp_path / "m1").best_params_ == params  # computed, not saved
+    with pytest.raises(AttributeError):
+        est.best_params_ = {}

@@ -82,3 +82,17 @@ def test_bad_parameters_raise_at_fit(lti_data, kwargs, message):
     with pytest.raises(mm.ValidationError, match=message):
         est.fit(lti_data)
 
+
+
+def test_best_params_give_the_configuration_the_tuner_and_the_ensemble_size(lti_data):
+    import json
+
+    hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
+    fixed = mm.NeuralMoment(hyperparameters=hp, max_iter=10).fit(lti_data)
+    assert fixed.best_params_ == {**hp, "tuner": None, "ensemble": 1}
+    tuned = mm.NeuralMoment(layers=(2,), widths=(8,), budget=3, n_initial=2, max_iter=10, tuner="random").fit(lti_data)
+    params = tuned.best_params_
+    assert params == {**tuned.hyperparameters_, "tuner": "random", "ensemble": 1}
+    assert json.loads(json.dumps(params)) == params
+    assert type(params["L"]) is int and type(params["n1"]) is int and type(params["rho"]) is float
+    assert tuned.n_iter_ == min(tuned.trials_, key=lambda t: t["val_mse"])["iterations"] > 0
