@@ -219,7 +219,7 @@ class MomentEstimator:
         """
         y_hat = self.predict(X)
         y = dense_float_array("y", y, (1, 2))
-        y, y_hat = y.reshape(y.shape[0], -1), y_hat.reshape(y_hat.shape[0], -1)
+        y, y_hat = (a[:, None] if a.ndim == 1 else a for a in (y, y_hat))
         if y.shape != y_hat.shape:
             raise ValidationError(f"y: expected shape {y_hat.shape}, as predict(X) returns, got {y.shape}")
         ss_res = np.sum((y - y_hat) ** 2, axis=0)
