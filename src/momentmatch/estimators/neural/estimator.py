@@ -104,6 +104,16 @@ class NeuralMoment(MomentEstimator):
         (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
         The trained weight matrices Xi_1..Xi_L.
+    best_params_ : dict
+        What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
+        and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
+        when ``hyperparameters`` fixed the configuration; and ``"ensemble"``, the
+        number of networks averaged (1). Read-only, computed from the learned
+        attributes and the parameters ``hyperparameters`` and ``tuner`` (fit
+        again after changing them).
+    n_iter_ : int
+        Iterations the chosen network trained for (scikit-learn's name; from
+        ``trials_``).
     """
 
     #: The searches' optimizers: each (L, n1) pair's for ``tuner="glisr"`` (see
@@ -250,6 +260,17 @@ class NeuralMoment(MomentEstimator):
         self.val_mse_ = best.val_mse
         self.weights_ = best.weights
         self.activation_ = params["activation"]
+
+    def _best_params(self) -> dict:
+        hp = self.hyperparameters_
+        chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
+        return {**chosen, "tuner": None if self.hyperparameters is not None else str(self.tuner), "ensemble": 1}
+
+    @property
+    def n_iter_(self) -> int:
+        self.check_fitted()
+        # The first of least validation MSE, as _fit chooses it.
+        return int(min(self.trials_, key=lambda trial: trial["val_mse"])["iterations"])
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return forward([np.asarray(w, dtype=float) for w in self.weights_], q, self.activation_)
