@@ -5,7 +5,7 @@ import warnings
 import pytest
 
 from momentmatch.study.config import load_config
-from momentmatch.study.methods import get_method
+from momentmatch.methods import get_method
 
 TABLE = 'runs = 1\nbenchmarks = ["s2"]\n[methods.m3]\ntuner = "fast"\nlayers = [2]\nwidths = [8]\n'
 
