@@ -103,6 +103,9 @@ def run_task(task: Task) -> TaskResult:
         warnings.simplefilter("always")
         try:
             estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32)
+            # The tuner asked for, so that a failed fit's record still names it; a fit's
+            # best_params_ then says which one chose (None for a fixed configuration).
+            record.tuner = str(estimator.get_params().get("tuner") or "")
             estimator.fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
             y_hat = rom.steady_state_output(test.omega)
@@ -115,7 +118,8 @@ def run_task(task: Task) -> TaskResult:
             return finish(out)
     record.status, out.y_hat = "done", y_hat
     record.hyperparameters = estimator.best_params_
-    record.tuner = str(record.hyperparameters.get("tuner") or "")
+    if "tuner" in record.hyperparameters:
+        record.tuner = str(record.hyperparameters["tuner"] or "")
     record.warnings = " | ".join(sorted({str(w.message) for w in caught}))
     return finish(out)
 
