@@ -10,7 +10,7 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from ._checks import as_float_array, as_rng, nonnegative_float, positive_int, strictly_increasing
+from ._checks import as_float_array, as_rng, nonnegative_float, positive_float, positive_int
 from .errors import SimulationError, ValidationError
 from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
@@ -58,43 +58,70 @@ def checked_moment_input(omega: np.ndarray, generator: Optional[SignalGenerator]
     return np.hstack((omega, generator.input_rows(omega)))
 
 
+#: Default ``trajectory_rtol`` of :class:`Dataset`: the largest share of a step's length by
+#: which a sample may miss the generator's flow from the sample before it. Noise-free
+#: generator states miss it by less than 1e-6 (docs/design.md, "omega is checked against
+#: the generator"); a flipped sign or a time unit off by ten miss it by more than 0.1.
+TRAJECTORY_RTOL = 1e-2
+
+#: RK4 sub-steps are chosen so that each turns the state by at most this share of its norm.
+_SUBSTEP_TURN = 0.05
+
+#: At most this many RK4 sub-steps between two samples.
+_MAX_SUBSTEPS = 64
+
+
 class Dataset:
     """The dataset ``D = {(t_i, w_i, z_i)}`` of (9), with ``q_i = q(w_i)`` of (10).
 
     Parameters
     ----------
     t : array_like, shape (n,)
-        Sample times, strictly increasing.
+        Sample times, strictly increasing within each experiment.
     omega : array_like, shape (n, d_omega)
         Generator states at ``t``.
     z : array_like, shape (n,) or (n, d_y)
         Measured (noisy) outputs.
     generator : SignalGenerator, optional
         The generator that produced ``omega``; required when not strictly proper.
+        Given one, ``omega`` is checked to follow ``d omega/dt = s(omega)`` within
+        each experiment (``trajectory_rtol``).
     strictly_proper : bool
         Whether the measured system's output ignores ``u`` (selects ``q``).
+    experiment : array_like of int, shape (n,), optional
+        The experiment each sample belongs to; each experiment's samples are
+        contiguous. Several experiments (other amplitudes, other initial states)
+        cover more of the generator's state space. Default: one experiment.
+    trajectory_rtol : float or None
+        How far a sample may miss the generator's flow from the sample before it,
+        as a share of the step's length (default :data:`TRAJECTORY_RTOL`). None
+        turns the check off, for an omega that is measured with noise.
 
     Raises
     ------
     ValidationError
         On non-finite values, inconsistent lengths, times that do not strictly
-        increase, or an ``omega`` whose width differs from the generator's.
+        increase within an experiment, a bad ``experiment``, an ``omega`` whose
+        width differs from the generator's, or an ``omega`` that does not follow
+        the generator (the message gives the mismatch and its likely cause).
     """
 
-    def __init__(self, t, omega, z, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True):
+    def __init__(self, t, omega, z, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True,
+                 experiment=None, trajectory_rtol: Optional[float] = TRAJECTORY_RTOL):
         t = as_float_array("t", t, 1)
         omega = as_float_array("omega", omega, (1, 2))
         z = as_float_array("z", z, (1, 2))
         if t.size == 0:
             raise ValidationError("t: expected at least one sample, got none")
-        strictly_increasing("t", t)
         if omega.ndim == 1:
             omega = omega[:, None]
         if z.ndim == 1:
             z = z[:, None]
-        for name, arr in (("omega", omega), ("z", z)):
-            if arr.shape[0] != t.size:
-                raise ValidationError(f"{name}: expected {t.size} rows (one per entry of t), got {arr.shape[0]}")
+        _check_rows(t, omega, z)
+        experiment = _experiment_labels(experiment, t.size)
+        _check_times(t, experiment)
+        if trajectory_rtol is not None:
+            trajectory_rtol = positive_float("trajectory_rtol", trajectory_rtol)
         if generator is not None:
             if not isinstance(generator, SignalGenerator):
                 raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
@@ -102,9 +129,11 @@ class Dataset:
                 raise ValidationError(
                     f"omega: expected {generator.d_omega} columns (the generator's d_omega), got {omega.shape[1]}"
                 )
-        for arr in (t, omega, z):
+            if trajectory_rtol is not None:
+                check_trajectory(generator, t, omega, experiment, trajectory_rtol)
+        for arr in (t, omega, z, experiment):
             arr.setflags(write=False)
-        self.t, self.omega, self.z = t, omega, z
+        self.t, self.omega, self.z, self.experiment = t, omega, z, experiment
         if not isinstance(strictly_proper, (bool, np.bool_)):
             raise ValidationError(f"strictly_proper: expected True or False, got {strictly_proper!r}")
         self.generator = generator
@@ -112,6 +141,51 @@ class Dataset:
         q = moment_input(omega, generator, self.strictly_proper)
         q.setflags(write=False)
         self.q = q
+
+    @classmethod
+    def concatenate(cls, datasets: Sequence["Dataset"], generator: Optional[SignalGenerator] = None,
+                    trajectory_rtol: Optional[float] = TRAJECTORY_RTOL) -> "Dataset":
+        """One Dataset of several experiments: each dataset's experiments, numbered in order.
+
+        Parameters
+        ----------
+        datasets : sequence of Dataset
+            They share one generator: ``generator``, else the first one's. Their
+            ``omega0`` may differ (other amplitudes); each experiment's omega is
+            checked against that generator.
+        generator : SignalGenerator, optional
+        trajectory_rtol : float or None
+            As for :class:`Dataset`.
+
+        Raises
+        ------
+        ValidationError
+            If ``datasets`` is empty or not all Datasets, or they differ in
+            ``d_omega``, the number of outputs or ``strictly_proper`` (named).
+        """
+        if isinstance(datasets, Dataset) or not isinstance(datasets, Sequence) or not datasets \
+                or not all(isinstance(d, Dataset) for d in datasets):
+            raise ValidationError(f"datasets: expected a non-empty list of momentmatch.Dataset, got {datasets!r}")
+        first = datasets[0]
+        for k, other in enumerate(datasets[1:], start=1):
+            for name in ("d_omega", "n_outputs", "strictly_proper"):
+                if getattr(other, name) != getattr(first, name):
+                    raise ValidationError(f"datasets: datasets[{k}] has {name} = {getattr(other, name)}, but "
+                                          f"datasets[0] has {getattr(first, name)}; expected the same in every one")
+        labels, offset = [], 0
+        for d in datasets:
+            runs = np.cumsum(np.r_[True, d.experiment[1:] != d.experiment[:-1]]) - 1  # contiguous: 0, 1, ...
+            labels.append(offset + runs)
+            offset += int(runs[-1]) + 1
+        return cls(np.concatenate([d.t for d in datasets]), np.concatenate([d.omega for d in datasets]),
+                   np.concatenate([d.z for d in datasets]), generator=generator or first.generator,
+                   strictly_proper=first.strictly_proper, experiment=np.concatenate(labels),
+                   trajectory_rtol=trajectory_rtol)
+
+    @property
+    def n_experiments(self) -> int:
+        """Number of experiments."""
+        return int(np.unique(self.experiment).size)
 
     @property
     def n_samples(self) -> int:
@@ -131,7 +205,8 @@ class Dataset:
     def __repr__(self) -> str:
         return (
             f"Dataset(n_samples={self.n_samples}, d_omega={self.d_omega}, n_outputs={self.n_outputs}, "
-            f"t=[{self.t[0]:.6g}, {self.t[-1]:.6g}], strictly_proper={self.strictly_proper})"
+            f"t=[{self.t[0]:.6g}, {self.t[-1]:.6g}], strictly_proper={self.strictly_proper}"
+            + (f", n_experiments={self.n_experiments})" if self.n_experiments > 1 else ")")
         )
 
     @classmethod
@@ -158,42 +233,203 @@ class Dataset:
         return cls(trajectory.t, trajectory.omega, z, generator=generator, strictly_proper=strictly_proper)
 
     def to_csv(self, path: str | os.PathLike) -> None:
-        """Write columns ``t, omega_1..omega_d, z_1..z_m`` with a header row (numbers read back bit for bit)."""
+        """Write columns ``t, omega_1..omega_d, z_1..z_m`` with a header row (numbers read back bit for bit).
+
+        A dataset of several experiments gets an ``experiment`` column first.
+        """
         header = ["t"] + [f"omega_{i + 1}" for i in range(self.d_omega)] + [f"z_{i + 1}" for i in range(self.n_outputs)]
-        write_csv(path, header, np.column_stack((self.t, self.omega, self.z)))
+        table = np.column_stack((self.t, self.omega, self.z))
+        if self.n_experiments > 1:
+            write_csv(path, ["experiment", *header], ([int(e), *row] for e, row in zip(self.experiment, table)))
+        else:
+            write_csv(path, header, table)
 
     @classmethod
     def from_csv(
-        cls, path: str | os.PathLike, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True
+        cls, path: str | os.PathLike, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True,
+        trajectory_rtol: Optional[float] = TRAJECTORY_RTOL,
     ) -> "Dataset":
         """Read measured data written by :meth:`to_csv` (or by hand, same header).
 
         Columns are found by their names, in any order: ``t``, ``omega_1`` to
         ``omega_d`` and ``z_1`` to ``z_m``, each exactly once and numbered without
-        gaps. A UTF-8 byte-order mark (as Excel writes) is accepted.
+        gaps, and optionally ``experiment`` (an integer per row; each experiment's
+        rows together). A UTF-8 byte-order mark (as Excel writes) is accepted.
+        ``generator`` and ``trajectory_rtol`` are as for :class:`Dataset`.
 
         Raises
         ------
         ValidationError
             Naming the file, and the line and column where there is one: a missing,
-            duplicate or unknown column, a cell that is not a finite number, a row
-            of the wrong length, times that do not strictly increase, or data that
-            fail the other :class:`Dataset` checks. A ``;``-delimited file gets a hint.
+            duplicate or unknown column, a cell that is not a finite number (or, in
+            ``experiment``, not an integer), a row of the wrong length, times that
+            do not strictly increase within an experiment, or data that fail the
+            other :class:`Dataset` checks. A ``;``-delimited file gets a hint.
         """
         header, body = read_csv_rows(path, "a header row 't,omega_1,...,z_1,...'")
-        t_col, omega_cols, z_cols = _csv_columns(path, header)
-        values = csv_numbers(path, header, body, range(len(header)))
-        for k in range(1, len(body)):
-            if values[k, t_col] <= values[k - 1, t_col]:
-                raise ValidationError(
-                    f"{path}, line {body[k][0]}: expected strictly increasing times, but t = {values[k, t_col]:.17g} "
-                    f"does not exceed t = {values[k - 1, t_col]:.17g} on line {body[k - 1][0]}"
-                )
+        t_col, omega_cols, z_cols, experiment_col = _csv_columns(path, header)
+        number_cols = [j for j in range(len(header)) if j != experiment_col]
+        values = np.empty((len(body), len(header)))
+        values[:, number_cols] = csv_numbers(path, header, body, number_cols)
+        experiment = None if experiment_col is None else _csv_integers(path, header, body, experiment_col)
+        labels = np.zeros(len(body), dtype=int) if experiment is None else experiment
+        seen: dict[int, int] = {}
+        for k in range(len(body)):
+            line, label = body[k][0], int(labels[k])
+            if k and labels[k - 1] == label:
+                if values[k, t_col] <= values[k - 1, t_col]:
+                    restart = ("; if a second experiment starts here, add an 'experiment' column (an integer per row), "
+                               "or pass each experiment's file to momentmatch fit" if experiment is None else "")
+                    raise ValidationError(
+                        f"{path}, line {line}: expected strictly increasing times within an experiment, but "
+                        f"t = {values[k, t_col]:.17g} does not exceed t = {values[k - 1, t_col]:.17g} on line "
+                        f"{body[k - 1][0]}{restart}"
+                    )
+            elif label in seen:
+                raise ValidationError(f"{path}, line {line}: experiment {label} starts again (it ran from line "
+                                      f"{seen[label]}); expected each experiment's rows together")
+            else:
+                seen[label] = line
         try:
             return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
-                       strictly_proper=strictly_proper)
+                       strictly_proper=strictly_proper, experiment=experiment, trajectory_rtol=trajectory_rtol)
         except ValidationError as exc:
-            raise ValidationError(f"{path}: {exc}") from None
+            raise ValidationError(f"{path}: {exc}", field=exc.field) from None
+
+
+def _check_rows(t: np.ndarray, omega: np.ndarray, z: np.ndarray) -> None:
+    """Raise unless t, omega and z have one row per sample, blaming the one that differs from the other two."""
+    counts = {"t": t.size, "omega": omega.shape[0], "z": z.shape[0]}
+    if len(set(counts.values())) == 1:
+        return
+    for name, n in counts.items():
+        others = [m for key, m in counts.items() if key != name]
+        if others[0] == others[1]:
+            what = "entries" if name == "t" else "rows"
+            rest = " and ".join(key for key in counts if key != name)
+            raise ValidationError(f"{name}: expected {others[0]} {what} (one per row of {rest}), got {n}")
+    raise ValidationError(f"t, omega, z: expected one row per sample in each, got {counts['t']}, {counts['omega']} "
+                          f"and {counts['z']}")
+
+
+def _experiment_labels(experiment, n: int) -> np.ndarray:
+    """The experiment of each sample as an int array (zeros by default), each experiment contiguous."""
+    if experiment is None:
+        return np.zeros(n, dtype=np.int64)
+    labels = np.array(experiment)
+    if labels.dtype.kind not in "iu":
+        raise ValidationError(f"experiment: expected integers, one per sample, got an array of {labels.dtype}")
+    if labels.shape != (n,):
+        raise ValidationError(f"experiment: expected shape ({n},), one label per sample, got shape {labels.shape}")
+    starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
+    runs = labels[starts]
+    if np.unique(runs).size != runs.size:
+        label = int(next(v for k, v in enumerate(runs) if v in runs[:k]))
+        rows = starts[runs == label]
+        raise ValidationError(f"experiment: experiment {label} is split in two (its samples start again at row "
+                              f"{int(rows[1])} after other experiments); expected each experiment's samples together")
+    return labels.astype(np.int64)
+
+
+def _check_times(t: np.ndarray, experiment: np.ndarray) -> None:
+    """Raise unless t increases strictly within each experiment; a restart says how to give two."""
+    bad = np.flatnonzero((np.diff(t) <= 0) & (experiment[1:] == experiment[:-1]))
+    if bad.size:
+        k = int(bad[0]) + 1
+        hint = ""
+        if t[k] < t[k - 1] and np.unique(experiment).size == 1:
+            hint = ("; if a second experiment starts there, give each its own label: Dataset(..., experiment=...), "
+                    "an 'experiment' column in the CSV file, or Dataset.concatenate([first, second])")
+        raise ValidationError(f"t: expected strictly increasing times within an experiment, but t[{k}]={float(t[k])!r} "
+                              f"does not exceed t[{k - 1}]={float(t[k - 1])!r}{hint}")
+
+
+def _field_rows(generator: SignalGenerator, omega: np.ndarray) -> np.ndarray:
+    """``s(w)`` for each row of ``omega`` (the user's s takes one state)."""
+    return np.array([np.asarray(generator.s(w), dtype=float) for w in omega]).reshape(omega.shape)
+
+
+def step_mismatch(generator: SignalGenerator, t: np.ndarray, omega: np.ndarray,
+                  experiment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """How far each sample misses the generator's flow from the sample before it.
+
+    Each step ``(t_i, w_i) -> (t_{i+1}, w_{i+1})`` within an experiment is
+    integrated on its own with RK4, in sub-steps that turn the state by at most
+    5% of its norm, so errors do not accumulate along the window and the check
+    is local: a step's mismatch is ``|w_{i+1} - flow(w_i)| / |w_{i+1} - w_i|``.
+
+    Returns
+    -------
+    mismatch : ndarray, shape (n_steps,)
+    first : ndarray of int, shape (n_steps,)
+        The index ``i`` of each step's first sample.
+    """
+    first = np.flatnonzero(experiment[1:] == experiment[:-1])
+    if first.size == 0:
+        return np.zeros(0), first
+    h = t[first + 1] - t[first]
+    start, end = omega[first], omega[first + 1]
+    with np.errstate(over="ignore", invalid="ignore"):
+        slope = _field_rows(generator, start)
+        turn = h * np.linalg.norm(slope, axis=1) / np.maximum(np.linalg.norm(start, axis=1), np.finfo(float).tiny)
+        substeps = np.clip(np.ceil(np.nan_to_num(turn, nan=1.0, posinf=1e300) / _SUBSTEP_TURN), 1,
+                           _MAX_SUBSTEPS).astype(int)
+        dt = (h / substeps)[:, None]
+        w = start.copy()
+        for k in range(int(substeps.max())):
+            live = substeps > k  # each step takes its own number of sub-steps
+            x, step = w[live], dt[live]
+            k1 = slope[live] if k == 0 else _field_rows(generator, x)
+            k2 = _field_rows(generator, x + 0.5 * step * k1)
+            k3 = _field_rows(generator, x + 0.5 * step * k2)
+            k4 = _field_rows(generator, x + step * k3)
+            w[live] = x + step / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        length = np.maximum(np.linalg.norm(end - start, axis=1), 1e-9 * float(np.abs(omega).max()))
+        mismatch = np.linalg.norm(end - w, axis=1) / np.maximum(length, np.finfo(float).tiny)
+    return np.nan_to_num(mismatch, nan=np.inf), first
+
+
+def _follows(generator, t, omega, experiment, rtol: float) -> bool:
+    mismatch, _ = step_mismatch(generator, t, omega, experiment)
+    return bool(mismatch.size == 0 or mismatch.max() <= rtol)
+
+
+#: Time units a user may have used instead of the generator's, as factors that bring t to it.
+_TIME_UNITS = ((1e-3, "milliseconds for seconds"), (1e3, "seconds for milliseconds"), (1e-1, "a tenth"),
+               (1e1, "ten times"), (1e-6, "microseconds for seconds"), (60.0, "minutes for seconds"),
+               (1.0 / 60.0, "seconds for minutes"), (1e-2, "a hundredth"), (1e2, "a hundred times"))
+
+
+def check_trajectory(generator: SignalGenerator, t: np.ndarray, omega: np.ndarray, experiment: np.ndarray,
+                     rtol: float) -> None:
+    """Raise a ValidationError on ``omega`` unless it follows ``d omega/dt = s(omega)`` in every experiment.
+
+    On failure the message gives the worst step and the likely cause, where a cheap
+    test tells it: one component of omega with the opposite sign, or a time unit
+    other than the generator's (each tried in turn); else another generator, or an
+    omega measured with noise.
+    """
+    mismatch, first = step_mismatch(generator, t, omega, experiment)
+    if mismatch.size == 0 or mismatch.max() <= rtol:
+        return
+    k = int(np.argmax(mismatch))
+    i = int(first[k])
+    worst = (f"omega: does not follow the generator (d omega/dt = s(omega)): the step from t={t[i]:.6g} to "
+             f"t={t[i + 1]:.6g} misses the flow of s by {mismatch[k]:.3g} of its length, over trajectory_rtol="
+             f"{rtol:g}")
+    for j in range(omega.shape[1]):
+        flipped = omega.copy()
+        flipped[:, j] *= -1.0
+        if _follows(generator, t, flipped, experiment, rtol):
+            raise ValidationError(f"{worst}. omega_{j + 1} has the opposite sign of the generator's: with it "
+                                  "negated the data follow s; flip that column (or the generator's convention)")
+    for factor, what in _TIME_UNITS:
+        if _follows(generator, t * factor, omega, experiment, rtol):
+            raise ValidationError(f"{worst}. t seems to be in another unit than the generator's time: t x {factor:g} "
+                                  f"follows s ({what}?); convert t")
+    raise ValidationError(f"{worst}. No flipped sign or time unit explains it: the data may come from another "
+                          "generator (other s or parameters); or, if omega is measured with noise, pass "
+                          "trajectory_rtol=None to skip this check")
 
 
 def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Sequence], field: str = "path") -> None:
@@ -251,11 +487,25 @@ def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], colu
     return values
 
 
+def _csv_integers(path, header: list[str], body: list[tuple[int, list[str]]], column: int) -> np.ndarray:
+    """The cells of one column as integers; errors give the file, line and column."""
+    out = np.empty(len(body), dtype=np.int64)
+    for k, (line, row) in enumerate(body):
+        if len(row) != len(header):
+            raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
+        try:
+            out[k] = int(row[column].strip())
+        except ValueError:
+            raise ValidationError(f"{path}, line {line}, column {header[column]}: expected an integer, got "
+                                  f"{row[column].strip()!r}") from None
+    return out
+
+
 _CSV_COLUMN = re.compile(r"(omega|z)_([1-9][0-9]*)")
 
 
-def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int]]:
-    """Positions of ``t``, ``omega_1..omega_d`` and ``z_1..z_m`` in a CSV header, checked."""
+def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int], Optional[int]]:
+    """Positions of ``t``, ``omega_1..omega_d``, ``z_1..z_m`` and ``experiment`` (or None) in a CSV header, checked."""
     if len(header) == 1 and ";" in header[0]:
         raise ValidationError(
             f"{path}: the header {header[0]!r} looks ';'-delimited; expected commas, as in "
@@ -272,8 +522,9 @@ def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int]]:
     numbered: dict[str, dict[int, int]] = {"omega": {}, "z": {}}
     for name, i in position.items():
         match = _CSV_COLUMN.fullmatch(name)
-        if name != "t" and match is None:
-            raise ValidationError(f"{path}: unknown column {name!r}; expected only t, omega_1..omega_d, z_1..z_m")
+        if name not in ("t", "experiment") and match is None:
+            raise ValidationError(f"{path}: unknown column {name!r}; expected only t, omega_1..omega_d, z_1..z_m "
+                                  "and optionally experiment")
         if match:
             numbered[match[1]][int(match[2])] = i
     for prefix, columns in numbered.items():
@@ -284,7 +535,7 @@ def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int]]:
             raise ValidationError(f"{path}: column {prefix}_{missing[0]} is missing (the header has "
                                   f"{prefix}_{max(columns)}); expected {prefix}_1..{prefix}_{max(columns)}")
     return (position["t"], [numbered["omega"][k] for k in sorted(numbered["omega"])],
-            [numbered["z"][k] for k in sorted(numbered["z"])])
+            [numbered["z"][k] for k in sorted(numbered["z"])], position.get("experiment"))
 
 
 #: :func:`collect_data` refuses a generator whose ``|w(t)|`` grows past this many times

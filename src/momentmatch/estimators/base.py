@@ -138,7 +138,7 @@ class MomentEstimator:
         self.n_outputs_ = dataset.n_outputs
         self.y_ndim_ = y_ndim
         self.input_scale_ = input_scale(dataset.q)
-        self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_)
+        self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_, dataset.experiment)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
         return self
 

@@ -28,16 +28,24 @@ EXTRAPOLATION_DISTANCE = 3.0
 EXTRAPOLATION_SHARE = 0.1
 
 
-def data_region(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The kept points (at most :data:`MAX_POINTS`) of time-ordered scaled inputs ``q (n, d_q)``, and their spacings."""
+def data_region(q: np.ndarray, experiment: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """The kept points (at most :data:`MAX_POINTS`) of time-ordered scaled inputs ``q (n, d_q)``, and their spacings.
+
+    A point's neighbours in time are those of its own experiment (``experiment``,
+    one label per sample; one experiment by default), so the seam between two
+    experiments does not make the space between their orbits look covered.
+    """
     stride = -(-len(q) // MAX_POINTS)
     points = np.array(q[::stride], dtype=float)
     if len(points) < 2:
         return points, np.ones(len(points))
+    labels = np.zeros(len(points)) if experiment is None else np.asarray(experiment)[::stride]
     steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    steps[labels[1:] != labels[:-1]] = 0.0  # no step across a seam: 0 counts as "no neighbour" below
     spacing = np.maximum(np.r_[steps[:1], steps], np.r_[steps, steps[-1:]])
     positive = spacing[spacing > 0]
-    # Repeated points (a constant input) have no spacing of their own: borrow a typical one.
+    # Repeated points (a constant input), or an experiment of one kept point, have no spacing
+    # of their own: borrow a typical one.
     fallback = float(np.median(positive)) if positive.size else max(float(np.sqrt(np.mean(points**2))), 1.0)
     return points, np.where(spacing > 0, spacing, fallback)
 
