@@ -417,12 +417,18 @@ def check_trajectory(generator: SignalGenerator, t: np.ndarray, omega: np.ndarra
     worst = (f"omega: does not follow the generator (d omega/dt = s(omega)): the step from t={t[i]:.6g} to "
              f"t={t[i + 1]:.6g} misses the flow of s by {mismatch[k]:.3g} of its length, over trajectory_rtol="
              f"{rtol:g}")
+    fixed_by = []
     for j in range(omega.shape[1]):
         flipped = omega.copy()
         flipped[:, j] *= -1.0
         if _follows(generator, t, flipped, experiment, rtol):
-            raise ValidationError(f"{worst}. omega_{j + 1} has the opposite sign of the generator's: with it "
-                                  "negated the data follow s; flip that column (or the generator's convention)")
+            fixed_by.append(f"omega_{j + 1}")
+    if len(fixed_by) == 1:
+        raise ValidationError(f"{worst}. {fixed_by[0]} has the opposite sign of the generator's: with it negated the "
+                              "data follow s; flip that column (or the generator's convention)")
+    if fixed_by:  # a symmetric generator (a harmonic one) cannot tell which
+        raise ValidationError(f"{worst}. One of {', '.join(fixed_by)} has the opposite sign of the generator's: "
+                              "negating any one of them makes the data follow s; check their sign convention")
     for factor, what in _TIME_UNITS:
         if _follows(generator, t * factor, omega, experiment, rtol):
             raise ValidationError(f"{worst}. t seems to be in another unit than the generator's time: t x {factor:g} "
