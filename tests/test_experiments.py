@@ -141,3 +141,25 @@ def test_a_seam_between_experiments_does_not_cover_the_space_between_them():
     two = mm.PolynomialMoment(degree=1).fit(mm.Dataset(np.r_[t, t], omega, z, experiment=np.repeat([0, 1], 50)))
     assert one.coverage(midway)[0] < 1.0  # the jump's length became a spacing
     assert two.coverage(midway)[0] > 100.0
+
+
+def test_momentmatch_fit_takes_several_files_or_one_with_the_column(tmp_path, monkeypatch):
+    from momentmatch.cli import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "amplitudes.py").write_text("import numpy as np\nimport momentmatch as mm\nfrom test_experiments "
+                                            "import generator\nunit = generator(1.0)\n")
+    monkeypatch.syspath_prepend(str(__import__("pathlib").Path(__file__).parent))
+    first, second = data(0.5, 1), data(1.0, 2)
+    first.to_csv(tmp_path / "a.csv")
+    second.to_csv(tmp_path / "b.csv")
+    mm.Dataset.concatenate([first, second]).to_csv(tmp_path / "both.csv")
+    assert main(["fit", str(tmp_path / "a.csv"), str(tmp_path / "b.csv"), "--generator", "amplitudes:unit",
+                 "--method", "m1", "--out", str(tmp_path / "two")]) == 0
+    assert main(["fit", str(tmp_path / "both.csv"), "--generator", "amplitudes:unit", "--method", "m1",
+                 "--out", str(tmp_path / "one")]) == 0
+    library = mm.PolynomialMoment().fit(mm.Dataset.concatenate([first, second]))
+    for folder in ("two", "one"):
+        loaded = mm.load(tmp_path / folder, allow_imports=True)
+        np.testing.assert_array_equal(loaded.coef_, library.coef_)
+        np.testing.assert_array_equal(loaded.data_spacings_, library.data_spacings_)

@@ -85,7 +85,9 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("list", help="list the benchmarks, methods and presets")
 
     fit = sub.add_parser("fit", help="fit a moment estimator to measured data (a Dataset.to_csv file) and save it")
-    fit.add_argument("data", type=Path, help="CSV with columns t, omega_1.., z_1..")
+    fit.add_argument("data", type=Path, nargs="+",
+                     help="CSV with columns t, omega_1.., z_1.. (and experiment, for several); several files are "
+                          "several experiments of one generator")
     fit.add_argument("--generator", required=True, help="MODULE:ATTR of the SignalGenerator that drove the data")
     fit.add_argument("--method", required=True, choices=list(METHODS))
     fit.add_argument("--delta", default=None, help="delta of the reduced model (8): VALUES (comma-separated) or "
@@ -292,6 +294,9 @@ def _fit(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} ({outcome.estimator!r})"
           + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")
           + f"; report {outcome.report}")
+    steady = getattr(outcome.estimator, "steady_state_", {})
+    if steady.get("verdict") == "unknown":
+        print(f"momentmatch: note: {steady['reason']}")
     return 0
 
 

@@ -112,12 +112,29 @@ class DivergenceError(SimulationError):
     """A reduced model's state left its bound or became non-finite."""
 
 
-class GridBoundaryWarning(UserWarning):
+class MomentMatchWarning(UserWarning):
+    """Base class of the package's warnings: ``warnings.simplefilter("ignore", MomentMatchWarning)`` silences them all."""
+
+
+class GridBoundaryWarning(MomentMatchWarning):
     """A hyperparameter chosen by cross-validation lies on the edge of its grid."""
 
 
-class ExtrapolationWarning(UserWarning):
+class ExtrapolationWarning(MomentMatchWarning):
     """A moment was evaluated far from the data it was fitted on; the message gives the share."""
+
+
+class SteadyStateWarning(MomentMatchWarning):
+    """``fit`` was given data that still hold a transient: the moment (6) is a steady-state quantity.
+
+    At steady state the output depends on the generator's state alone, so two
+    samples at the same state on different passes of the orbit agree up to noise;
+    the message gives how far they differ, against the noise level, and where the
+    transient is seen (docs/design.md, "The steady-state test"). Data that never
+    visit a state twice (less than one pass of the orbit) cannot tell: then no
+    warning is given, the estimator's ``steady_state_`` says "unknown" and why,
+    and ``momentmatch fit`` says so once, in a note.
+    """
 
 
 def warn(message: str, category: type[Warning]) -> None:

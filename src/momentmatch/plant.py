@@ -14,7 +14,7 @@ import tomllib
 import warnings
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Optional
+from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
@@ -81,15 +81,18 @@ def parse_delta(text: str) -> tuple[Any, Optional[str]]:
         raise ValidationError(f"delta: expected comma-separated numbers or module:attribute, got {text!r}") from None
 
 
-def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str | os.PathLike,
+def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generator: str, method: str,
+            out: str | os.PathLike,
             delta: Optional[str] = None, strictly_proper: bool = True, config: Optional[str | os.PathLike] = None,
             seed: int = 0) -> FitOutcome:
     """Fit ``method`` to a CSV of measured data and save the model in the folder ``out``.
 
     Parameters
     ----------
-    data_path : path-like
-        A file in the format of :meth:`Dataset.to_csv`.
+    data_path : path-like or sequence of path-like
+        A file in the format of :meth:`Dataset.to_csv` (with an ``experiment``
+        column for several experiments), or several files, one experiment or
+        more each (:meth:`Dataset.concatenate`).
     generator : str
         ``module:attribute`` of the :class:`SignalGenerator` that drove the data.
     method : {"m1", "m2", "m3", "m4"}
@@ -107,7 +110,9 @@ def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str 
     params = load_fit_config(config, method) if config else {}
     gen = _generator(generator)
     gain, delta_ref = parse_delta(delta) if delta is not None else (None, None)
-    data = Dataset.from_csv(data_path, generator=gen, strictly_proper=strictly_proper)
+    paths = [data_path] if isinstance(data_path, (str, os.PathLike)) else list(data_path)
+    parts = [Dataset.from_csv(path, generator=gen, strictly_proper=strictly_proper) for path in paths]
+    data = parts[0] if len(parts) == 1 else Dataset.concatenate(parts)
     estimator = get_method(method).build(params, seed=seed).fit(data)
     estimator.save(folder, references={"generator": generator})
     rom = None
@@ -115,7 +120,8 @@ def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str 
         rom = ReducedModel(gen, estimator, gain)
         references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
         rom.save(folder / REDUCED_MODEL_DIR, references=references)
-    return FitOutcome(estimator, rom, write_fit_report(folder, estimator, data, method, Path(data_path).name))
+    return FitOutcome(estimator, rom, write_fit_report(folder, estimator, data, method,
+                                                           ", ".join(Path(p).name for p in paths)))
 
 
 def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, method: str, source: str) -> Path:
@@ -152,10 +158,12 @@ def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, me
     esc = html.escape
     items = "".join(f"<li>{esc(k)}: {esc(str(v))}</li>" for k, v in estimator.best_params_.items())
     images = "".join(figure_section(name, title) for name, title in figures.items())
+    verdict = getattr(estimator, "steady_state_", None)
+    steady = f"<li>steady state: {esc(verdict['reason'])}</li>" if verdict else ""
     return write_page(folder / "fit_report.html", f"momentmatch fit: {method} on {source}", f"""<h1>{esc(get_method(method).label)} on {esc(source)}</h1>
 <p>{esc(repr(estimator))}</p>
 <ul><li>samples: {data.n_samples}, d_omega = {data.d_omega}, outputs: {data.n_outputs}</li>
-<li>RMS residual: {rms:.4g}</li>{items}</ul>
+<li>RMS residual: {rms:.4g}</li>{items}{steady}</ul>
 <p>Load it with <code>momentmatch.load("{esc(str(folder))}")</code>.</p>
 {images}""")
 

@@ -19,7 +19,8 @@ from scipy.sparse import issparse
 from .. import persist
 from .._checks import as_float_array
 from ..data import Dataset, checked_moment_input
-from ..errors import ValidationError, not_fitted_error
+from ..errors import SteadyStateWarning, ValidationError, not_fitted_error, warn
+from ..steady_state import steady_state
 from .coverage import data_region, distances, warn_if_extrapolated
 
 
@@ -124,6 +125,14 @@ class MomentEstimator:
             If a hyperparameter is invalid, ``X`` is neither a :class:`Dataset`
             nor a 2-D array of finite numbers (with ``y``), or there are too few
             samples.
+
+        Warns
+        -----
+        SteadyStateWarning
+            When a Dataset's samples at the same generator state differ between
+            passes of the orbit by more than noise: a transient (:mod:`momentmatch.steady_state`).
+            The verdict, also "unknown" where the data cannot tell, is kept in
+            ``steady_state_``.
         """
         params = self._validated()
         dataset, y_ndim = self._dataset(X, y)
@@ -137,6 +146,13 @@ class MomentEstimator:
         self.d_omega_ = dataset.d_omega
         self.n_outputs_ = dataset.n_outputs
         self.y_ndim_ = y_ndim
+        if isinstance(X, Dataset):  # fit(X, y) has no sample times: nothing to test
+            check = steady_state(dataset.t, dataset.omega, dataset.z, dataset.experiment)
+            self.steady_state_ = check.to_dict()
+            if check.verdict == "transient":
+                warn(f"{type(self).__name__}.fit: {check.reason}", SteadyStateWarning)
+        elif hasattr(self, "steady_state_"):
+            del self.steady_state_  # an earlier fit's verdict says nothing of these data
         self.input_scale_ = input_scale(dataset.q)
         self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_, dataset.experiment)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
