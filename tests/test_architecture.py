@@ -19,7 +19,7 @@ REPO = PACKAGE.parents[1]
 
 #: The package's parts from the bottom up: a module may import its own part and those below.
 LAYERS = ["errors", "_checks", "seeds", "references", "runtime", "pages", "systems", "simulation", "data", "steady_state",
-          "metrics", "persist", "optim", "estimators", "rom", "methods", "benchmarks", "plant", "study",
+          "metrics", "persist", "optim", "estimators", "delta", "rom", "methods", "benchmarks", "plant", "study",
           "", "cli"]  # "": the package's __init__, the public API
 
 

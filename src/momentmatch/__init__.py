@@ -9,6 +9,7 @@ Neural Networks suitable for data-driven moment matching?".
 from . import benchmarks, runtime
 from .benchmarks import Benchmark, SampledRun
 from .data import Dataset, collect_data, moment_input
+from .delta import ConstantDelta, design_delta, floquet_radius
 from .errors import (
     DivergenceError,
     ExtrapolationWarning,
@@ -33,6 +34,7 @@ __version__ = package_version()
 __all__ = [
     "Attractivity",
     "Benchmark",
+    "ConstantDelta",
     "Dataset",
     "DivergenceError",
     "ExtrapolationWarning",
@@ -56,7 +58,9 @@ __all__ = [
     "ValidationError",
     "benchmarks",
     "collect_data",
+    "design_delta",
     "fit_index",
+    "floquet_radius",
     "load",
     "moment_input",
     "runtime",

@@ -9,6 +9,7 @@ import numpy as np
 
 from . import persist
 from ._checks import as_float_array, as_rng, positive_float, strictly_increasing
+from .delta import ConstantDelta
 from .errors import DivergenceError, SimulationError, ValidationError
 from .estimators import MomentEstimator
 from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method, integrate
@@ -41,20 +42,6 @@ class Attractivity:
 
     def __bool__(self) -> bool:
         return self.attractive
-
-
-class ConstantDelta:
-    """A constant ``delta``: the same gain at every ``xi`` (saved as its value, not as code)."""
-
-    def __init__(self, value: np.ndarray):
-        self.value = value
-        value.setflags(write=False)
-
-    def __call__(self, _xi: np.ndarray) -> np.ndarray:
-        return self.value
-
-    def __repr__(self) -> str:
-        return f"ConstantDelta({self.value.tolist()})"
 
 
 @persist.register

@@ -74,7 +74,7 @@ def test_a_schema_4_store_forgets_the_requested_m1_degree_and_keeps_the_rest(tmp
     with ResultStore(tmp_path) as store:
         assert [r.hyperparameters for r in store.rows()] == [{"degree": None}, {"sigma": 1.5, "gamma": 1e-6}]
         assert [r.fit for r in store.rows()] == [0.96, 0.97]
-        assert store.meta("schema_version") == str(SCHEMA_VERSION) == "5"
+        assert store.meta("schema_version") == str(SCHEMA_VERSION)
     with ResultStore(tmp_path) as store:  # a schema-5 store is left alone
         store.record(TaskRecord("s2", "m1", 0, 11, "done", 0.96, True, {"degree": 2}))
     with ResultStore(tmp_path) as store:

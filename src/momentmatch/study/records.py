@@ -46,6 +46,11 @@ class TaskRecord:
     tuner: str = _column("TEXT", "text", default="")
     #: Share of the test window's states that lie outside the data region (estimator.coverage).
     outside_share: Optional[float] = _column("REAL", "real", default=None)
+    #: Floquet radius of the reduced model's error dynamics with the benchmark's delta (below 1:
+    #: attractive), computed along the generator's orbit, not simulated; None where it has no period.
+    floquet_radius: Optional[float] = _column("REAL", "real", default=None)
+    #: The same with design_delta's delta, for comparison (the Fit always uses the benchmark's delta).
+    designed_floquet_radius: Optional[float] = _column("REAL", "real", default=None)
 
     @property
     def key(self) -> tuple[str, str, int]:

@@ -13,11 +13,13 @@ import time
 import warnings
 import zlib
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from .. import benchmarks
+from ..delta import design_delta, floquet_radius
 from ..errors import MomentMatchError
 from ..estimators.coverage import EXTRAPOLATION_DISTANCE
 from ..metrics import fit_index
@@ -71,6 +73,25 @@ def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}"
 
 
+@lru_cache(maxsize=None)
+def floquet_radii(benchmark: str) -> tuple[Optional[float], Optional[float]]:
+    """Floquet radii of a benchmark's reduced model: with its own delta, and with design_delta's.
+
+    Computed once per benchmark and process; None where the generator's orbit is
+    not periodic (or no delta attracts), which a user's benchmark may have.
+    """
+    bench = benchmarks.get(benchmark)
+    try:
+        own = floquet_radius(bench.generator, bench.delta)
+    except MomentMatchError:
+        own = None
+    try:
+        designed = design_delta(bench.generator).floquet_radius
+    except MomentMatchError:
+        designed = None
+    return own, designed
+
+
 def _worker_name() -> str:
     try:
         from distributed import get_worker
@@ -112,6 +133,7 @@ def run_task(task: Task) -> TaskResult:
             record.outside_share = float(np.mean(estimator.coverage(test.omega) > EXTRAPOLATION_DISTANCE))
             record.fit = fit_index(test.y, y_hat)
             record.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
+            record.floquet_radius, record.designed_floquet_radius = floquet_radii(task.benchmark)
         except Exception as exc:  # a study never stops for one method's failure
             record.error = _describe(exc)
             record.fit = None
