@@ -12,14 +12,22 @@ from .errors import ValidationError
 def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.ndarray:
     """Return ``value`` as a finite float64 array with ``ndim`` dimensions.
 
+    Strings, bytes and booleans are refused although numpy converts them
+    (``"1e-3"`` to 0.001, True to 1.0): a number where a number goes, everywhere
+    the same way (:func:`is_real_number`).
+
     Raises
     ------
     ValidationError
-        If it cannot be converted, has the wrong number of dimensions, or holds
-        NaN or infinite entries.
+        If it cannot be converted, holds strings, bytes or booleans, has the wrong
+        number of dimensions, or holds NaN or infinite entries.
     """
     if np.iscomplexobj(value):
         raise ValidationError(f"{name}: expected real numbers, got complex values")
+    found = _not_numbers(value)
+    if found is not None:
+        kind, example = found
+        raise ValidationError(f"{name}: expected an array of numbers, got {kind} (such as {example!r})")
     try:
         arr = np.array(value, dtype=float)  # a copy: callers may freeze it
     except (TypeError, ValueError) as exc:
@@ -32,6 +40,47 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.nda
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
         raise ValidationError(f"{name}: expected finite values, found {bad} NaN or infinite entries")
     return arr
+
+
+#: numpy dtype kinds that ``np.array(..., dtype=float)`` converts but that are not numbers.
+_NOT_NUMBER_KINDS = {"U": "strings", "S": "bytes", "b": "booleans"}
+
+
+def _not_numbers(value: Any) -> tuple[str, Any] | None:
+    """``(kind, example)`` when ``value`` (an array, or nested lists and tuples) holds strings, bytes or booleans."""
+    if isinstance(value, str):
+        return "strings", value
+    if isinstance(value, bytes):
+        return "bytes", value
+    if isinstance(value, (bool, np.bool_)):
+        return "booleans", value
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in _NOT_NUMBER_KINDS:
+            return _NOT_NUMBER_KINDS[value.dtype.kind], value.flat[0].item() if value.size else value
+        if value.dtype.kind != "O":
+            return None
+        items = value.flat
+    elif isinstance(value, (list, tuple)):
+        items = value
+    else:
+        return None
+    return next(filter(None, map(_not_numbers, items)), None)
+
+
+def is_real_number(value: Any) -> bool:
+    """Whether ``value`` is a real number: an int or float (numpy's too), not a bool and not a string."""
+    return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
+
+
+def number_pair(name: str, value: Any, what: str) -> tuple[float, float]:
+    """``value`` as two floats, raising unless it is a pair of real numbers (``what`` names them: ``"(t0, t1)"``)."""
+    try:
+        first, second = value
+    except (TypeError, ValueError):
+        first = second = None
+    if not (is_real_number(first) and is_real_number(second)):
+        raise ValidationError(f"{name}: expected two numbers {what}, got {value!r}")
+    return float(first), float(second)
 
 
 def _describe(value: Any) -> str:
@@ -66,18 +115,16 @@ def positive_int(name: str, value: Any, minimum: int = 1) -> int:
 
 def positive_float(name: str, value: Any, allow_inf: bool = False) -> float:
     """Return ``value`` as a float, raising unless it is a real number > 0 (finite unless ``allow_inf``)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not value > 0 or (not allow_inf and not np.isfinite(value)):
+    if not is_real_number(value) or not value > 0 or (not allow_inf and not np.isfinite(value)):
         raise ValidationError(f"{name}: expected a positive {'' if allow_inf else 'finite '}number, got {value!r}")
     return float(value)
 
 
 def nonnegative_float(name: str, value: Any) -> float:
-    """Return ``value`` as a float, raising unless it is finite and >= 0."""
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name}: expected a non-negative number, got {value!r}") from exc
+    """Return ``value`` as a float, raising unless it is a real number (not a string or bool), finite and >= 0."""
+    if not is_real_number(value):
+        raise ValidationError(f"{name}: expected a non-negative number, got {value!r}")
+    out = float(value)
     if not np.isfinite(out) or out < 0:
         raise ValidationError(f"{name}: expected a finite number >= 0, got {value!r}")
     return out

@@ -10,7 +10,7 @@ from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from ._checks import as_float_array, as_rng, nonnegative_float, positive_int, strictly_increasing
+from ._checks import as_float_array, as_rng, nonnegative_float, number_pair, positive_int, strictly_increasing
 from .errors import SimulationError, ValidationError
 from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
@@ -338,10 +338,7 @@ def collect_data(
     -------
     Dataset
     """
-    try:
-        t0, t1 = (float(v) for v in window)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"window: expected two numbers (t0, t1), got {window!r}") from exc
+    t0, t1 = number_pair("window", window, "(t0, t1)")
     if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1):
         raise ValidationError(f"window: expected finite 0 <= t0 < t1, got ({t0}, {t1})")
     n_samples = positive_int("n_samples", n_samples, minimum=2)

@@ -30,6 +30,7 @@ from typing import Optional, Sequence
 import numpy as np
 from scipy.spatial.distance import cdist
 
+from .._checks import as_float_array
 from ..errors import ValidationError
 from .box import SearchBox, check_budget, latin_hypercube
 from .evolution import differential_evolution
@@ -129,7 +130,10 @@ class GLISr:
                  n_initial: int = 50, seed: int = 0, delta_cycle: Sequence[float] = DELTA_CYCLE):
         self.box = SearchBox(lower, upper, log_scale)
         self.budget, self.n_initial = check_budget(budget, n_initial)
-        self.delta_cycle = tuple(float(d) for d in delta_cycle)
+        cycle = as_float_array("delta_cycle", delta_cycle, 1)
+        if cycle.size == 0:
+            raise ValidationError("delta_cycle: expected at least one exploration weight, got none")
+        self.delta_cycle = tuple(float(d) for d in cycle)
         self._rng = np.random.default_rng(seed)
         self._design = list(latin_hypercube(self.box.dimension, self.n_initial, self._rng))
         self._x: list[np.ndarray] = []  # told points, unit box

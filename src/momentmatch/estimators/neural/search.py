@@ -17,6 +17,7 @@ from itertools import zip_longest
 
 import numpy as np
 
+from ..._checks import number_pair
 from ...errors import ValidationError
 from ...optim import GLISr
 from ...seeds import derive_seed
@@ -40,10 +41,7 @@ def _check_levels(name: str, values, minimum: int) -> tuple[int, ...]:
 
 
 def _check_interval(name: str, bounds, upper_limit: float = math.inf) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in bounds)
-    except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name}: expected (low, high), got {bounds!r}") from exc
+    lo, hi = number_pair(name, bounds, "(low, high)")
     if not (0.0 < lo < hi <= upper_limit):
         limit = f"0 < low < high <= {upper_limit:g}" if math.isfinite(upper_limit) else "0 < low < high"
         raise ValidationError(f"{name}: expected {limit}, got {bounds!r}")

@@ -1,0 +1,56 @@
+"""Messages a user can act on (issue 21, item 5): each names the field at fault and what was expected."""
+
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch._checks import as_float_array, nonnegative_float, positive_float
+
+S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+
+
+# --- numbers are numbers, everywhere the same way ----------------------------------------
+
+@pytest.mark.parametrize("value, kind", [
+    (["0", "1"], "strings"), (np.array(["0", "1"]), "strings"), ([b"0", b"1"], "bytes"),
+    ([True, False], "booleans"), (np.array([True, False]), "booleans"), ([1.0, True], "booleans"),
+    ([[1.0, 2.0], [3.0, "4"]], "strings"), (np.array([1.0, "2"], dtype=object), "strings"), ("12", "strings"),
+    (True, "booleans"),
+])
+def test_an_array_of_strings_bytes_or_booleans_is_refused(value, kind):
+    with pytest.raises(mm.ValidationError, match=f"^x: expected an array of numbers, got {kind}"):
+        as_float_array("x", value, (0, 1, 2))
+
+
+def test_numbers_of_every_numeric_type_are_still_accepted():
+    assert as_float_array("x", np.array([1, 2], dtype=np.int32), 1).tolist() == [1.0, 2.0]
+    assert as_float_array("x", [np.float32(0.5), 2], 1).tolist() == [0.5, 2.0]
+    assert nonnegative_float("v", np.int64(2)) == 2.0 and positive_float("r", np.float16(1.0)) == 1.0
+
+
+@pytest.mark.parametrize("check", [nonnegative_float, positive_float])
+@pytest.mark.parametrize("bad", ["1e-3", "1", True, np.bool_(True), b"1"])
+def test_a_scalar_check_refuses_strings_and_booleans(check, bad):
+    with pytest.raises(mm.ValidationError, match="^v: expected a (non-negative|positive finite) number"):
+        check("v", bad)
+
+
+def test_strings_where_numbers_go_are_refused_with_the_field_name(lti, lti_data):
+    with pytest.raises(mm.ValidationError, match="^noise_variance: expected a non-negative number, got '1e-3'"):
+        mm.collect_data(lti.system, lti.generator, (0.0, 1.0), 10, noise_variance="1e-3", rng=0)
+    with pytest.raises(mm.ValidationError, match="^window: expected two numbers"):
+        mm.collect_data(lti.system, lti.generator, ("0", "1"), 10)
+    with pytest.raises(mm.ValidationError, match="^window: expected two numbers"):
+        mm.collect_data(lti.system, lti.generator, (False, 1.0), 10)
+    with pytest.raises(mm.ValidationError, match="^t: expected an array of numbers, got strings"):
+        mm.Dataset([str(t) for t in lti_data.t], lti_data.omega, lti_data.z)
+    with pytest.raises(mm.ValidationError, match="^t: expected an array of numbers, got strings"):
+        mm.simulate(lti.system, lti.generator, ["0", "1"])
+    with pytest.raises(mm.ValidationError, match="^rcond: expected a non-negative number"):
+        mm.PolynomialMoment(rcond="1e-10").fit(lti_data)
+    with pytest.raises(mm.ValidationError, match="^sigmas: expected an array of numbers, got strings"):
+        mm.KernelMoment(sigmas=["1.0"], gammas=[1e-3]).fit(lti_data)
+    with pytest.raises(mm.ValidationError, match=r"^rho_bounds: expected two numbers \(low, high\)"):
+        mm.NeuralMoment(rho_bounds=("0.1", "1.0")).check_params()
+    with pytest.raises(mm.ValidationError, match="^omega0: expected an array of numbers, got booleans"):
+        mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [True, False])
