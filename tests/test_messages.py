@@ -54,3 +54,20 @@ def test_strings_where_numbers_go_are_refused_with_the_field_name(lti, lti_data)
         mm.NeuralMoment(rho_bounds=("0.1", "1.0")).check_params()
     with pytest.raises(mm.ValidationError, match="^omega0: expected an array of numbers, got booleans"):
         mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [True, False])
+
+
+# --- an omega0 of the wrong length ---------------------------------------------------
+
+@pytest.mark.parametrize("omega0", [np.array([1.0, 0.0, 0.0]), np.array([1.0])])
+def test_an_omega0_of_the_wrong_length_is_named_in_one_line(omega0):
+    with pytest.raises(mm.ValidationError) as info:
+        mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], omega0)
+    message = str(info.value)
+    assert info.value.field == "omega0" and "\n" not in message
+    assert message.startswith(f"omega0: has shape ({omega0.size},), and s failed on a state of that shape"), message
+    assert "ValueError: matmul" in message and "expected omega0 with as many entries as the state that s takes" in message
+
+
+def test_an_s_that_returns_the_wrong_shape_is_still_named():
+    with pytest.raises(mm.ValidationError, match=r"^s: expected a result of shape \(2,\)"):
+        mm.SignalGenerator(lambda w: np.zeros(3), lambda w: w[:1], [1.0, 0.0])

@@ -81,7 +81,7 @@ class TestSignalGeneratorValidation:
 
     def test_omega0_of_the_wrong_size_names_the_size(self):
         matrix = np.array([[0.0, 1.0], [-1.0, 0.0]])
-        with pytest.raises(mm.ValidationError, match=r"s: calling it at the origin, with w of shape \(3,\) as omega0 has"):
+        with pytest.raises(mm.ValidationError, match=r"^omega0: has shape \(3,\), and s failed on a state of that shape"):
             mm.SignalGenerator(lambda w: matrix @ w, lambda w: w[:1], [1.0, 0.0, 0.0])
 
     def test_s_wrong_shape(self):

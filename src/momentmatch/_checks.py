@@ -141,6 +141,11 @@ def as_rng(name: str, rng: Any) -> np.random.Generator:
     )
 
 
+def one_line(exc: BaseException) -> str:
+    """An exception's message on one line (numpy's and scipy's may span several), for a one-line error."""
+    return " ".join(str(exc).split())
+
+
 def call_checked(
     name: str, func: Any, args: tuple, shape: tuple[int, ...], where: str = "at the origin"
 ) -> np.ndarray:
@@ -148,7 +153,7 @@ def call_checked(
     try:
         out = np.asarray(func(*args), dtype=float)
     except Exception as exc:  # a user callback: report which one failed and why
-        raise ValidationError(f"{name}: calling it {where} raised {type(exc).__name__}: {exc}") from exc
+        raise ValidationError(f"{name}: calling it {where} raised {type(exc).__name__}: {one_line(exc)}") from exc
     if out.shape != shape:
         raise ValidationError(f"{name}: expected a result of shape {shape} {where}, got shape {out.shape}")
     if not np.all(np.isfinite(out)):

@@ -8,7 +8,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from ._checks import as_float_array, call_checked, positive_float, positive_int
+from ._checks import as_float_array, call_checked, one_line, positive_float, positive_int
 from .errors import SimulationError, ValidationError
 
 #: Largest magnitude accepted for f(0,0), h(0,0), s(0) and l(0); the origin must be
@@ -197,7 +197,18 @@ class SignalGenerator:
                 raise ValidationError(f"{field_name}: expected a callable {field_name}(w)")
         d = omega0.size
         where = f"at the origin, with w of shape ({d},) as omega0 has"
-        _check_vanishes("s(0)", call_checked("s", self.s, (np.zeros(d),), (d,), where))
+        try:
+            s0 = call_checked("s", self.s, (np.zeros(d),), (d,), where)
+        except ValidationError as exc:
+            if exc.__cause__ is None:  # s ran, and returned the wrong shape: s's fault, its message says so
+                raise
+            # s could not even run on a state of omega0's shape: most often omega0 has the wrong length.
+            raise ValidationError(
+                f"omega0: has shape ({d},), and s failed on a state of that shape at the origin "
+                f"({type(exc.__cause__).__name__}: {one_line(exc.__cause__)}); expected omega0 with as many "
+                "entries as the state that s takes"
+            ) from exc.__cause__
+        _check_vanishes("s(0)", s0)
         u0 = np.atleast_1d(np.asarray(self.l(np.zeros(d)), dtype=float))
         if u0.ndim != 1:
             raise ValidationError(f"l: expected a scalar or 1-D result, got shape {u0.shape}")
