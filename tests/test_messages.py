@@ -1,5 +1,7 @@
 """Messages a user can act on (issue 21, item 5): each names the field at fault and what was expected."""
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -14,8 +16,8 @@ S = np.array([[0.0, 1.0], [-1.0, 0.0]])
 @pytest.mark.parametrize("value, kind", [
     (["0", "1"], "strings"), (np.array(["0", "1"]), "strings"), ([b"0", b"1"], "bytes"),
     ([True, False], "booleans"), (np.array([True, False]), "booleans"), ([1.0, True], "booleans"),
-    ([[1.0, 2.0], [3.0, "4"]], "strings"), (np.array([1.0, "2"], dtype=object), "strings"), ("12", "strings"),
-    (True, "booleans"),
+    ([[1.0, 2.0], [3.0, "4"]], "strings"), (np.array([1.0, "2"], dtype=object), "strings"), ("12", "'12'"),
+    (True, "True"), (np.array(b"1"), "bytes"),
 ])
 def test_an_array_of_strings_bytes_or_booleans_is_refused(value, kind):
     with pytest.raises(mm.ValidationError, match=f"^x: expected an array of numbers, got {kind}"):
@@ -71,3 +73,64 @@ def test_an_omega0_of_the_wrong_length_is_named_in_one_line(omega0):
 def test_an_s_that_returns_the_wrong_shape_is_still_named():
     with pytest.raises(mm.ValidationError, match=r"^s: expected a result of shape \(2,\)"):
         mm.SignalGenerator(lambda w: np.zeros(3), lambda w: w[:1], [1.0, 0.0])
+
+
+# --- sizes are checked before memory is allocated ---------------------------------------
+
+def test_collect_data_says_how_many_samples_fit(lti):
+    with pytest.raises(mm.ValidationError) as info:
+        mm.collect_data(lti.system, lti.generator, (0.0, 1.0), n_samples=10**12)
+    message = str(info.value)
+    assert info.value.field == "n_samples", message
+    assert message.startswith("n_samples: the trajectory of w, x and y at N = 1000000000000 samples needs "), message
+    assert " GiB, more than the " in message and "GiB of memory available; at most N = " in message
+    largest = int(message.rsplit("at most N = ", 1)[1].split()[0])
+    assert 0 < largest < 10**12
+
+
+def test_the_memory_check_measures_the_path_and_finds_the_largest_n(lti, monkeypatch):
+    from momentmatch import _checks
+    from momentmatch.data import _collected_bytes
+
+    budget = _collected_bytes(5000, lti.system, lti.generator)
+    monkeypatch.setattr(_checks, "available_memory", lambda: budget)
+    with pytest.raises(mm.ValidationError, match="at most N = 5000 samples fit$"):
+        mm.collect_data(lti.system, lti.generator, (0.0, 1.0), n_samples=5001)
+    assert mm.collect_data(lti.system, lti.generator, (0.0, 1.0), n_samples=50).n_samples == 50
+    monkeypatch.setattr(_checks, "available_memory", lambda: None)  # a system that cannot tell: no check
+    assert mm.collect_data(lti.system, lti.generator, (0.0, 1.0), n_samples=20).n_samples == 20
+
+
+def test_kernel_fit_refuses_a_dataset_whose_matrices_do_not_fit(lti_data, monkeypatch):
+    from momentmatch import _checks
+    from momentmatch.estimators.kernel import EXACT_PATH_MATRICES
+
+    n = lti_data.n_samples  # 300
+    monkeypatch.setattr(_checks, "available_memory", lambda: EXACT_PATH_MATRICES * 8 * 200**2)
+    with pytest.raises(mm.ValidationError) as info:
+        mm.KernelMoment(n_repeats=1).fit(lti_data)
+    message = str(info.value)
+    assert info.value.field == "dataset" and not hasattr(mm.KernelMoment(), "coef_")
+    assert message.startswith(f"dataset: KernelMoment's exact path ({EXACT_PATH_MATRICES} N x N kernel matrices) "
+                              f"at N = {n} samples needs "), message
+    assert message.endswith("at most N = 200 samples fit"), message
+    monkeypatch.setattr(_checks, "available_memory", lambda: EXACT_PATH_MATRICES * 8 * n**2)
+    assert mm.KernelMoment(sigmas=[1.0], gammas=[1e-3]).fit(lti_data).coef_.shape == (n, 1)
+
+
+def test_the_kernel_path_holds_no_more_matrices_than_it_counts():
+    import tracemalloc
+
+    from momentmatch.estimators.kernel import EXACT_PATH_MATRICES
+
+    t = np.linspace(0.0, 60.0, 600)
+    data = mm.Dataset(t, np.column_stack((np.cos(t), np.sin(t))), np.sin(t) + 0.01 * np.cos(7 * t))
+    tracemalloc.start()
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", mm.GridBoundaryWarning)
+            mm.KernelMoment(n_repeats=1, sigmas=[0.3, 1.0, 3.0]).fit(data)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak <= 1.1 * EXACT_PATH_MATRICES * 8 * data.n_samples**2, peak / (8 * data.n_samples**2)

@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from typing import Any
+import os
+from typing import Any, Callable
 
 import numpy as np
 
@@ -27,7 +28,8 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.nda
     found = _not_numbers(value)
     if found is not None:
         kind, example = found
-        raise ValidationError(f"{name}: expected an array of numbers, got {kind} (such as {example!r})")
+        what = repr(value) if example is value else f"{kind} (such as {example!r})"
+        raise ValidationError(f"{name}: expected an array of numbers, got {what}")
     try:
         arr = np.array(value, dtype=float)  # a copy: callers may freeze it
     except (TypeError, ValueError) as exc:
@@ -128,6 +130,56 @@ def nonnegative_float(name: str, value: Any) -> float:
     if not np.isfinite(out) or out < 0:
         raise ValidationError(f"{name}: expected a finite number >= 0, got {value!r}")
     return out
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available now (``psutil.virtual_memory().available``), or None where it cannot be told.
+
+    psutil comes with Dask's ``distributed``; without it, Linux's free pages
+    (``os.sysconf``) stand in, a lower figure since they leave out the page cache.
+    """
+    try:
+        import psutil
+    except ImportError:
+        try:
+            return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+        except (AttributeError, ValueError, OSError):
+            return None
+    return int(psutil.virtual_memory().available)
+
+
+def check_memory(name: str, n: int, needed: Callable[[int], int], what: str) -> None:
+    """Raise before anything is allocated unless ``needed(n)`` bytes fit in the memory available.
+
+    Parameters
+    ----------
+    name : str
+        The field the size comes from (``"n_samples"``, ``"dataset"``).
+    n : int
+        The number N of samples asked for.
+    needed : callable
+        Bytes that N samples need on the path the computation takes; increasing in N.
+    what : str
+        What needs them, as the message's subject: ``"the trajectory of w, x and y"``.
+
+    Raises
+    ------
+    ValidationError
+        On ``name``: the GiB that N needs, the GiB available, and the largest N that
+        fits, so that a user can ask for what the machine can do instead of meeting
+        numpy's MemoryError in the middle of the work.
+    """
+    available = available_memory()
+    if available is None or needed(n) <= available:
+        return
+    fits, too_many = 0, n  # the largest N that fits lies in [fits, too_many)
+    while too_many - fits > 1:
+        middle = (fits + too_many) // 2
+        fits, too_many = (middle, too_many) if needed(middle) <= available else (fits, middle)
+    raise ValidationError(
+        f"{name}: {what} at N = {n} samples needs {needed(n) / 2**30:.3g} GiB, more than the "
+        f"{available / 2**30:.3g} GiB of memory available; at most N = {fits} samples fit"
+    )
 
 
 def as_rng(name: str, rng: Any) -> np.random.Generator:

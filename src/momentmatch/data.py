@@ -5,12 +5,14 @@ from __future__ import annotations
 import csv
 import os
 import re
+import sys
 from pathlib import Path
 from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from ._checks import as_float_array, as_rng, nonnegative_float, number_pair, positive_int, strictly_increasing
+from ._checks import (as_float_array, as_rng, check_memory, nonnegative_float, number_pair, positive_int,
+                      strictly_increasing)
 from .errors import SimulationError, ValidationError
 from .simulation import Trajectory, simulate
 from .systems import NonlinearSystem, SignalGenerator
@@ -305,6 +307,26 @@ def _check_neutral_stability(generator: SignalGenerator, trajectory: Trajectory)
         )
 
 
+#: Bytes of a value built one sample at a time (the outputs ``h(x, u)``, the inputs
+#: ``l(w)``): an empty ndarray object and its list entry; its numbers come on top.
+_PER_SAMPLE_OBJECT_BYTES = sys.getsizeof(np.empty(0)) + 8
+
+
+def _collected_bytes(n: int, system: NonlinearSystem, generator: SignalGenerator) -> int:
+    """Bytes that :func:`collect_data` holds for ``n`` samples, counted as if all were alive at once.
+
+    The path: the sample times (``linspace``, the checked copy, the solver's
+    ``t_eval`` and ``sol.t``); the solver's ``(w, x)`` twice (its pieces and
+    ``sol.y``); the inputs (a checked copy of ``w``, a list of per-sample arrays,
+    the array ``u``); the outputs (a list of per-sample arrays, the array ``y``); the
+    :class:`Dataset` (copies of ``t`` and ``w``; the noise, ``z = y + e`` and its
+    checked copy). Float64 throughout.
+    """
+    d, n_x, m, p = generator.d_omega, system.n_states, system.n_inputs, system.n_outputs
+    floats = 4 + 2 * (d + n_x) + (d + 2 * m) + 2 * p + (1 + d + 3 * p)
+    return n * (8 * floats + 2 * _PER_SAMPLE_OBJECT_BYTES)
+
+
 def collect_data(
     system: NonlinearSystem,
     generator: SignalGenerator,
@@ -337,6 +359,13 @@ def collect_data(
     Returns
     -------
     Dataset
+
+    Raises
+    ------
+    ValidationError
+        On a malformed argument; on ``n_samples`` too, before anything is simulated,
+        when the trajectory of ``N`` samples would not fit in the memory available
+        (the message gives the GiB needed and the largest ``N`` that fits).
     """
     t0, t1 = number_pair("window", window, "(t0, t1)")
     if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1):
@@ -345,6 +374,9 @@ def collect_data(
     noise_variance = nonnegative_float("noise_variance", noise_variance)
     if noise_variance > 0 and rng is None:
         raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
+    if isinstance(system, NonlinearSystem) and isinstance(generator, SignalGenerator):  # else simulate says so
+        check_memory("n_samples", n_samples, lambda n: _collected_bytes(n, system, generator),
+                     "the trajectory of w, x and y")
     trajectory = simulate(system, generator, np.linspace(t0, t1, n_samples), x0, **solver_options)
     _check_neutral_stability(generator, trajectory)
     return Dataset.from_trajectory(trajectory, noise_variance, rng, generator, system.strictly_proper)

@@ -60,7 +60,7 @@ class MomentEstimator:
     them unchanged. It implements ``_validated()``, which checks them and returns
     the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs,
     ``_predict(q)`` and ``_best_params()`` (from the learned attributes), and may
-    override ``_min_samples(d_q, params)``.
+    override ``_min_samples(d_q, params)`` and ``_check_memory(n_samples, params)``.
     """
 
     def __init_subclass__(cls, **kwargs):
@@ -102,6 +102,13 @@ class MomentEstimator:
     def _min_samples(self, d_q: int, params: dict[str, Any]) -> int:
         return 1
 
+    def _check_memory(self, n_samples: int, params: dict[str, Any]) -> None:
+        """Raise a ValidationError on ``dataset`` where the fit of ``n_samples`` would not fit in memory.
+
+        Called before anything of the fit is allocated; an estimator whose memory
+        grows faster than its data (M2's N x N matrices) overrides it.
+        """
+
     def fit(self, X, y=None) -> "MomentEstimator":
         """Estimate ``mu`` with ``W(w) = mu(q(w))`` from the dataset (9).
 
@@ -132,6 +139,7 @@ class MomentEstimator:
             raise ValidationError(
                 f"dataset: has {dataset.n_samples} samples, but {self!r} needs at least {needed}"
             )
+        self._check_memory(dataset.n_samples, params)
         self.generator_ = dataset.generator
         self.strictly_proper_ = dataset.strictly_proper
         self.d_omega_ = dataset.d_omega

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve, lapack
 from threadpoolctl import threadpool_limits
 
-from .._checks import as_float_array, positive_int
+from .._checks import as_float_array, check_memory, positive_int
 from ..errors import GridBoundaryWarning, MomentMatchError, ValidationError, warn
 from .base import MomentEstimator
 
@@ -30,6 +30,13 @@ DEFAULT_SIGMAS = np.logspace(-1.0, 1.5, 11)
 DEFAULT_GAMMAS = np.logspace(-12.0, 0.0, 25)
 
 _PREDICT_CHUNK = 2048
+
+#: N x N float64 matrices alive at once on the exact path, at its peak inside
+#: :func:`vanishing_gaussian_kernel`: the inner products, the squared distances, and
+#: three temporaries of its last expression. The rest holds fewer: ``low_rank_factor``
+#: the kernel matrix and LAPACK's copy, the final fit the Gram matrix and its Cholesky
+#: factor; the cross-validation lets go of each sigma's factor before the next kernel.
+EXACT_PATH_MATRICES = 5
 
 
 def vanishing_gaussian_kernel(a: np.ndarray, b: np.ndarray, sigma: float) -> np.ndarray:
@@ -126,6 +133,14 @@ class KernelMoment(MomentEstimator):
         ``(n_sigma, n_gamma)``), ``rank`` (numerical rank of K per sigma),
         ``best_index``; empty when no CV ran.
 
+    Raises
+    ------
+    ValidationError
+        On ``dataset`` when its N x N kernel matrices would not fit in the memory
+        available (:data:`EXACT_PATH_MATRICES` of them at once), before any is
+        allocated; the message gives the GiB the exact path needs and the largest N
+        that fits.
+
     Warns
     -----
     GridBoundaryWarning
@@ -150,6 +165,10 @@ class KernelMoment(MomentEstimator):
 
     def _min_samples(self, d_q: int, params: dict) -> int:
         return params["n_folds"]
+
+    def _check_memory(self, n_samples: int, params: dict) -> None:
+        check_memory("dataset", n_samples, lambda n: EXACT_PATH_MATRICES * 8 * n * n,
+                     f"KernelMoment's exact path ({EXACT_PATH_MATRICES} N x N kernel matrices)")
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         # About 110 small eigh calls: BLAS threads only oversubscribe the cores for
@@ -203,6 +222,7 @@ class KernelMoment(MomentEstimator):
                 # pred[v, g, k] for every gamma from the one eigendecomposition.
                 pred = np.einsum("vr,rgk->vgk", a, b[:, None, :] / (eigval[:, None, None] + lam[None, :, None]))
                 fold_mse[i, :, f] = np.mean((pred - z[val][:, None, :]) ** 2, axis=(0, 2))
+            del factor, gram_all, proj_all  # before the next sigma's kernel (EXACT_PATH_MATRICES)
         mean_mse = fold_mse.mean(axis=2)
         best = np.unravel_index(int(np.argmin(mean_mse)), mean_mse.shape)
         return {
