@@ -54,7 +54,7 @@ def _read(path):
 
 
 @pytest.mark.parametrize("method, config, figures", [
-    ("m1", "", ["fit_moment.png", "fit_residuals.png"]),
+    ("m1", "[methods.m1]\n", ["fit_moment.png", "fit_residuals.png"]),  # an empty table: the defaults
     ("m2", "[methods.m2]\nn_repeats = 1\n", ["fit_cv.png"]),
     ("m3", "[methods.m3]\nbudget = 3\nn_initial = 2\nmax_iter = 20\n", ["fit_trials.png"]),
 ])

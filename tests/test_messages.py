@@ -134,3 +134,52 @@ def test_the_kernel_path_holds_no_more_matrices_than_it_counts():
     finally:
         tracemalloc.stop()
     assert peak <= 1.1 * EXACT_PATH_MATRICES * 8 * data.n_samples**2, peak / (8 * data.n_samples**2)
+
+
+# --- every config error carries its dotted path ---------------------------------------
+
+@pytest.mark.parametrize("table, message", [
+    ('[methods.m2]\nn_folds = "ten"\n', "methods.m2.n_folds: expected an integer >= 2, got 'ten'"),
+    ("[methods.m2]\nn_repeats = true\n", "methods.m2.n_repeats: expected an integer >= 1, got True"),
+    ('[methods.m2]\nsigmas = ["1"]\n', "methods.m2.sigmas: expected an array of numbers, got strings"),
+])
+def test_a_fit_config_error_names_the_dotted_path(tmp_path, table, message):
+    from momentmatch.plant import load_fit_config
+
+    (tmp_path / "fit.toml").write_text(table)
+    with pytest.raises(mm.ValidationError) as info:
+        load_fit_config(tmp_path / "fit.toml", "m2")
+    assert str(info.value).startswith(f"{tmp_path / 'fit.toml'}: {message}"), str(info.value)
+    assert info.value.field == message.split(":")[0]
+
+
+def test_the_cli_fit_config_error_names_the_dotted_path(tmp_path, capsys):
+    from momentmatch.cli import main
+
+    import user_benchmark
+
+    lti = user_benchmark.lti
+    mm.collect_data(lti.system, lti.generator, (30.0, 40.0), 50).to_csv(tmp_path / "lab.csv")
+    (tmp_path / "fit.toml").write_text('[methods.m2]\nn_folds = "ten"\n')
+    assert main(["fit", str(tmp_path / "lab.csv"), "--generator", "user_benchmark:lti.generator", "--method",
+                 "m2", "--config", str(tmp_path / "fit.toml"), "--out", str(tmp_path / "m")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith("methods.m2.n_folds: expected an integer >= 2, got 'ten'"), err
+    assert not (tmp_path / "m").exists()
+
+
+@pytest.mark.parametrize("text, field, message", [
+    ('runs = 2\nbenchmarks = ["s2"]\n[methods.m2]\nn_folds = "ten"\n', "methods.m2.n_folds",
+     "methods.m2.n_folds: expected an integer >= 2, got 'ten'"),
+    ('runs = 2\nbenchmarks = ["s2", "nope"]\n[methods.m1]\n', "benchmarks", "benchmarks: unknown name 'nope'"),
+    ('runs = 2\nbenchmarks = "s2"\n[methods.m1]\n', "benchmarks", "benchmarks: expected a list of names"),
+    ('runs = "2"\nbenchmarks = ["s2"]\n[methods.m1]\n', "runs", "runs: expected an integer >= 1, got '2'"),
+])
+def test_a_study_config_error_names_the_dotted_path(tmp_path, text, field, message):
+    from momentmatch.study.config import load_config
+
+    (tmp_path / "study.toml").write_text(text)
+    with pytest.raises(mm.ValidationError) as info:
+        load_config(tmp_path / "study.toml")
+    assert str(info.value).startswith(f"{tmp_path / 'study.toml'}: {message}"), str(info.value)
+    assert info.value.field == field

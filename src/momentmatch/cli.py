@@ -12,8 +12,9 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__, benchmarks, runtime
-from .errors import MomentMatchError, StudyNotFound, ValidationError
+from .errors import FolderNotEmpty, MomentMatchError, StudyNotFound, ValidationError, reworded
 from .methods import METHODS
+from .persist import listed
 from .study.config import StudyConfig, load_config, load_preset, preset_names
 from .study.report import export_csv, print_table, write_report
 from .study.run import StudyPlan, run_study
@@ -35,9 +36,7 @@ def _as_flags(exc: MomentMatchError, flags: dict[str, str], hint: str = "") -> _
     Library messages start with the parameter's name (``"scheduler: cannot connect"``);
     only this module knows which flag set it.
     """
-    text, prefix = str(exc), f"{exc.field}: "
-    if exc.field in flags and text.startswith(prefix):
-        text = f"{flags[exc.field]}: {text[len(prefix):]}"
+    text = reworded(exc, flags[exc.field]) if exc.field in flags and str(exc).startswith(f"{exc.field}: ") else str(exc)
     return _FlagError(f"{text}{hint}")
 
 
@@ -93,11 +92,16 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--not-strictly-proper", action="store_true", help="the output depends on u: q(w) = (w, l(w))")
     fit.add_argument("--config", type=Path, default=None, help="TOML with a [methods.mX] table of parameters")
     fit.add_argument("--seed", type=int, default=0, help="seed of the neural methods' search")
-    fit.add_argument("--out", type=Path, required=True, help="output folder DIR")
+    fit.add_argument("--out", type=Path, required=True, help="output folder DIR (new or empty, unless --force)")
+    fit.add_argument("--force", action="store_true",
+                     help="replace the model files of an existing --out folder (the model, its report and figures, "
+                          "DIR/reduced_model); no other file is deleted")
 
     predict = sub.add_parser("predict", help="evaluate a saved model on the omega_1.. columns of a CSV")
     predict.add_argument("model", type=Path, help="a folder written by `momentmatch fit` or save()")
-    predict.add_argument("--omega", type=Path, required=True, help="CSV with columns omega_1..omega_d")
+    predict.add_argument("--omega", type=Path, required=True,
+                         help="CSV with the model's columns omega_1..omega_d; an omega_k the model lacks is refused, "
+                              "other columns (t, z_1, ...) are ignored")
     predict.add_argument("--out", type=Path, required=True, help="CSV to write: omega_1.., y_hat_1..")
     predict.add_argument("--generator", default=None, help="MODULE:ATTR, for a model that needs its generator")
     predict.add_argument("--allow-imports", action="store_true",
@@ -150,7 +154,7 @@ class _Progress:
 
 
 #: Study fields that a flag of `reproduce` overrides.
-_OVERRIDE_FLAGS = {"runs": "--runs", "seed": "--seed", "benchmarks": "--benchmarks", "benchmark": "--benchmarks",
+_OVERRIDE_FLAGS = {"runs": "--runs", "seed": "--seed", "benchmarks": "--benchmarks",
                    "methods": "--methods"}
 
 
@@ -286,7 +290,11 @@ def _fit(args: argparse.Namespace) -> int:
     runtime.configure()
     try:
         outcome = fit_csv(args.data, args.generator, args.method, args.out, delta=args.delta,
-                          strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed)
+                          strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed,
+                          overwrite=args.force)
+    except FolderNotEmpty as exc:
+        raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
+                         "replaces the model files in it (no other file is deleted), or name a new folder") from exc
     except ValidationError as exc:
         raise _as_flags(exc, _FIT_FLAGS) from exc
     print(f"wrote {args.out} ({outcome.estimator!r})"

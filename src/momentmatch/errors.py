@@ -49,6 +49,19 @@ class MomentMatchError(Exception):
         return (_rebuild, (type(self), str(self), self.field, dict(vars(self))))
 
 
+def reworded(exc: MomentMatchError, field: str) -> str:
+    """``exc``'s message, its leading field name replaced by ``field`` (a dotted path, a flag).
+
+    A message that starts with no field name is prefixed with ``field``. Relies on
+    :attr:`MomentMatchError.field` and the message's prefix only, never on the
+    wording that follows.
+    """
+    text = str(exc)
+    if exc.field and text.startswith(f"{exc.field}: "):
+        text = text[len(exc.field) + 2:]
+    return f"{field}: {text}"
+
+
 def _rebuild(cls: type, message: str, field: str | None, attributes: dict) -> "MomentMatchError":
     error = cls.__new__(cls)
     MomentMatchError.__init__(error, message, field=field)
@@ -66,6 +79,24 @@ class StudyNotFound(ValidationError):
     def __init__(self, message: str, folder: str):
         super().__init__(message, field="folder")
         self.folder = folder
+
+
+class FolderNotEmpty(ValidationError):
+    """A folder to write a model in holds files already, and overwriting was not asked for.
+
+    Attributes
+    ----------
+    folder : str
+        The folder.
+    entries : list of str
+        The names it holds, sorted, so that a caller (the command line) can word its
+        own advice without parsing the message.
+    """
+
+    def __init__(self, message: str, folder: str, entries: list[str], field: str):
+        super().__init__(message, field=field)
+        self.folder = folder
+        self.entries = entries
 
 
 class NotFittedError(ValidationError, AttributeError):

@@ -6,7 +6,7 @@ import inspect
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from .errors import ValidationError
+from .errors import ValidationError, reworded
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 
 
@@ -54,6 +54,21 @@ class Method:
                     f"methods.{self.name}.{key}: not a parameter of {self.estimator.__name__}; "
                     f"expected one of {', '.join(sorted(self.parameters))}"
                 )
+
+    def validate(self, params: Mapping[str, Any]) -> None:
+        """Raise unless ``params`` are settable arguments of the estimator and their values are valid.
+
+        Every error carries the dotted path of the key at fault, as a configuration
+        file spells it: ``methods.m2.n_folds: expected an integer >= 2, got 'ten'``.
+        """
+        self.check(params)
+        try:  # values of the wrong type or out of range, named by the estimator
+            self.build(params, seed=0).check_params()
+        except ValidationError as exc:
+            path = f"methods.{self.name}.{exc.field}" if exc.field else f"methods.{self.name}"
+            raise ValidationError(reworded(exc, path)) from exc
+        except (TypeError, ValueError) as exc:
+            raise ValidationError(f"methods.{self.name}: {exc}") from exc
 
     def build(self, params: Mapping[str, Any], seed: int) -> MomentEstimator:
         """A fresh estimator; ``seed`` is used unless ``params`` sets one."""

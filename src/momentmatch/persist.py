@@ -28,11 +28,11 @@ from importlib.metadata import PackageNotFoundError
 from importlib.metadata import version as metadata_version
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Mapping, Optional
+from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .errors import ValidationError
+from .errors import FolderNotEmpty, ValidationError
 from .references import check_reference, reference_of, resolve_reference
 from .systems import SignalGenerator
 
@@ -203,25 +203,73 @@ def package_version() -> str:
         return "0+unknown"
 
 
-def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, str]] = None) -> Path:
+def listed(entries: Sequence[str], shown: int = 3) -> str:
+    """``"a, b, c and 2 more"``: the first ``shown`` names of a folder's entries, for a message."""
+    more = f" and {len(entries) - shown} more" if len(entries) > shown else ""
+    return ", ".join(entries[:shown]) + more
+
+
+def check_empty(folder: Path, field: str) -> None:
+    """Raise :class:`~momentmatch.errors.FolderNotEmpty` on ``field`` if ``folder`` exists and holds anything.
+
+    A model is written into a new or an empty folder unless its caller asks to
+    overwrite: a folder of other files must not get a ``model.json`` mixed among
+    them, nor an earlier model be replaced, by a call that did not say so.
+    """
+    entries = sorted(entry.name for entry in folder.iterdir()) if folder.is_dir() else []
+    if entries:
+        raise FolderNotEmpty(
+            f"{field}: {folder} exists and is not empty (it holds {listed(entries)}); pass overwrite=True to "
+            "replace the model's files in it (no other file is deleted), or name a new folder",
+            folder=str(folder), entries=entries, field=field,
+        )
+
+
+def remove_model(path: str | os.PathLike) -> None:
+    """Delete a model folder's own files (``model.json``, ``arrays.npz``), and the folder if that empties it.
+
+    Nothing else in the folder is deleted: it may hold a user's files.
+    """
+    folder = Path(os.fspath(path))
+    if not folder.is_dir():
+        return
+    for name in (METADATA_FILE, ARRAYS_FILE):
+        (folder / name).unlink(missing_ok=True)
+    if not any(folder.iterdir()):
+        folder.rmdir()
+
+
+def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, str]] = None,
+         overwrite: bool = False) -> Path:
     """Write ``model.to_state()`` to the folder ``path`` (created if needed).
 
     Parameters
     ----------
     model : a registered class (M1-M4 estimators, ReducedModel)
     path : path-like
-        A folder; its ``model.json`` and ``arrays.npz`` are replaced.
+        A folder that does not exist or is empty (unless ``overwrite``).
     references : mapping, optional
         ``{"generator": "module:attribute", "delta": ...}``: where ``load`` can import
         an object that is not a module-level function itself (a generator object
         defined in a module, say). Without one, a module-level function or class is
         found by itself; anything else must be passed again to :func:`load`, which
         ``model.json`` records under ``must_pass``.
+    overwrite : bool
+        Write into a folder that holds files already: its ``model.json`` and
+        ``arrays.npz`` are replaced, and no other file is touched or deleted.
 
     Returns
     -------
     Path
         The folder.
+
+    Raises
+    ------
+    ValidationError
+        On a malformed argument, or on ``path`` when it is a file; a
+        :class:`~momentmatch.errors.FolderNotEmpty` when it is a folder that holds
+        anything (another model's ``model.json``, a user's files) and ``overwrite``
+        is False.
     """
     if type(model).__name__ not in _REGISTRY:
         raise ValidationError(f"model: cannot save a {type(model).__name__}; expected one of {', '.join(_REGISTRY)}")
@@ -234,9 +282,13 @@ def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, 
         if role not in ROLES:
             raise ValidationError(f"references: unknown role {role!r}; expected one of {', '.join(ROLES)}")
         check_reference(spec, f"references: {role}")
+    if not isinstance(overwrite, bool):
+        raise ValidationError(f"overwrite: expected True or False, got {overwrite!r}")
     folder = Path(os.fspath(path))
     if folder.exists() and not folder.is_dir():
         raise ValidationError(f"path: {folder} is a file; expected a folder to save the model in")
+    if not overwrite:
+        check_empty(folder, "path")
     encoder = _Encoder(references)
     state = encoder(model.to_state(), "state")
     folder.mkdir(parents=True, exist_ok=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import html
 import os
+import re
 import tomllib
 import warnings
 from dataclasses import dataclass
@@ -31,6 +32,10 @@ from .systems import SignalGenerator
 #: Subfolder of the output folder that holds the reduced model, when ``delta`` is given.
 REDUCED_MODEL_DIR = "reduced_model"
 
+#: The files of ``fit_report.html`` and its figures; a fit with ``overwrite`` replaces
+#: them all, so that no figure of an earlier fit is left beside the new report.
+REPORT_FILES = ("fit_report.html", "fit_moment.png", "fit_residuals.png", "fit_cv.png", "fit_trials.png")
+
 
 @dataclass
 class FitOutcome:
@@ -42,7 +47,16 @@ class FitOutcome:
 
 
 def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
-    """The ``[methods.<method>]`` table of a FIT.toml (as in a study file); empty if it has none."""
+    """The ``[methods.<method>]`` table of a FIT.toml (as in a study file), its keys and values checked.
+
+    Raises
+    ------
+    ValidationError
+        On ``config`` for a file that is missing, not TOML, or has no table for
+        ``method`` (the message names the tables it has: a file written for another
+        method is not silently ignored); a key or value at fault is named by its
+        dotted path, ``methods.m2.n_folds``, which is the error's ``field``.
+    """
     try:
         with open(path, "rb") as fh:
             table = tomllib.load(fh)
@@ -54,10 +68,20 @@ def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
     if unknown:
         raise ValidationError(f"config: {path} has unknown key(s) {sorted(unknown)}; expected [methods.{method}]")
     methods = table.get("methods", {})
-    params = methods.get(method, {}) if isinstance(methods, Mapping) else None
+    if not isinstance(methods, Mapping):
+        raise ValidationError(f"config: methods in {path} must be a table of [methods.<name>] tables")
+    if method not in methods:
+        has = ", ".join(f"[methods.{name}]" for name in methods)
+        raise ValidationError(f"config: {path} has no [methods.{method}] table; "
+                              f"{f'it has {has}' if has else 'it has no [methods.*] table'}; add [methods.{method}] "
+                              "(an empty table keeps the defaults)")
+    params = methods[method]
     if not isinstance(params, Mapping):
         raise ValidationError(f"config: methods.{method} in {path} must be a table of parameters")
-    get_method(method).check(params)
+    try:
+        get_method(method).validate(params)
+    except ValidationError as exc:  # the file, then the key's dotted path, which stays the error's field
+        raise ValidationError(f"{path}: {exc}", field=exc.field) from exc
     return dict(params)
 
 
@@ -83,7 +107,7 @@ def parse_delta(text: str) -> tuple[Any, Optional[str]]:
 
 def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str | os.PathLike,
             delta: Optional[str] = None, strictly_proper: bool = True, config: Optional[str | os.PathLike] = None,
-            seed: int = 0) -> FitOutcome:
+            seed: int = 0, overwrite: bool = False) -> FitOutcome:
     """Fit ``method`` to a CSV of measured data and save the model in the folder ``out``.
 
     Parameters
@@ -100,21 +124,43 @@ def fit_csv(data_path: str | os.PathLike, generator: str, method: str, out: str 
         Comma-separated numbers (a constant delta) or ``module:attribute``.
     config : path-like, optional
         A TOML file with a ``[methods.<method>]`` table, as in a study file.
+    overwrite : bool
+        Write into an ``out`` that holds files already. Only this function's own
+        files are replaced: the model's, the report's (:data:`REPORT_FILES`), and
+        ``reduced_model/``, whose model files are deleted when this fit has no
+        ``delta`` (the folder too, if that empties it), so that no reduced model of
+        an earlier fit is left beside an estimator it was not made of. No other file
+        is deleted.
+
+    Raises
+    ------
+    ValidationError
+        On a malformed argument or file; a
+        :class:`~momentmatch.errors.FolderNotEmpty` on ``out`` before anything is
+        fitted when it holds files and ``overwrite`` is False.
     """
     folder = Path(os.fspath(out))
     if folder.exists() and not folder.is_dir():
         raise ValidationError(f"out: {folder} is a file; expected a folder for the model")
+    if not isinstance(overwrite, bool):
+        raise ValidationError(f"overwrite: expected True or False, got {overwrite!r}")
+    if not overwrite:
+        persist.check_empty(folder, "out")
     params = load_fit_config(config, method) if config else {}
     gen = _generator(generator)
     gain, delta_ref = parse_delta(delta) if delta is not None else (None, None)
     data = Dataset.from_csv(data_path, generator=gen, strictly_proper=strictly_proper)
     estimator = get_method(method).build(params, seed=seed).fit(data)
-    estimator.save(folder, references={"generator": generator})
+    estimator.save(folder, references={"generator": generator}, overwrite=True)  # out was checked above
     rom = None
     if gain is not None:
         rom = ReducedModel(gen, estimator, gain)
         references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
-        rom.save(folder / REDUCED_MODEL_DIR, references=references)
+        rom.save(folder / REDUCED_MODEL_DIR, references=references, overwrite=True)
+    else:
+        persist.remove_model(folder / REDUCED_MODEL_DIR)
+    for name in REPORT_FILES:
+        (folder / name).unlink(missing_ok=True)
     return FitOutcome(estimator, rom, write_fit_report(folder, estimator, data, method, Path(data_path).name))
 
 
@@ -201,7 +247,18 @@ def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_pat
     return len(omega)
 
 
+#: A column of generator states in a CSV header: ``omega_1``, ``omega_2``, ...
+_OMEGA_COLUMN = re.compile(r"omega_[0-9]+")
+
+
 def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
+    """The model's ``omega_1..omega_d`` columns of a CSV.
+
+    An ``omega_k`` column the model does not have (``omega_3`` for two states) is
+    refused: its values would be ignored, and the rows mean other states than the
+    file says. Other columns (``t``, ``z_1`` of a :meth:`Dataset.to_csv` file) are
+    ignored.
+    """
     wanted = [f"omega_{i + 1}" for i in range(d)]
     try:
         header, body = read_csv_rows(path, f"a header row {','.join(wanted)}")
@@ -210,6 +267,11 @@ def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
     missing = [name for name in wanted if name not in header]
     if missing:
         raise ValidationError(f"{path}: header lacks {', '.join(missing)}; expected columns {', '.join(wanted)}")
+    extra = [name for name in header if _OMEGA_COLUMN.fullmatch(name) and name not in wanted]
+    if extra:
+        raise ValidationError(f"{path}: column{'s' if len(extra) > 1 else ''} {', '.join(extra)} of a state the "
+                              f"model does not have; expected the model's {', '.join(wanted)} (d_omega = {d}); "
+                              "columns other than omega_* are ignored")
     if not body:
         raise ValidationError(f"{path}: has a header but no rows")
     return csv_numbers(path, header, body, [header.index(name) for name in wanted])

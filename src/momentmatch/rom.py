@@ -248,13 +248,15 @@ class ReducedModel:
             moment.generator_ = state["generator"]
         return cls(state["generator"], moment, state["delta"])
 
-    def save(self, path, references=None):
+    def save(self, path, references=None, overwrite=False):
         """Save to the folder ``path`` (JSON and ``.npz``, no pickle); read it with :func:`momentmatch.load`.
 
         A lambda ``delta`` or generator is recorded as one to pass again:
-        ``load(path, generator=..., delta=...)``. See :func:`momentmatch.persist.save`.
+        ``load(path, generator=..., delta=...)``. A folder that holds files already
+        is refused unless ``overwrite=True``, which replaces the model's own files
+        only. See :func:`momentmatch.persist.save`.
         """
-        return persist.save(self, path, references)
+        return persist.save(self, path, references, overwrite=overwrite)
 
     def to_control(self, name: str = "reduced_model"):
         """The model (8) as a ``control.NonlinearIOSystem`` (``pip install 'momentmatch[control]'``).

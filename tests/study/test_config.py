@@ -27,7 +27,7 @@ def test_overrides():
     "change, message",
     [
         ({"runs": 0}, "runs: expected an integer >= 1"),
-        ({"benchmarks": ["s9"]}, "benchmark: unknown name 's9'"),
+        ({"benchmarks": ["s9"]}, "benchmarks: unknown name 's9'"),
         ({"methods": ["m9"]}, "methods: unknown method 'm9'"),
         ({"seed": -1}, "seed: expected an integer >= 0"),
         ({"benchmarks": []}, "benchmarks: expected at least one"),

@@ -322,12 +322,14 @@ class MomentEstimator:
                 setattr(est, key, value)
         return est
 
-    def save(self, path, references=None):
+    def save(self, path, references=None, overwrite=False):
         """Save to the folder ``path`` (JSON and ``.npz``, no pickle); read it with :func:`momentmatch.load`.
 
-        See :func:`momentmatch.persist.save` for ``references``.
+        A folder that holds files already is refused unless ``overwrite=True``, which
+        replaces the model's own files only. See :func:`momentmatch.persist.save`
+        for ``references``.
         """
-        return persist.save(self, path, references)
+        return persist.save(self, path, references, overwrite=overwrite)
 
     def check_fitted(self) -> None:
         """Raise :class:`NotFittedError` unless ``fit`` has run."""

@@ -12,7 +12,7 @@ from typing import Any, Mapping, Sequence
 
 from .. import benchmarks
 from .._checks import positive_int
-from ..errors import ValidationError
+from ..errors import ValidationError, reworded
 from ..methods import get_method
 
 _KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods"}
@@ -35,7 +35,10 @@ class StudyConfig:
         if not self.benchmarks:
             raise ValidationError("benchmarks: expected at least one benchmark name")
         for name in self.benchmarks:
-            benchmarks.get(name)
+            try:
+                benchmarks.get(name)
+            except ValidationError as exc:  # the key of a study file is "benchmarks"
+                raise ValidationError(reworded(exc, "benchmarks")) from exc
         if len(set(self.benchmarks)) != len(self.benchmarks):
             raise ValidationError(f"benchmarks: names repeat in {list(self.benchmarks)}")
         if not self.methods:
@@ -43,14 +46,7 @@ class StudyConfig:
         for name, params in self.methods.items():
             if not isinstance(params, Mapping):
                 raise ValidationError(f"methods.{name}: expected a table of parameters, got {params!r}")
-            method = get_method(name)
-            method.check(params)
-            try:  # values of the wrong type or out of range, named by the estimator
-                method.build(params, seed=0).check_params()
-            except ValidationError as exc:
-                raise ValidationError(f"methods.{name}.{exc}") from exc
-            except (TypeError, ValueError) as exc:
-                raise ValidationError(f"methods.{name}: {exc}") from exc
+            get_method(name).validate(params)
 
     def to_dict(self) -> dict[str, Any]:
         """The configuration as plain JSON-ready data."""
@@ -74,13 +70,14 @@ class StudyConfig:
             raise ValidationError(f"{source}: missing key(s) {sorted(missing)}")
         bench = table["benchmarks"]
         if not isinstance(bench, list) or not all(isinstance(b, str) for b in bench):
-            raise ValidationError(f"{source}: benchmarks: expected a list of names, got {bench!r}")
+            raise ValidationError(f"{source}: benchmarks: expected a list of names, got {bench!r}", field="benchmarks")
         methods = table["methods"]
         if not isinstance(methods, Mapping):
-            raise ValidationError(f"{source}: methods: expected a table of method tables, got {methods!r}")
+            raise ValidationError(f"{source}: methods: expected a table of method tables, got {methods!r}",
+                                  field="methods")
         for key in ("name", "description"):
             if key in table and not isinstance(table[key], str):
-                raise ValidationError(f"{source}: {key}: expected a string, got {table[key]!r}")
+                raise ValidationError(f"{source}: {key}: expected a string, got {table[key]!r}", field=key)
         try:
             return cls(
                 name=str(table.get("name", source)),
@@ -90,8 +87,8 @@ class StudyConfig:
                 benchmarks=tuple(bench),
                 methods={name: dict(params) if isinstance(params, Mapping) else params for name, params in methods.items()},
             )
-        except ValidationError as exc:
-            raise ValidationError(f"{source}: {exc}") from exc
+        except ValidationError as exc:  # the field stays the key's dotted path, not the file's name
+            raise ValidationError(f"{source}: {exc}", field=exc.field) from exc
 
     def with_overrides(
         self,
