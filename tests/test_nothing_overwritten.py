@@ -159,3 +159,42 @@ def test_fit_refuses_a_config_without_a_table_for_the_method(plant, capsys, text
     assert err.startswith(f"momentmatch: error: --config: {plant / 'fit.toml'} has no [methods.m1] table; "), err
     assert has in err and "\n" not in err
     assert not (plant / "model").exists()
+
+
+# --- CLI messages give CLI advice ------------------------------------------------------------
+
+def test_predict_asks_for_flags_not_load_keywords(plant, capsys):
+    assert _fit(plant, "--delta", "2,0") == 0
+    (plant / "w.csv").write_text("omega_1,omega_2\n1,0\n")
+    predict = ["predict", str(plant / "model" / "reduced_model"), "--omega", str(plant / "w.csv"), "--out",
+               str(plant / "y.csv")]
+    assert main(predict) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("momentmatch: error: --generator: the model refers to 'my_plant:generator'; "
+                          "pass --generator MODULE:ATTR, or --allow-imports to import it"), err
+    assert "load(path" not in err and "allow_imports=True" not in err and "\n" not in err
+    assert main(predict + ["--allow-imports"]) == 0
+    assert main(predict + ["--generator", "my_plant:generator"]) == 0
+
+
+def test_predict_of_a_model_saved_with_lambdas_names_the_flag(fitted, tmp_path, capsys):
+    case, est = fitted
+    generator = mm.SignalGenerator(lambda w: case.generator.s(w), lambda w: case.generator.l(w), case.generator.omega0)
+    mm.ReducedModel(generator, est, lambda xi: np.ones(2)).save(tmp_path / "rom")
+    (tmp_path / "w.csv").write_text("omega_1,omega_2\n1,0\n")
+    assert main(["predict", str(tmp_path / "rom"), "--omega", str(tmp_path / "w.csv"), "--out",
+                 str(tmp_path / "y.csv")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("momentmatch: error: --generator: the model was saved with a SignalGenerator made of "
+                          "lambdas"), err
+    assert "pass --generator MODULE:ATTR" in err and "load(path" not in err
+
+
+def test_the_library_error_carries_what_the_command_line_needs(plant):
+    assert _fit(plant, "--delta", "2,0") == 0
+    from momentmatch.errors import ObjectNeeded
+
+    with pytest.raises(ObjectNeeded) as info:
+        mm.load(plant / "model" / "reduced_model")
+    assert info.value.field == "generator" and info.value.references == ("my_plant:generator",)
+    assert "allow_imports=True" in str(info.value)  # Python advice, for Python callers

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__, benchmarks, runtime
-from .errors import FolderNotEmpty, MomentMatchError, StudyNotFound, ValidationError, reworded
+from .errors import FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, ValidationError, reworded
 from .methods import METHODS
 from .persist import listed
 from .study.config import StudyConfig, load_config, load_preset, preset_names
@@ -303,13 +303,29 @@ def _fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _object_advice(exc: ObjectNeeded) -> str:
+    """What `predict` says for a model that needs an object it was not given: its flags, not load()'s keywords."""
+    refs = " and ".join(repr(ref) for ref in exc.references)
+    if exc.field == "generator":
+        if refs:
+            return f"--generator: the model refers to {refs}; pass --generator MODULE:ATTR, or --allow-imports to import it"
+        return (f"--generator: the model was saved with a {exc.saved_type} made of lambdas or local functions, which "
+                "a file cannot hold; pass --generator MODULE:ATTR of a SignalGenerator defined in a module")
+    if refs:  # delta: the command line has no flag that passes one
+        return f"MODEL: its {exc.field} refers to {refs}; pass --allow-imports to import it"
+    return (f"MODEL: its {exc.field} was saved as a {exc.saved_type} made of lambdas or local functions, which a file "
+            "cannot hold and the command line cannot pass; save the model with a module-level function instead")
+
+
 def _predict(args: argparse.Namespace) -> int:
     from .plant import predict_csv
 
     try:
         rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports)
+    except ObjectNeeded as exc:
+        raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:
-        raise _as_flags(exc, _FIT_FLAGS | {"generator": "--generator (or --allow-imports)"}) from exc
+        raise _as_flags(exc, _FIT_FLAGS) from exc
     print(f"wrote {rows} rows to {args.out}")
     return 0
 

@@ -99,6 +99,29 @@ class FolderNotEmpty(ValidationError):
         self.entries = entries
 
 
+class ObjectNeeded(ValidationError):
+    """A saved model needs an object that its file cannot hold and its caller did not pass.
+
+    Attributes
+    ----------
+    field : {"generator", "delta"}
+        The role of the object: the keyword of ``load`` that supplies it.
+    references : tuple of str
+        The ``module:attribute`` references the file names for it (importing them
+        needs ``allow_imports=True``); empty when it was made of lambdas or local
+        functions, which a file cannot refer to.
+    saved_type : str or None
+        The type of the object that could not be referred to, where ``references`` is empty.
+
+    A caller other than Python (the command line) words its own advice from these.
+    """
+
+    def __init__(self, message: str, role: str, references: tuple[str, ...] = (), saved_type: str | None = None):
+        super().__init__(message, field=role)
+        self.references = tuple(references)
+        self.saved_type = saved_type
+
+
 class NotFittedError(ValidationError, AttributeError):
     """An estimator was used before ``fit``.
 

@@ -32,7 +32,7 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
-from .errors import FolderNotEmpty, ValidationError
+from .errors import FolderNotEmpty, ObjectNeeded, ValidationError
 from .references import check_reference, reference_of, resolve_reference
 from .systems import SignalGenerator
 
@@ -103,15 +103,17 @@ def _resolve_slot(node: dict, given: Mapping[str, Any], allow_imports: bool) -> 
     if not needed:
         return None
     if "unreferenceable" in source:
-        raise ValidationError(
+        raise ObjectNeeded(
             f"{role}: the model was saved with a {source['unreferenceable']} made of lambdas or local functions, "
-            f"which a file cannot hold; pass it again: load(path, {role}=...)"
+            f"which a file cannot hold; pass it again: load(path, {role}=...)",
+            role, saved_type=source["unreferenceable"],
         )
     refs = [source["reference"]] if "reference" in source else [source["generator"]["s"], source["generator"]["l"]]
     if not allow_imports:
-        raise ValidationError(
+        raise ObjectNeeded(
             f"{role}: the model refers to {' and '.join(repr(r) for r in refs)}; pass load(path, {role}=...), "
-            "or allow_imports=True to import it"
+            "or allow_imports=True to import it",
+            role, references=tuple(refs),
         )
     if "reference" in source:
         return resolve_reference(source["reference"], role)
@@ -347,9 +349,10 @@ def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
     Raises
     ------
     ValidationError
-        For a folder that is not a model, another major format version, a checksum
-        that does not match (a truncated or edited file), or a needed object that
-        was not passed (its name in the message).
+        For a folder that is not a model, another major format version, or a
+        checksum that does not match (a truncated or edited file); an
+        :class:`~momentmatch.errors.ObjectNeeded` for a needed object that was not
+        passed (its role, as ``field``, and its references as attributes).
     """
     if not isinstance(allow_imports, bool):
         raise ValidationError(f"allow_imports: expected True or False, got {allow_imports!r}")
