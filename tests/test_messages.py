@@ -24,17 +24,16 @@ def test_an_array_of_strings_bytes_or_booleans_is_refused(value, kind):
         as_float_array("x", value, (0, 1, 2))
 
 
-def test_numbers_of_every_numeric_type_are_still_accepted():
+@pytest.mark.parametrize("bad", ["1e-3", "1", True, np.bool_(True), b"1"])
+def test_a_scalar_check_refuses_strings_and_booleans(bad):
+    with pytest.raises(mm.ValidationError, match="^v: expected a non-negative number"):
+        nonnegative_float("v", bad)
+    with pytest.raises(mm.ValidationError, match="^v: expected a positive finite number"):  # as it did already
+        positive_float("v", bad)
+    # numbers of every numeric type are still numbers
     assert as_float_array("x", np.array([1, 2], dtype=np.int32), 1).tolist() == [1.0, 2.0]
     assert as_float_array("x", [np.float32(0.5), 2], 1).tolist() == [0.5, 2.0]
     assert nonnegative_float("v", np.int64(2)) == 2.0 and positive_float("r", np.float16(1.0)) == 1.0
-
-
-@pytest.mark.parametrize("check", [nonnegative_float, positive_float])
-@pytest.mark.parametrize("bad", ["1e-3", "1", True, np.bool_(True), b"1"])
-def test_a_scalar_check_refuses_strings_and_booleans(check, bad):
-    with pytest.raises(mm.ValidationError, match="^v: expected a (non-negative|positive finite) number"):
-        check("v", bad)
 
 
 def test_strings_where_numbers_go_are_refused_with_the_field_name(lti, lti_data):
@@ -69,8 +68,7 @@ def test_an_omega0_of_the_wrong_length_is_named_in_one_line(omega0):
     assert message.startswith(f"omega0: has shape ({omega0.size},), and s failed on a state of that shape"), message
     assert "ValueError: matmul" in message and "expected omega0 with as many entries as the state that s takes" in message
 
-
-def test_an_s_that_returns_the_wrong_shape_is_still_named():
+    # s's own fault, a result of the wrong shape, still names s
     with pytest.raises(mm.ValidationError, match=r"^s: expected a result of shape \(2,\)"):
         mm.SignalGenerator(lambda w: np.zeros(3), lambda w: w[:1], [1.0, 0.0])
 

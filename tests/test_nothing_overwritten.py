@@ -8,7 +8,6 @@ import pytest
 
 import momentmatch as mm
 from momentmatch import persist
-from momentmatch.errors import FolderNotEmpty
 from momentmatch.cli import main
 
 from test_cli_plant import PLANT
@@ -46,13 +45,10 @@ def test_save_refuses_a_folder_of_other_files_and_overwrite_leaves_them(fitted, 
     assert (folder / "notes.txt").read_text() == "mine"
     assert mm.load(folder).get_params() == est.get_params()
 
-
-def test_an_empty_or_new_folder_needs_no_overwrite(fitted, tmp_path):
-    _, est = fitted
-    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty").mkdir()  # a new or an empty folder needs no overwrite
     est.save(tmp_path / "empty")
     est.save(tmp_path / "new" / "deeper")
-    assert _files(tmp_path / "new" / "deeper") == ["arrays.npz", "model.json"]
+    assert _files(tmp_path / "new" / "deeper") == _files(tmp_path / "empty") == ["arrays.npz", "model.json"]
 
 
 def test_a_model_is_not_replaced_without_overwrite(fitted, tmp_path):
@@ -67,6 +63,8 @@ def test_a_model_is_not_replaced_without_overwrite(fitted, tmp_path):
         rom.save(tmp_path / "m", overwrite="yes")
     rom.save(tmp_path / "m", overwrite=True)
     assert json.loads((tmp_path / "m" / "model.json").read_text())["class"] == "ReducedModel"
+    from momentmatch.errors import FolderNotEmpty
+
     for name in ("a", "b", "c"):
         (tmp_path / "m" / name).write_text(name)
     with pytest.raises(FolderNotEmpty, match=r"^out: .* \(it holds a, arrays.npz, b and 2 more\)") as info:
