@@ -219,7 +219,8 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
     Returns
     -------
     ConstantDelta
-        With ``floquet_radius`` set. For a linear generator the eigenvalues of
+        With ``floquet_radius`` set: the target, or where the gain bound does not
+        reach it, the least radius found within it. For a linear generator the eigenvalues of
         ``S - delta L`` are placed at ``-a (1 + k/10)``, ``k = 0..d-1``, with
         ``exp(-a T) = radius`` for the period ``T`` of the slowest tone.
 
