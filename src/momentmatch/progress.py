@@ -1,0 +1,80 @@
+"""Progress of long fits: what ``verbose=1`` prints, and what ``momentmatch fit``'s progress bar draws.
+
+An estimator reports each step of its fit (a cross-validation fold, a training)
+with :func:`report`. Inside :func:`listening`, the listener gets every report (the
+command line draws a rich progress bar from them); elsewhere an estimator with
+``verbose=1`` prints a line to stderr at most once a second, and at the end, and
+one with ``verbose=0`` (the default, as in scikit-learn) is silent.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from contextlib import contextmanager
+from contextvars import ContextVar
+from dataclasses import dataclass
+from typing import Callable, Iterator, Optional
+
+#: Seconds between the lines that ``verbose=1`` prints.
+PRINT_EVERY = 1.0
+
+
+@dataclass(frozen=True)
+class Step:
+    """One report: ``done`` of ``total`` steps of a fit, and the best validation MSE so far.
+
+    Attributes
+    ----------
+    estimator : str
+        The estimator's class name.
+    what : str
+        The steps' name, plural: "folds" (M2's cross-validation), "trainings" (M3/M4).
+    done, total : int
+    best : float or None
+        The best validation MSE so far (the CV mean MSE of the best grid point for
+        M2), or None before there is one.
+    """
+
+    estimator: str
+    what: str
+    done: int
+    total: int
+    best: Optional[float] = None
+
+
+_listener: ContextVar[Optional[Callable[[Step], None]]] = ContextVar("momentmatch_progress", default=None)
+_last_print: ContextVar[float] = ContextVar("momentmatch_progress_printed", default=0.0)
+
+
+@contextmanager
+def listening(callback: Callable[[Step], None]) -> Iterator[None]:
+    """Send every :class:`Step` reported inside the block to ``callback``, whatever the estimators' ``verbose``."""
+    token = _listener.set(callback)
+    try:
+        yield
+    finally:
+        _listener.reset(token)
+
+
+def report(step: Step, verbose: int) -> None:
+    """Report a step: to the listener if there is one, else printed when ``verbose`` is 1 or more."""
+    listener = _listener.get()
+    if listener is not None:
+        listener(step)
+        return
+    if not verbose:
+        return
+    now = time.monotonic()
+    if step.done < step.total and now - _last_print.get() < PRINT_EVERY:
+        return
+    _last_print.set(now)
+    best = "" if step.best is None else f", best validation MSE {step.best:.4g}"
+    print(f"{step.estimator}: {step.done}/{step.total} {step.what}{best}", file=sys.stderr, flush=True)
+
+
+def check_verbose(value) -> int:
+    """``verbose`` as an int >= 0 (a bool is not a level)."""
+    from ._checks import positive_int
+
+    return positive_int("verbose", value, minimum=0)
