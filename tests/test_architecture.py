@@ -18,7 +18,7 @@ PACKAGE = Path(momentmatch.__file__).parent
 REPO = PACKAGE.parents[1]
 
 #: The package's parts from the bottom up: a module may import its own part and those below.
-LAYERS = ["errors", "_checks", "seeds", "references", "runtime", "pages", "systems", "simulation", "data", "steady_state",
+LAYERS = ["errors", "_checks", "progress", "seeds", "references", "runtime", "pages", "systems", "simulation", "data", "steady_state",
           "metrics", "persist", "optim", "estimators", "delta", "rom", "methods", "benchmarks", "plant", "study",
           "", "cli"]  # "": the package's __init__, the public API
 

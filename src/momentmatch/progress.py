@@ -16,6 +16,8 @@ from contextvars import ContextVar
 from dataclasses import dataclass
 from typing import Callable, Iterator, Optional
 
+from ._checks import positive_int
+
 #: Seconds between the lines that ``verbose=1`` prints.
 PRINT_EVERY = 1.0
 
@@ -75,6 +77,4 @@ def report(step: Step, verbose: int) -> None:
 
 def check_verbose(value) -> int:
     """``verbose`` as an int >= 0 (a bool is not a level)."""
-    from ._checks import positive_int
-
     return positive_int("verbose", value, minimum=0)
