@@ -112,3 +112,32 @@ def test_integrate_bounds_only_the_chosen_components():
     with pytest.raises(mm.SimulationError, match="passed the bound 10 at t=") as info:
         integrate(grow, (0.0, 5.0), np.array([1.0, 1.0]), None, state_bound=10.0, bounded=slice(0, 1))
     assert 2.2 < info.value.t_reached < 2.4  # e^t = 10 at t = 2.30
+
+
+def test_a_sampled_input_is_built_once_and_read_in_constant_time(monkeypatch):
+    from scipy.interpolate import CubicSpline
+
+    import momentmatch.rom as rom_module
+
+    t = np.linspace(0.0, 10.0, 101)
+    samples = np.column_stack((np.sin(t), np.cos(2 * t)))
+    cubic = rom_module.SampledInput(t, samples)
+    linear = rom_module.SampledInput(t, samples, "linear")
+    reference = CubicSpline(t, samples, axis=0)
+    for tau in (0.0, 0.05, 3.3333, 9.99, 10.0, 2.0, 7.5):  # forward, then back: the cursor walks both ways
+        np.testing.assert_allclose(cubic(tau), reference(tau), rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(linear(tau), [np.interp(tau, t, c) for c in samples.T], rtol=1e-12, atol=1e-14)
+    built = []
+    monkeypatch.setattr(rom_module, "CubicSpline", lambda *a, **k: built.append(1) or CubicSpline(*a, **k))
+    monkeypatch.setattr(np, "interp", None)  # no search of the grid inside the right-hand side
+    S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
+    rom = mm.ReducedModel(gen, lambda w: w[:, :1], [1.0, 0.5])
+    grid = np.linspace(0.0, 20.0, 2001)
+    sampled = rom.simulate(grid, np.cos(grid), np.zeros(2))
+    smooth = rom.simulate(grid, lambda tau: np.array([np.cos(tau)]), np.zeros(2))
+    assert built == [1]
+    np.testing.assert_allclose(sampled.xi, smooth.xi, atol=1e-7)
+    np.testing.assert_array_equal(sampled.u[:, 0], np.cos(grid))
+    with pytest.raises(mm.ValidationError, match="interpolation: expected one of cubic, linear"):
+        rom.simulate(grid, np.cos(grid), np.zeros(2), interpolation="spline")

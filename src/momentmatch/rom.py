@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
+from scipy.interpolate import CubicSpline
 
 from . import persist
 from ._checks import as_float_array, as_rng, positive_float, strictly_increasing
@@ -42,6 +43,45 @@ class Attractivity:
 
     def __bool__(self) -> bool:
         return self.attractive
+
+
+#: How :meth:`ReducedModel.simulate` interpolates a sampled input.
+INTERPOLATIONS = ("cubic", "linear")
+
+
+class SampledInput:
+    """A sampled input ``u(t)`` as piecewise polynomials, built once for an integration.
+
+    ``"cubic"``: scipy's not-a-knot cubic spline, twice continuously
+    differentiable, so the solver's steps are not cut at every sample (a kink at
+    each sample, as linear interpolation has, makes LSODA step to each one).
+    ``"linear"``: straight lines, for inputs with jumps. The solver asks for ``u``
+    at times that mostly move forward a little, so a cursor on the last interval
+    finds the next in a step or two: constant time per call.
+    """
+
+    def __init__(self, t: np.ndarray, samples: np.ndarray, kind: str = "cubic"):
+        self.t, self.samples = t, samples
+        if kind == "cubic" and t.size >= 3:
+            self.coefficients = CubicSpline(t, samples, axis=0).c  # (4, n - 1, m), highest power first
+        else:
+            self.coefficients = np.stack((np.diff(samples, axis=0) / np.diff(t)[:, None], samples[:-1]))
+        self._times = t.tolist()  # Python floats: comparisons without numpy's per-call cost
+        self._cursor = 0
+
+    def __call__(self, tau: float) -> np.ndarray:
+        times, i = self._times, self._cursor
+        last = len(times) - 2
+        while i > 0 and tau < times[i]:
+            i -= 1
+        while i < last and tau > times[i + 1]:
+            i += 1
+        self._cursor = i
+        x = tau - times[i]
+        out = self.coefficients[0, i]
+        for c in self.coefficients[1:, i]:
+            out = out * x + c
+        return out
 
 
 @persist.register
@@ -131,7 +171,7 @@ class ReducedModel:
 
     def simulate(
         self, t, u, xi0, *, method: str = "LSODA", rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-        bound: Optional[float] = None,
+        bound: Optional[float] = None, interpolation: str = "cubic",
     ) -> ReducedTrajectory:
         """Simulate (8) from ``xi(t[0]) = xi0``.
 
@@ -141,10 +181,13 @@ class ReducedModel:
             Strictly increasing sample times.
         u : callable or array_like
             ``u(t) -> (n_inputs,)``, or samples at ``t`` of shape ``(n,)`` or
-            ``(n, n_inputs)``, linearly interpolated in between.
+            ``(n, n_inputs)``, interpolated in between (:class:`SampledInput`).
         xi0 : array_like, shape (d_omega,)
         bound : float, optional
             Divergence threshold on ``|xi|``; default 1e6 max(1, |omega0|).
+        interpolation : {"cubic", "linear"}
+            Of sampled ``u``: a cubic spline (smooth inputs; the solver's steps
+            are not cut at every sample), or straight lines (inputs with jumps).
 
         Raises
         ------
@@ -152,6 +195,8 @@ class ReducedModel:
             When ``|xi|`` exceeds ``bound`` or turns non-finite.
         """
         check_solver_method(method)
+        if interpolation not in INTERPOLATIONS:
+            raise ValidationError(f"interpolation: expected one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
         t = as_float_array("t", t, 1)
         if t.size < 2:
             raise ValidationError("t: expected at least two sample times")
@@ -169,13 +214,14 @@ class ReducedModel:
                     f"u: expected a callable or samples of shape ({t.size}, {m}), got shape {samples.shape}"
                 )
             samples = samples.reshape(t.size, m)
-            u_of_t = lambda tau: np.array([np.interp(tau, t, col) for col in samples.T])  # noqa: E731
+            u_of_t = SampledInput(t, samples, interpolation)
         sol = self._integrate(
             lambda tau, xi: self.vector_field(xi, u_of_t(tau)), (t[0], t[-1]), xi0, t,
             self._bound(bound), d, method, rtol, atol,
         )
         xi = sol.y.T
-        inputs = np.array([np.atleast_1d(u_of_t(tau)) for tau in t]).reshape(t.size, m)
+        inputs = u_of_t.samples if isinstance(u_of_t, SampledInput) else \
+            np.array([np.atleast_1d(u_of_t(tau)) for tau in t]).reshape(t.size, m)
         return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self._output(xi))
 
     def attractivity(

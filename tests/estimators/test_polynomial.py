@@ -101,3 +101,14 @@ def test_best_params_are_json_ready_and_name_the_terms_used(lti_data, tmp_path):
     assert mm.load(tmp_path / "m1").best_params_ == params  # computed, not saved
     with pytest.raises(AttributeError):
         est.best_params_ = {}
+
+
+def test_user_coefficients_recover_c_pi_on_an_lti_plant(lti, lti_data):
+    """issue 22: the degree-1 coefficients in the user's omega are C Pi (the scaled ones are not)."""
+    est = mm.PolynomialMoment().fit(lti_data)
+    linear = est.exponents_.sum(axis=1) == 1
+    np.testing.assert_allclose(est.user_coef_[linear, 0], lti.moment_matrix[0], atol=1e-4)
+    assert np.abs(est.coef_[linear, 0] - lti.moment_matrix[0]).max() > 1e-2  # coef_ is in scaled inputs
+    omega = lti_data.omega[:50]
+    by_hand = np.prod(omega[:, None, :] ** est.exponents_[None], axis=2) @ est.user_coef_
+    np.testing.assert_allclose(by_hand, est.predict(omega), rtol=1e-10, atol=1e-12)

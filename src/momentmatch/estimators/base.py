@@ -62,6 +62,16 @@ class MomentEstimator:
     the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs,
     ``_predict(q)`` and ``_best_params()`` (from the learned attributes), and may
     override ``_min_samples(d_q, params)`` and ``_check_memory(n_samples, params)``.
+
+    Attributes
+    ----------
+    input_scale_ : ndarray, shape (d_q,)
+        The scale of each input: a fit divides ``q(w)`` by it, and never shifts it,
+        so the origin stays the origin and ``W_hat(0) = 0`` holds exactly. Learned
+        parameters such as M1's ``coef_`` are in these scaled inputs, ``q / input_scale_``.
+    steady_state_ : dict
+        The verdict of the steady-state test on the fitted Dataset
+        (:mod:`momentmatch.steady_state`); absent after ``fit(X, y)``.
     """
 
     def __init_subclass__(cls, **kwargs):

@@ -89,7 +89,11 @@ class PolynomialMoment(MomentEstimator):
     ----------
     exponents_ : ndarray, shape (n_features, d_q)
     coef_ : ndarray, shape (n_features, d_y)
-        Zero for the monomials that are not used.
+        The coefficients of the monomials of the scaled inputs ``q / input_scale_``;
+        zero for the monomials that are not used.
+    user_coef_ : ndarray, shape (n_features, d_y)
+        The same polynomial in the user's ``q(w)``: ``coef_`` divided by each
+        monomial of ``input_scale_``.
     degree_ : int
         The degree chosen (``degree`` with ``selection=None``).
     used_ : ndarray of bool, shape (n_features,)
@@ -141,6 +145,17 @@ class PolynomialMoment(MomentEstimator):
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_
+
+    @property
+    def user_coef_(self) -> np.ndarray:
+        """``coef_`` in the user's coordinates: ``W_hat(w) = sum_j user_coef_[j] prod_k q_k ** exponents_[j, k]``.
+
+        ``coef_`` multiplies monomials of the scaled inputs ``q / input_scale_``; this
+        divides each by its monomial of the scales, so that, for instance, the
+        degree-1 rows of a linear moment are ``C Pi`` itself.
+        """
+        self.check_fitted()
+        return self.coef_ / np.prod(self.input_scale_[None, :] ** self.exponents_, axis=1)[:, None]
 
     def _best_params(self) -> dict:
         return {"degree": int(self.degree_), "terms": self.exponents_[self.used_].tolist()}
