@@ -11,7 +11,7 @@ import warnings
 from pathlib import Path
 from typing import Sequence
 
-from . import __version__, benchmarks, runtime
+from . import __version__, benchmarks, progress, runtime
 from .errors import FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, ValidationError, reworded
 from .methods import METHODS
 from .persist import listed
@@ -281,6 +281,41 @@ def _list() -> int:
     return 0
 
 
+class _FitProgress:
+    """A rich progress bar of a fit's steps (CV folds, trainings) with the best validation MSE so far.
+
+    On a terminal only; elsewhere (logs, CI) a plain line every few seconds and at the end.
+    """
+
+    def __init__(self, console):
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.console = console
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("best validation MSE {task.fields[best]}"), TimeElapsedColumn(),
+                            console=console, disable=not console.is_terminal)
+        self.task, self.printed = None, 0.0
+
+    def __enter__(self):
+        self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.bar.__exit__(*exc)
+
+    def step(self, step) -> None:
+        best = "-" if step.best is None else f"{step.best:.4g}"
+        description = f"{step.estimator} {step.what}"
+        if self.task is None:
+            self.task = self.bar.add_task(description, total=step.total, best=best)
+        self.bar.update(self.task, description=description, completed=step.done, total=step.total, best=best)
+        now = time.monotonic()
+        if not self.console.is_terminal and (now - self.printed >= PLAIN_PROGRESS_EVERY or step.done >= step.total):
+            self.printed = now
+            print(f"{description}: {step.done}/{step.total}, best validation MSE {best}", file=sys.stderr,
+                  flush=True)
+
+
 #: Library parameters that a flag of `fit` or `predict` sets.
 _FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--config", "out": "--out", "path": "MODEL",
               "omega": "--omega", "methods": "--method"}
@@ -289,11 +324,14 @@ _FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--confi
 def _fit(args: argparse.Namespace) -> int:
     from .plant import REDUCED_MODEL_DIR, fit_csv
 
+    from rich.console import Console
+
     runtime.configure()
     try:
-        outcome = fit_csv(args.data, args.generator, args.method, args.out, delta=args.delta,
-                          strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed,
-                          overwrite=args.force)
+        with _FitProgress(Console(stderr=True)) as bar, progress.listening(bar.step):
+            outcome = fit_csv(args.data, args.generator, args.method, args.out, delta=args.delta,
+                              strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed,
+                              overwrite=args.force)
     except FolderNotEmpty as exc:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc

@@ -10,6 +10,7 @@ one with ``verbose=0`` (the default, as in scikit-learn) is silent.
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from contextvars import ContextVar
@@ -59,9 +60,9 @@ def listening(callback: Callable[[Step], None]) -> Iterator[None]:
         _listener.reset(token)
 
 
-def report(step: Step, verbose: int) -> None:
-    """Report a step: to the listener if there is one, else printed when ``verbose`` is 1 or more."""
-    listener = _listener.get()
+def report(step: Step, verbose: int, listener: Optional[Callable[[Step], None]] = None) -> None:
+    """Report a step: to the listener (``listener``, else the current one), else printed when ``verbose`` >= 1."""
+    listener = listener or _listener.get()
     if listener is not None:
         listener(step)
         return
@@ -73,6 +74,38 @@ def report(step: Step, verbose: int) -> None:
     _last_print.set(now)
     best = "" if step.best is None else f", best validation MSE {step.best:.4g}"
     print(f"{step.estimator}: {step.done}/{step.total} {step.what}{best}", file=sys.stderr, flush=True)
+
+
+class Reporter:
+    """Reports the steps of one fit, also from the threads it starts.
+
+    Threads do not see the context's listener, so the reporter takes it where it
+    is made, in the fit's own thread, and counts the steps under a lock.
+    """
+
+    def __init__(self, estimator: str, what: str, total: int, verbose: int):
+        self.estimator, self.what, self.total, self.verbose = estimator, what, total, verbose
+        self.listener = _listener.get()
+        self.done, self.best = 0, None
+        self._lock = threading.Lock()
+
+    def add(self, steps: int, values=()) -> None:
+        """``steps`` more steps done, with their validation MSEs ``values`` (the best so far is kept)."""
+        with self._lock:
+            self._record(self.done + steps, values)
+
+    def update(self, done: int, values=()) -> None:
+        """``done`` steps done in all, with validation MSEs ``values`` seen so far."""
+        with self._lock:
+            self._record(done, values)
+
+    def _record(self, done: int, values) -> None:
+        self.done = done
+        finite = [float(v) for v in values if v == v and v != float("inf")]
+        if finite:
+            self.best = min(finite) if self.best is None else min(self.best, min(finite))
+        report(Step(self.estimator, self.what, self.done, max(self.total, self.done), self.best), self.verbose,
+               self.listener)
 
 
 def check_verbose(value) -> int:

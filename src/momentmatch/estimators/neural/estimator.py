@@ -10,6 +10,7 @@ import numpy as np
 
 from ..._checks import positive_int
 from ...errors import MomentMatchError, ValidationError
+from ...progress import Reporter, check_verbose
 from ...optim import GLISr, check_budget
 from ..base import MomentEstimator
 from .network import check_activation, forward, layer_widths
@@ -92,6 +93,9 @@ class NeuralMoment(MomentEstimator):
         Concurrent trainings on a CPU; default
         :func:`momentmatch.runtime.trainer_threads` (``MOMENTMATCH_THREADS``, else
         the number of cores).
+    verbose : int
+        0 (default): silent; 1: a line on stderr at most once a second with the
+        trainings done and the best validation MSE so far (:mod:`momentmatch.progress`).
 
     Attributes
     ----------
@@ -143,6 +147,7 @@ class NeuralMoment(MomentEstimator):
         hyperparameters: Optional[Mapping[str, Any]] = None,
         seed: int = 0,
         n_threads: Optional[int] = None,
+        verbose: int = 0,
     ):
         self.activation = activation
         self.layers = layers
@@ -161,6 +166,7 @@ class NeuralMoment(MomentEstimator):
         self.hyperparameters = hyperparameters
         self.seed = seed
         self.n_threads = n_threads
+        self.verbose = verbose
 
     def _validated(self) -> dict:
         if not isinstance(self.tuner, str) or self.tuner not in _TUNERS:
@@ -210,6 +216,7 @@ class NeuralMoment(MomentEstimator):
             "hyperparameters": None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters),
             "seed": positive_int("seed", self.seed, minimum=0),
             "n_threads": None if self.n_threads is None else positive_int("n_threads", self.n_threads),
+            "verbose": check_verbose(self.verbose),
         }
 
     def _min_samples(self, d_q: int, params: dict) -> int:
@@ -231,16 +238,19 @@ class NeuralMoment(MomentEstimator):
             hp = params["hyperparameters"]
             config = TrainingConfig(hp["L"], hp["n1"], hp["rho"], hp["lam"], hp["eps"],
                                     seed=training_seed(params["seed"], 0, 0))
-            results = trainer.train([config])
+            results = _Reporting(trainer, Reporter("NeuralMoment", "trainings", 1, params["verbose"])).train([config])
         elif params["tuner"] == "fast":
             n_trainings = params["n_trainings"] or default_trainings(params["space"], params["max_iter"],
                                                                      trainer.n_epochs, trainer.n_batches)
             n_random = params["n_random"] if params["n_random"] is not None else min(WAVE_SIZE, n_trainings - 1)
             n_trainings, n_random = _check_fast_totals(n_trainings, n_random)
             results = fast_search(trainer, params["space"], n_trainings, n_random, params["seed"],
-                                  make_sampler=type(self)._make_sampler)
+                                  make_sampler=type(self)._make_sampler,
+                                  reporter=Reporter("NeuralMoment", "trainings", n_trainings, params["verbose"]))
         else:
-            results = gamma_search(trainer, params["space"], params["budget"], params["n_initial"], params["seed"],
+            total = params["budget"] * len(params["space"].pairs)
+            results = gamma_search(_Reporting(trainer, Reporter("NeuralMoment", "trainings", total, params["verbose"])),
+                                   params["space"], params["budget"], params["n_initial"], params["seed"],
                                    make_tuner=type(self)._make_tuner)
         self.iterations_ = trainer.iterations
         # The public key "eps" is the paper's symbol for the learning rate (TrainingConfig.learning_rate).
@@ -274,6 +284,21 @@ class NeuralMoment(MomentEstimator):
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return forward([np.asarray(w, dtype=float) for w in self.weights_], q, self.activation_)
+
+
+class _Reporting:
+    """The trainer, telling a :class:`~momentmatch.progress.Reporter` of each training it returns."""
+
+    def __init__(self, trainer, reporter: Reporter):
+        self._trainer, self._reporter = trainer, reporter
+
+    def __getattr__(self, name):
+        return getattr(self._trainer, name)
+
+    def train(self, configs):
+        results = self._trainer.train(configs)
+        self._reporter.add(len(results), [r.val_mse for r in results])
+        return results
 
 
 def _check_hyperparameters(hp: Mapping[str, Any]) -> dict:

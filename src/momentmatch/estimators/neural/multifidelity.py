@@ -129,7 +129,7 @@ class _Wave:
 
 
 def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, seed: int, *,
-                make_sampler=None) -> list[TrainingResult]:
+                make_sampler=None, reporter=None) -> list[TrainingResult]:
     """Run the multi-fidelity search; return every training, in the order started.
 
     The waves are pipelined so that both cores stay busy: each step advances every
@@ -153,6 +153,8 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
         ``make_sampler(sampler_seed)`` returns the Optuna sampler to use instead of
         TPE, for the same schedule (bench/tuner_quality.py's random baseline);
         ``sampler_seed`` is the one TPE would get. ``n_random`` is then unused.
+    reporter : momentmatch.progress.Reporter, optional
+        Told the trainings finished (stopped or at the last rung) after each step.
 
     Returns
     -------
@@ -189,6 +191,9 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
                 w.states[i] = state
             for w in flying:
                 _rank(study, w, rungs, trainer.n_batches, optuna.trial.TrialState.PRUNED)
+            if reporter is not None:
+                finished = sum(len(w.states) - (len(w.alive) if w.rung < len(rungs) else 0) for w in waves)
+                reporter.update(finished, [s.best_val for w in waves for s in w.states])
     return [trainer.result(s) for w in waves for s in w.states]
 
 
