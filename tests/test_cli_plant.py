@@ -35,16 +35,21 @@ def delta(xi):
 """
 
 
-@pytest.fixture
-def plant(tmp_path, monkeypatch):
+def write_plant(tmp_path, monkeypatch, n_samples: int):
+    """The module my_plant.py (importable) and its measured data lab.csv in ``tmp_path``."""
     (tmp_path / "my_plant.py").write_text(PLANT)
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "my_plant", raising=False)
     import my_plant
 
-    data = mm.collect_data(my_plant.system, my_plant.generator, (40.0, 49.0), 300, noise_variance=1e-4, rng=1)
+    data = mm.collect_data(my_plant.system, my_plant.generator, (40.0, 49.0), n_samples, noise_variance=1e-4, rng=1)
     data.to_csv(tmp_path / "lab.csv")
-    return my_plant, tmp_path
+    return my_plant
+
+
+@pytest.fixture
+def plant(tmp_path, monkeypatch):
+    return write_plant(tmp_path, monkeypatch, 300), tmp_path
 
 
 def _read(path):

@@ -10,7 +10,7 @@ import momentmatch as mm
 from momentmatch import persist
 from momentmatch.cli import main
 
-from test_cli_plant import PLANT
+from test_cli_plant import write_plant
 
 
 @pytest.fixture(scope="module")
@@ -76,13 +76,7 @@ def test_a_model_is_not_replaced_without_overwrite(fitted, tmp_path):
 
 @pytest.fixture
 def plant(tmp_path, monkeypatch):
-    (tmp_path / "my_plant.py").write_text(PLANT)
-    monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.delitem(sys.modules, "my_plant", raising=False)
-    import my_plant
-
-    data = mm.collect_data(my_plant.system, my_plant.generator, (40.0, 49.0), 200, noise_variance=1e-4, rng=1)
-    data.to_csv(tmp_path / "lab.csv")
+    write_plant(tmp_path, monkeypatch, 200)
     return tmp_path
 
 

@@ -65,7 +65,7 @@ def _control_sys():
 def _valid_neural():
     # Small enough that a malformed value which is acceptable (hyperparameters=None: tune) stays cheap.
     return {"hyperparameters": {"L": 2, "n1": 4, "rho": 0.5, "lam": 1e-4, "eps": 1e-2}, "max_iter": 2,
-            "layers": (2,), "widths": (4,), "budget": 2, "n_initial": 1, "tuner": "glisr"}
+            "layers": (2,), "widths": (4,), "budget": 2, "n_initial": 1, "tuner": "glisr", "verbose": 0}
 
 
 #: name -> (the callable, its valid keyword arguments). A class's estimator entries
@@ -74,7 +74,14 @@ CALLS = {
     "NonlinearSystem": (mm.NonlinearSystem, lambda: dict(f=lambda x, u: -x + u, h=lambda x, u: x, n_states=1)),
     "SignalGenerator": (mm.SignalGenerator, lambda: dict(s=lambda w: np.array([w[1], -w[0]]), l=lambda w: w[:1],
                                                           omega0=[1.0, 0.0])),
-    "Dataset": (mm.Dataset, lambda: dict(t=DATA.t, omega=DATA.omega, z=DATA.z)),
+    "Dataset": (mm.Dataset, lambda: dict(t=DATA.t, omega=DATA.omega, z=DATA.z, generator=LTI.generator,
+                                         strictly_proper=True, experiment=np.zeros(60, dtype=int),
+                                         trajectory_rtol=1e-2)),
+    "Dataset.concatenate": (mm.Dataset.concatenate, lambda: dict(datasets=[DATA, DATA], generator=LTI.generator,
+                                                                 trajectory_rtol=1e-2)),
+    "design_delta": (mm.design_delta, lambda: dict(generator=LTI.generator, radius=1e-2, max_gain=10.0, seed=0)),
+    "floquet_radius": (mm.floquet_radius, lambda: dict(generator=LTI.generator, delta=np.array([1.0, 0.5]))),
+    "ConstantDelta": (mm.ConstantDelta, lambda: dict(value=[1.0, 0.5], floquet_radius=None)),
     "collect_data": (mm.collect_data, lambda: dict(system=LTI.system, generator=LTI.generator, window=(0.0, 1.0),
                                                    n_samples=10)),
     "simulate": (mm.simulate, lambda: dict(system=LTI.system, generator=LTI.generator, t=[0.0, 0.5, 1.0])),
@@ -92,7 +99,7 @@ CALLS = {
                                    lambda: dict(degree=2)),
     "ReducedModel.steady_state_output": (ROM.steady_state_output, lambda: dict(omega=OMEGA)),
     "ReducedModel.simulate": (ROM.simulate, lambda: dict(t=[0.0, 0.5, 1.0], u=lambda t: np.array([np.sin(t)]),
-                                                          xi0=[0.1, 0.0])),
+                                                          xi0=[0.1, 0.0], interpolation="cubic")),
     "SignalGenerator.input": (LTI.generator.input, lambda: dict(omega=OMEGA)),
     "SignalGenerator.period": (LTI.generator.period, lambda: dict(t_max=100.0)),
     "Benchmark.sample_x0": (mm.benchmarks.get("s2").sample_x0, lambda: dict(rng=0)),
@@ -122,7 +129,7 @@ CALLS = {
 #: Public names that take no input of their own: exceptions, warnings, results, and the
 #: modules (runtime.configure changes the process; tests/test_runtime.py covers it).
 NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "ExtrapolationWarning", "GridBoundaryWarning",
-              "MomentMatchError", "StudyNotFound",
+              "MomentMatchError", "StudyNotFound", "MomentMatchWarning", "SteadyStateWarning",
               "NotFittedError", "ReducedTrajectory", "SampledRun", "SimulationError", "Trajectory",
               "ValidationError", "benchmarks", "runtime", "MomentEstimator"}
 

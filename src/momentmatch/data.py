@@ -180,8 +180,8 @@ class Dataset:
             labels.append(offset + runs)
             offset += int(runs[-1]) + 1
         return cls(np.concatenate([d.t for d in datasets]), np.concatenate([d.omega for d in datasets]),
-                   np.concatenate([d.z for d in datasets]), generator=generator or first.generator,
-                   strictly_proper=first.strictly_proper, experiment=np.concatenate(labels),
+                   np.concatenate([d.z for d in datasets]),
+                   generator=first.generator if generator is None else generator, strictly_proper=first.strictly_proper, experiment=np.concatenate(labels),
                    trajectory_rtol=trajectory_rtol)
 
     @property

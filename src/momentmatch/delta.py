@@ -22,7 +22,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 from scipy.signal import place_poles
 
-from ._checks import positive_float, positive_int
+from ._checks import as_float_array, positive_float, positive_int
 from .errors import ValidationError
 from .systems import SignalGenerator
 
@@ -50,10 +50,10 @@ class ConstantDelta:
         the linearized error dynamics over one period (below 1: attractive).
     """
 
-    def __init__(self, value: np.ndarray, floquet_radius: Optional[float] = None):
-        self.value = value
+    def __init__(self, value, floquet_radius: Optional[float] = None):
+        self.value = as_float_array("delta", value, (1, 2))  # a copy: frozen below
         self.floquet_radius = floquet_radius
-        value.setflags(write=False)
+        self.value.setflags(write=False)
 
     def __call__(self, _xi: np.ndarray) -> np.ndarray:
         return self.value
@@ -61,6 +61,28 @@ class ConstantDelta:
     def __repr__(self) -> str:
         radius = "" if self.floquet_radius is None else f", floquet_radius={self.floquet_radius:.3g}"
         return f"ConstantDelta({self.value.tolist()}{radius})"
+
+
+def as_delta(delta, generator: SignalGenerator) -> Callable[[np.ndarray], np.ndarray]:
+    """``delta`` as a function of ``xi`` (a constant array becomes a :class:`ConstantDelta`), checked at omega0.
+
+    Raises
+    ------
+    ValidationError
+        If it is neither a callable nor an array of numbers, or its value at
+        ``omega0`` is not finite of shape ``(d_omega,)`` or ``(d_omega, n_inputs)``.
+    """
+    delta_fn = delta if callable(delta) else ConstantDelta(delta)
+    d, m = generator.d_omega, generator.n_inputs
+    try:
+        value = np.asarray(delta_fn(generator.omega0), dtype=float)
+    except Exception as exc:  # a user callback: say which one failed
+        raise ValidationError(f"delta: calling it at omega0 raised {type(exc).__name__}: {exc}") from exc
+    if value.shape not in ((d,), (d, m)):
+        raise ValidationError(f"delta: expected shape ({d},) or ({d}, {m}) at omega0, got {value.shape}")
+    if not np.all(np.isfinite(value)):
+        raise ValidationError(f"delta: returned non-finite values {value} at omega0")
+    return delta_fn
 
 
 def _jacobian(func: Callable, w: np.ndarray, size: int) -> np.ndarray:
@@ -175,12 +197,10 @@ def floquet_radius(generator: SignalGenerator, delta) -> float:
     """
     if not isinstance(generator, SignalGenerator):
         raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+    delta = as_delta(delta, generator)
     orbit = _orbit(generator)
     d, m = generator.d_omega, generator.n_inputs
-    if callable(delta):
-        gains = np.array([_gain_shape(delta(w), d, m) for w in orbit.omega])
-    else:
-        gains = np.broadcast_to(_gain_shape(delta, d, m), (len(orbit.omega), d, m))
+    gains = np.array([_gain_shape(delta(w), d, m) for w in orbit.omega])
     return _radius(orbit, gains)
 
 
@@ -270,8 +290,7 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
     if achieved >= 1.0:
         raise ValidationError(f"max_gain: no delta with |delta| <= {max_gain:g} makes the reduced model attractive "
                               f"(best Floquet radius {achieved:.3g}); allow a larger gain")
-    value = gain[:, 0] if m == 1 else gain
-    return ConstantDelta(np.array(value), floquet_radius=achieved)
+    return ConstantDelta(gain[:, 0] if m == 1 else gain, floquet_radius=achieved)
 
 
 def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: float, max_gain: float) -> ConstantDelta:
@@ -293,4 +312,4 @@ def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: flo
                               f"|delta| = {np.linalg.norm(gain):.3g} > {max_gain:g}; allow a larger gain or a "
                               "larger radius")
     achieved = float(np.max(np.abs(np.exp(np.linalg.eigvals(S - gain @ L) * period))))
-    return ConstantDelta(np.array(gain[:, 0] if m == 1 else gain), floquet_radius=achieved)
+    return ConstantDelta(gain[:, 0] if m == 1 else gain, floquet_radius=achieved)

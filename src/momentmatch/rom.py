@@ -10,7 +10,7 @@ from scipy.interpolate import CubicSpline
 
 from . import persist
 from ._checks import as_float_array, as_rng, positive_float, strictly_increasing
-from .delta import ConstantDelta
+from .delta import ConstantDelta, as_delta
 from .errors import DivergenceError, SimulationError, ValidationError
 from .estimators import MomentEstimator
 from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method, integrate
@@ -119,16 +119,7 @@ class ReducedModel:
         predict = getattr(moment, "predict", moment)
         if not callable(predict):
             raise ValidationError("moment: expected a fitted estimator or a callable W_hat(omega)")
-        delta_fn = delta if callable(delta) else ConstantDelta(as_float_array("delta", delta, (1, 2)).copy())
-        d, m = generator.d_omega, generator.n_inputs
-        try:
-            value = np.asarray(delta_fn(generator.omega0), dtype=float)
-        except Exception as exc:  # a user callback: say which one failed
-            raise ValidationError(f"delta: calling it at omega0 raised {type(exc).__name__}: {exc}") from exc
-        if value.shape not in ((d,), (d, m)):
-            raise ValidationError(f"delta: expected shape ({d},) or ({d}, {m}) at omega0, got {value.shape}")
-        if not np.all(np.isfinite(value)):
-            raise ValidationError(f"delta: returned non-finite values {value} at omega0")
+        delta_fn = as_delta(delta, generator)
         self.generator = generator
         self.moment = moment
         self.delta = delta_fn
@@ -195,7 +186,7 @@ class ReducedModel:
             When ``|xi|`` exceeds ``bound`` or turns non-finite.
         """
         check_solver_method(method)
-        if interpolation not in INTERPOLATIONS:
+        if not isinstance(interpolation, str) or interpolation not in INTERPOLATIONS:
             raise ValidationError(f"interpolation: expected one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
         t = as_float_array("t", t, 1)
         if t.size < 2:

@@ -22,12 +22,13 @@ def latin_hypercube(dimension: int, n: int, rng: np.random.Generator) -> np.ndar
     return 2.0 * qmc.LatinHypercube(d=dimension, seed=rng).random(n) - 1.0
 
 
-def check_budget(budget, n_initial) -> tuple[int, int]:
-    """Return ``(budget, n_initial)`` as ints, raising unless ``1 <= n_initial < budget``."""
-    budget = positive_int("budget", budget, minimum=2)
-    n_initial = positive_int("n_initial", n_initial)
+def check_budget(budget, n_initial, names: tuple[str, str] = ("budget", "n_initial")) -> tuple[int, int]:
+    """Return ``(budget, n_initial)`` as ints, raising unless ``1 <= n_initial < budget``; errors use ``names``."""
+    total, first = names
+    budget = positive_int(total, budget, minimum=2)
+    n_initial = positive_int(first, n_initial)
     if n_initial >= budget:
-        raise ValidationError(f"n_initial: expected fewer than budget={budget}, got {n_initial}")
+        raise ValidationError(f"{first}: expected fewer than {total}={budget}, got {n_initial}")
     return budget, n_initial
 
 

@@ -29,11 +29,7 @@ _FAST_TOTALS = (("n_trainings", "budget"), ("n_random", "n_initial"))
 
 def _check_fast_totals(n_trainings, n_random) -> tuple[int, int]:
     """The fast tuner's ``(n_trainings, n_random)`` as ints, raising unless ``1 <= n_random < n_trainings``."""
-    n_trainings = positive_int("n_trainings", n_trainings, minimum=2)
-    n_random = positive_int("n_random", n_random)
-    if n_random >= n_trainings:
-        raise ValidationError(f"n_random: expected fewer than n_trainings={n_trainings}, got {n_random}")
-    return n_trainings, n_random
+    return check_budget(n_trainings, n_random, names=("n_trainings", "n_random"))
 
 
 class NeuralMoment(MomentEstimator):
