@@ -91,7 +91,7 @@ def test_to_control_simulates_as_the_reduced_model(rom):
     t = np.linspace(0.0, 20.0, 2001)
     u = np.cos(OMEGA * t)  # l(w(t)) from omega0 = (1, 0)
     xi0 = np.array([1.05, -0.04])
-    ours = rom.simulate(t, u, xi0, method="RK45", **TOL)
+    ours = rom.simulate(t, u, xi0, method="RK45", interpolation="linear", **TOL)  # as python-control reads u
     theirs = control.input_output_response(sys, t, u, xi0, solve_ivp_kwargs=TOL, return_states=True)
     np.testing.assert_allclose(theirs.states.T, ours.xi, rtol=0, atol=1e-6)
     np.testing.assert_allclose(theirs.outputs.reshape(-1, 1), ours.y, rtol=0, atol=1e-6)
