@@ -66,3 +66,12 @@ def test_the_study_records_both_radii():
     record = run_task(Task("s2", "m1", 0, run_seed(0, "s2", 0))).record
     assert record.rom_attractive is False and record.floquet_radius == pytest.approx(2.505, abs=1e-3)
     assert record.designed_floquet_radius <= 1.01e-2
+
+
+def test_one_period_shrinks_every_error_to_the_target():
+    """The target bounds the monodromy's norm too: a non-normal one would let the error grow first."""
+    b = mm.benchmarks.get("s1")
+    delta = mm.design_delta(b.generator)
+    rom = mm.ReducedModel(b.generator, lambda w: w[:, :1], delta)
+    report = rom.attractivity(b.generator.period(), seed=0)
+    assert report.final_error <= 1.5e-2 * report.initial_error

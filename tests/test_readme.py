@@ -13,7 +13,7 @@ def test_quickstart_runs(capsys):
     fit = float(re.search(r"Fit \(17\): ([-\d.]+)", out).group(1))
     assert 0.93 < fit <= 1.0
     assert "W_hat(0) = [[0.]]" in out and "ROM attractive: True" in out
-    assert "Floquet radius 0.01, paper's 2.51" in out
+    assert "Floquet radius 0.0064, paper's 2.51" in out
 
 
 def test_your_own_plant_runs_in_under_20_lines(capsys, tmp_path, monkeypatch):

@@ -170,10 +170,14 @@ def _monodromy(A: np.ndarray, h: float) -> np.ndarray:
     return factors[0]
 
 
+def _monodromy_of(orbit: _Orbit, gains: np.ndarray) -> np.ndarray:
+    """The monodromy matrix with ``delta(omega(t)) = gains[k]`` (steps, d, m)."""
+    return _monodromy(orbit.J_s - gains @ orbit.J_l, orbit.h)
+
+
 def _radius(orbit: _Orbit, gains: np.ndarray) -> float:
     """Spectral radius of the monodromy matrix with ``delta(omega(t)) = gains[k]`` (steps, d, m)."""
-    A = orbit.J_s - gains @ orbit.J_l
-    return float(np.max(np.abs(np.linalg.eigvals(_monodromy(A, orbit.h)))))
+    return float(np.max(np.abs(np.linalg.eigvals(_monodromy_of(orbit, gains)))))
 
 
 def _gain_shape(value: np.ndarray, d: int, m: int) -> np.ndarray:
@@ -269,9 +273,14 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
     def objective(x: np.ndarray) -> float:
         gain = x.reshape(d, m)
         norm = float(np.linalg.norm(gain))
-        log_radius = math.log(max(_radius(orbit, np.broadcast_to(gain, (len(orbit.omega), d, m))), 1e-300))
+        monodromy = _monodromy_of(orbit, np.broadcast_to(gain, (len(orbit.omega), d, m)))
+        log_radius = math.log(max(float(np.max(np.abs(np.linalg.eigvals(monodromy)))), 1e-300))
+        # A small radius with a large norm (a non-normal monodromy) still lets the error grow for
+        # periods before it shrinks: ask that one period shrink every error to the target too.
+        log_norm = math.log(max(float(np.linalg.norm(monodromy, 2)), 1e-300))
         # Reach the target, then prefer the smaller gain; beyond max_gain, a wall.
-        return max(log_radius - target, 0.0) ** 2 + 1e-4 * norm**2 + 1e3 * max(norm - max_gain, 0.0) ** 2
+        return (max(log_radius - target, 0.0) ** 2 + max(log_norm - target, 0.0) ** 2 + 1e-4 * norm**2
+                + 1e3 * max(norm - max_gain, 0.0) ** 2)
 
     starts = [np.zeros(d * m)]
     mean_J_l = orbit.J_l.mean(axis=0)
