@@ -61,10 +61,13 @@ def test_m2_fast_cross_validation_equals_brute_force():
                 pred = vanishing_gaussian_kernel(q[val], q[train], sigma) @ c
                 errs.append(np.mean((pred - z[val]) ** 2))
             brute[i, j] = np.mean(errs)
-    np.testing.assert_allclose(est.cv_results_["mean_mse"], brute, rtol=1e-6)
-    i, j = est.cv_results_["best_index"]
-    assert (est.sigma_, est.gamma_) == (sigmas[i], gammas[j])
-    assert est.cv_results_["mean_mse"].shape == (3, 3) and est.cv_results_["rank"].shape == (3,)
+    cv = est.cv_results_  # the grids, extended where the best lay on an edge
+    rows, cols = np.flatnonzero(np.isin(cv["sigma"], sigmas)), np.flatnonzero(np.isin(cv["gamma"], gammas))
+    assert rows.size == cols.size == 3
+    np.testing.assert_allclose(cv["mean_mse"][np.ix_(rows, cols)], brute, rtol=1e-6)
+    i, j = cv["best_index"]
+    assert (est.sigma_, est.gamma_) == (cv["sigma"][i], cv["gamma"][j])
+    assert cv["mean_mse"].shape == (cv["sigma"].size, cv["gamma"].size) and cv["rank"].shape == cv["sigma"].shape
 
 
 def test_m2_warns_on_a_grid_boundary(lti_data):

@@ -13,11 +13,12 @@ so that every function of its RKHS, and the estimate, vanishes at 0.
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, lapack
+from scipy.linalg import cho_factor, cho_solve, lapack, solve_triangular
 from threadpoolctl import threadpool_limits
 
-from .._checks import as_float_array, check_memory, positive_int
-from ..errors import GridBoundaryWarning, MomentMatchError, ValidationError, warn
+from .._checks import as_float_array, check_memory, is_real_number, positive_int
+from ..errors import GridBoundaryWarning, MomentMatchError, MomentMatchWarning, ValidationError, warn
+from ..progress import Step, check_verbose, report
 from .base import MomentEstimator
 
 #: Default log grid of the Gaussian width, in units of the scaled inputs (each
@@ -37,6 +38,30 @@ _PREDICT_CHUNK = 2048
 #: the kernel matrix and LAPACK's copy, the final fit the Gram matrix and its Cholesky
 #: factor; the cross-validation lets go of each sigma's factor before the next kernel.
 EXACT_PATH_MATRICES = 5
+
+#: ``solver="auto"`` takes the low-rank path from this many samples on (``low_rank_from``):
+#: there the exact path's N x N matrices pass 1 GiB (docs/design.md, "M2 at large N").
+LOW_RANK_FROM = 5000
+
+#: Default ``rank_tol``: the low-rank factor stops when the trace of the residual
+#: ``K - F F^T`` falls below this fraction of ``trace K``.
+DEFAULT_RANK_TOL = 1e-12
+
+#: Default ``max_rank``: the most columns of the low-rank factor.
+DEFAULT_MAX_RANK = 1000
+
+#: N x max_rank float64 matrices counted by the memory check of the low-rank path:
+#: the factor, and the held-out rows of a fold and their products (fewer than N rows).
+LOW_RANK_PATH_MATRICES = 2
+
+#: Grid extensions per side: a choice on the edge of its grid adds one point beyond it,
+#: at the grid's own log spacing there, at most this many times (then it warns).
+MAX_EXTENSIONS = 3
+
+#: Smallest gamma an extension reaches (the rounding floor of :data:`DEFAULT_GAMMAS`).
+GAMMA_FLOOR = 1e-12
+
+SOLVERS = ("auto", "exact", "low-rank")
 
 
 def vanishing_gaussian_kernel(a: np.ndarray, b: np.ndarray, sigma: float) -> np.ndarray:
@@ -78,6 +103,74 @@ def low_rank_factor(kernel_matrix: np.ndarray) -> np.ndarray:
     return factor
 
 
+def pivoted_cholesky(q: np.ndarray, sigma: float, rank_tol: float, max_rank: int) -> tuple[np.ndarray, np.ndarray]:
+    """``F`` with ``K ~ F F^T`` and its pivots, by pivoted Cholesky from the kernel itself.
+
+    The incomplete Cholesky factorization of the kernel matrix ``K = k(q, q)``
+    (Fine and Scheinberg 2001; Bach and Jordan 2002) computed column by column:
+    each step takes the row of largest residual diagonal ``d = diag(K - F F^T)`` as
+    pivot ``p``, evaluates the one kernel column ``k(q, q_p)`` and appends
+    ``(k(q, q_p) - F F_p^T) / sqrt(d_p)``. It stops when ``sum(d)`` falls to
+    ``rank_tol * trace K``, or at ``max_rank`` columns. ``K`` itself is never formed:
+    memory ``O(N r)``, time ``O(N r^2)``.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, d)
+    sigma : float
+    rank_tol : float
+        Relative trace of the residual at which to stop.
+    max_rank : int
+
+    Returns
+    -------
+    factor : ndarray, shape (N, r)
+        Fortran order; its rows at the pivots form a lower triangular matrix.
+    pivots : ndarray of int, shape (r,)
+    """
+    n = q.shape[0]
+    residual = -np.expm1(np.einsum("ij,ij->i", q, q) / -(sigma**2))  # k(a, a)
+    stop = rank_tol * residual.sum()
+    factor = np.empty((n, min(n, max_rank)), order="F")  # pages are touched column by column
+    pivots: list[int] = []
+    while len(pivots) < factor.shape[1] and residual.sum() > stop:
+        j, p = len(pivots), int(np.argmax(residual))
+        column = vanishing_gaussian_kernel(q, q[p:p + 1], sigma)[:, 0]
+        if j:
+            column -= factor[:, :j] @ factor[p, :j]
+        column /= np.sqrt(residual[p])
+        column[pivots] = 0.0  # exactly: the pivots' rows stay lower triangular
+        factor[:, j] = column
+        residual -= column * column
+        residual[p] = 0.0
+        np.maximum(residual, 0.0, out=residual)
+        pivots.append(p)
+    return factor[:, :len(pivots)], np.array(pivots, dtype=np.intp)
+
+
+def _extension(grid: np.ndarray, side: int, floor: float) -> np.ndarray:
+    """The points that up to :data:`MAX_EXTENSIONS` extensions add beyond one end of ``grid``.
+
+    ``side`` is 0 for the lower end, -1 for the upper; the step is the grid's log
+    spacing at that end. A point is not taken below ``floor``: the last step stops at it.
+    """
+    if grid.size < 2:
+        return np.empty(0)
+    edge, ratio = (grid[0], grid[0] / grid[1]) if side == 0 else (grid[-1], grid[-1] / grid[-2])
+    points = edge * ratio ** np.arange(1, MAX_EXTENSIONS + 1)
+    if side != 0:
+        return points[points > edge]
+    points = np.unique(np.maximum(points, floor))[::-1]  # from the edge down, the floor once
+    return points[points < edge]
+
+
+def _fold_mse(a: np.ndarray, b: np.ndarray, eigval: np.ndarray, lam: np.ndarray, z_val: np.ndarray) -> np.ndarray:
+    """Held-out MSE of one fold for each ``lambda = N_S gamma`` (docs/design.md, "The cross-validation fast path")."""
+    # pred[v, g, k] for every lambda from the one eigendecomposition.
+    pred = np.einsum("vr,rgk->vgk", a, b[:, None, :] / (eigval[:, None, None] + lam[None, :, None]))
+    return np.mean((pred - z_val[:, None, :]) ** 2, axis=(0, 2))
+
+
 def monte_carlo_folds(n: int, n_folds: int, n_repeats: int, seed: int) -> list[np.ndarray]:
     """Held-out index sets of Monte Carlo k-fold CV: ``n_repeats`` random partitions into ``n_folds``."""
     rng = np.random.default_rng(seed)
@@ -86,6 +179,18 @@ def monte_carlo_folds(n: int, n_folds: int, n_repeats: int, seed: int) -> list[n
 
 #: BLAS threads inside a fit (None: leave BLAS as it is).
 BLAS_THREADS: int | None = 1
+
+
+def _check_rank_tol(value) -> float:
+    if not is_real_number(value) or not 0.0 < value < 1.0:
+        raise ValidationError(f"rank_tol: expected a number in (0, 1), got {value!r}")
+    return float(value)
+
+
+def _check_solver(value) -> str:
+    if not isinstance(value, str) or value not in SOLVERS:
+        raise ValidationError(f"solver: expected one of {', '.join(map(repr, SOLVERS))}, got {value!r}")
+    return value
 
 
 def _check_grid(name: str, values, default: np.ndarray) -> np.ndarray:
@@ -102,21 +207,49 @@ class KernelMoment(MomentEstimator):
 
     ``sigma`` and ``gamma`` are chosen by Monte Carlo k-fold cross-validation
     (``n_repeats`` random partitions into ``n_folds`` folds) minimizing the
-    held-out MSE over the grids. The CV is exact up to rounding and fast: per
-    sigma, one pivoted Cholesky ``K = F F^T``; per (sigma, fold), one
-    eigendecomposition of the small matrix ``F_S^T F_S`` serves every gamma
-    through ``K_VS (K_SS + lambda I)^-1 z_S = F_V (F_S^T F_S + lambda I)^-1 F_S^T z_S``
-    (docs/design.md, "The cross-validation fast path").
+    held-out MSE over the grids. The CV is fast: per sigma, one pivoted Cholesky
+    ``K ~ F F^T``; per (sigma, fold), one eigendecomposition of the small matrix
+    ``F_S^T F_S`` serves every gamma through
+    ``K_VS (K_SS + lambda I)^-1 z_S = F_V (F_S^T F_S + lambda I)^-1 F_S^T z_S``
+    (docs/design.md, "The cross-validation fast path"). A choice on the edge of
+    its grid extends the grid beyond that edge, by the grid's own log spacing, at
+    most :data:`MAX_EXTENSIONS` times per side, and the CV runs again on the
+    extended grid; gamma stops at its rounding floor :data:`GAMMA_FLOOR`.
+
+    Two paths compute it (docs/design.md, "M2 at large N"). The exact path builds
+    each N x N kernel matrix, factors it at its numerical rank (LAPACK ``dpstrf``),
+    so that the CV is exact up to rounding, and solves ``(K + N gamma I) c = z``.
+    The low-rank path never forms it: :func:`pivoted_cholesky` computes ``F``
+    (N x r) column by column from the kernel, to the relative trace ``rank_tol``,
+    and the final fit is the same regression on the features of ``F``: with the
+    pivots ``P`` and ``L = F_P`` (lower triangular),
+
+        W_hat(w) = k(q(w), q_P) alpha,  L^T alpha = (F^T F + N gamma I)^-1 F^T z,
+
+    the predictor the CV scored, at ``O(r)`` per query. Both keep ``W_hat(0) = 0``
+    exactly, as ``k(0, .) = 0``.
 
     Parameters
     ----------
     sigmas, gammas : array_like, optional
         Candidate grids; default :data:`DEFAULT_SIGMAS` and :data:`DEFAULT_GAMMAS`.
-        A single value each skips the cross-validation.
+        A single value each skips the cross-validation; a single value of one
+        is kept, not extended.
     n_folds, n_repeats : int
         10 folds, 5 repetitions in the paper.
     seed : int
         Seed of the random fold partitions.
+    solver : {"auto", "exact", "low-rank"}
+        The path; ``"auto"`` takes the low-rank one from ``low_rank_from`` samples on.
+    rank_tol : float
+        The low-rank factor stops when the trace of ``K - F F^T`` falls below
+        ``rank_tol * trace K``; in (0, 1).
+    max_rank : int
+        The most columns of the low-rank factor (its memory is N x ``max_rank``).
+    low_rank_from : int
+        Samples from which ``solver="auto"`` takes the low-rank path.
+    verbose : int
+        0 (default) is silent; 1 reports each CV fold (:mod:`momentmatch.progress`).
 
     Attributes
     ----------
@@ -125,34 +258,52 @@ class KernelMoment(MomentEstimator):
     best_params_ : dict
         ``{"sigma": sigma_, "gamma": gamma_}`` as Python floats (JSON-ready);
         read-only, computed from them.
-    coef_ : ndarray, shape (N, d_y)
-    centers_ : ndarray, shape (N, d_q)
-        Scaled training inputs.
+    solver_ : str
+        The path taken: ``"exact"`` or ``"low-rank"``.
+    coef_ : ndarray, shape (n_centers, d_y)
+        ``c`` on the exact path (N centers), ``alpha`` on the low-rank one (r centers).
+    centers_ : ndarray, shape (n_centers, d_q)
+        Scaled training inputs: all of them (exact), the pivots (low-rank).
     cv_results_ : dict
-        ``sigma``, ``gamma`` (grids), ``mean_mse`` and ``std_mse`` (shape
-        ``(n_sigma, n_gamma)``), ``rank`` (numerical rank of K per sigma),
-        ``best_index``; empty when no CV ran.
+        ``sigma``, ``gamma`` (grids, extensions included), ``mean_mse`` and
+        ``std_mse`` (shape ``(n_sigma, n_gamma)``), ``rank`` (of the factor of K
+        per sigma), ``best_index``, and ``extensions`` (``{"sigma": [lower,
+        upper], "gamma": [lower, upper]}``, the points added per side); empty
+        when no CV ran.
 
     Raises
     ------
     ValidationError
-        On ``dataset`` when its N x N kernel matrices would not fit in the memory
-        available (:data:`EXACT_PATH_MATRICES` of them at once), before any is
-        allocated; the message gives the GiB the exact path needs and the largest N
-        that fits.
+        On ``dataset`` when the path's matrices would not fit in the memory
+        available (:data:`EXACT_PATH_MATRICES` N x N ones on the exact path,
+        :data:`LOW_RANK_PATH_MATRICES` N x ``max_rank`` ones on the low-rank path),
+        before any is allocated; the message gives the GiB needed and the largest
+        N that fits.
 
     Warns
     -----
     GridBoundaryWarning
-        When a chosen value lies on the edge of its grid.
+        When a chosen value lies on the edge of its grid after the extensions,
+        naming ``sigmas=`` or ``gammas=``; for gamma at :data:`GAMMA_FLOOR`, that
+        the data ask for less regularization than the floor allows.
+    MomentMatchWarning
+        When the low-rank factor of the chosen sigma stops at ``max_rank``
+        before ``rank_tol``.
     """
 
-    def __init__(self, sigmas=None, gammas=None, n_folds: int = 10, n_repeats: int = 5, seed: int = 0):
+    def __init__(self, sigmas=None, gammas=None, n_folds: int = 10, n_repeats: int = 5, seed: int = 0,
+                 solver: str = "auto", rank_tol: float = DEFAULT_RANK_TOL, max_rank: int = DEFAULT_MAX_RANK,
+                 low_rank_from: int = LOW_RANK_FROM, verbose: int = 0):
         self.sigmas = sigmas
         self.gammas = gammas
         self.n_folds = n_folds
         self.n_repeats = n_repeats
         self.seed = seed
+        self.solver = solver
+        self.rank_tol = rank_tol
+        self.max_rank = max_rank
+        self.low_rank_from = low_rank_from
+        self.verbose = verbose
 
     def _validated(self) -> dict:
         return {
@@ -161,14 +312,30 @@ class KernelMoment(MomentEstimator):
             "n_folds": positive_int("n_folds", self.n_folds, minimum=2),
             "n_repeats": positive_int("n_repeats", self.n_repeats),
             "seed": positive_int("seed", self.seed, minimum=0),
+            "solver": _check_solver(self.solver),
+            "rank_tol": _check_rank_tol(self.rank_tol),
+            "max_rank": positive_int("max_rank", self.max_rank),
+            "low_rank_from": positive_int("low_rank_from", self.low_rank_from),
+            "verbose": check_verbose(self.verbose),
         }
 
     def _min_samples(self, d_q: int, params: dict) -> int:
         return params["n_folds"]
 
+    @staticmethod
+    def _low_rank(n_samples: int, params: dict) -> bool:
+        """Whether a fit of ``n_samples`` takes the low-rank path."""
+        return params["solver"] == "low-rank" or (params["solver"] == "auto" and n_samples >= params["low_rank_from"])
+
     def _check_memory(self, n_samples: int, params: dict) -> None:
-        check_memory("dataset", n_samples, lambda n: EXACT_PATH_MATRICES * 8 * n * n,
-                     f"KernelMoment's exact path ({EXACT_PATH_MATRICES} N x N kernel matrices)")
+        if self._low_rank(n_samples, params):
+            rank = params["max_rank"]
+            check_memory("dataset", n_samples, lambda n: LOW_RANK_PATH_MATRICES * 8 * n * min(n, rank),
+                         f"KernelMoment's low-rank path ({LOW_RANK_PATH_MATRICES} N x max_rank matrices, "
+                         f"max_rank={rank})")
+        else:
+            check_memory("dataset", n_samples, lambda n: EXACT_PATH_MATRICES * 8 * n * n,
+                         f"KernelMoment's exact path ({EXACT_PATH_MATRICES} N x N kernel matrices)")
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         # About 110 small eigh calls: BLAS threads only oversubscribe the cores for
@@ -178,61 +345,129 @@ class KernelMoment(MomentEstimator):
             self._fit_pinned(q, z, params)
 
     def _fit_pinned(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
+        low_rank = self._low_rank(q.shape[0], params)
+        if low_rank:
+            def factorize(q: np.ndarray, sigma: float) -> np.ndarray:
+                return pivoted_cholesky(q, sigma, params["rank_tol"], params["max_rank"])[0]
+        else:
+            def factorize(q: np.ndarray, sigma: float) -> np.ndarray:
+                return low_rank_factor(vanishing_gaussian_kernel(q, q, sigma))
         sigmas, gammas = params["sigmas"], params["gammas"]
         if sigmas.size == 1 and gammas.size == 1:
             self.cv_results_ = {}
             sigma, gamma = float(sigmas[0]), float(gammas[0])
         else:
-            self.cv_results_ = self._cross_validate(q, z, sigmas, gammas, params)
+            self.cv_results_ = self._cross_validate(q, z, sigmas, gammas, params, factorize)
             i, j = self.cv_results_["best_index"]
-            sigma, gamma = float(sigmas[i]), float(gammas[j])
-            for name, grid, k in (("sigma", sigmas, i), ("gamma", gammas, j)):
-                if grid.size > 1 and k in (0, grid.size - 1):
-                    edge = "lower" if k == 0 else "upper"
-                    warn(
-                        f"KernelMoment: cross-validation chose {name}={grid[k]:.3g}, the {edge} end of "
-                        f"its grid [{grid[0]:.3g}, {grid[-1]:.3g}]; the optimum may lie outside it",
-                        GridBoundaryWarning,
-                    )
-        n = q.shape[0]
-        gram = vanishing_gaussian_kernel(q, q, sigma)
-        gram[np.diag_indices(n)] += n * gamma
-        self.coef_ = cho_solve(cho_factor(gram, lower=True), z)
-        self.centers_ = q
+            sigma, gamma = float(self.cv_results_["sigma"][i]), float(self.cv_results_["gamma"][j])
+            _warn_on_edges(self.cv_results_)
+        if low_rank:
+            self._fit_low_rank(q, z, sigma, gamma, params)
+        else:
+            n = q.shape[0]
+            gram = vanishing_gaussian_kernel(q, q, sigma)
+            gram[np.diag_indices(n)] += n * gamma
+            self.coef_ = cho_solve(cho_factor(gram, lower=True), z)
+            self.centers_ = q
+        self.solver_ = "low-rank" if low_rank else "exact"
         self.sigma_, self.gamma_ = sigma, gamma
 
+    def _fit_low_rank(self, q: np.ndarray, z: np.ndarray, sigma: float, gamma: float, params: dict) -> None:
+        """``alpha`` and the pivots of the low-rank predictor (class docstring), in ``O(N r)`` memory."""
+        factor, pivots = pivoted_cholesky(q, sigma, params["rank_tol"], params["max_rank"])
+        n, rank = factor.shape
+        if rank == params["max_rank"] < n:
+            warn(f"KernelMoment: the low-rank factor at sigma={sigma:.3g} stopped at max_rank={rank} before "
+                 f"rank_tol={params['rank_tol']:g}; pass a larger max_rank= for a closer fit", MomentMatchWarning)
+        gram = factor.T @ factor
+        gram[np.diag_indices(rank)] += n * gamma
+        beta = cho_solve(cho_factor(gram, lower=True), factor.T @ z) if rank else np.zeros((0, z.shape[1]))
+        self.coef_ = solve_triangular(factor[pivots], beta, trans="T", lower=True)
+        self.centers_ = q[pivots]
+
     def _cross_validate(self, q: np.ndarray, z: np.ndarray, sigmas: np.ndarray, gammas: np.ndarray,
-                        params: dict) -> dict:
-        n = q.shape[0]
-        folds = monte_carlo_folds(n, params["n_folds"], params["n_repeats"], params["seed"])
-        fold_mse = np.empty((sigmas.size, gammas.size, len(folds)))
-        ranks = np.empty(sigmas.size, dtype=int)
-        for i, sigma in enumerate(sigmas):
-            factor = low_rank_factor(vanishing_gaussian_kernel(q, q, sigma))
-            ranks[i] = factor.shape[1]
-            gram_all, proj_all = factor.T @ factor, factor.T @ z
-            for f, val in enumerate(folds):
-                f_val = factor[val]
-                # Training-set quantities by removing the held-out rows: O(|V| r^2).
-                eigval, eigvec = np.linalg.eigh(gram_all - f_val.T @ f_val)
-                np.maximum(eigval, 0.0, out=eigval)
-                a = f_val @ eigvec
-                b = eigvec.T @ (proj_all - f_val.T @ z[val])
-                lam = (n - val.size) * gammas
-                # pred[v, g, k] for every gamma from the one eigendecomposition.
-                pred = np.einsum("vr,rgk->vgk", a, b[:, None, :] / (eigval[:, None, None] + lam[None, :, None]))
-                fold_mse[i, :, f] = np.mean((pred - z[val][:, None, :]) ** 2, axis=(0, 2))
-            del factor, gram_all, proj_all  # before the next sigma's kernel (EXACT_PATH_MATRICES)
-        mean_mse = fold_mse.mean(axis=2)
-        best = np.unravel_index(int(np.argmin(mean_mse)), mean_mse.shape)
+                        params: dict, factorize) -> dict:
+        """Mean held-out MSE over the grids, extended where the best lies on an edge (class docstring).
+
+        The extension gammas are scored beside the grid's own, from the same
+        eigendecompositions, and join the grid one at a time; an extension sigma
+        costs its own factor and folds.
+        """
+        folds = monte_carlo_folds(q.shape[0], params["n_folds"], params["n_repeats"], params["seed"])
+        sigma_ext = (_extension(sigmas, 0, 0.0), _extension(sigmas, -1, 0.0))
+        gamma_ext = (_extension(gammas, 0, GAMMA_FLOOR), _extension(gammas, -1, 0.0))
+        reserve, n_below = np.concatenate(gamma_ext), gamma_ext[0].size
+        added = {"sigma": [0, 0], "gamma": [0, 0]}  # extension points taken, per side
+        scores: dict[float, tuple[np.ndarray, np.ndarray, int]] = {}
+        steps = {"done": 0, "total": 0, "best": None}
+
+        def tick() -> None:
+            steps["done"] += 1
+            report(Step("KernelMoment", "folds", steps["done"], steps["total"], steps["best"]), params["verbose"])
+
+        def on_gamma_grid(sigma: float) -> np.ndarray:
+            """Fold MSE of ``sigma`` on the current gamma grid, shape (n_gamma, n_folds)."""
+            mse, extra, _ = scores[float(sigma)]
+            g_lo, g_hi = added["gamma"]
+            return np.concatenate((extra[:g_lo][::-1], mse, extra[n_below:n_below + g_hi]))
+
+        pending = list(sigmas)
+        while True:
+            steps["total"] += len(pending) * len(folds)
+            for sigma in pending:
+                scores[float(sigma)] = self._score_sigma(q, z, float(sigma), gammas, reserve, folds, factorize, tick)
+                best_here = float(on_gamma_grid(sigma).mean(axis=1).min())
+                steps["best"] = best_here if steps["best"] is None else min(steps["best"], best_here)
+            (s_lo, s_hi), (g_lo, g_hi) = added["sigma"], added["gamma"]
+            sigma_grid = np.concatenate((sigma_ext[0][:s_lo][::-1], sigmas, sigma_ext[1][:s_hi]))
+            gamma_grid = np.concatenate((gamma_ext[0][:g_lo][::-1], gammas, gamma_ext[1][:g_hi]))
+            fold_mse = np.stack([on_gamma_grid(sigma) for sigma in sigma_grid])
+            mean_mse = fold_mse.mean(axis=2)
+            best = np.unravel_index(int(np.argmin(mean_mse)), mean_mse.shape)
+            pending, grew = [], False
+            for name, grid, k, ext in (("sigma", sigma_grid, best[0], sigma_ext),
+                                       ("gamma", gamma_grid, best[1], gamma_ext)):
+                for side, edge in ((0, 0), (1, grid.size - 1)):
+                    if grid.size > 1 and k == edge and added[name][side] < ext[side].size:
+                        added[name][side] += 1
+                        grew = True
+                        if name == "sigma":
+                            pending.append(ext[side][added[name][side] - 1])
+            if not grew:
+                break
         return {
-            "sigma": sigmas,
-            "gamma": gammas,
+            "sigma": sigma_grid,
+            "gamma": gamma_grid,
             "mean_mse": mean_mse,
             "std_mse": fold_mse.std(axis=2),
-            "rank": ranks,
+            "rank": np.array([scores[float(sigma)][2] for sigma in sigma_grid]),
             "best_index": (int(best[0]), int(best[1])),
+            "extensions": {name: list(sides) for name, sides in added.items()},
         }
+
+    @staticmethod
+    def _score_sigma(q: np.ndarray, z: np.ndarray, sigma: float, gammas: np.ndarray, reserve: np.ndarray,
+                     folds: list[np.ndarray], factorize, tick) -> tuple[np.ndarray, np.ndarray, int]:
+        """Fold MSE of one sigma on ``gammas`` and on the extension gammas ``reserve``, and the rank of its factor.
+
+        The factor is let go on return, before the next sigma's (:data:`EXACT_PATH_MATRICES`).
+        """
+        n = q.shape[0]
+        factor = factorize(q, sigma)
+        gram_all, proj_all = factor.T @ factor, factor.T @ z
+        mse, extra = np.empty((gammas.size, len(folds))), np.empty((reserve.size, len(folds)))
+        for f, val in enumerate(folds):
+            f_val = factor[val]
+            # Training-set quantities by removing the held-out rows: O(|V| r^2).
+            eigval, eigvec = np.linalg.eigh(gram_all - f_val.T @ f_val)
+            np.maximum(eigval, 0.0, out=eigval)
+            a = f_val @ eigvec
+            b = eigvec.T @ (proj_all - f_val.T @ z[val])
+            mse[:, f] = _fold_mse(a, b, eigval, (n - val.size) * gammas, z[val])
+            if reserve.size:
+                extra[:, f] = _fold_mse(a, b, eigval, (n - val.size) * reserve, z[val])
+            tick()
+        return mse, extra, factor.shape[1]
 
     def _best_params(self) -> dict:
         return {"sigma": float(self.sigma_), "gamma": float(self.gamma_)}
@@ -243,3 +478,24 @@ class KernelMoment(MomentEstimator):
             rows = slice(start, start + _PREDICT_CHUNK)
             out[rows] = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_) @ self.coef_
         return out
+
+
+def _warn_on_edges(cv: dict) -> None:
+    """Warn where a chosen value lies on the edge of its grid, extensions included (class docstring)."""
+    for axis, name in enumerate(("sigma", "gamma")):
+        grid, k = cv[name], cv["best_index"][axis]
+        if grid.size < 2 or k not in (0, grid.size - 1):
+            continue
+        side = 0 if k == 0 else 1
+        edge = ("lower", "upper")[side]
+        message = (f"KernelMoment: cross-validation chose {name}={grid[k]:.3g}, the {edge} end of its grid "
+                   f"[{grid[0]:.3g}, {grid[-1]:.3g}]")
+        extended = cv["extensions"][name][side]
+        if extended:
+            message += f", extended {extended} time{'s' if extended > 1 else ''}"
+        if name == "gamma" and side == 0 and grid[0] <= GAMMA_FLOOR:
+            message += (f", and gamma's rounding floor: the data ask for less regularization than the floor "
+                        f"allows (gammas= below {GAMMA_FLOOR:g} would not regularize anything)")
+        else:
+            message += f"; the optimum may lie outside it: pass a wider {name}s=..."
+        warn(message, GridBoundaryWarning)
