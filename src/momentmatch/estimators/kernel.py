@@ -401,27 +401,28 @@ class KernelMoment(MomentEstimator):
         scores: dict[float, tuple[np.ndarray, np.ndarray, int]] = {}
         steps = {"done": 0, "total": 0, "best": None}
 
-        def tick() -> None:
-            steps["done"] += 1
-            report(Step("KernelMoment", "folds", steps["done"], steps["total"], steps["best"]), params["verbose"])
-
-        def on_gamma_grid(sigma: float) -> np.ndarray:
-            """Fold MSE of ``sigma`` on the current gamma grid, shape (n_gamma, n_folds)."""
-            mse, extra, _ = scores[float(sigma)]
+        def on_gamma_grid(mse: np.ndarray, extra: np.ndarray) -> np.ndarray:
+            """Fold MSE of one sigma on the current gamma grid, shape (n_gamma, n_folds)."""
             g_lo, g_hi = added["gamma"]
             return np.concatenate((extra[:g_lo][::-1], mse, extra[n_below:n_below + g_hi]))
+
+        def tick(mse: np.ndarray, extra: np.ndarray, fold: int) -> None:
+            """Report a fold done; the last of a sigma brings its mean MSE into the best so far."""
+            if fold == len(folds) - 1:
+                best_here = float(on_gamma_grid(mse, extra).mean(axis=1).min())
+                steps["best"] = best_here if steps["best"] is None else min(steps["best"], best_here)
+            steps["done"] += 1
+            report(Step("KernelMoment", "folds", steps["done"], steps["total"], steps["best"]), params["verbose"])
 
         pending = list(sigmas)
         while True:
             steps["total"] += len(pending) * len(folds)
             for sigma in pending:
                 scores[float(sigma)] = self._score_sigma(q, z, float(sigma), gammas, reserve, folds, factorize, tick)
-                best_here = float(on_gamma_grid(sigma).mean(axis=1).min())
-                steps["best"] = best_here if steps["best"] is None else min(steps["best"], best_here)
             (s_lo, s_hi), (g_lo, g_hi) = added["sigma"], added["gamma"]
             sigma_grid = np.concatenate((sigma_ext[0][:s_lo][::-1], sigmas, sigma_ext[1][:s_hi]))
             gamma_grid = np.concatenate((gamma_ext[0][:g_lo][::-1], gammas, gamma_ext[1][:g_hi]))
-            fold_mse = np.stack([on_gamma_grid(sigma) for sigma in sigma_grid])
+            fold_mse = np.stack([on_gamma_grid(*scores[float(sigma)][:2]) for sigma in sigma_grid])
             mean_mse = fold_mse.mean(axis=2)
             best = np.unravel_index(int(np.argmin(mean_mse)), mean_mse.shape)
             pending, grew = [], False
@@ -450,6 +451,8 @@ class KernelMoment(MomentEstimator):
                      folds: list[np.ndarray], factorize, tick) -> tuple[np.ndarray, np.ndarray, int]:
         """Fold MSE of one sigma on ``gammas`` and on the extension gammas ``reserve``, and the rank of its factor.
 
+        ``tick(mse, extra, fold)`` is called after each fold, with the arrays filled so far.
+
         The factor is let go on return, before the next sigma's (:data:`EXACT_PATH_MATRICES`).
         """
         n = q.shape[0]
@@ -466,7 +469,7 @@ class KernelMoment(MomentEstimator):
             mse[:, f] = _fold_mse(a, b, eigval, (n - val.size) * gammas, z[val])
             if reserve.size:
                 extra[:, f] = _fold_mse(a, b, eigval, (n - val.size) * reserve, z[val])
-            tick()
+            tick(mse, extra, f)
         return mse, extra, factor.shape[1]
 
     def _best_params(self) -> dict:
