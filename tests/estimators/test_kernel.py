@@ -70,9 +70,13 @@ def test_m2_fast_cross_validation_equals_brute_force():
     assert cv["mean_mse"].shape == (cv["sigma"].size, cv["gamma"].size) and cv["rank"].shape == cv["sigma"].shape
 
 
-def test_m2_warns_on_a_grid_boundary(lti_data):
-    with pytest.warns(mm.GridBoundaryWarning, match="gamma=1e-08, the lower end of its grid"):
-        mm.KernelMoment(sigmas=[0.3, 1.0, 3.0], gammas=[1e-8, 1e-2, 1.0], n_folds=5, n_repeats=1).fit(lti_data)
+def test_m2_warns_on_a_grid_boundary_and_gammas_floor(lti_data):
+    # Noise-free data want no regularization: the grid extends from 1e-8 to the floor, which stays the choice.
+    with pytest.warns(mm.GridBoundaryWarning, match=r"gamma=1e-12, the lower end of its grid \[1e-12, 0\.01\], "
+                                                    r"extended 2 times, and gamma's rounding floor: the data ask for "
+                                                    r"less regularization than the floor allows \(gammas= below 1e-12"):
+        est = mm.KernelMoment(sigmas=[0.3, 1.0, 3.0], gammas=[1e-8, 1e-6, 1e-2], n_folds=5, n_repeats=1).fit(lti_data)
+    assert est.cv_results_["gamma"][:3].tolist() == [1e-12, 1e-10, 1e-8]
 
 
 def test_m2_interior_choice_does_not_warn():
@@ -83,6 +87,7 @@ def test_m2_interior_choice_does_not_warn():
         warnings.simplefilter("error", mm.GridBoundaryWarning)
         est = mm.KernelMoment().fit(data)
     assert est.sigma_ not in DEFAULT_SIGMAS[[0, -1]]
+    assert est.cv_results_["extensions"] == {"sigma": [0, 0], "gamma": [0, 0]}  # s2's choice needs none
 
 
 def test_m2_single_values_skip_cv(lti_data):
@@ -115,6 +120,13 @@ def test_too_few_samples(lti):
         ({"n_folds": 1}, "n_folds: expected an integer >= 2"),
         ({"n_repeats": 0}, "n_repeats: expected an integer >= 1"),
         ({"seed": -2}, "seed: expected an integer >= 0"),
+        ({"solver": "fast"}, "solver: expected one of 'auto', 'exact', 'low-rank', got 'fast'"),
+        ({"rank_tol": 0.0}, r"rank_tol: expected a number in \(0, 1\), got 0.0"),
+        ({"rank_tol": "1e-9"}, r"rank_tol: expected a number in \(0, 1\), got '1e-9'"),
+        ({"max_rank": 0}, "max_rank: expected an integer >= 1"),
+        ({"low_rank_from": 2.5}, "low_rank_from: expected an integer >= 1, got 2.5"),
+        ({"verbose": -1}, "verbose: expected an integer >= 0"),
+        ({"verbose": True}, "verbose: expected an integer >= 0, got True"),
     ],
 )
 def test_bad_hyperparameters_raise_at_fit(lti_data, kwargs, message):
