@@ -24,6 +24,8 @@ bench: $(VENV)/bin/python
 	$(PIP) install -e ".[bench]"
 	$(VENV)/bin/python bench/m2_fit_time.py
 	$(VENV)/bin/python bench/simulation_time.py
+	$(VENV)/bin/python bench/m2_large_n.py
+	$(VENV)/bin/python bench/steady_state.py
 	$(VENV)/bin/python bench/findings.py
 	$(VENV)/bin/python bench/train_throughput.py
 	$(VENV)/bin/python bench/train_profile.py
