@@ -23,7 +23,7 @@ from collections import Counter
 import numpy as np
 
 import momentmatch as mm
-from momentmatch.data import TRAJECTORY_RTOL, check_trajectory
+from momentmatch.trajectory_check import TRAJECTORY_RTOL, check_trajectory
 from momentmatch.steady_state import steady_state
 from momentmatch.study.runner import run_seed
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
-from momentmatch.data import TRAJECTORY_RTOL, step_mismatch
+from momentmatch.trajectory_check import TRAJECTORY_RTOL, step_mismatch
 
 S = np.array([[0.0, 1.0], [-1.0, 0.0]])
 HARMONIC = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
