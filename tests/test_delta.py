@@ -75,3 +75,14 @@ def test_one_period_shrinks_every_error_to_the_target():
     rom = mm.ReducedModel(b.generator, lambda w: w[:, :1], delta)
     report = rom.attractivity(b.generator.period(), seed=0)
     assert report.final_error <= 1.5e-2 * report.initial_error
+
+
+def test_the_radius_of_a_design_is_the_one_floquet_radius_computes():
+    S = np.array([[0, 1.0, 0, 0], [-1.0, 0, 0, 0], [0, 0, 0, 2.5], [0, 0, -2.5, 0]])
+    L = np.array([[1.0, 0, 1.0, 0]])
+    gen = mm.SignalGenerator(lambda w: S @ w, lambda w: L @ w, np.array([1.0, 0.0, 0.5, 0.0]))
+    delta = mm.design_delta(gen)
+    assert mm.floquet_radius(gen, delta.value) == pytest.approx(delta.floquet_radius, rel=1e-12)
+    two_inputs = mm.SignalGenerator(lambda w: S @ w, lambda w: np.array([w[0], w[2]]), np.array([1.0, 0, 0.5, 0]))
+    with pytest.raises(mm.ValidationError, match=r"delta: expected shape \(4, 2\) at omega0 .* got \(4,\)"):
+        mm.floquet_radius(two_inputs, np.ones(4))

@@ -38,7 +38,6 @@ def test_verbose_is_checked():
 def test_the_reporter_prints_at_most_once_a_second_but_always_the_last(capsys, monkeypatch):
     clock = iter(np.arange(0.0, 10.0, 0.25))
     monkeypatch.setattr(progress.time, "monotonic", lambda: next(clock))
-    monkeypatch.setattr(progress, "_last_print", progress.ContextVar("test_printed", default=-10.0))
     reporter = progress.Reporter("X", "folds", 8, verbose=1)
     for _ in range(8):
         reporter.add(1, [0.5])

@@ -12,7 +12,8 @@ from pathlib import Path
 from typing import Sequence
 
 from . import __version__, benchmarks, progress, runtime
-from .errors import FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, ValidationError, reworded
+from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, TrajectoryMismatch, ValidationError,
+                     reworded)
 from .methods import METHODS
 from .persist import listed
 from .study.config import StudyConfig, load_config, load_preset, preset_names
@@ -21,6 +22,7 @@ from .study.run import StudyPlan, run_study
 from .study.runner import TaskResult
 from .study.store import ResultStore, StudyMismatchError
 from .study.summary import summarize
+from .trajectory_check import TRAJECTORY_RTOL
 
 #: Seconds between plain progress lines when the output is not a terminal.
 PLAIN_PROGRESS_EVERY = 5.0
@@ -45,6 +47,18 @@ def _names(text: str) -> list[str]:
     if not names:
         raise argparse.ArgumentTypeError("expected a comma-separated list of names")
     return names
+
+
+def _rtol(text: str):
+    if text.strip().lower() == "none":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number or 'none', got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive number or 'none', got {text!r}")
+    return value
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -89,11 +103,15 @@ def _parser() -> argparse.ArgumentParser:
                           "several experiments of one generator")
     fit.add_argument("--generator", required=True, help="MODULE:ATTR of the SignalGenerator that drove the data")
     fit.add_argument("--method", required=True, choices=list(METHODS))
-    fit.add_argument("--delta", default=None, help="delta of the reduced model (8): VALUES (comma-separated) or "
-                     "MODULE:ATTR; also writes DIR/reduced_model")
+    fit.add_argument("--delta", default=None, help="delta of the reduced model (8): VALUES (comma-separated), "
+                     "MODULE:ATTR, or 'design' (design_delta: attractive along the orbit); also writes "
+                     "DIR/reduced_model")
     fit.add_argument("--not-strictly-proper", action="store_true", help="the output depends on u: q(w) = (w, l(w))")
     fit.add_argument("--config", type=Path, default=None, help="TOML with a [methods.mX] table of parameters")
     fit.add_argument("--seed", type=int, default=0, help="seed of the neural methods' search")
+    fit.add_argument("--trajectory-rtol", type=_rtol, default=TRAJECTORY_RTOL, metavar="RTOL",
+                     help=f"how far omega may miss the generator's flow (default {TRAJECTORY_RTOL:g}); 'none' skips "
+                          "the check, for an omega measured with noise")
     fit.add_argument("--out", type=Path, required=True, help="output folder DIR (new or empty, unless --force)")
     fit.add_argument("--force", action="store_true",
                      help="replace the model files of an existing --out folder (the model, its report and figures, "
@@ -331,7 +349,10 @@ def _fit(args: argparse.Namespace) -> int:
         with _FitProgress(Console(stderr=True)) as bar, progress.listening(bar.step):
             outcome = fit_csv(args.data, args.generator, args.method, args.out, delta=args.delta,
                               strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed,
-                              overwrite=args.force)
+                              overwrite=args.force, trajectory_rtol=args.trajectory_rtol)
+    except TrajectoryMismatch as exc:
+        raise _FlagError(f"{exc.prefix}{exc.diagnosis}; if omega is measured with noise, --trajectory-rtol none "
+                         "skips this check") from exc
     except FolderNotEmpty as exc:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc

@@ -13,7 +13,7 @@ import numpy as np
 
 from ._checks import (as_float_array, as_rng, check_memory, nonnegative_float, number_pair, positive_float,
                       positive_int)
-from .errors import SimulationError, ValidationError
+from .errors import SimulationError, TrajectoryMismatch, ValidationError
 from .simulation import Trajectory, simulate
 from .trajectory_check import TRAJECTORY_RTOL, check_trajectory
 from .systems import NonlinearSystem, SignalGenerator
@@ -283,6 +283,8 @@ class Dataset:
         try:
             return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
                        strictly_proper=strictly_proper, experiment=experiment, trajectory_rtol=trajectory_rtol)
+        except TrajectoryMismatch as exc:
+            raise TrajectoryMismatch(exc.diagnosis, prefix=f"{path}: ") from None
         except ValidationError as exc:
             raise ValidationError(f"{path}: {exc}", field=exc.field) from None
 

@@ -18,12 +18,12 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import minimize
 from scipy.signal import place_poles
 
 from ._checks import as_float_array, positive_float, positive_int
 from .errors import ValidationError
+from .simulation import integrate
 from .systems import SignalGenerator
 
 #: Default target of :func:`design_delta`: the error shrinks 100-fold per period of the orbit.
@@ -78,8 +78,11 @@ def as_delta(delta, generator: SignalGenerator) -> Callable[[np.ndarray], np.nda
         value = np.asarray(delta_fn(generator.omega0), dtype=float)
     except Exception as exc:  # a user callback: say which one failed
         raise ValidationError(f"delta: calling it at omega0 raised {type(exc).__name__}: {exc}") from exc
-    if value.shape not in ((d,), (d, m)):
-        raise ValidationError(f"delta: expected shape ({d},) or ({d}, {m}) at omega0, got {value.shape}")
+    shapes = ((d,), (d, m)) if m == 1 else ((d, m),)
+    if value.shape not in shapes:
+        expected = " or ".join(str(shape) for shape in shapes)
+        raise ValidationError(f"delta: expected shape {expected} at omega0 (d_omega = {d}, n_inputs = {m}), got "
+                              f"{value.shape}")
     if not np.all(np.isfinite(value)):
         raise ValidationError(f"delta: returned non-finite values {value} at omega0")
     return delta_fn
@@ -127,11 +130,11 @@ def _orbit(generator: SignalGenerator, steps: int = STEPS_PER_PERIOD) -> _Orbit:
     except ValidationError as exc:
         raise ValidationError(
             f"generator: its orbit from omega0 is not periodic ({exc}); the Floquet radius and design_delta need a "
-            "periodic orbit (or a linear generator)"
+            "periodic orbit (or a linear generator and a constant delta)"
         ) from None
     h = period / steps
     midpoints = (np.arange(steps) + 0.5) * h
-    sol = solve_ivp(lambda _t, w: generator.s(w), (0.0, period), generator.omega0, method="DOP853", t_eval=midpoints,
+    sol = integrate(lambda _t, w: generator.s(w), (0.0, period), generator.omega0, midpoints, method="DOP853",
                     rtol=1e-11, atol=1e-13)
     omega = sol.y.T
     d, m = generator.d_omega, generator.n_inputs
@@ -190,7 +193,9 @@ def floquet_radius(generator: SignalGenerator, delta) -> float:
     Parameters
     ----------
     generator : SignalGenerator
-        Its orbit from ``omega0`` must be periodic.
+        Its orbit from ``omega0`` must be periodic, unless the generator is linear
+        and ``delta`` constant: then the radius is that of ``expm((S - delta L) T)``
+        over the slowest tone's period ``T`` (the Floquet radius, for one tone).
     delta : callable or array_like
         ``delta(xi)`` of shape ``(d_omega,)`` or ``(d_omega, n_inputs)``, or a constant.
 
@@ -202,10 +207,30 @@ def floquet_radius(generator: SignalGenerator, delta) -> float:
     if not isinstance(generator, SignalGenerator):
         raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
     delta = as_delta(delta, generator)
-    orbit = _orbit(generator)
     d, m = generator.d_omega, generator.n_inputs
+    linear = linear_parts(generator)
+    if linear is not None and isinstance(delta, ConstantDelta):
+        S, L = linear
+        return _linear_radius(S, L, _gain_shape(delta.value, d, m))
+    orbit = _orbit(generator)
     gains = np.array([_gain_shape(delta(w), d, m) for w in orbit.omega])
     return _radius(orbit, gains)
+
+
+def slowest_period(S: np.ndarray) -> float:
+    """The period of a linear generator's slowest tone (1 where ``S`` has none)."""
+    frequencies = np.abs(np.linalg.eigvals(S).imag)
+    frequencies = frequencies[frequencies > 1e-12]
+    return 2.0 * math.pi / frequencies.min() if frequencies.size else 1.0
+
+
+def _linear_radius(S: np.ndarray, L: np.ndarray, gain: np.ndarray) -> float:
+    """The error's contraction over the slowest tone's period: the spectral radius of ``expm((S - delta L) T)``.
+
+    For one tone it is the Floquet radius of the orbit; for several, whose orbit may
+    have no period, the same measure over the slowest tone's period.
+    """
+    return float(np.max(np.abs(np.exp(np.linalg.eigvals(S - gain @ L) * slowest_period(S)))))
 
 
 def _check_observable(pairs: list[tuple[np.ndarray, np.ndarray]], h: float) -> None:
@@ -310,15 +335,11 @@ def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: flo
         raise ValidationError("generator: its state is not observable through l (the pair (S, L) is not "
                               "observable), so the error xi - omega of the reduced model (8) has directions no "
                               "delta reaches")
-    frequencies = np.abs(np.linalg.eigvals(S).imag)
-    frequencies = frequencies[frequencies > 1e-12]
-    period = 2.0 * math.pi / frequencies.min() if frequencies.size else 1.0
-    rate = -math.log(radius) / period
+    rate = -math.log(radius) / slowest_period(S)
     poles = -rate * (1.0 + 0.1 * np.arange(d))
     gain = place_poles(S.T, L.T, poles).gain_matrix.T  # S - gain L has the poles
     if np.linalg.norm(gain) > max_gain:
         raise ValidationError(f"max_gain: placing the poles of S - delta L at {poles.round(4).tolist()} needs "
                               f"|delta| = {np.linalg.norm(gain):.3g} > {max_gain:g}; allow a larger gain or a "
                               "larger radius")
-    achieved = float(np.max(np.abs(np.exp(np.linalg.eigvals(S - gain @ L) * period))))
-    return ConstantDelta(gain[:, 0] if m == 1 else gain, floquet_radius=achieved)
+    return ConstantDelta(gain[:, 0] if m == 1 else gain, floquet_radius=_linear_radius(S, L, gain))

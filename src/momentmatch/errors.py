@@ -122,6 +122,25 @@ class ObjectNeeded(ValidationError):
         self.saved_type = saved_type
 
 
+class TrajectoryMismatch(ValidationError):
+    """omega does not follow the generator given (:mod:`momentmatch.trajectory_check`).
+
+    Attributes
+    ----------
+    diagnosis : str
+        The mismatch and its likely cause, without advice on turning the check
+        off, which each caller words its own way (``trajectory_rtol=None`` in
+        Python, a flag on the command line).
+    """
+
+    #: How to turn the check off, in Python.
+    ADVICE = "; if omega is measured with noise, trajectory_rtol=None skips this check"
+
+    def __init__(self, diagnosis: str, prefix: str = ""):
+        super().__init__(f"{prefix}{diagnosis}{self.ADVICE}", field="omega")
+        self.diagnosis, self.prefix = diagnosis, prefix
+
+
 class NotFittedError(ValidationError, AttributeError):
     """An estimator was used before ``fit``.
 

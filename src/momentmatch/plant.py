@@ -21,6 +21,8 @@ import numpy as np
 
 from . import persist
 from .data import Dataset, csv_numbers, read_csv_rows, write_csv
+from .delta import design_delta
+from .trajectory_check import TRAJECTORY_RTOL
 from .errors import ValidationError
 from .estimators import MomentEstimator
 from .methods import get_method
@@ -92,8 +94,14 @@ def _generator(spec: str) -> SignalGenerator:
     return generator
 
 
-def parse_delta(text: str) -> tuple[Any, Optional[str]]:
-    """``delta`` from the command line: comma-separated numbers, or a ``module:attribute`` reference."""
+def parse_delta(text: str, generator: SignalGenerator) -> tuple[Any, Optional[str]]:
+    """``delta`` from the command line: comma-separated numbers, a ``module:attribute`` reference, or ``design``.
+
+    ``design`` is :func:`~momentmatch.design_delta` of ``generator``: a constant
+    delta that makes the reduced model (8) attractive along the generator's orbit.
+    """
+    if text == "design":
+        return design_delta(generator), None
     if ":" in text:
         value = resolve_reference(text, "delta")
         if not callable(value) and not isinstance(value, (list, tuple, np.ndarray)):
@@ -102,13 +110,14 @@ def parse_delta(text: str) -> tuple[Any, Optional[str]]:
     try:
         return np.array([float(v) for v in text.split(",")]), None
     except ValueError:
-        raise ValidationError(f"delta: expected comma-separated numbers or module:attribute, got {text!r}") from None
+        raise ValidationError(f"delta: expected comma-separated numbers, module:attribute or design, got {text!r}") \
+            from None
 
 
 def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generator: str, method: str,
             out: str | os.PathLike,
             delta: Optional[str] = None, strictly_proper: bool = True, config: Optional[str | os.PathLike] = None,
-            seed: int = 0, overwrite: bool = False) -> FitOutcome:
+            seed: int = 0, overwrite: bool = False, trajectory_rtol: Optional[float] = TRAJECTORY_RTOL) -> FitOutcome:
     """Fit ``method`` to a CSV of measured data and save the model in the folder ``out``.
 
     Parameters
@@ -124,7 +133,8 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         The folder: the estimator, ``fit_report.html`` and its PNG figures, and with
         ``delta`` the reduced model in ``out/reduced_model``.
     delta : str, optional
-        Comma-separated numbers (a constant delta) or ``module:attribute``.
+        Comma-separated numbers (a constant delta), ``module:attribute``, or
+        ``"design"``: :func:`~momentmatch.design_delta` of the generator.
     config : path-like, optional
         A TOML file with a ``[methods.<method>]`` table, as in a study file.
     overwrite : bool
@@ -134,6 +144,9 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         ``delta`` (the folder too, if that empties it), so that no reduced model of
         an earlier fit is left beside an estimator it was not made of. No other file
         is deleted.
+    trajectory_rtol : float or None
+        As for :class:`Dataset`: how far omega may miss the generator's flow; None
+        skips the check, for an omega measured with noise.
 
     Raises
     ------
@@ -151,10 +164,12 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         persist.check_empty(folder, "out")
     params = load_fit_config(config, method) if config else {}
     gen = _generator(generator)
-    gain, delta_ref = parse_delta(delta) if delta is not None else (None, None)
+    gain, delta_ref = parse_delta(delta, gen) if delta is not None else (None, None)
     paths = [data_path] if isinstance(data_path, (str, os.PathLike)) else list(data_path)
-    parts = [Dataset.from_csv(path, generator=gen, strictly_proper=strictly_proper) for path in paths]
-    data = parts[0] if len(parts) == 1 else Dataset.concatenate(parts)
+    parts = [Dataset.from_csv(path, generator=gen, strictly_proper=strictly_proper, trajectory_rtol=trajectory_rtol)
+             for path in paths]
+    # Each file was checked against the generator; their union needs no second check.
+    data = parts[0] if len(parts) == 1 else Dataset.concatenate(parts, trajectory_rtol=None)
     estimator = get_method(method).build(params, seed=seed).fit(data)
     estimator.save(folder, references={"generator": generator}, overwrite=True)  # out was checked above
     rom = None

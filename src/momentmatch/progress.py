@@ -66,12 +66,17 @@ def report(step: Step, verbose: int, listener: Optional[Callable[[Step], None]] 
     if listener is not None:
         listener(step)
         return
-    if not verbose:
-        return
-    now = time.monotonic()
-    if step.done < step.total and now - _last_print.get() < PRINT_EVERY:
-        return
-    _last_print.set(now)
+    if verbose and _due(step, _last_print.get()):
+        _last_print.set(time.monotonic())
+        _print(step)
+
+
+def _due(step: Step, last: float) -> bool:
+    """Whether a line is due: a second after the last one, or at the end."""
+    return step.done >= step.total or time.monotonic() - last >= PRINT_EVERY
+
+
+def _print(step: Step) -> None:
     best = "" if step.best is None else f", best validation MSE {step.best:.4g}"
     print(f"{step.estimator}: {step.done}/{step.total} {step.what}{best}", file=sys.stderr, flush=True)
 
@@ -80,7 +85,8 @@ class Reporter:
     """Reports the steps of one fit, also from the threads it starts.
 
     Threads do not see the context's listener, so the reporter takes it where it
-    is made, in the fit's own thread, and counts the steps under a lock.
+    is made, in the fit's own thread, and counts the steps, and times its lines,
+    under a lock of its own.
     """
 
     def __init__(self, estimator: str, what: str, total: int, verbose: int):
@@ -88,6 +94,7 @@ class Reporter:
         self.listener = _listener.get()
         self.done, self.best = 0, None
         self._lock = threading.Lock()
+        self._printed = float("-inf")
 
     def add(self, steps: int, values=()) -> None:
         """``steps`` more steps done, with their validation MSEs ``values`` (the best so far is kept)."""
@@ -104,8 +111,12 @@ class Reporter:
         finite = [float(v) for v in values if v == v and v != float("inf")]
         if finite:
             self.best = min(finite) if self.best is None else min(self.best, min(finite))
-        report(Step(self.estimator, self.what, self.done, max(self.total, self.done), self.best), self.verbose,
-               self.listener)
+        step = Step(self.estimator, self.what, self.done, max(self.total, self.done), self.best)
+        if self.listener is not None:
+            self.listener(step)
+        elif self.verbose and _due(step, self._printed):
+            self._printed = time.monotonic()
+            _print(step)
 
 
 def check_verbose(value) -> int:

@@ -61,7 +61,7 @@ class SampledInput:
     """
 
     def __init__(self, t: np.ndarray, samples: np.ndarray, kind: str = "cubic"):
-        self.t, self.samples = t, samples
+        self.samples = samples
         if kind == "cubic" and t.size >= 3:
             self.coefficients = CubicSpline(t, samples, axis=0).c  # (4, n - 1, m), highest power first
         else:

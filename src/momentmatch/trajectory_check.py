@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import ValidationError
+from .errors import TrajectoryMismatch
 from .systems import SignalGenerator
 
 #: Default ``trajectory_rtol`` of :class:`Dataset`: the largest share of a step's length by
@@ -20,8 +20,11 @@ from .systems import SignalGenerator
 #: the generator"); a flipped sign or a time unit off by ten miss it by more than 0.1.
 TRAJECTORY_RTOL = 1e-2
 
-#: RK4 sub-steps are chosen so that each turns the state by at most this share of its norm.
-_SUBSTEP_TURN = 0.05
+#: A span is as many samples as turn the state by this share of its norm (typically) ...
+_SPAN_TURN = 0.025
+
+#: ... integrated in RK4 sub-steps that turn it by at most this share.
+_SUBSTEP_TURN = 0.0125
 
 #: At most this many RK4 sub-steps between two samples.
 _MAX_SUBSTEPS = 64
@@ -33,47 +36,62 @@ def _field_rows(generator: SignalGenerator, omega: np.ndarray) -> np.ndarray:
 
 
 def step_mismatch(generator: SignalGenerator, t: np.ndarray, omega: np.ndarray,
-                  experiment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """How far each sample misses the generator's flow from the sample before it.
+                  experiment: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How far each sample misses the generator's flow from a sample a few steps before it.
 
-    Each step ``(t_i, w_i) -> (t_{i+1}, w_{i+1})`` within an experiment is
-    integrated on its own with RK4, in sub-steps that turn the state by at most
-    5% of its norm, so errors do not accumulate along the window and the check
-    is local: a step's mismatch is ``|w_{i+1} - flow(w_i)| / |w_{i+1} - w_i|``.
+    Each span ``(t_i, w_i) -> (t_j, w_j)`` within an experiment is integrated on its
+    own with RK4, in sub-steps that turn the state by at most 1.25% of its norm, so
+    errors do not accumulate along the window and the check is local. A span is
+    ``j - i`` samples long, as few as typically turn the state by 2.5% (one, for data
+    sampled coarsely): the mismatch ``|w_j - flow(w_i)| / |w_j - w_i|`` then compares
+    the data's rounding with a motion large enough to carry it, also for dense data.
 
     Returns
     -------
-    mismatch : ndarray, shape (n_steps,)
-    first : ndarray of int, shape (n_steps,)
-        The index ``i`` of each step's first sample.
+    mismatch : ndarray, shape (n_spans,)
+    first, last : ndarray of int, shape (n_spans,)
+        The indices ``i`` and ``j`` of each span's samples.
     """
-    first = np.flatnonzero(experiment[1:] == experiment[:-1])
-    if first.size == 0:
-        return np.zeros(0), first
-    h = t[first + 1] - t[first]
-    start, end = omega[first], omega[first + 1]
-    with np.errstate(over="ignore", invalid="ignore"):
-        slope = _field_rows(generator, start)
-        turn = h * np.linalg.norm(slope, axis=1) / np.maximum(np.linalg.norm(start, axis=1), np.finfo(float).tiny)
-        substeps = np.clip(np.ceil(np.nan_to_num(turn, nan=1.0, posinf=1e300) / _SUBSTEP_TURN), 1,
+    inside = experiment[1:] == experiment[:-1]
+    if not inside.any():
+        empty = np.zeros(0, dtype=int)
+        return np.zeros(0), empty, empty
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        slope = _field_rows(generator, omega)
+        rate = np.linalg.norm(slope, axis=1) / np.maximum(np.linalg.norm(omega, axis=1), np.finfo(float).tiny)
+        turn = np.diff(t) * rate[:-1]
+        typical = float(np.median(turn[inside]))
+        span = int(np.clip(np.ceil(_SPAN_TURN / typical), 1, len(t) - 1)) if typical > 0 else 1
+        first, last = [], []
+        for label in np.unique(experiment):
+            rows = np.flatnonzero(experiment == label)
+            if rows.size < 2:
+                continue
+            k = min(span, rows.size - 1)
+            first.append(rows[:-k])
+            last.append(rows[k:])
+        first, last = np.concatenate(first), np.concatenate(last)
+        h = t[last] - t[first]
+        start, end = omega[first], omega[last]
+        substeps = np.clip(np.ceil(np.nan_to_num(h * rate[first], nan=1.0, posinf=1e300) / _SUBSTEP_TURN), 1,
                            _MAX_SUBSTEPS).astype(int)
         dt = (h / substeps)[:, None]
         w = start.copy()
         for k in range(int(substeps.max())):
-            live = substeps > k  # each step takes its own number of sub-steps
+            live = substeps > k  # each span takes its own number of sub-steps
             x, step = w[live], dt[live]
-            k1 = slope[live] if k == 0 else _field_rows(generator, x)
+            k1 = slope[first][live] if k == 0 else _field_rows(generator, x)
             k2 = _field_rows(generator, x + 0.5 * step * k1)
             k3 = _field_rows(generator, x + 0.5 * step * k2)
             k4 = _field_rows(generator, x + step * k3)
             w[live] = x + step / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
         length = np.maximum(np.linalg.norm(end - start, axis=1), 1e-9 * float(np.abs(omega).max()))
         mismatch = np.linalg.norm(end - w, axis=1) / np.maximum(length, np.finfo(float).tiny)
-    return np.nan_to_num(mismatch, nan=np.inf), first
+    return np.nan_to_num(mismatch, nan=np.inf), first, last
 
 
 def _follows(generator, t, omega, experiment, rtol: float) -> bool:
-    mismatch, _ = step_mismatch(generator, t, omega, experiment)
+    mismatch, _, _ = step_mismatch(generator, t, omega, experiment)
     return bool(mismatch.size == 0 or mismatch.max() <= rtol)
 
 
@@ -85,20 +103,20 @@ _TIME_UNITS = ((1e-3, "milliseconds for seconds"), (1e3, "seconds for millisecon
 
 def check_trajectory(generator: SignalGenerator, t: np.ndarray, omega: np.ndarray, experiment: np.ndarray,
                      rtol: float) -> None:
-    """Raise a ValidationError on ``omega`` unless it follows ``d omega/dt = s(omega)`` in every experiment.
+    """Raise a :class:`~momentmatch.errors.TrajectoryMismatch` unless omega follows ``d omega/dt = s(omega)``.
 
     On failure the message gives the worst step and the likely cause, where a cheap
     test tells it: one component of omega with the opposite sign, or a time unit
     other than the generator's (each tried in turn); else another generator, or an
     omega measured with noise.
     """
-    mismatch, first = step_mismatch(generator, t, omega, experiment)
+    mismatch, first, last = step_mismatch(generator, t, omega, experiment)
     if mismatch.size == 0 or mismatch.max() <= rtol:
         return
     k = int(np.argmax(mismatch))
-    i = int(first[k])
+    i, j = int(first[k]), int(last[k])
     worst = (f"omega: does not follow the generator (d omega/dt = s(omega)): the step from t={t[i]:.6g} to "
-             f"t={t[i + 1]:.6g} misses the flow of s by {mismatch[k]:.3g} of its length, over trajectory_rtol="
+             f"t={t[j]:.6g} misses the flow of s by {mismatch[k]:.3g} of its length, over trajectory_rtol="
              f"{rtol:g}")
     fixed_by = []
     for j in range(omega.shape[1]):
@@ -107,15 +125,14 @@ def check_trajectory(generator: SignalGenerator, t: np.ndarray, omega: np.ndarra
         if _follows(generator, t, flipped, experiment, rtol):
             fixed_by.append(f"omega_{j + 1}")
     if len(fixed_by) == 1:
-        raise ValidationError(f"{worst}. {fixed_by[0]} has the opposite sign of the generator's: with it negated the "
+        raise TrajectoryMismatch(f"{worst}. {fixed_by[0]} has the opposite sign of the generator's: with it negated the "
                               "data follow s; flip that column (or the generator's convention)")
     if fixed_by:  # a symmetric generator (a harmonic one) cannot tell which
-        raise ValidationError(f"{worst}. One of {', '.join(fixed_by)} has the opposite sign of the generator's: "
+        raise TrajectoryMismatch(f"{worst}. One of {', '.join(fixed_by)} has the opposite sign of the generator's: "
                               "negating any one of them makes the data follow s; check their sign convention")
     for factor, what in _TIME_UNITS:
         if _follows(generator, t * factor, omega, experiment, rtol):
-            raise ValidationError(f"{worst}. t seems to be in another unit than the generator's time: t x {factor:g} "
+            raise TrajectoryMismatch(f"{worst}. t seems to be in another unit than the generator's time: t x {factor:g} "
                                   f"follows s ({what}?); convert t")
-    raise ValidationError(f"{worst}. No flipped sign or time unit explains it: the data may come from another "
-                          "generator (other s or parameters); or, if omega is measured with noise, pass "
-                          "trajectory_rtol=None to skip this check")
+    raise TrajectoryMismatch(f"{worst}. No flipped sign or time unit explains it: the data may come from another "
+                             "generator (other s or parameters), or carry noise")

@@ -66,9 +66,9 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
     """Run the tasks on Dask: an existing cluster at ``scheduler``, else a LocalCluster.
 
     The LocalCluster has ``workers`` processes (default: one per core) of one thread
-    each. Results reach ``on_result`` in the order they finish. Ctrl-C cancels what
-    is still running and returns after closing the cluster; finished results are
-    already with ``on_result``.
+    each. Results reach ``on_result`` in the order they finish. Ctrl-C hands every
+    finished result to ``on_result``, cancels what is still running, closes the
+    cluster and re-raises ``KeyboardInterrupt``.
     """
     from distributed import Client, LocalCluster, as_completed
 
@@ -96,8 +96,10 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
                           pure=False, priority=len(tasks) - i): task
             for i, task in enumerate(tasks)
         }
+        seen = set()
         try:
             for future in as_completed(futures):
+                seen.add(future)
                 task = futures[future]
                 try:
                     result = future.result()
@@ -105,6 +107,9 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
                     result = _lost(task, exc)
                 on_result(result)
         except KeyboardInterrupt:
+            # Results that finished while the last one was being stored are finished results too.
+            for future in [f for f in futures if f not in seen and f.status == "finished"]:
+                on_result(future.result())
             client.cancel(list(futures))
             interrupted = True
             raise

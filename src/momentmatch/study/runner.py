@@ -77,19 +77,19 @@ def _describe(exc: BaseException) -> str:
 def floquet_radii(benchmark: str) -> tuple[Optional[float], Optional[float]]:
     """Floquet radii of a benchmark's reduced model: with its own delta, and with design_delta's.
 
-    Computed once per benchmark and process; None where the generator's orbit is
-    not periodic (or no delta attracts), which a user's benchmark may have.
+    Computed once per benchmark and process, before a task's clock starts; None
+    where they cannot be computed (a user's generator without a period, a delta
+    that fails): a radius is a diagnostic, and never costs a task its Fit.
     """
     bench = benchmarks.get(benchmark)
-    try:
-        own = floquet_radius(bench.generator, bench.delta)
-    except MomentMatchError:
-        own = None
-    try:
-        designed = design_delta(bench.generator).floquet_radius
-    except MomentMatchError:
-        designed = None
-    return own, designed
+    radii = []
+    for radius in (lambda: floquet_radius(bench.generator, bench.delta),
+                   lambda: design_delta(bench.generator).floquet_radius):
+        try:
+            radii.append(radius())
+        except Exception:  # noqa: BLE001 - a user's generator or delta: any failure means "no radius"
+            radii.append(None)
+    return radii[0], radii[1]
 
 
 def _worker_name() -> str:
@@ -103,6 +103,10 @@ def _worker_name() -> str:
 
 def run_task(task: Task) -> TaskResult:
     """Simulate the task's run, fit its method, and score the reduced model (8) by (17)."""
+    try:
+        radii = floquet_radii(task.benchmark)
+    except MomentMatchError:  # an unknown benchmark: the simulation below reports it
+        radii = (None, None)
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     record = task.record(status="failed", worker=_worker_name())
 
@@ -133,7 +137,7 @@ def run_task(task: Task) -> TaskResult:
             record.outside_share = float(np.mean(estimator.coverage(test.omega) > EXTRAPOLATION_DISTANCE))
             record.fit = fit_index(test.y, y_hat)
             record.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
-            record.floquet_radius, record.designed_floquet_radius = floquet_radii(task.benchmark)
+            record.floquet_radius, record.designed_floquet_radius = radii
         except Exception as exc:  # a study never stops for one method's failure
             record.error = _describe(exc)
             record.fit = None

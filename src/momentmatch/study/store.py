@@ -28,8 +28,9 @@ DB_NAME = "study.sqlite"
 #: ``schema_version`` in ``meta``); 2: the ``runs`` table derives from TaskRecord; 3: adds
 #: the ``tuner`` column; 4: adds ``outside_share``; 5: ``hyperparameters`` holds the estimator's
 #: ``best_params_``, so M1's ``degree`` is the one the fit chose. Before 5 it was the degree asked
-#: for, and the chosen one cannot be recovered: migration sets it to null (unknown).
-SCHEMA_VERSION = 5
+#: for, and the chosen one cannot be recovered: migration sets it to null (unknown); 6: adds
+#: ``floquet_radius`` and ``designed_floquet_radius``.
+SCHEMA_VERSION = 6
 
 _DEPENDENCIES = ("momentmatch", "numpy", "scipy", "jax", "jaxlib", "optax", "matplotlib", "rich", "dask", "distributed")
 

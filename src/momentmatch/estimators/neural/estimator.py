@@ -3,15 +3,14 @@
 from __future__ import annotations
 
 import math
-import warnings
 from typing import Any, Mapping, Optional
 
 import numpy as np
 
 from ..._checks import positive_int
-from ...errors import MomentMatchError, ValidationError
-from ...progress import Reporter, check_verbose
+from ...errors import MomentMatchError, ValidationError, warn
 from ...optim import GLISr, check_budget
+from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
 from .network import check_activation, forward, layer_widths
 from .multifidelity import WAVE_SIZE, default_trainings, fast_search
@@ -176,9 +175,9 @@ class NeuralMoment(MomentEstimator):
                     if value is not None:
                         raise ValidationError(f"{old}, {new}: got both; with tuner='fast' give {new} only "
                                               f"({old} counts per (L, n1) pair, for tuner='glisr')")
-                    warnings.warn(f"NeuralMoment: {old} with tuner='fast' is deprecated and will be removed; "
-                                  f"use {new}={getattr(self, old)!r} ({old} counts per (L, n1) pair, for "
-                                  "tuner='glisr')", DeprecationWarning, stacklevel=3)
+                    warn(f"NeuralMoment: {old} with tuner='fast' is deprecated and will be removed in 0.3.0; use "
+                         f"{new}={getattr(self, old)!r} ({old} counts per (L, n1) pair, for tuner='glisr')",
+                         DeprecationWarning)
                     value = getattr(self, old)
                 totals[new] = value
             # None: the fast tuner's own, which depends on the epochs that the data fix.
