@@ -1,7 +1,6 @@
 """Nothing ignored, nothing overwritten (issue 21, item 4): saving, `momentmatch fit --force`, predict's columns."""
 
 import json
-import sys
 
 import numpy as np
 import pytest

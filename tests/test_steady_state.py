@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
-from momentmatch.cli import main
 from momentmatch.steady_state import steady_state
 from momentmatch.study.runner import run_seed
 

@@ -33,8 +33,6 @@ import math
 from contextlib import contextmanager
 from typing import Sequence
 
-import numpy as np
-
 from ...seeds import derive_seed
 from .search import PAPER_BUDGET, SearchSpace, objective, training_seed
 from .training import TrainingConfig, TrainingResult
