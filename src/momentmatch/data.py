@@ -262,24 +262,23 @@ class Dataset:
         values = np.empty((len(body), len(header)))
         values[:, number_cols] = csv_numbers(path, header, body, number_cols)
         experiment = None if experiment_col is None else _csv_integers(path, header, body, experiment_col)
-        labels = np.zeros(len(body), dtype=int) if experiment is None else experiment
-        seen: dict[int, int] = {}
-        for k in range(len(body)):
-            line, label = body[k][0], int(labels[k])
-            if k and labels[k - 1] == label:
-                if values[k, t_col] <= values[k - 1, t_col]:
-                    restart = ("; if a second experiment starts here, add an 'experiment' column (an integer per row), "
-                               "or pass each experiment's file to momentmatch fit" if experiment is None else "")
-                    raise ValidationError(
-                        f"{path}, line {line}: expected strictly increasing times within an experiment, but "
-                        f"t = {values[k, t_col]:.17g} does not exceed t = {values[k - 1, t_col]:.17g} on line "
-                        f"{body[k - 1][0]}{restart}"
-                    )
-            elif label in seen:
-                raise ValidationError(f"{path}, line {line}: experiment {label} starts again (it ran from line "
-                                      f"{seen[label]}); expected each experiment's rows together")
-            else:
-                seen[label] = line
+        lines = [line for line, _ in body]
+        if experiment is not None:
+            split = _restarted_experiment(experiment)
+            if split is not None:
+                label, first, again = split
+                raise ValidationError(f"{path}, line {lines[again]}: experiment {label} starts again (it ran from line "
+                                      f"{lines[first]}); expected each experiment's rows together")
+        labels = np.zeros(len(body), dtype=np.int64) if experiment is None else experiment
+        k = _first_time_not_increasing(values[:, t_col], labels)
+        if k is not None:
+            restart = ("; if a second experiment starts here, add an 'experiment' column (an integer per row), "
+                       "or pass each experiment's file to momentmatch fit" if experiment is None else "")
+            raise ValidationError(
+                f"{path}, line {lines[k]}: expected strictly increasing times within an experiment, but "
+                f"t = {values[k, t_col]:.17g} does not exceed t = {values[k - 1, t_col]:.17g} on line "
+                f"{lines[k - 1]}{restart}"
+            )
         try:
             return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
                        strictly_proper=strictly_proper, experiment=experiment, trajectory_rtol=trajectory_rtol)
@@ -313,21 +312,35 @@ def _experiment_labels(experiment, n: int) -> np.ndarray:
         raise ValidationError(f"experiment: expected integers, one per sample, got an array of {labels.dtype}")
     if labels.shape != (n,):
         raise ValidationError(f"experiment: expected shape ({n},), one label per sample, got shape {labels.shape}")
+    split = _restarted_experiment(labels)
+    if split is not None:
+        label, _, again = split
+        raise ValidationError(f"experiment: experiment {label} is split in two (its samples start again at row "
+                              f"{again} after other experiments); expected each experiment's samples together")
+    return labels.astype(np.int64)
+
+
+def _restarted_experiment(labels: np.ndarray) -> Optional[tuple[int, int, int]]:
+    """The first experiment whose samples are not together: (its label, its first row, the row it starts again)."""
     starts = np.flatnonzero(np.r_[True, labels[1:] != labels[:-1]])
     runs = labels[starts]
-    if np.unique(runs).size != runs.size:
-        label = int(next(v for k, v in enumerate(runs) if v in runs[:k]))
-        rows = starts[runs == label]
-        raise ValidationError(f"experiment: experiment {label} is split in two (its samples start again at row "
-                              f"{int(rows[1])} after other experiments); expected each experiment's samples together")
-    return labels.astype(np.int64)
+    for k in range(1, runs.size):
+        earlier = np.flatnonzero(runs[:k] == runs[k])
+        if earlier.size:
+            return int(runs[k]), int(starts[earlier[0]]), int(starts[k])
+    return None
+
+
+def _first_time_not_increasing(t: np.ndarray, experiment: np.ndarray) -> Optional[int]:
+    """The first row whose time does not exceed the one before it in the same experiment, or None."""
+    bad = np.flatnonzero((np.diff(t) <= 0) & (experiment[1:] == experiment[:-1]))
+    return int(bad[0]) + 1 if bad.size else None
 
 
 def _check_times(t: np.ndarray, experiment: np.ndarray) -> None:
     """Raise unless t increases strictly within each experiment; a restart says how to give two."""
-    bad = np.flatnonzero((np.diff(t) <= 0) & (experiment[1:] == experiment[:-1]))
-    if bad.size:
-        k = int(bad[0]) + 1
+    k = _first_time_not_increasing(t, experiment)
+    if k is not None:
         hint = ""
         if t[k] < t[k - 1] and np.unique(experiment).size == 1:
             hint = ("; if a second experiment starts there, give each its own label: Dataset(..., experiment=...), "

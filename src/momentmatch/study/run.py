@@ -202,6 +202,7 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
         if on_result is not None:
             on_result(result)
 
+    interrupted = False
     try:
         if scheduler is None and workers == 1:
             on_start(None)
@@ -209,11 +210,12 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
         else:
             run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start)
     except KeyboardInterrupt:
-        store.release(sorted(unfinished))
-        write_outputs(store.folder, store)
+        interrupted = True
         raise
     finally:
-        store.release(sorted(unfinished))
+        store.release(sorted(unfinished))  # on any exit: no task stays "running"
+        if interrupted:
+            write_outputs(store.folder, store)
     wall = time.perf_counter() - timing["start"]
     capacity = wall * timing["workers"]
     stats = SessionStats(len(todo), compute[0], wall, timing["workers"],
