@@ -8,16 +8,20 @@ from typing import Any, Mapping, Optional
 import numpy as np
 
 from ..._checks import positive_int
-from ...errors import MomentMatchError, ValidationError, warn
+from ...errors import MomentMatchError, MomentMatchWarning, ValidationError, warn
 from ...optim import GLISr, check_budget
 from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
 from .network import check_activation, forward, layer_widths
-from .multifidelity import WAVE_SIZE, default_trainings, fast_search
+from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
+from .bagging import train_on_splits, validation_split
 from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
 from .training import TrainingConfig
 
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
+
+#: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
+DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 3, 3
 
 #: The tuners: GLIS-r per (L, n1) pair (the paper's), and the fast multi-fidelity search.
 _TUNERS = ("glisr", "fast")
@@ -65,9 +69,9 @@ class NeuralMoment(MomentEstimator):
         fewer than ``budget``. With ``tuner="fast"`` it is deprecated: it warns and
         stands for ``n_random``.
     n_trainings : int, optional
-        ``tuner="fast"``: trainings started in all; the default is as many as fit
-        in a tenth of the paper protocol's iterations on the same Gamma (336 on
-        the default one at K_max = 5000).
+        ``tuner="fast"``: trainings started in all (default
+        :data:`~.multifidelity.DEFAULT_TRAININGS`, chosen by measurement: a larger
+        search lowers the validation MSE and not the test error).
     n_random : int, optional
         ``tuner="fast"``: trainings drawn at random before TPE models the results
         (default 27, the first wave, or fewer than ``n_trainings`` when that is
@@ -79,6 +83,21 @@ class NeuralMoment(MomentEstimator):
     tuner : {"glisr", "fast"}
         GLIS-r per pair (the paper's protocol), or the fast multi-fidelity TPE
         search.
+    ensemble : int, optional
+        Configurations averaged: the ``ensemble`` trainings of lowest validation
+        MSE (the finalists) and their twins on further splits (``splits``) make up
+        the estimate, the mean of their networks (:mod:`.bagging`). Each network
+        is bias-free, so the mean keeps ``W_hat(0) = 0`` exactly. Choosing one
+        network by the lowest of many validation MSEs over-fits the validation
+        split; the mean does not. Default :data:`DEFAULT_ENSEMBLE` with
+        ``tuner="fast"`` (measured by bench/tuner_curve.py), 1 with
+        ``tuner="glisr"`` (the paper's choice (15)-(16)). At most the number of
+        trainings; not with ``hyperparameters``.
+    splits : int, optional
+        Train/validation splits each finalist is trained on: the search's own and
+        ``splits - 1`` more, drawn from ``seed``, each early-stopped on its own
+        validation set. Default :data:`DEFAULT_SPLITS` with ``tuner="fast"``, 1
+        (the search's split only) with ``tuner="glisr"``; not with ``hyperparameters``.
     hyperparameters : dict, optional
         ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
         configuration instead of tuning.
@@ -102,12 +121,19 @@ class NeuralMoment(MomentEstimator):
         One per training: L, n1, rho, lam, eps, val_mse, best_epoch, and iterations
         (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
-        The trained weight matrices Xi_1..Xi_L.
+        The trained weight matrices Xi_1..Xi_L of the best training.
+    members_ : list of list of ndarray
+        The weights of every network averaged: finalist by finalist, best first,
+        each followed by its twins of splits 2, 3, ...; ``members_[0]`` is
+        ``weights_``. One entry when ``ensemble`` and ``splits`` are 1.
+    ensemble_, splits_ : int
+        The finalists averaged (``ensemble``, or fewer where fewer trainings
+        converged) and the splits each was trained on.
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
         and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
-        when ``hyperparameters`` fixed the configuration; and ``"ensemble"``, the
-        number of networks averaged (1). Read-only, computed from the learned
+        when ``hyperparameters`` fixed the configuration; ``"ensemble"``, the
+        number of finalists averaged; and ``"splits"``, the splits each was trained on. Read-only, computed from the learned
         attributes and the parameters ``hyperparameters`` and ``tuner`` (fit
         again after changing them).
     n_iter_ : int
@@ -139,6 +165,8 @@ class NeuralMoment(MomentEstimator):
         batch_size: int = 256,
         val_fraction: float = 0.2,
         tuner: str = "glisr",
+        ensemble: Optional[int] = None,
+        splits: Optional[int] = None,
         hyperparameters: Optional[Mapping[str, Any]] = None,
         seed: int = 0,
         n_threads: Optional[int] = None,
@@ -158,6 +186,8 @@ class NeuralMoment(MomentEstimator):
         self.batch_size = batch_size
         self.val_fraction = val_fraction
         self.tuner = tuner
+        self.ensemble = ensemble
+        self.splits = splits
         self.hyperparameters = hyperparameters
         self.seed = seed
         self.n_threads = n_threads
@@ -194,12 +224,16 @@ class NeuralMoment(MomentEstimator):
             budget, n_initial = check_budget(PAPER_BUDGET if self.budget is None else self.budget,
                                              PAPER_N_INITIAL if self.n_initial is None else self.n_initial)
             n_trainings = n_random = None
+        space = SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds)
+        hyperparameters = None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters)
+        ensemble, splits = self._checked_ensemble(hyperparameters, n_trainings or DEFAULT_TRAININGS
+                                                  if self.tuner == "fast" else budget * len(space.pairs))
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
         return {
             "activation": check_activation(self.activation),
-            "space": SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds),
+            "space": space,
             "budget": budget,
             "n_initial": n_initial,
             "n_trainings": n_trainings,
@@ -208,11 +242,28 @@ class NeuralMoment(MomentEstimator):
             "batch_size": positive_int("batch_size", self.batch_size),
             "val_fraction": float(val_fraction),
             "tuner": self.tuner,
-            "hyperparameters": None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters),
+            "ensemble": ensemble,
+            "splits": splits,
+            "hyperparameters": hyperparameters,
             "seed": positive_int("seed", self.seed, minimum=0),
             "n_threads": None if self.n_threads is None else positive_int("n_threads", self.n_threads),
             "verbose": check_verbose(self.verbose),
         }
+
+    def _checked_ensemble(self, hyperparameters, trainings: int) -> tuple[int, int]:
+        """``(ensemble, splits)`` as ints: the tuner's defaults, or the values given; ``ensemble <= trainings``."""
+        for name in ("ensemble", "splits"):
+            if hyperparameters is not None and getattr(self, name) is not None:
+                raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no ensemble to "
+                                      f"choose; got {name}={getattr(self, name)!r} (leave it out)")
+        fast = self.tuner == "fast" and hyperparameters is None
+        ensemble = (DEFAULT_ENSEMBLE if fast else 1) if self.ensemble is None else positive_int("ensemble", self.ensemble)
+        splits = (DEFAULT_SPLITS if fast else 1) if self.splits is None else positive_int("splits", self.splits)
+        if ensemble > trainings:
+            what = "n_trainings" if self.tuner == "fast" else "budget x (L, n1) pairs"
+            raise ValidationError(f"ensemble: expected at most the {trainings} trainings of the search ({what}), "
+                                  f"got {ensemble}")
+        return ensemble, splits
 
     def _min_samples(self, d_q: int, params: dict) -> int:
         # At least two samples in each of the training and validation sets.
@@ -223,10 +274,7 @@ class NeuralMoment(MomentEstimator):
         # JAX is slow to import: only training a network needs it.
         from .trainer import BatchedTrainer
 
-        n = q.shape[0]
-        order = np.random.default_rng(params["seed"]).permutation(n)
-        n_val = min(max(2, round(params["val_fraction"] * n)), n - 2)
-        val, train = order[:n_val], order[n_val:]
+        train, val = validation_split(q.shape[0], params["val_fraction"], params["seed"])
         trainer = BatchedTrainer(q[train], z[train], q[val], z[val], params["activation"], params["max_iter"],
                                  params["batch_size"], n_threads=params["n_threads"])
         if params["hyperparameters"] is not None:
@@ -235,8 +283,7 @@ class NeuralMoment(MomentEstimator):
                                     seed=training_seed(params["seed"], 0, 0))
             results = _Reporting(trainer, Reporter("NeuralMoment", "trainings", 1, params["verbose"])).train([config])
         elif params["tuner"] == "fast":
-            n_trainings = params["n_trainings"] or default_trainings(params["space"], params["max_iter"],
-                                                                     trainer.n_epochs, trainer.n_batches)
+            n_trainings = params["n_trainings"] or DEFAULT_TRAININGS
             n_random = params["n_random"] if params["n_random"] is not None else min(WAVE_SIZE, n_trainings - 1)
             n_trainings, n_random = _check_fast_totals(n_trainings, n_random)
             results = fast_search(trainer, params["space"], n_trainings, n_random, params["seed"],
@@ -247,6 +294,10 @@ class NeuralMoment(MomentEstimator):
             results = gamma_search(_Reporting(trainer, Reporter("NeuralMoment", "trainings", total, params["verbose"])),
                                    params["space"], params["budget"], params["n_initial"], params["seed"],
                                    make_tuner=type(self)._make_tuner)
+        self._choose(q, z, results, trainer, params)
+
+    def _choose(self, q: np.ndarray, z: np.ndarray, results: list, trainer, params: dict) -> None:
+        """Set the fitted attributes from every training of the search (``results``, in the order started)."""
         self.iterations_ = trainer.iterations
         # The public key "eps" is the paper's symbol for the learning rate (TrainingConfig.learning_rate).
         self.trials_ = [
@@ -254,22 +305,56 @@ class NeuralMoment(MomentEstimator):
              "val_mse": r.val_mse, "best_epoch": r.best_epoch, "iterations": r.iterations}
             for r in results
         ]
-        best = min(results, key=lambda r: r.val_mse)
-        if not math.isfinite(best.val_mse):
+        # Stable: of equal validation MSEs, the training started first.
+        ranked = sorted((r for r in results if math.isfinite(r.val_mse)), key=lambda r: r.val_mse)
+        if not ranked:
             raise MomentMatchError(
                 f"NeuralMoment(activation={params['activation']!r}): every training diverged "
                 "(non-finite validation MSE)"
             )
+        if len(ranked) < params["ensemble"]:
+            warn(f"NeuralMoment: ensemble={params['ensemble']}, but only {len(ranked)} of the {len(results)} "
+                 f"trainings converged; the estimate averages those {len(ranked)}", MomentMatchWarning)
+        best = ranked[0]
         c = best.config
         self.hyperparameters_ = {"L": c.L, "n1": c.n1, "rho": c.rho, "lam": c.lam, "eps": c.learning_rate}
         self.val_mse_ = best.val_mse
         self.weights_ = best.weights
+        finalists = ranked[:params["ensemble"]]
+        self.ensemble_, self.splits_ = len(finalists), params["splits"]
+        self.members_ = [r.weights for r in finalists]
+        if params["splits"] > 1:
+            self.members_ = self._with_twins(q, z, finalists, trainer, params)
         self.activation_ = params["activation"]
+
+    def _with_twins(self, q, z, finalists, trainer, params) -> list:
+        """The finalists' networks, each followed by its twins of splits 2 to ``splits`` (:mod:`.bagging`)."""
+        from .trainer import BatchedTrainer
+
+        def make_trainer(x_train, y_train, x_val, y_val):
+            return BatchedTrainer(x_train, y_train, x_val, y_val, params["activation"], params["max_iter"],
+                                  params["batch_size"], n_threads=1)
+
+        twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], params["splits"],
+                                params["val_fraction"], params["seed"], trainer.n_threads)
+        members, diverged = [], 0
+        for finalist, its_twins in zip(finalists, twins):
+            members.append(finalist.weights)
+            for r in its_twins:
+                if math.isfinite(r.val_mse):
+                    members.append(r.weights)
+                else:
+                    diverged += 1
+        if diverged:
+            warn(f"NeuralMoment: {diverged} of the {len(finalists) * (params['splits'] - 1)} trainings on further "
+                 f"splits diverged; the estimate averages the other {len(members)} networks", MomentMatchWarning)
+        return members
 
     def _best_params(self) -> dict:
         hp = self.hyperparameters_
         chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
-        return {**chosen, "tuner": None if self.hyperparameters is not None else str(self.tuner), "ensemble": 1}
+        return {**chosen, "tuner": None if self.hyperparameters is not None else str(self.tuner), "ensemble": self.ensemble_,
+                "splits": self.splits_}
 
     @property
     def n_iter_(self) -> int:
@@ -278,7 +363,17 @@ class NeuralMoment(MomentEstimator):
         return int(min(self.trials_, key=lambda trial: trial["val_mse"])["iterations"])
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
-        return forward([np.asarray(w, dtype=float) for w in self.weights_], q, self.activation_)
+        outputs = [forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
+                   for weights in self.members_]
+        return outputs[0] if len(outputs) == 1 else np.mean(outputs, axis=0)
+
+    @classmethod
+    def from_state(cls, state: dict) -> "NeuralMoment":
+        """As :meth:`MomentEstimator.from_state`; a model saved before ``members_`` existed is its one network."""
+        est = super().from_state(state)
+        if "weights_" in state["learned"] and "members_" not in state["learned"]:
+            est.members_, est.ensemble_, est.splits_ = [est.weights_], 1, 1
+        return est
 
 
 class _Reporting:

@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from typing import Sequence
 
 from ...seeds import derive_seed
-from .search import PAPER_BUDGET, SearchSpace, objective, training_seed
+from .search import SearchSpace, objective, training_seed
 from .training import TrainingConfig, TrainingResult
 
 #: Trainings started together; also the default number drawn at random before TPE.
@@ -46,8 +46,9 @@ RUNG_FRACTIONS = (0.2, 0.5, 1.0)
 #: The best 1/ETA of a rung go on to the next.
 ETA = 3
 
-#: Share of the paper protocol's iterations the default search may use.
-ITERATION_SHARE = 0.1
+#: Trainings started by default: three waves. Measured by bench/tuner_curve.py on runs
+#: that judge nothing else: a larger search lowers the validation MSE, not the test error.
+DEFAULT_TRAININGS = 3 * WAVE_SIZE
 
 
 def rung_epochs(n_epochs: int) -> tuple[int, ...]:
@@ -75,21 +76,6 @@ def planned_iterations(n_trainings: int, n_epochs: int, n_batches: int) -> int:
             total += alive * (rung - done) * n_batches
             alive, done = survivors(alive), rung
     return total
-
-
-def default_trainings(space: SearchSpace, max_iter: int, n_epochs: int, n_batches: int) -> int:
-    """The most trainings whose schedule fits in :data:`ITERATION_SHARE` of the paper protocol.
-
-    The paper protocol is :data:`~.search.PAPER_BUDGET` trainings of ``max_iter``
-    iterations per (L, n1) pair; the schedule's iterations count the rounding up
-    to whole epochs. On the default Gamma at K_max = 5000 and 5 mini-batches an
-    epoch: 336 trainings, 599,000 iterations of at most 600,000.
-    """
-    cap = ITERATION_SHARE * len(space.pairs) * PAPER_BUDGET * max_iter
-    n = 1
-    while planned_iterations(n + 1, n_epochs, n_batches) <= cap:
-        n += 1
-    return n
 
 
 @contextmanager

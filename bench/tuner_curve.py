@@ -1,0 +1,423 @@
+"""The fast tuner's Fit and cost curve, and the remedies for over-fitting the validation split.
+
+On s2 and s1-periodic, Monte Carlo runs that no other measurement uses (run r has
+seed r): the defaults are chosen on runs 101-120 and judged on runs 121-140. Each
+(benchmark, activation, run) is one fresh process that fits M1 and M2, then runs
+the fast tuner once at the largest budget and keeps every training. On CPU each
+training is its own compiled call, and the search asks its waves in the same
+order whatever the total, so the first B trainings of that search are the search
+at budget B (``--check-prefix`` confirms it on one run). From them:
+
+  single     the paper's choice (15)-(16): the lowest validation MSE;
+  ens-k      the mean of the k trainings of lowest validation MSE (remedy a);
+  refit-k    those k configurations trained again on all the data (training and
+             validation) for their best epoch counts, and averaged (remedy b);
+  split2     the finalist of lowest mean validation MSE over the first split and
+             a second one, its first-split network (remedy c);
+  bag-k      the k finalists trained on both splits, the 2k networks averaged (remedy c).
+
+Wall times come from separate fits at each budget (``--timing``), warm and cold,
+one after another on a quiet machine. Every record is appended to a JSON-lines
+store, so the script resumes where it stopped; ``--report`` prints the tables.
+
+    python bench/tuner_curve.py [--set choose|judge|protocol] [--benchmarks s2 s1-periodic]
+                                [--activations gelu] [--max-fits N] [--report]
+    python bench/tuner_curve.py --timing [--runs 101 102 103]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+DEFAULT_STORE = HERE / "results" / "tuner_curve.jsonl"
+
+#: Trainings started: the points of the curve.
+BUDGETS = (27, 54, 81, 162, 336)
+#: Members of an ensemble.
+ENSEMBLES = (1, 3, 5, 10)
+#: Budgets at which the remedies that train again (refit, second split) are measured.
+REMEDY_BUDGETS = (27, 54, 81, 162)
+#: The run sets: choose the defaults on one, judge them on another; runs 1-6 have the paper protocol's fits.
+RUN_SETS = {"choose": range(101, 121), "judge": range(121, 141), "protocol": range(1, 7)}
+
+
+class _KeepingSearch:
+    """A NeuralMoment subclass factory: the fitted estimator also keeps its inputs and every training."""
+
+    @staticmethod
+    def make(**params):
+        import momentmatch as mm
+
+        class Keeping(mm.NeuralMoment):
+            def _fit(self, q, z, params):
+                self.kept_q_, self.kept_z_ = q, z
+                super()._fit(q, z, params)
+
+            def _choose(self, q, z, results, trainer, params):
+                self.kept_results_, self.kept_trainer_ = results, trainer
+                super()._choose(q, z, results, trainer, params)
+
+        return Keeping(**params)
+
+
+def _unpadded(weights, config, d_in, d_out):
+    true = config.widths(d_in, d_out)
+    return [np.asarray(weights[l][: true[l + 1], : true[l]], dtype=float) for l in range(len(true) - 1)]
+
+
+def _ranked(results):
+    """Indices of the finite trainings by validation MSE, ties to the one started first."""
+    return sorted((i for i, r in enumerate(results) if math.isfinite(r.val_mse)), key=lambda i: (results[i].val_mse, i))
+
+
+def curve_record(benchmark: str, activation: str, run: int) -> dict:
+    """One process: M1, M2, and the fast tuner's curve with every remedy on ``sample_run(run)``."""
+    import momentmatch as mm
+    from momentmatch.estimators.neural.bagging import validation_split
+    from momentmatch.estimators.neural.network import forward
+    from momentmatch.estimators.neural.trainer import BatchedTrainer
+    from momentmatch.seeds import derive_seed
+
+    mm.runtime.configure()
+    bench = mm.benchmarks.get(benchmark)
+    data, test, _ = bench.sample_run(run)
+    record = {"benchmark": benchmark, "activation": activation, "run": run, "cores": os.cpu_count()}
+    for name, est in (("m1", mm.PolynomialMoment()), ("m2", mm.KernelMoment())):
+        start = time.perf_counter()
+        est.fit(data)
+        record[f"{name}_seconds"] = time.perf_counter() - start
+        record[f"{name}_fit"] = mm.fit_index(test.y, est.predict(test.omega))
+
+    est = _KeepingSearch.make(tuner="fast", n_trainings=max(BUDGETS), activation=activation, seed=run, ensemble=1,
+                              splits=1)
+    start = time.perf_counter()
+    est.fit(data)
+    record["search_seconds"] = time.perf_counter() - start
+    results, trainer, q, z = est.kept_results_, est.kept_trainer_, est.kept_q_, est.kept_z_
+    q_test = est._scaled_input(test.omega)
+    d_in, d_out = q.shape[1], z.shape[1]
+
+    def fit_of(weight_lists) -> float:
+        prediction = np.mean([forward(w, q_test, activation) for w in weight_lists], axis=0)
+        return float(mm.fit_index(test.y, prediction))
+
+    train, val = validation_split(len(q), est.val_fraction, run)
+    train2, val2 = validation_split(len(q), est.val_fraction, derive_seed(run, 2))
+    n_batches_all = -(-len(q) // trainer.batch_size)
+    # Same epochs of K_max as the search, on all the data (and so the same compiled loop length).
+    refitter = BatchedTrainer(q, z, q[val], z[val], activation, trainer.n_epochs * n_batches_all, trainer.batch_size)
+    splitter = BatchedTrainer(q[train2], z[train2], q[val2], z[val2], activation, trainer.iterations, trainer.batch_size)
+    refits, seconds = {}, {}
+
+    def refit(i):
+        if i not in refits:
+            state = refitter.advance(refitter.start([results[i].config]), results[i].best_epoch)[0]
+            refits[i] = (_unpadded(state.weights, results[i].config, d_in, d_out),
+                         results[i].best_epoch * n_batches_all)
+        return refits[i]
+
+    split2 = {}
+
+    def second(i):
+        if i not in split2:
+            r = splitter.train([results[i].config])[0]
+            split2[i] = (r.weights, r.val_mse, r.iterations)
+        return split2[i]
+
+    curve = {}
+    for budget in BUDGETS:
+        prefix = results[:budget]
+        ranked = _ranked(prefix)
+        point = {"val_mse": prefix[ranked[0]].val_mse, "iterations": int(sum(r.iterations for r in prefix)),
+                 "best_epoch": prefix[ranked[0]].best_epoch, "hyperparameters": vars(prefix[ranked[0]].config)}
+        for k in ENSEMBLES:
+            members = ranked[:k]
+            point[f"ens-{k}"] = fit_of([prefix[i].weights for i in members])
+            point[f"ens-{k}_val_mse"] = float(np.mean(np.sum(
+                (np.mean([forward(prefix[i].weights, q[val], activation) for i in members], axis=0) - z[val]) ** 2,
+                axis=1)))
+        if budget in REMEDY_BUDGETS:
+            t0 = time.perf_counter()
+            for k in ENSEMBLES:
+                done = [refit(i) for i in ranked[:k]]
+                point[f"refit-{k}"] = fit_of([w for w, _ in done])
+                point[f"refit-{k}_iterations"] = int(sum(it for _, it in done))
+            t1 = time.perf_counter()
+            for k in ENSEMBLES[1:]:
+                finalists = ranked[:k]
+                twins = [second(i) for i in finalists]
+                score = [0.5 * (math.log10(prefix[i].val_mse) + math.log10(t[1])) if math.isfinite(t[1]) else math.inf
+                         for i, t in zip(finalists, twins)]
+                point[f"split2-{k}"] = fit_of([prefix[finalists[int(np.argmin(score))]].weights])
+                point[f"bag-{k}"] = fit_of([prefix[i].weights for i in finalists] + [t[0] for t in twins])
+                point[f"split2-{k}_iterations"] = int(sum(t[2] for t in twins))
+            seconds[budget] = {"refit": t1 - t0, "split2": time.perf_counter() - t1}
+        curve[str(budget)] = point
+    record.update(curve=curve, remedy_seconds=seconds, finished_at=time.time())
+    return record
+
+
+#: The bagging pass (``--bagging``): budgets, finalists k, and splits S in all (the search's own and S - 1 more).
+BAG_BUDGETS, BAG_FINALISTS, BAG_SPLITS = (54, 81), (1, 2, 3, 5), (2, 3, 4, 5)
+
+
+def bagging_record(benchmark: str, activation: str, run: int) -> dict:
+    """The k finalists of the search, each trained again on S - 1 more random splits with a seed of its own.
+
+    ``bag-{k}x{S}`` averages the k x S networks: the finalists' own and their twins,
+    each twin early-stopped on its own split's validation set.
+    """
+    import dataclasses
+
+    import momentmatch as mm
+    from momentmatch.estimators.neural.bagging import validation_split
+    from momentmatch.estimators.neural.network import forward
+    from momentmatch.estimators.neural.trainer import BatchedTrainer
+    from momentmatch.seeds import derive_seed
+
+    mm.runtime.configure()
+    data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
+    est = _KeepingSearch.make(tuner="fast", n_trainings=max(BAG_BUDGETS), activation=activation, seed=run, ensemble=1,
+                              splits=1)
+    start = time.perf_counter()
+    est.fit(data)
+    record = {"benchmark": benchmark, "activation": activation, "run": run, "cores": os.cpu_count(),
+              "search_seconds": time.perf_counter() - start}
+    results, trainer, q, z = est.kept_results_, est.kept_trainer_, est.kept_q_, est.kept_z_
+    q_test = est._scaled_input(test.omega)
+    splitters = {}
+    for split in range(2, max(BAG_SPLITS) + 1):
+        train, val = validation_split(len(q), est.val_fraction, derive_seed(run, split))
+        splitters[split] = BatchedTrainer(q[train], z[train], q[val], z[val], activation, trainer.iterations,
+                                          trainer.batch_size)
+    twins = {}
+
+    def twin(i, split):
+        if (i, split) not in twins:
+            config = dataclasses.replace(results[i].config, seed=derive_seed(results[i].config.seed, split))
+            twins[i, split] = splitters[split].train([config])[0].weights
+        return twins[i, split]
+
+    for budget in BAG_BUDGETS:
+        prefix = results[:budget]
+        ranked = _ranked(prefix)
+        point = {"single": None, "iterations": int(sum(r.iterations for r in prefix))}
+        for k in BAG_FINALISTS:
+            for n_splits in BAG_SPLITS:
+                members = [prefix[i].weights for i in ranked[:k]]
+                members += [twin(i, split) for i in ranked[:k] for split in range(2, n_splits + 1)]
+                prediction = np.mean([forward(w, q_test, activation) for w in members], axis=0)
+                point[f"bag-{k}x{n_splits}"] = float(mm.fit_index(test.y, prediction))
+                point[f"bag-{k}x{n_splits}_iterations"] = k * (n_splits - 1) * trainer.iterations
+        point["single"] = float(mm.fit_index(test.y, forward(prefix[ranked[0]].weights, q_test, activation)))
+        record[str(budget)] = point
+    record["finished_at"] = time.time()
+    return record
+
+
+def check_prefix(benchmark: str, run: int, budget: int) -> None:
+    """The search at ``budget`` gives the first ``budget`` trainings of the largest search, bit for bit."""
+    import momentmatch as mm
+
+    mm.runtime.configure()
+    data = mm.benchmarks.get(benchmark).sample_run(run).data
+    small = mm.NeuralMoment(tuner="fast", n_trainings=budget, seed=run).fit(data)
+    large = mm.NeuralMoment(tuner="fast", n_trainings=max(BUDGETS), seed=run).fit(data)
+    same = small.trials_ == large.trials_[:budget]
+    print(f"{benchmark} run {run}: the {budget} trainings of n_trainings={budget} "
+          f"{'equal' if same else 'DIFFER from'} the first {budget} of n_trainings={max(BUDGETS)}")
+
+
+def timing_record(benchmark: str, activation: str, run: int, budget: int, cold: bool, params: dict) -> dict:
+    """One timed fit in this process."""
+    import momentmatch as mm
+    from momentmatch.estimators.neural import trainer
+
+    mm.runtime.configure(jax_cache=False if cold else None)
+    data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
+    est = mm.NeuralMoment(tuner="fast", n_trainings=budget, activation=activation, seed=run, **params)
+    load_before = os.getloadavg()[0]
+    start = time.perf_counter()
+    est.fit(data)
+    wall = time.perf_counter() - start
+    programs, compile_seconds = trainer.compilation_summary()
+    return {"benchmark": benchmark, "activation": activation, "run": run, "budget": budget, "cold": cold,
+            "params": params, "wall_seconds": wall, "compile_seconds": compile_seconds, "programs": programs,
+            "fit": mm.fit_index(test.y, est.predict(test.omega)), "load_before": load_before,
+            "load_after": os.getloadavg()[0], "cores": os.cpu_count(), "finished_at": time.time()}
+
+
+def load(store: Path) -> list[dict]:
+    if not store.exists():
+        return []
+    return [json.loads(line) for line in store.read_text().splitlines() if line.strip()]
+
+
+def _append(store: Path, record: dict) -> None:
+    store.parent.mkdir(parents=True, exist_ok=True)
+    with open(store, "a") as fh:
+        fh.write(json.dumps(record, sort_keys=True) + "\n")
+
+
+def _child(*args) -> dict:
+    out = subprocess.run([sys.executable, __file__, *map(str, args)], check=True, capture_output=True, text=True).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def run_missing(store: Path, runs, benchmarks, activations, max_fits) -> None:
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store) if "curve" in r}
+    todo = [(b, a, r) for r in runs for a in activations for b in benchmarks if (b, a, r) not in have]
+    for n, (benchmark, activation, run) in enumerate(todo[:max_fits]):
+        print(f"[{n + 1}/{len(todo)}] {benchmark} {activation} run {run} ...", flush=True)
+        record = _child("--one", benchmark, activation, run)
+        _append(store, record)
+        point = record["curve"]["81"]
+        print(f"    M2 {record['m2_fit']:.4f}; B=81 single {point['ens-1']:.4f}, ens-5 {point['ens-5']:.4f}, "
+              f"refit-5 {point['refit-5']:.4f}; search {record['search_seconds']:.0f} s", flush=True)
+
+
+def run_bagging(store: Path, runs, benchmarks, activations, max_fits) -> None:
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store)}
+    todo = [(b, a, r) for r in runs for a in activations for b in benchmarks if (b, a, r) not in have]
+    for n, (benchmark, activation, run) in enumerate(todo[:max_fits]):
+        record = _child("--bag-one", benchmark, activation, run)
+        _append(store, record)
+        print(f"[{n + 1}/{len(todo)}] {benchmark} {activation} run {run}: B=81 single {record['81']['single']:.4f}, "
+              f"bag-3x3 {record['81']['bag-3x3']:.4f}", flush=True)
+
+
+def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations) -> None:
+    m2 = {(r["benchmark"], r["activation"], r["run"]): r["m2_fit"] for r in load(curve_store) if "curve" in r}
+    records = [r for r in load(store) if r["run"] in runs]
+    for activation in activations:
+        for benchmark in benchmarks:
+            mine = sorted((r for r in records if r["benchmark"] == benchmark and r["activation"] == activation
+                           and (benchmark, activation, r["run"]) in m2), key=lambda r: r["run"])
+            if not mine:
+                continue
+            ref = np.array([m2[benchmark, activation, r["run"]] for r in mine])
+            print(f"\n{benchmark}, {activation}, bagging, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
+                  f"M2 {_median_iqr(ref)}")
+            for budget in BAG_BUDGETS:
+                for method in ["single"] + [f"bag-{k}x{n}" for k in BAG_FINALISTS for n in BAG_SPLITS]:
+                    fits = np.array([r[str(budget)][method] for r in mine])
+                    its = mine[0][str(budget)]["iterations"] + mine[0][str(budget)].get(f"{method}_iterations", 0)
+                    print(f"  {budget:6d} {method:10s} {_median_iqr(fits):26s} {np.median(fits - ref):+9.4f} "
+                          f"{int(np.sum(fits > ref)):2d}/{len(fits):<2d} {its:10d}")
+
+
+def run_timing(store: Path, runs, benchmarks, activations, budgets, params) -> None:
+    """Warm and cold fits at each budget, one after another; the first of each series runs cold."""
+    for activation in activations:
+        for benchmark in benchmarks:
+            for budget in budgets:
+                for k, run in enumerate(runs):
+                    record = _child("--time", benchmark, activation, run, budget, json.dumps(params),
+                                    *(["--cold"] if k == 0 else []))
+                    _append(store, record)
+                    print(f"{benchmark} {activation} B={budget} run {run} {'cold' if k == 0 else 'warm'}: "
+                          f"{record['wall_seconds']:.1f} s, Fit {record['fit']:.4f}", flush=True)
+
+
+def _median_iqr(values) -> str:
+    if len(values) == 0:
+        return "-"
+    q1, q2, q3 = np.percentile(values, [25, 50, 75])
+    return f"{q2:.4f} [{q1:.4f}, {q3:.4f}]"
+
+
+def report(store: Path, timing_store: Path, runs, benchmarks, activations) -> None:
+    records = [r for r in load(store) if r["run"] in runs]
+    timing = load(timing_store)
+    for activation in activations:
+        for benchmark in benchmarks:
+            mine = sorted((r for r in records if r["benchmark"] == benchmark and r["activation"] == activation),
+                          key=lambda r: r["run"])
+            if not mine:
+                continue
+            m2 = np.array([r["m2_fit"] for r in mine])
+            print(f"\n{benchmark}, {activation}, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
+                  f"M1 {_median_iqr([r['m1_fit'] for r in mine])}, M2 {_median_iqr(m2)}")
+            print(f"  {'budget':>6s} {'method':10s} {'Fit median [IQR]':26s} {'M3-M2 med':>9s} {'wins':>5s} "
+                  f"{'iterations':>10s} {'warm s':>7s} {'cold s':>7s}")
+            for budget in BUDGETS:
+                points = [r["curve"][str(budget)] for r in mine]
+                times = [t for t in timing if t["benchmark"] == benchmark and t["activation"] == activation
+                         and t["budget"] == budget and not t["params"]]
+                warm = [t["wall_seconds"] for t in times if not t["cold"]]
+                cold = [t["wall_seconds"] for t in times if t["cold"]]
+                methods = [k for k in points[0] if k.split("-")[0] in ("ens", "refit", "split2", "bag")
+                           and not k.endswith(("_val_mse", "_iterations"))]
+                for method in methods:
+                    fits = np.array([p[method] for p in points])
+                    # bag-k trains the same second-split twins as split2-k.
+                    extra = np.median([p.get(f"{method.replace('bag', 'split2')}_iterations", 0) for p in points])
+                    its = np.median([p["iterations"] for p in points]) + extra
+                    label = "single" if method == "ens-1" else method
+                    print(f"  {budget:6d} {label:10s} {_median_iqr(fits):26s} {np.median(fits - m2):+9.4f} "
+                          f"{int(np.sum(fits > m2)):2d}/{len(fits):<2d} {its:10.0f} "
+                          + (f"{np.median(warm):7.1f} {np.median(cold):7.1f}" if method == "ens-1" and warm and cold
+                             else ""))
+                print(f"  {budget:6d} {'val MSE':10s} {np.median([p['val_mse'] for p in points]):.4g} "
+                      f"[{np.percentile([p['val_mse'] for p in points], 25):.4g}, "
+                      f"{np.percentile([p['val_mse'] for p in points], 75):.4g}]")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--store", type=Path, default=DEFAULT_STORE)
+    parser.add_argument("--timing-store", type=Path, default=HERE / "results" / "tuner_curve_timing.jsonl")
+    parser.add_argument("--set", choices=list(RUN_SETS), default="choose")
+    parser.add_argument("--benchmarks", nargs="+", default=["s2", "s1-periodic"])
+    parser.add_argument("--activations", nargs="+", default=["gelu"])
+    parser.add_argument("--max-fits", type=int, default=None)
+    parser.add_argument("--report", action="store_true")
+    parser.add_argument("--timing", action="store_true", help="time fits at each budget instead")
+    parser.add_argument("--runs", nargs="+", type=int, default=[101, 102, 103, 104])
+    parser.add_argument("--budgets", nargs="+", type=int, default=list(BUDGETS))
+    parser.add_argument("--params", default="{}", help="JSON of further NeuralMoment parameters for --timing")
+    parser.add_argument("--check-prefix", nargs=3, metavar=("BENCHMARK", "RUN", "BUDGET"))
+    parser.add_argument("--bagging", action="store_true", help="the bagging pass instead of the curve")
+    parser.add_argument("--bagging-store", type=Path, default=HERE / "results" / "tuner_curve_bagging.jsonl")
+    parser.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--bag-one", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--time", nargs=5, help=argparse.SUPPRESS)
+    parser.add_argument("--cold", action="store_true", help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        benchmark, activation, run = args.one
+        print(json.dumps(curve_record(benchmark, activation, int(run)), sort_keys=True))
+    elif args.bag_one:
+        benchmark, activation, run = args.bag_one
+        print(json.dumps(bagging_record(benchmark, activation, int(run)), sort_keys=True))
+    elif args.bagging:
+        if not args.report:
+            run_bagging(args.bagging_store, RUN_SETS[args.set], args.benchmarks, args.activations, args.max_fits)
+        report_bagging(args.bagging_store, args.store, RUN_SETS[args.set], args.benchmarks, args.activations)
+    elif args.time:
+        benchmark, activation, run, budget, params = args.time
+        print(json.dumps(timing_record(benchmark, activation, int(run), int(budget), args.cold, json.loads(params)),
+                         sort_keys=True))
+    elif args.check_prefix:
+        check_prefix(args.check_prefix[0], int(args.check_prefix[1]), int(args.check_prefix[2]))
+    elif args.timing:
+        run_timing(args.timing_store, args.runs, args.benchmarks, args.activations, args.budgets,
+                   json.loads(args.params))
+    else:
+        if not args.report:
+            run_missing(args.store, RUN_SETS[args.set], args.benchmarks, args.activations, args.max_fits)
+        report(args.store, args.timing_store, RUN_SETS[args.set], args.benchmarks, args.activations)
+
+
+if __name__ == "__main__":
+    main()

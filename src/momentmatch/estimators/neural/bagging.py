@@ -1,0 +1,67 @@
+"""The ensemble (beyond the paper): the search's best configurations, trained on further splits, averaged.
+
+The paper keeps the one training of lowest validation MSE (15)-(16). Chosen among
+dozens or hundreds, that minimum over-fits the one validation split: a larger
+search lowers it and not the test error. The ensemble averages instead
+
+- the ``ensemble`` trainings of lowest validation MSE (the finalists), and
+- each finalist's configuration trained again on ``splits - 1`` further random
+  train/validation splits, each with an initial draw of its own and early-stopped
+  (15) on its own validation set.
+
+Each network is bias-free, so their mean keeps ``W_hat(0) = 0`` exactly. The
+networks of different splits have seen different data, which is what makes their
+errors less alike than those of networks of one split (docs/design.md, "The
+ensemble", has the measurements).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from concurrent.futures import ThreadPoolExecutor
+from typing import Sequence
+
+import numpy as np
+
+from ...seeds import derive_seed
+from .training import TrainingConfig, TrainingResult
+
+
+def validation_split(n: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Indices ``(train, validation)`` of ``n`` samples: a permutation drawn from ``seed``, at least 2 in each."""
+    order = np.random.default_rng(seed).permutation(n)
+    n_val = min(max(2, round(val_fraction * n)), n - 2)
+    return order[n_val:], order[:n_val]
+
+
+def split_seed(seed: int, split: int) -> int:
+    """Seed of split number ``split`` (2, 3, ...); split 1 is the search's own, drawn from ``seed`` itself."""
+    return derive_seed(seed, split)
+
+
+def twin(config: TrainingConfig, split: int) -> TrainingConfig:
+    """``config`` for split ``split``: the same hyperparameters, its own initial weights and shuffling."""
+    return dataclasses.replace(config, seed=derive_seed(config.seed, split))
+
+
+def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequence[TrainingConfig], splits: int,
+                    val_fraction: float, seed: int, n_threads: int) -> list[list[TrainingResult]]:
+    """Train each configuration on splits 2 to ``splits``; per configuration, its results by split.
+
+    ``make_trainer(x_train, y_train, x_val, y_val)`` builds a one-thread trainer on
+    one split; ``n_threads`` trainings run at once, each its own compiled call, so
+    the results do not depend on how they were scheduled.
+    """
+    trainers = {}
+    for split in range(2, splits + 1):
+        train, val = validation_split(len(q), val_fraction, split_seed(seed, split))
+        trainers[split] = make_trainer(q[train], z[train], q[val], z[val])
+    jobs = [(i, split) for i in range(len(configs)) for split in range(2, splits + 1)]
+
+    def run(job):
+        i, split = job
+        return trainers[split].train([twin(configs[i], split)])[0]
+
+    with ThreadPoolExecutor(max(1, n_threads)) as pool:
+        done = dict(zip(jobs, pool.map(run, jobs)))
+    return [[done[i, split] for split in range(2, splits + 1)] for i in range(len(configs))]
