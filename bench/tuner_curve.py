@@ -16,13 +16,21 @@ at budget B (``--check-prefix`` confirms it on one run). From them:
              a second one, its first-split network (remedy c);
   bag-k      the k finalists trained on both splits, the 2k networks averaged (remedy c).
 
-Wall times come from separate fits at each budget (``--timing``), warm and cold,
-one after another on a quiet machine. Every record is appended to a JSON-lines
+``--bagging`` measures the k finalists trained on S splits in all (bag-kxS: the
+search's own, and S - 1 more random splits, each twin with an initial draw of its
+own), averaged, at budgets 54 and 81 (``NeuralMoment(ensemble=k, splits=S)``).
+
+``--judge`` fits ``NeuralMoment(tuner="fast")`` with its defaults (or ``--params``),
+GeLU and tanh, with M1 and M2, one timed fit per process; the first fit of each
+series runs cold (no persistent compilation cache), the others warm. ``--timing``
+times fits at each budget the same way. Every record is appended to a JSON-lines
 store, so the script resumes where it stopped; ``--report`` prints the tables.
 
-    python bench/tuner_curve.py [--set choose|judge|protocol] [--benchmarks s2 s1-periodic]
-                                [--activations gelu] [--max-fits N] [--report]
-    python bench/tuner_curve.py --timing [--runs 101 102 103]
+    python bench/tuner_curve.py [--set choose|judge|protocol] [--benchmarks s2 s1-periodic] [--max-fits N] [--report]
+    python bench/tuner_curve.py --bagging [--set choose] [--report]
+    python bench/tuner_curve.py --judge [--set judge|protocol] [--activations gelu tanh] [--params JSON] [--report]
+    python bench/tuner_curve.py --timing [--runs 101 102 103 104] [--budgets 27 54 81 162 336]
+    python bench/tuner_curve.py --check-prefix s2 131 81
 """
 
 from __future__ import annotations
@@ -169,13 +177,17 @@ def curve_record(benchmark: str, activation: str, run: int) -> dict:
 
 #: The bagging pass (``--bagging``): budgets, finalists k, and splits S in all (the search's own and S - 1 more).
 BAG_BUDGETS, BAG_FINALISTS, BAG_SPLITS = (54, 81), (1, 2, 3, 5), (2, 3, 4, 5)
+#: A twin whose validation MSE exceeds its finalist's by more than this factor failed to train: left out of
+#: ``bag-kxS`` (``bag-kxS-all`` keeps it).
+BAG_GUARD = 2.0
 
 
 def bagging_record(benchmark: str, activation: str, run: int) -> dict:
     """The k finalists of the search, each trained again on S - 1 more random splits with a seed of its own.
 
     ``bag-{k}x{S}`` averages the k x S networks: the finalists' own and their twins,
-    each twin early-stopped on its own split's validation set.
+    each twin early-stopped on its own split's validation set, but for twins whose
+    validation MSE is above :data:`BAG_GUARD` times their finalist's; ``-all`` keeps those.
     """
     import dataclasses
 
@@ -205,7 +217,8 @@ def bagging_record(benchmark: str, activation: str, run: int) -> dict:
     def twin(i, split):
         if (i, split) not in twins:
             config = dataclasses.replace(results[i].config, seed=derive_seed(results[i].config.seed, split))
-            twins[i, split] = splitters[split].train([config])[0].weights
+            r = splitters[split].train([config])[0]
+            twins[i, split] = (r.weights, r.val_mse)
         return twins[i, split]
 
     for budget in BAG_BUDGETS:
@@ -214,15 +227,101 @@ def bagging_record(benchmark: str, activation: str, run: int) -> dict:
         point = {"single": None, "iterations": int(sum(r.iterations for r in prefix))}
         for k in BAG_FINALISTS:
             for n_splits in BAG_SPLITS:
-                members = [prefix[i].weights for i in ranked[:k]]
-                members += [twin(i, split) for i in ranked[:k] for split in range(2, n_splits + 1)]
-                prediction = np.mean([forward(w, q_test, activation) for w in members], axis=0)
-                point[f"bag-{k}x{n_splits}"] = float(mm.fit_index(test.y, prediction))
+                pairs = [(i, twin(i, split)) for i in ranked[:k] for split in range(2, n_splits + 1)]
+                for suffix, kept in (("", [w for i, (w, v) in pairs if v <= BAG_GUARD * prefix[i].val_mse]),
+                                     ("-all", [w for _, (w, _) in pairs])):
+                    members = [prefix[i].weights for i in ranked[:k]] + kept
+                    prediction = np.mean([forward(w, q_test, activation) for w in members], axis=0)
+                    point[f"bag-{k}x{n_splits}{suffix}"] = float(mm.fit_index(test.y, prediction))
+                point[f"bag-{k}x{n_splits}_left_out"] = len(pairs) - len(kept)
                 point[f"bag-{k}x{n_splits}_iterations"] = k * (n_splits - 1) * trainer.iterations
         point["single"] = float(mm.fit_index(test.y, forward(prefix[ranked[0]].weights, q_test, activation)))
         record[str(budget)] = point
     record["finished_at"] = time.time()
     return record
+
+
+def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: dict) -> dict:
+    """One timed fit of ``NeuralMoment(tuner="fast", **params)`` (the defaults when ``params`` is empty).
+
+    With its M1 and M2 for GeLU, and, from the same fit's members, what its search's
+    single best network and its first-split finalists alone would give.
+    """
+    import momentmatch as mm
+    from momentmatch.estimators.neural import trainer
+    from momentmatch.estimators.neural.network import forward
+
+    mm.runtime.configure(jax_cache=False if cold else None)
+    data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
+    record = {"benchmark": benchmark, "activation": activation, "run": run, "cold": cold, "params": params,
+              "cores": os.cpu_count()}
+    if activation == "gelu":
+        for name, est in (("m1", mm.PolynomialMoment()), ("m2", mm.KernelMoment())):
+            start = time.perf_counter()
+            est.fit(data)
+            record[f"{name}_seconds"] = time.perf_counter() - start
+            record[f"{name}_fit"] = mm.fit_index(test.y, est.predict(test.omega))
+    est = mm.NeuralMoment(tuner="fast", activation=activation, seed=run, **params)
+    record["load_before"] = os.getloadavg()[0]
+    start = time.perf_counter()
+    est.fit(data)
+    record["wall_seconds"] = time.perf_counter() - start
+    record["load_after"] = os.getloadavg()[0]
+    record["programs"], record["compile_seconds"] = trainer.compilation_summary()
+    record["fit"] = mm.fit_index(test.y, est.predict(test.omega))
+    q_test = est._scaled_input(test.omega)
+
+    def fit_of(members):
+        return float(mm.fit_index(test.y, np.mean([forward(w, q_test, activation) for w in members], axis=0)))
+
+    record["single_fit"] = fit_of([est.weights_])
+    record["first_split_fit"] = fit_of(est.members_[::est.splits_][:est.ensemble_])
+    record.update(best_params=est.best_params_, members=len(est.members_), val_mse=est.val_mse_,
+                  iterations=int(sum(t["iterations"] for t in est.trials_)), finished_at=time.time())
+    return record
+
+
+def run_judge(store: Path, runs, benchmarks, activations, params) -> None:
+    """Fit every missing (activation, benchmark, run); the first fit of each series runs cold."""
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store) if r["params"] == params}
+    for activation in activations:
+        for benchmark in benchmarks:
+            series = [r for r in runs if (benchmark, activation, r) not in have]
+            for run in series:
+                cold = not any(b == benchmark and a == activation for b, a, _ in have)
+                record = _child("--judge-one", benchmark, activation, run, json.dumps(params),
+                                *(["--cold"] if cold else []))
+                _append(store, record)
+                have.add((benchmark, activation, run))
+                print(f"{benchmark} {activation} run {run} {'cold' if cold else 'warm'}: Fit {record['fit']:.4f} "
+                      f"(M2 {record.get('m2_fit', float('nan')):.4f}) in {record['wall_seconds']:.1f} s", flush=True)
+
+
+def report_judge(store: Path, runs, benchmarks, activations, params) -> None:
+    records = [r for r in load(store) if r["run"] in runs and r["params"] == params]
+    m12 = {(r["benchmark"], r["run"]): r for r in records if r["activation"] == "gelu"}
+    for activation in activations:
+        for benchmark in benchmarks:
+            mine = sorted((r for r in records if r["benchmark"] == benchmark and r["activation"] == activation
+                           and (benchmark, r["run"]) in m12), key=lambda r: r["run"])
+            if not mine:
+                continue
+            m2 = np.array([m12[benchmark, r["run"]]["m2_fit"] for r in mine])
+            m1 = np.array([m12[benchmark, r["run"]]["m1_fit"] for r in mine])
+            fit = np.array([r["fit"] for r in mine])
+            warm = [r["wall_seconds"] for r in mine if not r["cold"]]
+            cold = [r["wall_seconds"] for r in mine if r["cold"]]
+            print(f"\n{benchmark}, {activation}, {params or 'defaults'}, runs {mine[0]['run']}-{mine[-1]['run']} "
+                  f"({len(mine)}), {mine[0]['members']} networks, {mine[0]['best_params']['ensemble']} x {mine[0]['best_params']['splits']}:")
+            print(f"  M1 {_median_iqr(m1)}   M2 {_median_iqr(m2)}")
+            for label, values in (("M3/M4", fit), ("its single best", [r["single_fit"] for r in mine]),
+                                  ("its first split", [r["first_split_fit"] for r in mine])):
+                values = np.asarray(values)
+                print(f"  {label:16s} {_median_iqr(values)}; median - M2 median {np.median(values) - np.median(m2):+.4f}; "
+                      f"median of (it - M2) {np.median(values - m2):+.4f}; above M2 in {int(np.sum(values > m2))}/"
+                      f"{len(values)}")
+            print(f"  wall: warm median {np.median(warm) if warm else float('nan'):.1f} s over {len(warm)}, "
+                  f"cold {', '.join(f'{c:.1f}' for c in cold)} s; iterations {int(np.median([r['iterations'] for r in mine]))}")
 
 
 def check_prefix(benchmark: str, run: int, budget: int) -> None:
@@ -309,9 +408,11 @@ def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations
             print(f"\n{benchmark}, {activation}, bagging, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
                   f"M2 {_median_iqr(ref)}")
             for budget in BAG_BUDGETS:
-                for method in ["single"] + [f"bag-{k}x{n}" for k in BAG_FINALISTS for n in BAG_SPLITS]:
+                for method in ["single"] + [f"bag-{k}x{n}{suffix}" for k in BAG_FINALISTS for n in BAG_SPLITS
+                                            for suffix in ("", "-all")]:
                     fits = np.array([r[str(budget)][method] for r in mine])
-                    its = mine[0][str(budget)]["iterations"] + mine[0][str(budget)].get(f"{method}_iterations", 0)
+                    its = (mine[0][str(budget)]["iterations"]
+                           + mine[0][str(budget)].get(f"{method.removesuffix('-all')}_iterations", 0))
                     print(f"  {budget:6d} {method:10s} {_median_iqr(fits):26s} {np.median(fits - ref):+9.4f} "
                           f"{int(np.sum(fits > ref)):2d}/{len(fits):<2d} {its:10d}")
 
@@ -389,7 +490,10 @@ def main() -> None:
     parser.add_argument("--check-prefix", nargs=3, metavar=("BENCHMARK", "RUN", "BUDGET"))
     parser.add_argument("--bagging", action="store_true", help="the bagging pass instead of the curve")
     parser.add_argument("--bagging-store", type=Path, default=HERE / "results" / "tuner_curve_bagging.jsonl")
+    parser.add_argument("--judge", action="store_true", help="fit with the estimator's defaults (or --params)")
+    parser.add_argument("--judge-store", type=Path, default=HERE / "results" / "tuner_judge.jsonl")
     parser.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--judge-one", nargs=4, help=argparse.SUPPRESS)
     parser.add_argument("--bag-one", nargs=3, help=argparse.SUPPRESS)
     parser.add_argument("--time", nargs=5, help=argparse.SUPPRESS)
     parser.add_argument("--cold", action="store_true", help=argparse.SUPPRESS)
@@ -397,6 +501,13 @@ def main() -> None:
     if args.one:
         benchmark, activation, run = args.one
         print(json.dumps(curve_record(benchmark, activation, int(run)), sort_keys=True))
+    elif args.judge_one:
+        benchmark, activation, run, params = args.judge_one
+        print(json.dumps(judge_record(benchmark, activation, int(run), args.cold, json.loads(params)), sort_keys=True))
+    elif args.judge:
+        if not args.report:
+            run_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, json.loads(args.params))
+        report_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, json.loads(args.params))
     elif args.bag_one:
         benchmark, activation, run = args.bag_one
         print(json.dumps(bagging_record(benchmark, activation, int(run)), sort_keys=True))

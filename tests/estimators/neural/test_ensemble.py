@@ -71,10 +71,14 @@ def test_the_same_seed_gives_the_same_ensemble(fits, lti_data):
 
 
 def test_the_defaults_fast_averages_glisr_keeps_the_papers_single_network():
-    assert mm.NeuralMoment(tuner="fast")._validated()["ensemble"] == E.DEFAULT_ENSEMBLE > 1
-    assert mm.NeuralMoment(tuner="glisr")._validated()["ensemble"] == 1
+    fast = mm.NeuralMoment(tuner="fast")._validated()
+    assert (fast["ensemble"], fast["splits"]) == (E.DEFAULT_ENSEMBLE, E.DEFAULT_SPLITS)
+    assert E.DEFAULT_ENSEMBLE * E.DEFAULT_SPLITS > 1
+    glisr = mm.NeuralMoment(tuner="glisr")._validated()
+    assert (glisr["ensemble"], glisr["splits"]) == (1, 1)
     hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
-    assert mm.NeuralMoment(tuner="fast", hyperparameters=hp)._validated()["ensemble"] == 1
+    fixed = mm.NeuralMoment(tuner="fast", hyperparameters=hp)._validated()
+    assert (fixed["ensemble"], fixed["splits"]) == (1, 1)
 
 
 def test_glisr_takes_the_ensemble_as_an_option(lti_data):
@@ -120,3 +124,78 @@ def test_an_ensemble_of_more_than_the_converged_trainings_warns_and_averages_tho
     assert len(est.members_) == 3
     for member, result in zip(est.members_, ranked):
         _same_weights(member, result.weights)
+
+
+BAGGED = {**FAST, "ensemble": 2, "splits": 3}
+
+
+def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(lti_data):
+    from momentmatch.estimators.neural import bagging
+    from momentmatch.estimators.neural.trainer import BatchedTrainer
+
+    est = Keeping(**BAGGED).fit(lti_data)
+    ranked = sorted(est.kept, key=lambda r: r.val_mse)
+    assert len(est.members_) == 2 * 3 and (est.ensemble_, est.splits_) == (2, 3)
+    assert est.best_params_["ensemble"] == 2 and est.best_params_["splits"] == 3
+    _same_weights(est.members_[0], ranked[0].weights)
+    _same_weights(est.members_[3], ranked[1].weights)
+    # The second finalist's twin on split 3, trained here by hand: its own split, its own seed.
+    q = lti_data.q / est.input_scale_
+    train, val = bagging.validation_split(len(q), est.val_fraction, bagging.split_seed(est.seed, 3))
+    trainer = BatchedTrainer(q[train], lti_data.z[train], q[val], lti_data.z[val], "gelu", est.max_iter, est.batch_size)
+    twin = trainer.train([bagging.twin(ranked[1].config, 3)])[0]
+    _same_weights(est.members_[5], twin.weights)
+    assert bagging.twin(ranked[1].config, 3).seed != ranked[1].config.seed
+    expected = np.mean([forward(w, q, "gelu") for w in est.members_], axis=0)
+    np.testing.assert_allclose(est.predict(lti_data.omega), expected, rtol=1e-12, atol=0)
+    with pytest.warns(mm.ExtrapolationWarning):
+        assert np.all(est.predict(np.zeros(2)) == 0.0)
+
+
+def test_splits_leave_the_search_alone_and_repeat_with_the_seed(lti_data, fits):
+    a, b = mm.NeuralMoment(**BAGGED).fit(lti_data), mm.NeuralMoment(**BAGGED).fit(lti_data)
+    assert a.trials_ == b.trials_ == fits[1].trials_
+    _same_weights(a.weights_, fits[1].weights_)
+    for x, y in zip(a.members_, b.members_):
+        _same_weights(x, y)
+    assert np.array_equal(a.predict(lti_data.omega), b.predict(lti_data.omega))
+
+
+def test_a_diverged_twin_is_left_out_with_a_warning(lti_data, monkeypatch):
+    real = E.train_on_splits
+
+    def first_twin_diverges(*args, **kwargs):
+        twins = real(*args, **kwargs)
+        twins[0][0].val_mse = float("inf")
+        return twins
+
+    monkeypatch.setattr(E, "train_on_splits", first_twin_diverges)
+    with pytest.warns(mm.MomentMatchWarning, match="1 of the 4 trainings on further splits diverged; the estimate "
+                                                   "averages the other 5 networks"):
+        est = mm.NeuralMoment(**BAGGED).fit(lti_data)
+    assert len(est.members_) == 5
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({**FAST, "splits": 0}, "splits: expected an integer >= 1, got 0"),
+        ({**FAST, "splits": True}, "splits: expected an integer >= 1, got True"),
+        ({"hyperparameters": {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}, "splits": 2},
+         "splits: hyperparameters= trains one network"),
+    ],
+)
+def test_bad_splits_name_the_field(kwargs, message):
+    with pytest.raises(mm.ValidationError, match=message) as info:
+        mm.NeuralMoment(**kwargs).check_params()
+    assert info.value.field == "splits"
+
+
+def test_a_model_saved_before_ensembles_loads_as_its_one_network(fits, lti_data):
+    one = fits[1]
+    state = one.to_state()
+    for key in ("members_", "ensemble_", "splits_"):
+        del state["learned"][key]
+    back = mm.NeuralMoment.from_state(state)
+    assert back.best_params_ == one.best_params_ and len(back.members_) == 1
+    assert np.array_equal(back.predict(lti_data.omega), one.predict(lti_data.omega))

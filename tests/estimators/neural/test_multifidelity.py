@@ -49,20 +49,15 @@ class FakeTrainer:
         return TrainingResult(state.config, state.best_val, state.epoch, [], state.epoch * self.n_batches)
 
 
-def test_schedule_and_default_budget_fit_a_tenth_of_the_paper_protocol():
+def test_schedule_and_default_budget():
     assert MF.rung_epochs(1000) == (200, 500, 1000)  # 1000, 2500, 5000 iterations at 5 mini-batches an epoch
     assert [MF.survivors(n) for n in (27, 9, 3, 1)] == [9, 3, 1, 1]
     assert MF.wave_sizes(60) == [27, 27, 6]
     per_wave = 27 * 1000 + 9 * 1500 + 3 * 2500
     assert MF.planned_iterations(27, 1000, 5) == per_wave
-    n = MF.default_trainings(SearchSpace(), 5000, 1000, 5)
-    assert n == 336 and MF.planned_iterations(n, 1000, 5) == 599_000 <= 600_000
-    assert MF.planned_iterations(n + 1, 1000, 5) > 600_000
-    # Rounding up to whole epochs counts: 7 mini-batches an epoch make K_max 5005.
-    n7 = MF.default_trainings(SearchSpace(), 5000, 715, 7)
-    assert MF.planned_iterations(n7, 715, 7) <= 600_000 < MF.planned_iterations(n7 + 1, 715, 7)
-    # A smaller Gamma gets a proportionally smaller default.
-    assert MF.default_trainings(SearchSpace(layers=(2,), widths=(20,)), 5000, 1000, 5) < n / 10
+    # The default: three whole waves, 144,000 iterations at 5 mini-batches an epoch (the paper's: 6,000,000).
+    assert MF.DEFAULT_TRAININGS == 81 and MF.wave_sizes(81) == [27, 27, 27]
+    assert MF.planned_iterations(MF.DEFAULT_TRAININGS, 1000, 5) == 3 * per_wave == 144_000
 
 
 def test_halving_keeps_the_best_third_and_counts_every_iteration():
@@ -187,10 +182,10 @@ def test_fast_tuner_through_the_estimator(lti_data):
     assert np.all(est.predict(np.zeros(2)) == 0.0)
 
 
-def test_a_small_gamma_gets_a_default_budget_it_can_run(lti_data):
-    est = mm.NeuralMoment(tuner="fast", layers=(2,), widths=(8,), max_iter=10, seed=1).fit(lti_data)
-    expected = MF.default_trainings(SearchSpace(layers=(2,), widths=(8,)), 10, 10, 1)
-    assert len(est.trials_) == expected and sum(t["iterations"] for t in est.trials_) <= 100 * 10 / 10
+def test_the_default_budget_runs_on_a_small_gamma(lti_data):
+    est = mm.NeuralMoment(tuner="fast", layers=(2,), widths=(8,), max_iter=10, seed=1, splits=1).fit(lti_data)
+    assert len(est.trials_) == MF.DEFAULT_TRAININGS
+    assert sum(t["iterations"] for t in est.trials_) == MF.planned_iterations(MF.DEFAULT_TRAININGS, 10, 1)
 
 
 def test_fast_tuner_defaults_and_bad_budgets():

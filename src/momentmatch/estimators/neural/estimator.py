@@ -49,8 +49,10 @@ class NeuralMoment(MomentEstimator):
     the best training of all is kept (footnote 5). ``tuner="fast"`` goes beyond
     the paper: one TPE search over all five hyperparameters, ``n_trainings`` in
     all of which the first ``n_random`` are drawn at random, with poor trainings
-    stopped early by successive halving (:mod:`.multifidelity`), in a tenth of the
-    paper protocol's iterations.
+    stopped early by successive halving (:mod:`.multifidelity`); by default it
+    then averages its best configurations, each trained on several
+    train/validation splits (``ensemble``, ``splits``; :mod:`.bagging`), which
+    one network chosen by the lowest validation MSE does not match on test data.
 
     Parameters
     ----------

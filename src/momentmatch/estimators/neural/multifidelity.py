@@ -21,10 +21,10 @@ written around Optuna's ask/tell interface instead: a stopped trial is told
 ``PRUNED`` with its validation objective reported at the iterations it ran, which
 TPE ranks below every trial that went further (Optuna's handling of pruned trials).
 
-The chosen training is the one with the lowest validation MSE at whatever rung it
-stopped, as in the paper's selection (15)-(16). Since a training's best validation
-MSE never rises and the best of each rung goes on, that is always a training of
-the last rung.
+The search returns every training; the estimator ranks them by the lowest
+validation MSE at whatever rung each stopped, as in the paper's selection
+(15)-(16). Since a training's best validation MSE never rises and the best of
+each rung goes on, the best is always a training of the last rung.
 """
 
 from __future__ import annotations
