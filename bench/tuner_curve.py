@@ -177,25 +177,21 @@ def curve_record(benchmark: str, activation: str, run: int) -> dict:
 
 #: The bagging pass (``--bagging``): budgets, finalists k, and splits S in all (the search's own and S - 1 more).
 BAG_BUDGETS, BAG_FINALISTS, BAG_SPLITS = (54, 81), (1, 2, 3, 5), (2, 3, 4, 5)
-#: A twin whose validation MSE exceeds its finalist's by more than this factor failed to train: left out of
-#: ``bag-kxS`` (``bag-kxS-all`` keeps it).
-BAG_GUARD = 2.0
 
 
-def bagging_record(benchmark: str, activation: str, run: int) -> dict:
+def bagging_record(benchmark: str, activation: str, run: int, twin_epochs: str) -> dict:
     """The k finalists of the search, each trained again on S - 1 more random splits with a seed of its own.
 
-    ``bag-{k}x{S}`` averages the k x S networks: the finalists' own and their twins,
-    each twin early-stopped on its own split's validation set, but for twins whose
-    validation MSE is above :data:`BAG_GUARD` times their finalist's; ``-all`` keeps those.
+    ``bag-{k}x{S}`` averages the k x S networks: the finalists' own and their twins
+    (:func:`momentmatch.estimators.neural.bagging.train_on_splits`), each twin
+    early-stopped on its own split's validation set, but for twins that failed to
+    train (``twin_trained``); ``-all`` keeps those. ``twin_epochs`` is "full" (K_max)
+    or "best" (the finalist's best epoch, as ``NeuralMoment`` trains them).
     """
-    import dataclasses
-
     import momentmatch as mm
-    from momentmatch.estimators.neural.bagging import validation_split
+    from momentmatch.estimators.neural import bagging
     from momentmatch.estimators.neural.network import forward
     from momentmatch.estimators.neural.trainer import BatchedTrainer
-    from momentmatch.seeds import derive_seed
 
     mm.runtime.configure()
     data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
@@ -204,38 +200,32 @@ def bagging_record(benchmark: str, activation: str, run: int) -> dict:
     start = time.perf_counter()
     est.fit(data)
     record = {"benchmark": benchmark, "activation": activation, "run": run, "cores": os.cpu_count(),
-              "search_seconds": time.perf_counter() - start}
+              "search_seconds": time.perf_counter() - start, "twin_epochs": twin_epochs}
     results, trainer, q, z = est.kept_results_, est.kept_trainer_, est.kept_q_, est.kept_z_
     q_test = est._scaled_input(test.omega)
-    splitters = {}
-    for split in range(2, max(BAG_SPLITS) + 1):
-        train, val = validation_split(len(q), est.val_fraction, derive_seed(run, split))
-        splitters[split] = BatchedTrainer(q[train], z[train], q[val], z[val], activation, trainer.iterations,
-                                          trainer.batch_size)
-    twins = {}
 
-    def twin(i, split):
-        if (i, split) not in twins:
-            config = dataclasses.replace(results[i].config, seed=derive_seed(results[i].config.seed, split))
-            r = splitters[split].train([config])[0]
-            twins[i, split] = (r.weights, r.val_mse)
-        return twins[i, split]
+    def make_trainer(x_train, y_train, x_val, y_val):
+        return BatchedTrainer(x_train, y_train, x_val, y_val, activation, est.max_iter, est.batch_size, n_threads=1)
 
     for budget in BAG_BUDGETS:
         prefix = results[:budget]
-        ranked = _ranked(prefix)
-        point = {"single": None, "iterations": int(sum(r.iterations for r in prefix))}
+        finalists = [prefix[i] for i in _ranked(prefix)[:max(BAG_FINALISTS)]]
+        epochs = [r.best_epoch if twin_epochs == "best" else trainer.n_epochs for r in finalists]
+        t0 = time.perf_counter()
+        twins = bagging.train_on_splits(make_trainer, q, z, [r.config for r in finalists], epochs, max(BAG_SPLITS),
+                                        est.val_fraction, run, trainer.n_threads)
+        point = {"iterations": int(sum(r.iterations for r in prefix)), "twin_seconds": time.perf_counter() - t0,
+                 "single": float(mm.fit_index(test.y, forward(finalists[0].weights, q_test, activation)))}
         for k in BAG_FINALISTS:
             for n_splits in BAG_SPLITS:
-                pairs = [(i, twin(i, split)) for i in ranked[:k] for split in range(2, n_splits + 1)]
-                for suffix, kept in (("", [w for i, (w, v) in pairs if v <= BAG_GUARD * prefix[i].val_mse]),
-                                     ("-all", [w for _, (w, _) in pairs])):
-                    members = [prefix[i].weights for i in ranked[:k]] + kept
+                pairs = [(f, t) for f, its in zip(finalists[:k], twins[:k]) for t in its[:n_splits - 1]]
+                for suffix, kept in (("", [t.weights for f, t in pairs if bagging.twin_trained(t, f)]),
+                                     ("-all", [t.weights for _, t in pairs])):
+                    members = [f.weights for f in finalists[:k]] + kept
                     prediction = np.mean([forward(w, q_test, activation) for w in members], axis=0)
                     point[f"bag-{k}x{n_splits}{suffix}"] = float(mm.fit_index(test.y, prediction))
                 point[f"bag-{k}x{n_splits}_left_out"] = len(pairs) - len(kept)
-                point[f"bag-{k}x{n_splits}_iterations"] = k * (n_splits - 1) * trainer.iterations
-        point["single"] = float(mm.fit_index(test.y, forward(prefix[ranked[0]].weights, q_test, activation)))
+                point[f"bag-{k}x{n_splits}_iterations"] = int(sum(t.iterations for _, t in pairs))
         record[str(budget)] = point
     record["finished_at"] = time.time()
     return record
@@ -385,19 +375,20 @@ def run_missing(store: Path, runs, benchmarks, activations, max_fits) -> None:
               f"refit-5 {point['refit-5']:.4f}; search {record['search_seconds']:.0f} s", flush=True)
 
 
-def run_bagging(store: Path, runs, benchmarks, activations, max_fits) -> None:
-    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store)}
+def run_bagging(store: Path, runs, benchmarks, activations, max_fits, twin_epochs: str) -> None:
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store)
+            if r.get("twin_epochs", "full") == twin_epochs}
     todo = [(b, a, r) for r in runs for a in activations for b in benchmarks if (b, a, r) not in have]
     for n, (benchmark, activation, run) in enumerate(todo[:max_fits]):
-        record = _child("--bag-one", benchmark, activation, run)
+        record = _child("--bag-one", benchmark, activation, run, twin_epochs)
         _append(store, record)
         print(f"[{n + 1}/{len(todo)}] {benchmark} {activation} run {run}: B=81 single {record['81']['single']:.4f}, "
               f"bag-3x3 {record['81']['bag-3x3']:.4f}", flush=True)
 
 
-def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations) -> None:
+def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations, twin_epochs: str) -> None:
     m2 = {(r["benchmark"], r["activation"], r["run"]): r["m2_fit"] for r in load(curve_store) if "curve" in r}
-    records = [r for r in load(store) if r["run"] in runs]
+    records = [r for r in load(store) if r["run"] in runs and r.get("twin_epochs", "full") == twin_epochs]
     for activation in activations:
         for benchmark in benchmarks:
             mine = sorted((r for r in records if r["benchmark"] == benchmark and r["activation"] == activation
@@ -405,14 +396,15 @@ def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations
             if not mine:
                 continue
             ref = np.array([m2[benchmark, activation, r["run"]] for r in mine])
-            print(f"\n{benchmark}, {activation}, bagging, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
+            print(f"\n{benchmark}, {activation}, bagging with {twin_epochs} twin epochs, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
                   f"M2 {_median_iqr(ref)}")
             for budget in BAG_BUDGETS:
                 for method in ["single"] + [f"bag-{k}x{n}{suffix}" for k in BAG_FINALISTS for n in BAG_SPLITS
                                             for suffix in ("", "-all")]:
                     fits = np.array([r[str(budget)][method] for r in mine])
-                    its = (mine[0][str(budget)]["iterations"]
-                           + mine[0][str(budget)].get(f"{method.removesuffix('-all')}_iterations", 0))
+                    its = int(np.median([r[str(budget)]["iterations"]
+                                         + r[str(budget)].get(f"{method.removesuffix('-all')}_iterations", 0)
+                                         for r in mine]))
                     print(f"  {budget:6d} {method:10s} {_median_iqr(fits):26s} {np.median(fits - ref):+9.4f} "
                           f"{int(np.sum(fits > ref)):2d}/{len(fits):<2d} {its:10d}")
 
@@ -494,7 +486,9 @@ def main() -> None:
     parser.add_argument("--judge-store", type=Path, default=HERE / "results" / "tuner_judge.jsonl")
     parser.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
     parser.add_argument("--judge-one", nargs=4, help=argparse.SUPPRESS)
-    parser.add_argument("--bag-one", nargs=3, help=argparse.SUPPRESS)
+    parser.add_argument("--twin-epochs", choices=["full", "best"], default="best",
+                        help="--bagging: twins train for K_max or for their finalist's best epoch (the estimator's)")
+    parser.add_argument("--bag-one", nargs=4, help=argparse.SUPPRESS)
     parser.add_argument("--time", nargs=5, help=argparse.SUPPRESS)
     parser.add_argument("--cold", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args()
@@ -509,12 +503,14 @@ def main() -> None:
             run_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, json.loads(args.params))
         report_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, json.loads(args.params))
     elif args.bag_one:
-        benchmark, activation, run = args.bag_one
-        print(json.dumps(bagging_record(benchmark, activation, int(run)), sort_keys=True))
+        benchmark, activation, run, twin_epochs = args.bag_one
+        print(json.dumps(bagging_record(benchmark, activation, int(run), twin_epochs), sort_keys=True))
     elif args.bagging:
         if not args.report:
-            run_bagging(args.bagging_store, RUN_SETS[args.set], args.benchmarks, args.activations, args.max_fits)
-        report_bagging(args.bagging_store, args.store, RUN_SETS[args.set], args.benchmarks, args.activations)
+            run_bagging(args.bagging_store, RUN_SETS[args.set], args.benchmarks, args.activations, args.max_fits,
+                        args.twin_epochs)
+        report_bagging(args.bagging_store, args.store, RUN_SETS[args.set], args.benchmarks, args.activations,
+                       args.twin_epochs)
     elif args.time:
         benchmark, activation, run, budget, params = args.time
         print(json.dumps(timing_record(benchmark, activation, int(run), int(budget), args.cold, json.loads(params)),

@@ -129,10 +129,12 @@ def test_an_ensemble_of_more_than_the_converged_trainings_warns_and_averages_tho
 BAGGED = {**FAST, "ensemble": 2, "splits": 3}
 
 
-def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(lti_data):
+def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(lti_data, monkeypatch):
     from momentmatch.estimators.neural import bagging
     from momentmatch.estimators.neural.trainer import BatchedTrainer
 
+    # These 30-iteration trainings are far from converged: keep every twin, to see where each goes.
+    monkeypatch.setattr(bagging, "TWIN_TOLERANCE", np.inf)
     est = Keeping(**BAGGED).fit(lti_data)
     ranked = sorted(est.kept, key=lambda r: r.val_mse)
     assert len(est.members_) == 2 * 3 and (est.ensemble_, est.splits_) == (2, 3)
@@ -143,7 +145,9 @@ def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(l
     q = lti_data.q / est.input_scale_
     train, val = bagging.validation_split(len(q), est.val_fraction, bagging.split_seed(est.seed, 3))
     trainer = BatchedTrainer(q[train], lti_data.z[train], q[val], lti_data.z[val], "gelu", est.max_iter, est.batch_size)
-    twin = trainer.train([bagging.twin(ranked[1].config, 3)])[0]
+    # It trains for as many epochs as its finalist took to reach its best.
+    twin = trainer.result(trainer.advance(trainer.start([bagging.twin(ranked[1].config, 3)]), ranked[1].best_epoch)[0])
+    assert twin.iterations == ranked[1].best_epoch * trainer.n_batches
     _same_weights(est.members_[5], twin.weights)
     assert bagging.twin(ranked[1].config, 3).seed != ranked[1].config.seed
     expected = np.mean([forward(w, q, "gelu") for w in est.members_], axis=0)
@@ -161,19 +165,30 @@ def test_splits_leave_the_search_alone_and_repeat_with_the_seed(lti_data, fits):
     assert np.array_equal(a.predict(lti_data.omega), b.predict(lti_data.omega))
 
 
-def test_a_diverged_twin_is_left_out_with_a_warning(lti_data, monkeypatch):
+def test_a_twin_that_failed_to_train_is_left_out(lti_data, monkeypatch):
+    from momentmatch.estimators.neural import bagging
+
     real = E.train_on_splits
 
-    def first_twin_diverges(*args, **kwargs):
+    def two_twins_fail(*args, **kwargs):
         twins = real(*args, **kwargs)
-        twins[0][0].val_mse = float("inf")
+        twins[0][0].val_mse = float("inf")  # diverged
+        twins[1][1].val_mse *= 1e6  # trained, to an error far above its finalist's
         return twins
 
-    monkeypatch.setattr(E, "train_on_splits", first_twin_diverges)
-    with pytest.warns(mm.MomentMatchWarning, match="1 of the 4 trainings on further splits diverged; the estimate "
-                                                   "averages the other 5 networks"):
-        est = mm.NeuralMoment(**BAGGED).fit(lti_data)
-    assert len(est.members_) == 5
+    monkeypatch.setattr(E, "train_on_splits", two_twins_fail)
+    # These 30-iteration trainings are far from converged; a wide tolerance keeps the others.
+    monkeypatch.setattr(bagging, "TWIN_TOLERANCE", 1e2)
+    est = Keeping(**BAGGED).fit(lti_data)
+    assert len(est.members_) == 4 and (est.ensemble_, est.splits_) == (2, 3)
+    ranked = sorted(est.kept, key=lambda r: r.val_mse)
+    _same_weights(est.members_[0], ranked[0].weights)
+    _same_weights(est.members_[2], ranked[1].weights)
+    finalist = ranked[0]
+    twin = bagging.TrainingResult(finalist.config, bagging.TWIN_TOLERANCE * finalist.val_mse, 1, finalist.weights)
+    assert bagging.twin_trained(twin, finalist)
+    twin.val_mse = np.nextafter(twin.val_mse, np.inf)
+    assert not bagging.twin_trained(twin, finalist)
 
 
 @pytest.mark.parametrize(

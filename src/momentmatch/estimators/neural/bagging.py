@@ -9,7 +9,10 @@ search lowers it and not the test error. The ensemble averages instead
   train/validation splits, each with an initial draw of its own and early-stopped
   (15) on its own validation set.
 
-Each network is bias-free, so their mean keeps ``W_hat(0) = 0`` exactly. The
+A twin whose validation MSE is more than :data:`TWIN_TOLERANCE` times its
+finalist's failed to train (one in a few dozen did, with a hundred times the
+finalist's error) and is left out; a split's noise moves the validation MSE by
+far less. Each network is bias-free, so their mean keeps ``W_hat(0) = 0`` exactly. The
 networks of different splits have seen different data, which is what makes their
 errors less alike than those of networks of one split (docs/design.md, "The
 ensemble", has the measurements).
@@ -18,6 +21,7 @@ ensemble", has the measurements).
 from __future__ import annotations
 
 import dataclasses
+import math
 from concurrent.futures import ThreadPoolExecutor
 from typing import Sequence
 
@@ -25,6 +29,10 @@ import numpy as np
 
 from ...seeds import derive_seed
 from .training import TrainingConfig, TrainingResult
+
+
+#: A twin is kept when its validation MSE is at most this many times its finalist's.
+TWIN_TOLERANCE = 2.0
 
 
 def validation_split(n: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
@@ -44,13 +52,15 @@ def twin(config: TrainingConfig, split: int) -> TrainingConfig:
     return dataclasses.replace(config, seed=derive_seed(config.seed, split))
 
 
-def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequence[TrainingConfig], splits: int,
-                    val_fraction: float, seed: int, n_threads: int) -> list[list[TrainingResult]]:
-    """Train each configuration on splits 2 to ``splits``; per configuration, its results by split.
+def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequence[TrainingConfig],
+                    epochs: Sequence[int], splits: int, val_fraction: float, seed: int,
+                    n_threads: int) -> list[list[TrainingResult]]:
+    """Train each configuration for its ``epochs`` on splits 2 to ``splits``; per configuration, its results by split.
 
     ``make_trainer(x_train, y_train, x_val, y_val)`` builds a one-thread trainer on
     one split; ``n_threads`` trainings run at once, each its own compiled call, so
-    the results do not depend on how they were scheduled.
+    the results do not depend on how they were scheduled. Each twin keeps its
+    best-validation weights (15) of those epochs.
     """
     trainers = {}
     for split in range(2, splits + 1):
@@ -60,8 +70,14 @@ def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequenc
 
     def run(job):
         i, split = job
-        return trainers[split].train([twin(configs[i], split)])[0]
+        trainer = trainers[split]
+        return trainer.result(trainer.advance(trainer.start([twin(configs[i], split)]), epochs[i])[0])
 
     with ThreadPoolExecutor(max(1, n_threads)) as pool:
         done = dict(zip(jobs, pool.map(run, jobs)))
     return [[done[i, split] for split in range(2, splits + 1)] for i in range(len(configs))]
+
+
+def twin_trained(twin_result: TrainingResult, finalist: TrainingResult) -> bool:
+    """Whether a twin trained as its finalist did: a finite validation MSE within :data:`TWIN_TOLERANCE` of its."""
+    return math.isfinite(twin_result.val_mse) and twin_result.val_mse <= TWIN_TOLERANCE * finalist.val_mse

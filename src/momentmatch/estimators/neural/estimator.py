@@ -14,7 +14,7 @@ from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
 from .network import check_activation, forward, layer_widths
 from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
-from .bagging import train_on_splits, validation_split
+from .bagging import train_on_splits, twin_trained, validation_split
 from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
 from .training import TrainingConfig
 
@@ -126,8 +126,9 @@ class NeuralMoment(MomentEstimator):
         The trained weight matrices Xi_1..Xi_L of the best training.
     members_ : list of list of ndarray
         The weights of every network averaged: finalist by finalist, best first,
-        each followed by its twins of splits 2, 3, ...; ``members_[0]`` is
-        ``weights_``. One entry when ``ensemble`` and ``splits`` are 1.
+        each followed by its twins of splits 2, 3, ... but those that failed to
+        train (:func:`.bagging.twin_trained`); ``members_[0]`` is ``weights_``. One
+        entry when ``ensemble`` and ``splits`` are 1.
     ensemble_, splits_ : int
         The finalists averaged (``ensemble``, or fewer where fewer trainings
         converged) and the splits each was trained on.
@@ -330,26 +331,20 @@ class NeuralMoment(MomentEstimator):
         self.activation_ = params["activation"]
 
     def _with_twins(self, q, z, finalists, trainer, params) -> list:
-        """The finalists' networks, each followed by its twins of splits 2 to ``splits`` (:mod:`.bagging`)."""
+        """The finalists' networks, each followed by those of its twins of splits 2 to ``splits`` that trained."""
         from .trainer import BatchedTrainer
 
         def make_trainer(x_train, y_train, x_val, y_val):
             return BatchedTrainer(x_train, y_train, x_val, y_val, params["activation"], params["max_iter"],
                                   params["batch_size"], n_threads=1)
 
-        twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], params["splits"],
-                                params["val_fraction"], params["seed"], trainer.n_threads)
-        members, diverged = [], 0
+        # A twin trains for as many epochs as its finalist needed to reach its best.
+        twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], [r.best_epoch for r in finalists],
+                                params["splits"], params["val_fraction"], params["seed"], trainer.n_threads)
+        members = []
         for finalist, its_twins in zip(finalists, twins):
             members.append(finalist.weights)
-            for r in its_twins:
-                if math.isfinite(r.val_mse):
-                    members.append(r.weights)
-                else:
-                    diverged += 1
-        if diverged:
-            warn(f"NeuralMoment: {diverged} of the {len(finalists) * (params['splits'] - 1)} trainings on further "
-                 f"splits diverged; the estimate averages the other {len(members)} networks", MomentMatchWarning)
+            members.extend(r.weights for r in its_twins if twin_trained(r, finalist))
         return members
 
     def _best_params(self) -> dict:
