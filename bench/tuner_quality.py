@@ -3,7 +3,9 @@
 On s2 and s1-periodic, the Monte Carlo runs 1-20 (run r uses seed r):
 
   paper        GLIS-r per (L, n1) pair, 12 x 100 trainings of 5000 iterations (runs 1-6);
-  fast         NeuralMoment(tuner="fast"): TPE over all of Gamma with successive halving;
+  fast         NeuralMoment(tuner="fast") as it was up to 0.2: TPE over all of Gamma with successive
+               halving, 336 trainings, the single best kept (FAST_SEARCH; bench/tuner_curve.py
+               measures today's defaults);
   fast-random  the same schedule and iterations with random sampling (isolates the sampler);
   random       the paper's schedule with random search for GLIS-r (runs 1-6; not run by default).
 
@@ -42,6 +44,9 @@ DEFAULT_STORE = HERE / "results" / "tuner_quality.jsonl"
 #: Runs per tuner: the paper protocol's (and its schedule's) are the expensive ones.
 RUNS = {"paper": range(1, 7), "fast": range(1, 21), "fast-random": range(1, 21), "random": range(1, 7)}
 
+#: The fast search this script's store holds: 336 trainings and one network, the 0.2 defaults.
+FAST_SEARCH = {"n_trainings": 336, "ensemble": 1, "splits": 1}
+
 #: The tuners compared when --tuners is not given.
 DEFAULT_TUNERS = ["fast", "fast-random", "paper"]
 
@@ -56,8 +61,10 @@ def estimator(tuner: str, **params):
     if tuner == "paper":
         return mm.NeuralMoment(tuner="glisr", **params)
     if tuner == "fast":
-        return mm.NeuralMoment(tuner="fast", **params)
-    return {"fast-random": fast_random_estimator, "random": random_estimator}[tuner](**params)
+        return mm.NeuralMoment(tuner="fast", **FAST_SEARCH, **params)
+    if tuner == "fast-random":
+        return fast_random_estimator(**FAST_SEARCH, **params)
+    return random_estimator(**params)
 
 
 def fit_once(benchmark: str, tuner: str, run: int, cold: bool) -> dict:

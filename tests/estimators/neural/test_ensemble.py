@@ -145,9 +145,7 @@ def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(l
     q = lti_data.q / est.input_scale_
     train, val = bagging.validation_split(len(q), est.val_fraction, bagging.split_seed(est.seed, 3))
     trainer = BatchedTrainer(q[train], lti_data.z[train], q[val], lti_data.z[val], "gelu", est.max_iter, est.batch_size)
-    # It trains for as many epochs as its finalist took to reach its best.
-    twin = trainer.result(trainer.advance(trainer.start([bagging.twin(ranked[1].config, 3)]), ranked[1].best_epoch)[0])
-    assert twin.iterations == ranked[1].best_epoch * trainer.n_batches
+    twin = trainer.train([bagging.twin(ranked[1].config, 3)])[0]
     _same_weights(est.members_[5], twin.weights)
     assert bagging.twin(ranked[1].config, 3).seed != ranked[1].config.seed
     expected = np.mean([forward(w, q, "gelu") for w in est.members_], axis=0)

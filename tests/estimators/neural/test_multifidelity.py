@@ -55,9 +55,9 @@ def test_schedule_and_default_budget():
     assert MF.wave_sizes(60) == [27, 27, 6]
     per_wave = 27 * 1000 + 9 * 1500 + 3 * 2500
     assert MF.planned_iterations(27, 1000, 5) == per_wave
-    # The default: three whole waves, 144,000 iterations at 5 mini-batches an epoch (the paper's: 6,000,000).
-    assert MF.DEFAULT_TRAININGS == 81 and MF.wave_sizes(81) == [27, 27, 27]
-    assert MF.planned_iterations(MF.DEFAULT_TRAININGS, 1000, 5) == 3 * per_wave == 144_000
+    # The default: two whole waves, 96,000 iterations at 5 mini-batches an epoch (the paper's: 6,000,000).
+    assert MF.DEFAULT_TRAININGS == 54 and MF.wave_sizes(54) == [27, 27]
+    assert MF.planned_iterations(MF.DEFAULT_TRAININGS, 1000, 5) == 2 * per_wave == 96_000
 
 
 def test_halving_keeps_the_best_third_and_counts_every_iteration():

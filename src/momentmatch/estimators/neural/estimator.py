@@ -21,7 +21,7 @@ from .training import TrainingConfig
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
 
 #: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
-DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 3, 3
+DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 2, 5
 
 #: The tuners: GLIS-r per (L, n1) pair (the paper's), and the fast multi-fidelity search.
 _TUNERS = ("glisr", "fast")
@@ -338,8 +338,8 @@ class NeuralMoment(MomentEstimator):
             return BatchedTrainer(x_train, y_train, x_val, y_val, params["activation"], params["max_iter"],
                                   params["batch_size"], n_threads=1)
 
-        # A twin trains for as many epochs as its finalist needed to reach its best.
-        twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], [r.best_epoch for r in finalists],
+        # A twin trains for K_max, as its finalist did: stopped at the finalist's best epoch, it did worse.
+        twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], [trainer.n_epochs] * len(finalists),
                                 params["splits"], params["val_fraction"], params["seed"], trainer.n_threads)
         members = []
         for finalist, its_twins in zip(finalists, twins):
