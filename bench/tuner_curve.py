@@ -55,6 +55,8 @@ BUDGETS = (27, 54, 81, 162, 336)
 ENSEMBLES = (1, 3, 5, 10)
 #: Budgets at which the remedies that train again (refit, second split) are measured.
 REMEDY_BUDGETS = (27, 54, 81, 162)
+#: What ``--timing`` times by default: the search alone, its single best kept (the curve's points).
+SEARCH_ONLY = {"ensemble": 1, "splits": 1}
 #: The run sets: choose the defaults on one, judge them on another; runs 1-6 have the paper protocol's fits.
 RUN_SETS = {"choose": range(101, 121), "judge": range(121, 141), "protocol": range(1, 7)}
 
@@ -446,7 +448,7 @@ def report(store: Path, timing_store: Path, runs, benchmarks, activations) -> No
             for budget in BUDGETS:
                 points = [r["curve"][str(budget)] for r in mine]
                 times = [t for t in timing if t["benchmark"] == benchmark and t["activation"] == activation
-                         and t["budget"] == budget and not t["params"]]
+                         and t["budget"] == budget and t["params"] == SEARCH_ONLY]
                 warm = [t["wall_seconds"] for t in times if not t["cold"]]
                 cold = [t["wall_seconds"] for t in times if t["cold"]]
                 methods = [k for k in points[0] if k.split("-")[0] in ("ens", "refit", "split2", "bag")
@@ -478,7 +480,8 @@ def main() -> None:
     parser.add_argument("--timing", action="store_true", help="time fits at each budget instead")
     parser.add_argument("--runs", nargs="+", type=int, default=[101, 102, 103, 104])
     parser.add_argument("--budgets", nargs="+", type=int, default=list(BUDGETS))
-    parser.add_argument("--params", default="{}", help="JSON of further NeuralMoment parameters for --timing")
+    parser.add_argument("--params", default=None,
+                        help="JSON of further NeuralMoment parameters (--judge: none; --timing: SEARCH_ONLY)")
     parser.add_argument("--check-prefix", nargs=3, metavar=("BENCHMARK", "RUN", "BUDGET"))
     parser.add_argument("--bagging", action="store_true", help="the bagging pass instead of the curve")
     parser.add_argument("--bagging-store", type=Path, default=HERE / "results" / "tuner_curve_bagging.jsonl")
@@ -499,9 +502,10 @@ def main() -> None:
         benchmark, activation, run, params = args.judge_one
         print(json.dumps(judge_record(benchmark, activation, int(run), args.cold, json.loads(params)), sort_keys=True))
     elif args.judge:
+        params = json.loads(args.params or "{}")
         if not args.report:
-            run_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, json.loads(args.params))
-        report_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, json.loads(args.params))
+            run_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, params)
+        report_judge(args.judge_store, RUN_SETS[args.set], args.benchmarks, args.activations, params)
     elif args.bag_one:
         benchmark, activation, run, twin_epochs = args.bag_one
         print(json.dumps(bagging_record(benchmark, activation, int(run), twin_epochs), sort_keys=True))
@@ -519,7 +523,7 @@ def main() -> None:
         check_prefix(args.check_prefix[0], int(args.check_prefix[1]), int(args.check_prefix[2]))
     elif args.timing:
         run_timing(args.timing_store, args.runs, args.benchmarks, args.activations, args.budgets,
-                   json.loads(args.params))
+                   SEARCH_ONLY if args.params is None else json.loads(args.params))
     else:
         if not args.report:
             run_missing(args.store, RUN_SETS[args.set], args.benchmarks, args.activations, args.max_fits)

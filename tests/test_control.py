@@ -105,11 +105,11 @@ def test_the_reduced_models_steady_state_matches_the_plant(rom):
 
 
 def test_an_ensemble_network_goes_to_control_unchanged():
-    """M3 with ensemble=3: the ROM's output through python-control is the members' mean."""
+    """M3 with ensemble=3 and splits=2: the ROM's output through python-control is the members' mean."""
     plant = mm.NonlinearSystem.from_control(duffing())
     data = mm.collect_data(plant, harmonic(), (40.0, 49.0), 300, noise_variance=1e-6, rng=3)
     est = mm.NeuralMoment(tuner="fast", layers=(2,), widths=(8,), n_trainings=6, n_random=3, ensemble=3,
-                          max_iter=200).fit(data)
+                          splits=2, max_iter=200).fit(data)
     rom = mm.ReducedModel(harmonic(), est, np.array([2.0, 0.0]))
     sys = rom.to_control()
     t = np.linspace(0.0, 5.0, 501)
@@ -117,4 +117,4 @@ def test_an_ensemble_network_goes_to_control_unchanged():
     ours = rom.simulate(t, np.cos(OMEGA * t), xi0, method="RK45", interpolation="linear", **TOL)
     theirs = control.input_output_response(sys, t, np.cos(OMEGA * t), xi0, solve_ivp_kwargs=TOL)
     np.testing.assert_allclose(theirs.outputs.reshape(-1, 1), ours.y, rtol=0, atol=1e-6)
-    assert len(est.members_) == 3
+    assert 3 <= len(est.members_) <= 6 and est.best_params_["ensemble"] == 3

@@ -12,9 +12,9 @@ from ...errors import MomentMatchError, MomentMatchWarning, ValidationError, war
 from ...optim import GLISr, check_budget
 from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
-from .network import check_activation, forward, layer_widths
-from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
 from .bagging import train_on_splits, twin_trained, validation_split
+from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
+from .network import check_activation, forward, layer_widths
 from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
 from .training import TrainingConfig
 
@@ -135,10 +135,10 @@ class NeuralMoment(MomentEstimator):
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
         and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
-        when ``hyperparameters`` fixed the configuration; ``"ensemble"``, the
-        number of finalists averaged; and ``"splits"``, the splits each was trained on. Read-only, computed from the learned
-        attributes and the parameters ``hyperparameters`` and ``tuner`` (fit
-        again after changing them).
+        when ``hyperparameters`` fixed the configuration; ``"ensemble"`` and
+        ``"splits"``, as ``ensemble_`` and ``splits_``. Read-only, computed from
+        the learned attributes and the parameters ``hyperparameters`` and
+        ``tuner`` (fit again after changing them).
     n_iter_ : int
         Iterations the chosen network trained for (scikit-learn's name; from
         ``trials_``).
@@ -350,8 +350,8 @@ class NeuralMoment(MomentEstimator):
     def _best_params(self) -> dict:
         hp = self.hyperparameters_
         chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
-        return {**chosen, "tuner": None if self.hyperparameters is not None else str(self.tuner), "ensemble": self.ensemble_,
-                "splits": self.splits_}
+        tuner = None if self.hyperparameters is not None else str(self.tuner)
+        return {**chosen, "tuner": tuner, "ensemble": int(self.ensemble_), "splits": int(self.splits_)}
 
     @property
     def n_iter_(self) -> int:
