@@ -85,6 +85,10 @@ def _unpadded(weights, config, d_in, d_out):
     return [np.asarray(weights[l][: true[l + 1], : true[l]], dtype=float) for l in range(len(true) - 1)]
 
 
+def _ranked_results(results):
+    return [results[i] for i in _ranked(results)]
+
+
 def _ranked(results):
     """Indices of the finite trainings by validation MSE, ties to the one started first."""
     return sorted((i for i, r in enumerate(results) if math.isfinite(r.val_mse)), key=lambda i: (results[i].val_mse, i))
@@ -187,8 +191,8 @@ def bagging_record(benchmark: str, activation: str, run: int, twin_epochs: str) 
     ``bag-{k}x{S}`` averages the k x S networks: the finalists' own and their twins
     (:func:`momentmatch.estimators.neural.bagging.train_on_splits`), each twin
     early-stopped on its own split's validation set, but for twins that failed to
-    train (``twin_trained``); ``-all`` keeps those. ``twin_epochs`` is "full" (K_max)
-    or "best" (the finalist's best epoch, as ``NeuralMoment`` trains them).
+    train (``twin_trained``); ``-all`` keeps those. ``twin_epochs`` is "full" (K_max,
+    as ``NeuralMoment`` trains them) or "best" (the finalist's best epoch; it lost).
     """
     import momentmatch as mm
     from momentmatch.estimators.neural import bagging
@@ -253,7 +257,7 @@ def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: 
             est.fit(data)
             record[f"{name}_seconds"] = time.perf_counter() - start
             record[f"{name}_fit"] = mm.fit_index(test.y, est.predict(test.omega))
-    est = mm.NeuralMoment(tuner="fast", activation=activation, seed=run, **params)
+    est = _KeepingSearch.make(tuner="fast", activation=activation, seed=run, **params)
     record["load_before"] = os.getloadavg()[0]
     start = time.perf_counter()
     est.fit(data)
@@ -267,7 +271,8 @@ def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: 
         return float(mm.fit_index(test.y, np.mean([forward(w, q_test, activation) for w in members], axis=0)))
 
     record["single_fit"] = fit_of([est.weights_])
-    record["first_split_fit"] = fit_of(est.members_[::est.splits_][:est.ensemble_])
+    # The finalists' own networks (members_ leaves out the twins that failed to train).
+    record["first_split_fit"] = fit_of([r.weights for r in _ranked_results(est.kept_results_)[:est.ensemble_]])
     record.update(best_params=est.best_params_, members=len(est.members_), val_mse=est.val_mse_,
                   iterations=int(sum(t["iterations"] for t in est.trials_)), finished_at=time.time())
     return record
@@ -322,8 +327,8 @@ def check_prefix(benchmark: str, run: int, budget: int) -> None:
 
     mm.runtime.configure()
     data = mm.benchmarks.get(benchmark).sample_run(run).data
-    small = mm.NeuralMoment(tuner="fast", n_trainings=budget, seed=run).fit(data)
-    large = mm.NeuralMoment(tuner="fast", n_trainings=max(BUDGETS), seed=run).fit(data)
+    small = mm.NeuralMoment(tuner="fast", n_trainings=budget, seed=run, **SEARCH_ONLY).fit(data)
+    large = mm.NeuralMoment(tuner="fast", n_trainings=max(BUDGETS), seed=run, **SEARCH_ONLY).fit(data)
     same = small.trials_ == large.trials_[:budget]
     print(f"{benchmark} run {run}: the {budget} trainings of n_trainings={budget} "
           f"{'equal' if same else 'DIFFER from'} the first {budget} of n_trainings={max(BUDGETS)}")
@@ -489,8 +494,8 @@ def main() -> None:
     parser.add_argument("--judge-store", type=Path, default=HERE / "results" / "tuner_judge.jsonl")
     parser.add_argument("--one", nargs=3, help=argparse.SUPPRESS)
     parser.add_argument("--judge-one", nargs=4, help=argparse.SUPPRESS)
-    parser.add_argument("--twin-epochs", choices=["full", "best"], default="best",
-                        help="--bagging: twins train for K_max or for their finalist's best epoch (the estimator's)")
+    parser.add_argument("--twin-epochs", choices=["full", "best"], default="full",
+                        help="--bagging: twins train for K_max (the estimator's) or for their finalist's best epoch")
     parser.add_argument("--bag-one", nargs=4, help=argparse.SUPPRESS)
     parser.add_argument("--time", nargs=5, help=argparse.SUPPRESS)
     parser.add_argument("--cold", action="store_true", help=argparse.SUPPRESS)

@@ -117,4 +117,4 @@ def test_an_ensemble_network_goes_to_control_unchanged():
     ours = rom.simulate(t, np.cos(OMEGA * t), xi0, method="RK45", interpolation="linear", **TOL)
     theirs = control.input_output_response(sys, t, np.cos(OMEGA * t), xi0, solve_ivp_kwargs=TOL)
     np.testing.assert_allclose(theirs.outputs.reshape(-1, 1), ours.y, rtol=0, atol=1e-6)
-    assert 3 <= len(est.members_) <= 6 and est.best_params_["ensemble"] == 3
+    assert 3 < len(est.members_) <= 6 and est.best_params_["ensemble"] == 3  # twins among them

@@ -33,7 +33,7 @@ class TaskRecord:
     fit: Optional[float] = _column("REAL", "real", default=None)
     rom_attractive: Optional[bool] = _column("INTEGER", "bool", default=None)
     #: The fitted estimator's ``best_params_``: what the fit chose (M1's degree and terms, M2's sigma and
-    #: gamma, M3/M4's hyperparameters, tuner and ensemble size).
+    #: gamma, M3/M4's hyperparameters, tuner, ensemble size and splits).
     hyperparameters: dict = _column("TEXT", "json", default_factory=dict)
     wall_seconds: Optional[float] = _column("REAL", "real", default=None)
     cpu_seconds: Optional[float] = _column("REAL", "real", default=None)

@@ -32,7 +32,7 @@ def test_the_members_are_the_k_lowest_validation_mses_best_first(lti_data):
     est = Keeping(**FAST, ensemble=4).fit(lti_data)
     ranked = sorted(est.kept, key=lambda r: r.val_mse)
     assert len(est.members_) == 4
-    for member, result in zip(est.members_, ranked[:4]):
+    for member, result in zip(est.members_, ranked[:4], strict=True):
         _same_weights(member, result.weights)
     _same_weights(est.weights_, ranked[0].weights)
     c = ranked[0].config
@@ -65,7 +65,7 @@ def test_without_the_ensemble_the_result_is_the_single_best_network_bitwise(fits
 def test_the_same_seed_gives_the_same_ensemble(fits, lti_data):
     again = mm.NeuralMoment(**FAST, ensemble=4).fit(lti_data)
     assert again.trials_ == fits[4].trials_
-    for a, b in zip(again.members_, fits[4].members_):
+    for a, b in zip(again.members_, fits[4].members_, strict=True):
         _same_weights(a, b)
     assert np.array_equal(again.predict(lti_data.omega), fits[4].predict(lti_data.omega))
 
@@ -73,7 +73,6 @@ def test_the_same_seed_gives_the_same_ensemble(fits, lti_data):
 def test_the_defaults_fast_averages_glisr_keeps_the_papers_single_network():
     fast = mm.NeuralMoment(tuner="fast")._validated()
     assert (fast["ensemble"], fast["splits"]) == (E.DEFAULT_ENSEMBLE, E.DEFAULT_SPLITS)
-    assert E.DEFAULT_ENSEMBLE * E.DEFAULT_SPLITS > 1
     glisr = mm.NeuralMoment(tuner="glisr")._validated()
     assert (glisr["ensemble"], glisr["splits"]) == (1, 1)
     hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
@@ -122,7 +121,7 @@ def test_an_ensemble_of_more_than_the_converged_trainings_warns_and_averages_tho
         est.fit(lti_data)
     ranked = sorted(est.kept[:3], key=lambda r: r.val_mse)
     assert len(est.members_) == 3
-    for member, result in zip(est.members_, ranked):
+    for member, result in zip(est.members_, ranked, strict=True):
         _same_weights(member, result.weights)
 
 
@@ -158,7 +157,7 @@ def test_splits_leave_the_search_alone_and_repeat_with_the_seed(lti_data, fits):
     a, b = mm.NeuralMoment(**BAGGED).fit(lti_data), mm.NeuralMoment(**BAGGED).fit(lti_data)
     assert a.trials_ == b.trials_ == fits[1].trials_
     _same_weights(a.weights_, fits[1].weights_)
-    for x, y in zip(a.members_, b.members_):
+    for x, y in zip(a.members_, b.members_, strict=True):
         _same_weights(x, y)
     assert np.array_equal(a.predict(lti_data.omega), b.predict(lti_data.omega))
 

@@ -104,7 +104,8 @@ class NeuralMoment(MomentEstimator):
         ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
         configuration instead of tuning.
     seed : int
-        Seed of the split, the tuners, the initial weights and the shuffling.
+        Seed of the split, the tuners, the initial weights and the shuffling,
+        and of the further splits and the twins' initial weights (``splits``).
     n_threads : int, optional
         Concurrent trainings on a CPU; default
         :func:`momentmatch.runtime.trainer_threads` (``MOMENTMATCH_THREADS``, else
@@ -213,7 +214,7 @@ class NeuralMoment(MomentEstimator):
                          DeprecationWarning)
                     value = getattr(self, old)
                 totals[new] = value
-            # None: the fast tuner's own, which depends on the epochs that the data fix.
+            # None: the fast tuner's own (DEFAULT_TRAININGS; n_random from it), set by fit.
             n_trainings = totals["n_trainings"]
             n_trainings = None if n_trainings is None else positive_int("n_trainings", n_trainings, minimum=2)
             n_random = None if totals["n_random"] is None else positive_int("n_random", totals["n_random"])
@@ -229,8 +230,8 @@ class NeuralMoment(MomentEstimator):
             n_trainings = n_random = None
         space = SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds)
         hyperparameters = None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters)
-        ensemble, splits = self._checked_ensemble(hyperparameters, n_trainings or DEFAULT_TRAININGS
-                                                  if self.tuner == "fast" else budget * len(space.pairs))
+        trainings = (n_trainings or DEFAULT_TRAININGS) if self.tuner == "fast" else budget * len(space.pairs)
+        ensemble, splits = self._checked_ensemble(hyperparameters, trainings)
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
