@@ -85,6 +85,20 @@ def _unpadded(weights, config, d_in, d_out):
     return [np.asarray(weights[l][: true[l + 1], : true[l]], dtype=float) for l in range(len(true) - 1)]
 
 
+def _mean_output(members, q, activation: str) -> np.ndarray:
+    """The ensemble's estimate at ``q``: the mean of its networks' outputs (as ``NeuralMoment.predict``)."""
+    from momentmatch.estimators.neural.network import forward
+
+    return np.mean([forward(w, q, activation) for w in members], axis=0)
+
+
+def _ensemble_fit(y, members, q, activation: str) -> float:
+    """The Fit index (17) of the ensemble ``members`` against ``y`` at the scaled inputs ``q``."""
+    import momentmatch as mm
+
+    return float(mm.fit_index(y, _mean_output(members, q, activation)))
+
+
 def _ranked_results(results):
     return [results[i] for i in _ranked(results)]
 
@@ -98,7 +112,6 @@ def curve_record(benchmark: str, activation: str, run: int) -> dict:
     """One process: M1, M2, and the fast tuner's curve with every remedy on ``sample_run(run)``."""
     import momentmatch as mm
     from momentmatch.estimators.neural.bagging import validation_split
-    from momentmatch.estimators.neural.network import forward
     from momentmatch.estimators.neural.trainer import BatchedTrainer
     from momentmatch.seeds import derive_seed
 
@@ -122,8 +135,7 @@ def curve_record(benchmark: str, activation: str, run: int) -> dict:
     d_in, d_out = q.shape[1], z.shape[1]
 
     def fit_of(weight_lists) -> float:
-        prediction = np.mean([forward(w, q_test, activation) for w in weight_lists], axis=0)
-        return float(mm.fit_index(test.y, prediction))
+        return _ensemble_fit(test.y, weight_lists, q_test, activation)
 
     train, val = validation_split(len(q), est.val_fraction, run)
     train2, val2 = validation_split(len(q), est.val_fraction, derive_seed(run, 2))
@@ -158,7 +170,7 @@ def curve_record(benchmark: str, activation: str, run: int) -> dict:
             members = ranked[:k]
             point[f"ens-{k}"] = fit_of([prefix[i].weights for i in members])
             point[f"ens-{k}_val_mse"] = float(np.mean(np.sum(
-                (np.mean([forward(prefix[i].weights, q[val], activation) for i in members], axis=0) - z[val]) ** 2,
+                (_mean_output([prefix[i].weights for i in members], q[val], activation) - z[val]) ** 2,
                 axis=1)))
         if budget in REMEDY_BUDGETS:
             t0 = time.perf_counter()
@@ -228,8 +240,7 @@ def bagging_record(benchmark: str, activation: str, run: int, twin_epochs: str) 
                 for suffix, kept in (("", [t.weights for f, t in pairs if bagging.twin_trained(t, f)]),
                                      ("-all", [t.weights for _, t in pairs])):
                     members = [f.weights for f in finalists[:k]] + kept
-                    prediction = np.mean([forward(w, q_test, activation) for w in members], axis=0)
-                    point[f"bag-{k}x{n_splits}{suffix}"] = float(mm.fit_index(test.y, prediction))
+                    point[f"bag-{k}x{n_splits}{suffix}"] = _ensemble_fit(test.y, members, q_test, activation)
                 point[f"bag-{k}x{n_splits}_left_out"] = len(pairs) - len(kept)
                 point[f"bag-{k}x{n_splits}_iterations"] = int(sum(t.iterations for _, t in pairs))
         record[str(budget)] = point
@@ -245,7 +256,6 @@ def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: 
     """
     import momentmatch as mm
     from momentmatch.estimators.neural import trainer
-    from momentmatch.estimators.neural.network import forward
 
     mm.runtime.configure(jax_cache=False if cold else None)
     data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
@@ -268,7 +278,7 @@ def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: 
     q_test = est._scaled_input(test.omega)
 
     def fit_of(members):
-        return float(mm.fit_index(test.y, np.mean([forward(w, q_test, activation) for w in members], axis=0)))
+        return _ensemble_fit(test.y, members, q_test, activation)
 
     record["single_fit"] = fit_of([est.weights_])
     # The finalists' own networks (members_ leaves out the twins that failed to train).
