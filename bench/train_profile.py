@@ -129,15 +129,15 @@ def host_work(trainer, config) -> None:
 
     What is left is the call's host work: the fresh state, the epochs' permutations,
     stacking and transferring the arrays, and reading the results back. The program's
-    first five inputs are its outputs' structure (weights, nu, best weights, best MSE
-    and epoch), so the rest of the call runs unchanged.
+    first six inputs are its outputs' structure (weights, nu, the weights' average,
+    best weights, best MSE and epoch), so the rest of the call runs unchanged.
     """
     from unittest import mock
 
     from momentmatch.estimators.neural import trainer as trainer_module
 
     def returns_inputs(*_key_and_options):
-        return lambda rows, shared: tuple(rows)[:5]
+        return lambda rows, shared: tuple(rows)[:6]
 
     with mock.patch.object(trainer_module, "compiled_program", returns_inputs):
         trainer.train([config])

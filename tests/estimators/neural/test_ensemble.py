@@ -82,7 +82,8 @@ def test_the_defaults_fast_averages_glisr_keeps_the_papers_single_network():
 
 def test_glisr_takes_the_ensemble_as_an_option(lti_data):
     est = mm.NeuralMoment(**GLISR, ensemble=3).fit(lti_data)
-    assert len(est.members_) == 3 and est.best_params_ == {**est.hyperparameters_, "tuner": "glisr", "ensemble": 3, "splits": 1}
+    assert len(est.members_) == 3 and est.best_params_ == {**est.hyperparameters_, "tuner": "glisr", "ensemble": 3, "splits": 1,
+                                                    "ema_decay": 0.0}
     single = mm.NeuralMoment(**GLISR).fit(lti_data)
     _same_weights(single.weights_, est.weights_)
 
@@ -143,7 +144,8 @@ def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(l
     # The second finalist's twin on split 3, trained here by hand: its own split, its own seed.
     q = lti_data.q / est.input_scale_
     train, val = bagging.validation_split(len(q), est.val_fraction, bagging.split_seed(est.seed, 3))
-    trainer = BatchedTrainer(q[train], lti_data.z[train], q[val], lti_data.z[val], "gelu", est.max_iter, est.batch_size)
+    trainer = BatchedTrainer(q[train], lti_data.z[train], q[val], lti_data.z[val], "gelu", est.max_iter, est.batch_size,
+                             ema_decay=est.ema_decay_)
     twin = trainer.train([bagging.twin(ranked[1].config, 3)])[0]
     _same_weights(est.members_[5], twin.weights)
     assert bagging.twin(ranked[1].config, 3).seed != ranked[1].config.seed

@@ -74,7 +74,7 @@ def test_padding_stays_zero_and_padded_training_equals_exact_shapes(monkeypatch)
 
         def call(*a):
             out = fn(*a)
-            seen["best_w"], seen["masks"] = [np.asarray(w) for w in out[2]], [np.asarray(m) for m in a[0].masks]
+            seen["best_w"], seen["masks"] = [np.asarray(w) for w in out[3]], [np.asarray(m) for m in a[0].masks]
             return out
 
         return call
@@ -103,7 +103,7 @@ def test_a_single_configuration_runs_what_vmap_over_one_would(monkeypatch):
     monkeypatch.setattr(T, "compiled_program", lambda key, args, *rest: calls.append(args) or original(key, args, *rest))
     trainer.advance(trainer.start([TrainingConfig(3, 20, 0.6, 1e-4, 5e-3, seed=4)]), 3)
     (args,) = calls
-    one = partial(T._advance_one, activation="gelu", batch_size=trainer.batch_size)
+    one = partial(T._advance_one, activation="gelu", batch_size=trainer.batch_size, ema_decay=0.0)
     plain = jax.jit(T.over_configurations(one, 1))(*args)
     vmapped = jax.jit(jax.vmap(one, in_axes=T.CONFIGURATION_AXES))(*args)
     assert jax.tree.structure(plain) == jax.tree.structure(vmapped)

@@ -16,12 +16,15 @@ from .bagging import train_on_splits, twin_trained, validation_split
 from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
 from .network import check_activation, forward, layer_widths
 from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
-from .training import TrainingConfig
+from .training import TrainingConfig, check_ema_decay
 
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
 
 #: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
 DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 2, 5
+
+#: ``tuner="fast"``'s default ``ema_decay`` (the weights' moving average): measured by bench/tuner_curve.py.
+DEFAULT_EMA_DECAY = 0.9
 
 #: The tuners: GLIS-r per (L, n1) pair (the paper's), and the fast multi-fidelity search.
 _TUNERS = ("glisr", "fast")
@@ -50,9 +53,11 @@ class NeuralMoment(MomentEstimator):
     the paper: one TPE search over all five hyperparameters, ``n_trainings`` in
     all of which the first ``n_random`` are drawn at random, with poor trainings
     stopped early by successive halving (:mod:`.multifidelity`); by default it
-    then averages its best configurations, each trained on several
-    train/validation splits (``ensemble``, ``splits``; :mod:`.bagging`), which
-    one network chosen by the lowest validation MSE does not match on test data.
+    validates and keeps a moving average of each training's weights
+    (``ema_decay``), and averages its best configurations, each trained on
+    several train/validation splits (``ensemble``, ``splits``; :mod:`.bagging`),
+    which one network chosen by the lowest validation MSE does not match on test
+    data.
 
     Parameters
     ----------
@@ -100,6 +105,13 @@ class NeuralMoment(MomentEstimator):
         ``splits - 1`` more, drawn from ``seed``, each early-stopped on its own
         validation set. Default :data:`DEFAULT_SPLITS` with ``tuner="fast"``, 1
         (the search's split only) with ``tuner="glisr"``; not with ``hyperparameters``.
+    ema_decay : float, optional
+        Decay per epoch of an exponential moving average of the weights (Polyak
+        averaging), in [0, 1): every training validates the average, and early
+        stopping (15) keeps the average of the best epoch. It smooths the last
+        iterates' mini-batch noise, which the network otherwise fits. 0: the last
+        iterate, as in the paper. Default :data:`DEFAULT_EMA_DECAY` with
+        ``tuner="fast"`` (measured by bench/tuner_curve.py), 0 with ``tuner="glisr"``.
     hyperparameters : dict, optional
         ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
         configuration instead of tuning.
@@ -133,11 +145,14 @@ class NeuralMoment(MomentEstimator):
     ensemble_, splits_ : int
         The finalists averaged (``ensemble``, or fewer where fewer trainings
         converged) and the splits each was trained on.
+    ema_decay_ : float
+        The decay of the weights' moving average the trainings used (0: none).
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
         and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
         when ``hyperparameters`` fixed the configuration; ``"ensemble"`` and
-        ``"splits"``, as ``ensemble_`` and ``splits_``. Read-only, computed from
+        ``"splits"``, as ``ensemble_`` and ``splits_``; ``"ema_decay"``, as
+        ``ema_decay_``. Read-only, computed from
         the learned attributes and the parameters ``hyperparameters`` and
         ``tuner`` (fit again after changing them).
     n_iter_ : int
@@ -171,6 +186,7 @@ class NeuralMoment(MomentEstimator):
         tuner: str = "glisr",
         ensemble: Optional[int] = None,
         splits: Optional[int] = None,
+        ema_decay: Optional[float] = None,
         hyperparameters: Optional[Mapping[str, Any]] = None,
         seed: int = 0,
         n_threads: Optional[int] = None,
@@ -192,6 +208,7 @@ class NeuralMoment(MomentEstimator):
         self.tuner = tuner
         self.ensemble = ensemble
         self.splits = splits
+        self.ema_decay = ema_decay
         self.hyperparameters = hyperparameters
         self.seed = seed
         self.n_threads = n_threads
@@ -248,6 +265,8 @@ class NeuralMoment(MomentEstimator):
             "tuner": self.tuner,
             "ensemble": ensemble,
             "splits": splits,
+            "ema_decay": check_ema_decay((DEFAULT_EMA_DECAY if self.tuner == "fast" else 0.0)
+                                         if self.ema_decay is None else self.ema_decay),
             "hyperparameters": hyperparameters,
             "seed": positive_int("seed", self.seed, minimum=0),
             "n_threads": None if self.n_threads is None else positive_int("n_threads", self.n_threads),
@@ -280,7 +299,7 @@ class NeuralMoment(MomentEstimator):
 
         train, val = validation_split(q.shape[0], params["val_fraction"], params["seed"])
         trainer = BatchedTrainer(q[train], z[train], q[val], z[val], params["activation"], params["max_iter"],
-                                 params["batch_size"], n_threads=params["n_threads"])
+                                 params["batch_size"], n_threads=params["n_threads"], ema_decay=params["ema_decay"])
         if params["hyperparameters"] is not None:
             hp = params["hyperparameters"]
             config = TrainingConfig(hp["L"], hp["n1"], hp["rho"], hp["lam"], hp["eps"],
@@ -325,7 +344,7 @@ class NeuralMoment(MomentEstimator):
         self.val_mse_ = best.val_mse
         self.weights_ = best.weights
         finalists = ranked[:params["ensemble"]]
-        self.ensemble_, self.splits_ = len(finalists), params["splits"]
+        self.ensemble_, self.splits_, self.ema_decay_ = len(finalists), params["splits"], params["ema_decay"]
         self.members_ = [r.weights for r in finalists]
         if params["splits"] > 1:
             self.members_ = self._with_twins(q, z, finalists, trainer, params)
@@ -337,7 +356,7 @@ class NeuralMoment(MomentEstimator):
 
         def make_trainer(x_train, y_train, x_val, y_val):
             return BatchedTrainer(x_train, y_train, x_val, y_val, params["activation"], params["max_iter"],
-                                  params["batch_size"], n_threads=1)
+                                  params["batch_size"], n_threads=1, ema_decay=params["ema_decay"])
 
         # A twin trains for K_max, as its finalist did: stopped at the finalist's best epoch, it did worse.
         twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], [trainer.n_epochs] * len(finalists),
@@ -352,7 +371,8 @@ class NeuralMoment(MomentEstimator):
         hp = self.hyperparameters_
         chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
         tuner = None if self.hyperparameters is not None else str(self.tuner)
-        return {**chosen, "tuner": tuner, "ensemble": int(self.ensemble_), "splits": int(self.splits_)}
+        return {**chosen, "tuner": tuner, "ensemble": int(self.ensemble_), "splits": int(self.splits_),
+                "ema_decay": float(self.ema_decay_)}
 
     @property
     def n_iter_(self) -> int:
@@ -367,10 +387,16 @@ class NeuralMoment(MomentEstimator):
 
     @classmethod
     def from_state(cls, state: dict) -> "NeuralMoment":
-        """As :meth:`MomentEstimator.from_state`; a model saved before ``members_`` existed is its one network."""
+        """As :meth:`MomentEstimator.from_state`, for models saved by earlier versions too.
+
+        A model saved before ``members_`` existed is its one network; one saved
+        before ``ema_decay_`` trained without averaging.
+        """
         est = super().from_state(state)
         if "weights_" in state["learned"] and "members_" not in state["learned"]:
             est.members_, est.ensemble_, est.splits_ = [est.weights_], 1, 1
+        if "weights_" in state["learned"] and "ema_decay_" not in state["learned"]:
+            est.ema_decay_ = 0.0
         return est
 
 

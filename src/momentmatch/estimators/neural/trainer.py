@@ -13,6 +13,12 @@ On a CPU, a thread pool keeps every core busy with its own compiled calls. After
 :func:`momentmatch.runtime.configure` (the command line and the study call it),
 each call runs on one XLA thread, which measured faster than XLA's intra-op
 threads for these small matrices. On a GPU, whole buckets go to the device in one call.
+
+With ``ema_decay`` above 0 (beyond the paper), each training also keeps an
+exponential moving average of its weights, updated once an epoch; validation and
+the best-validation weights (15) are those of the average, not of the last
+iterate (Polyak averaging). The average of bias-free networks is bias-free, so
+``W_hat(0) = 0`` still holds exactly.
 """
 
 from __future__ import annotations
@@ -34,7 +40,7 @@ from ..._checks import positive_int
 from ...errors import ValidationError
 from ...runtime import trainer_threads
 from .network import forward, gaussian_cdf, gelu, glorot_uniform, layer_widths
-from .training import TrainingConfig, TrainingResult, TrainingState, shuffle_stream
+from .training import TrainingConfig, TrainingResult, TrainingState, check_ema_decay, shuffle_stream
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
 #: as if its rho were the next level up. Four levels bound both the padding waste
@@ -133,12 +139,13 @@ class Configurations(NamedTuple):
     """A compiled call's inputs of its own for each configuration: one row each, stacked on a leading axis.
 
     A NamedTuple is a JAX pytree, so that ``vmap`` maps every field over the
-    configurations with one ``in_axes`` entry. The first five fields are also the
+    configurations with one ``in_axes`` entry. The first six fields are also the
     call's outputs, in this order.
     """
 
     weights: tuple  #: the padded weights, one array per layer
     nu: tuple  #: RMSProp's running mean of squared gradients, one array per layer
+    average: tuple  #: the moving average of the weights, one array per layer (empty: no averaging)
     best_weights: tuple  #: the weights of the best validation MSE so far
     best_val: Any  #: that MSE (float32)
     best_epoch: Any  #: the epoch that reached it (int32)
@@ -159,18 +166,20 @@ class Shared(NamedTuple):
     y_val: Any
 
 
-def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size):
+def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size, ema_decay):
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
 
     ``row`` is one configuration's :class:`Configurations` (no leading axis); the
-    new state is its first five fields, a tuple in the same order.
+    new state is its first six fields, a tuple in the same order. With
+    ``ema_decay`` 0, ``average`` is empty and the network validated is the last
+    iterate, as in the paper.
 
     ``orders[k]`` is the permutation of the training samples for the ``k``-th of
     these epochs, drawn on the host: an in-graph ``jax.random.permutation`` goes
     through XLA's CPU sort, which costs more than numpy's permutation
     (bench/train_profile.py).
     """
-    w, nu, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders = row
+    w, nu, avg, best_w, best_val, best_epoch, start, masks, lam, learning_rate, orders = row
     count, x_tr, y_tr, x_val, y_val = shared
     n_train = x_tr.shape[0]
     n_batches = -(-n_train // batch_size)
@@ -186,7 +195,7 @@ def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size)
     grad = jax.grad(loss)
 
     def epoch(k, carry):
-        w, state, best_w, best_val, best_epoch = carry
+        w, state, avg, best_w, best_val, best_epoch = carry
         e = start + k
         # Reshuffled every epoch; the last mini-batch is short, padded with weight 0.
         order = jnp.concatenate((orders[k], jnp.zeros(pad, jnp.int32)))
@@ -200,13 +209,17 @@ def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size)
             return (optax.apply_updates(w, updates), state), None
 
         (w, state), _ = jax.lax.scan(step, (w, state), jnp.arange(n_batches))
-        val = jnp.mean(jnp.sum((network_forward(w, x_val, activation) - y_val) ** 2, axis=1))
+        if ema_decay:
+            avg = optax.incremental_update(w, avg, 1.0 - ema_decay)
+        validated = avg if ema_decay else w
+        val = jnp.mean(jnp.sum((network_forward(validated, x_val, activation) - y_val) ** 2, axis=1))
         better = val < best_val  # NaN (a diverged training) is never better
-        best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), w, best_w)
-        return w, state, best_w, jnp.where(better, val, best_val), jnp.where(better, e + 1, best_epoch)
+        best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), validated, best_w)
+        return w, state, avg, best_w, jnp.where(better, val, best_val), jnp.where(better, e + 1, best_epoch)
 
-    w, state, best_w, best_val, best_epoch = jax.lax.fori_loop(0, count, epoch, (w, state, best_w, best_val, best_epoch))
-    return w, tuple(jax.tree.leaves(state)), best_w, best_val, best_epoch
+    w, state, avg, best_w, best_val, best_epoch = jax.lax.fori_loop(
+        0, count, epoch, (w, state, tuple(avg), best_w, best_val, best_epoch))
+    return w, tuple(jax.tree.leaves(state)), avg, best_w, best_val, best_epoch
 
 
 #: ``vmap``'s ``in_axes`` for ``_advance_one(row, shared)``: every field of the
@@ -242,8 +255,8 @@ def compilation_summary() -> tuple[int, float]:
     return len(seconds), float(sum(seconds))
 
 
-def compiled_program(key, example_args, activation, batch_size):
-    """The compiled batch trainer for one (bucket, batch size, data shape); built once per process."""
+def compiled_program(key, example_args, activation, batch_size, ema_decay):
+    """The compiled batch trainer for one (bucket, batch size, averaging, data shape); built once per process."""
     with _COMPILE_LOCK:
         event = _COMPILED.get(key)
         if event is None:
@@ -254,7 +267,8 @@ def compiled_program(key, example_args, activation, batch_size):
     if owner:
         start = time.perf_counter()
         n_configs = len(example_args[0].best_val)
-        fn = jax.jit(over_configurations(partial(_advance_one, activation=activation, batch_size=batch_size), n_configs))
+        advance_one = partial(_advance_one, activation=activation, batch_size=batch_size, ema_decay=ema_decay)
+        fn = jax.jit(over_configurations(advance_one, n_configs))
         try:
             event[1] = fn.lower(*example_args).compile()
             event[2] = time.perf_counter() - start
@@ -290,11 +304,15 @@ class BatchedTrainer:
         padded to a power of two so that few programs get compiled. On a CPU the time
         per configuration is flat in the batch size, so one size, and one program per
         bucket, costs nothing.
+    ema_decay : float
+        Decay per epoch of the moving average of the weights that is validated
+        and kept (0: none, the last iterate, as in the paper); in [0, 1).
     """
 
     def __init__(self, x_train, y_train, x_val, y_val, activation: str, max_iter: int = 5000, batch_size: int = 256,
-                 n_threads: int | None = None, configs_per_call: int | None = None):
+                 n_threads: int | None = None, configs_per_call: int | None = None, ema_decay: float = 0.0):
         self.activation = activation
+        self.ema_decay = check_ema_decay(ema_decay)
         self.batch_size = int(min(batch_size, len(x_train)))
         self.n_batches = -(-len(x_train) // self.batch_size)
         self.n_epochs = max(1, -(-int(max_iter) // self.n_batches))
@@ -322,13 +340,13 @@ class BatchedTrainer:
         return sorted(calls, key=cost, reverse=True)
 
     def start(self, configs: Sequence[TrainingConfig]) -> list[TrainingState]:
-        """Fresh states: Glorot-uniform weights from each configuration's seed, epoch 0."""
+        """Fresh states: Glorot-uniform weights from each configuration's seed, epoch 0; the average starts there."""
         states = []
         for c in configs:
             shape = padded_widths(c, self.d_in, self.d_out)
             weights = tuple(embed(initial_weights(c, self.d_in, self.d_out), shape)[0])
             states.append(TrainingState(c, shape, weights, tuple(np.zeros_like(w) for w in weights), weights,
-                                        math.inf, 0, 0, shuffle_stream(c.seed)))
+                                        math.inf, 0, 0, shuffle_stream(c.seed), weights if self.ema_decay else ()))
         return states
 
     def advance(self, states: Sequence[TrainingState], epochs: int | Sequence[int]) -> list[TrainingState]:
@@ -396,6 +414,7 @@ class BatchedTrainer:
         orders[len(members):] = orders[len(members) - 1]
         rows = Configurations(
             weights=stack([s.weights for s in padded]), nu=stack([s.nu for s in padded]),
+            average=stack([s.average for s in padded]) if self.ema_decay else (),
             best_weights=stack([s.best_weights for s in padded]),
             best_val=jnp.asarray([s.best_val for s in padded], jnp.float32),
             best_epoch=jnp.asarray([s.best_epoch for s in padded], jnp.int32),
@@ -405,12 +424,15 @@ class BatchedTrainer:
             orders=jnp.asarray(orders),
         )
         args = (rows, Shared(jnp.asarray(epochs, jnp.int32), *self.data))
-        key = (shape, size, self.activation, self.n_epochs, self.batch_size, tuple(a.shape for a in self.data))
-        w, nu, best_w, best_val, best_epoch = compiled_program(key, args, self.activation, self.batch_size)(*args)
-        w, nu, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, best_w))
+        key = (shape, size, self.activation, self.n_epochs, self.batch_size, self.ema_decay,
+               tuple(a.shape for a in self.data))
+        program = compiled_program(key, args, self.activation, self.batch_size, self.ema_decay)
+        w, nu, avg, best_w, best_val, best_epoch = program(*args)
+        w, nu, avg, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, avg, best_w))
         best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)
         return [
             TrainingState(s.config, shape, tuple(a[j] for a in w), tuple(a[j] for a in nu), tuple(a[j] for a in best_w),
-                          float(best_val[j]), int(best_epoch[j]), s.epoch + epochs, shuffle_states[j])
+                          float(best_val[j]), int(best_epoch[j]), s.epoch + epochs, shuffle_states[j],
+                          tuple(a[j] for a in avg))
             for j, s in enumerate(members)
         ]

@@ -4,8 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import math
+
 import numpy as np
 
+from ...errors import ValidationError
 from .network import layer_widths
 
 
@@ -26,6 +29,20 @@ class TrainingConfig:
 
     def widths(self, d_in: int, d_out: int) -> list[int]:
         return layer_widths(d_in, d_out, self.L, self.n1, self.rho)
+
+
+def check_ema_decay(ema_decay) -> float:
+    """``ema_decay`` (the decay per epoch of the weights' moving average) as a float; a number in [0, 1), else raise.
+
+    Raises
+    ------
+    ValidationError
+        If it is not a real number (a bool is not), or not in [0, 1).
+    """
+    if (isinstance(ema_decay, bool) or not isinstance(ema_decay, (int, float)) or not math.isfinite(ema_decay)
+            or not 0.0 <= ema_decay < 1.0):
+        raise ValidationError(f"ema_decay: expected a number in [0, 1) (0: no averaging), got {ema_decay!r}")
+    return float(ema_decay)
 
 
 @dataclass(frozen=True)
@@ -54,6 +71,9 @@ class TrainingState:
         Epochs run.
     shuffle_state : dict
         ``numpy.random.PCG64.state`` of the shuffling stream after those epochs.
+    average : tuple of ndarray
+        The moving average of the weights, which validation sees (empty when the
+        trainer does not average: its ``ema_decay`` is 0).
     """
 
     config: TrainingConfig
@@ -65,6 +85,7 @@ class TrainingState:
     best_epoch: int
     epoch: int
     shuffle_state: dict
+    average: tuple[np.ndarray, ...] = ()
 
     def shuffles(self, n_train: int, epochs: int) -> tuple[np.ndarray, dict]:
         """The next ``epochs`` permutations of ``range(n_train)``, and the stream's state after them."""
