@@ -6,8 +6,8 @@ from momentmatch.methods import METHODS, get_method
 
 
 def test_one_registry_holds_every_methods_metadata():
-    assert list(METHODS) == ["m1", "m2", "m3", "m4"]
-    assert [m.label for m in METHODS.values()] == ["M1", "M2", "M3", "M4"]
+    assert list(METHODS) == ["m1", "m1-printed", "m2", "m3", "m4"]
+    assert [m.label for m in METHODS.values()] == ["M1", "M1 (as printed)", "M2", "M3", "M4"]
     assert METHODS["m3"].cost > METHODS["m2"].cost > METHODS["m1"].cost
     assert methods.label("m2") == "M2" and methods.colour("m3") == METHODS["m3"].colour
     assert methods.label("mine") == "MINE" and methods.colour("mine") == "grey"
@@ -18,6 +18,13 @@ def test_build_passes_the_run_seed_unless_params_fix_one():
     assert get_method("m2").build({"seed": 3}, seed=17).seed == 3
     m4 = get_method("m4").build({}, seed=1)
     assert isinstance(m4, mm.NeuralMoment) and m4.activation == "tanh"
+
+
+def test_m1_as_printed_fixes_every_monomial_and_matlabs_backslash():
+    est = get_method("m1-printed").build({"degree": 5}, seed=0)
+    assert (est.selection, est.solver, est.degree) == (None, "backslash", 5)
+    with pytest.raises(mm.ValidationError, match="methods.m1-printed.solver: fixed to 'backslash'"):
+        get_method("m1-printed").check({"solver": "lstsq"})
 
 
 def test_check_names_the_key():

@@ -80,8 +80,11 @@ class Method:
 
 
 METHODS: dict[str, Method] = {m.name: m for m in (
-    Method("m1", "M1", "M1: least squares on monomials of degree 1..5", PolynomialMoment,
+    Method("m1", "M1", "M1: least squares on monomials of degree 1..5, degree by BIC", PolynomialMoment,
            cost=1, colour="#c0392b"),
+    Method("m1-printed", "M1 (as printed)",
+           "M1 as printed: least squares on every monomial of degree 1..5, MATLAB's backslash",
+           PolynomialMoment, {"selection": None, "solver": "backslash"}, cost=1, colour="#e67e22"),
     Method("m2", "M2", "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV", KernelMoment,
            cost=10, colour="#e74c3c"),
     Method("m3", "M3", "M3: bias-free GeLU network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment, {"activation": "gelu"},

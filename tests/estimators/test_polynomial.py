@@ -32,14 +32,17 @@ def test_m1_has_twenty_features_for_two_inputs():
 def test_too_few_samples_names_the_estimator(lti):
     data = mm.collect_data(lti.system, lti.generator, (30.0, 31.0), 15)
     with pytest.raises(mm.ValidationError,
-                       match=r"dataset: has 15 samples, but PolynomialMoment\(degree=5, selection='bic', rcond=1e-10\) needs at least 20"):
+                       match=r"dataset: has 15 samples, but PolynomialMoment\(degree=5, selection='bic', rcond=1e-10, solver='lstsq'\) "
+                             "needs at least 20"):
         mm.PolynomialMoment(5).fit(data)
 
 
 @pytest.mark.parametrize(
     "kwargs, message",
     [({"degree": 0}, "degree: expected an integer >= 1"), ({"rcond": -1}, "rcond: expected a finite number >= 0"),
-     ({"selection": "aic"}, "selection: expected 'bic' or None, got 'aic'")],
+     ({"selection": "aic"}, "selection: expected 'bic' or None, got 'aic'"),
+     ({"solver": "qr", "selection": None}, "solver: expected 'lstsq' or 'backslash', got 'qr'"),
+     ({"solver": "backslash"}, "solver: 'backslash' solves for every monomial, so it needs selection=None")],
 )
 def test_bad_hyperparameters_raise_at_fit(lti_data, kwargs, message):
     est = mm.PolynomialMoment(**kwargs)  # stored verbatim, checked by fit
@@ -112,3 +115,41 @@ def test_user_coefficients_recover_c_pi_on_an_lti_plant(lti, lti_data):
     omega = lti_data.omega[:50]
     by_hand = np.prod(omega[:, None, :] ** est.exponents_[None], axis=2) @ est.user_coef_
     np.testing.assert_allclose(by_hand, est.predict(omega), rtol=1e-10, atol=1e-12)
+
+
+def test_backslash_is_the_basic_solution_matlab_gives():
+    from momentmatch.estimators.polynomial import backslash
+
+    rng = np.random.default_rng(4)
+    a = rng.normal(size=(50, 4))
+    b = rng.normal(size=(50, 2))
+    x, rank = backslash(a, b)  # full rank: the least-squares solution, unique
+    np.testing.assert_allclose(x, np.linalg.lstsq(a, b, rcond=None)[0], rtol=1e-10, atol=1e-12)
+    assert rank == 4
+    # Column 3 is column 0 again, up to far less than MATLAB's tolerance: rank 3, and a
+    # basic solution, zero on one column of the pair, where the minimum-norm one splits it.
+    deficient = np.column_stack((a[:, :3], a[:, 0] * (1 + 1e-15)))
+    x, rank = backslash(deficient, b)
+    assert rank == 3 and np.count_nonzero(np.all(x == 0, axis=1)) == 1 and np.all(x[1:3] != 0)
+    least = np.linalg.lstsq(deficient, b, rcond=None)[0]
+    assert np.all(least != 0)
+    np.testing.assert_allclose(deficient @ x, deficient @ least, rtol=1e-9, atol=1e-12)  # the same fitted values
+    assert backslash(np.zeros((5, 2)), b[:5]) == (pytest.approx(np.zeros((2, 2))), 0)
+
+
+def test_m1_as_printed_solves_every_raw_monomial_by_backslash(lti_data):
+    from momentmatch.estimators.polynomial import backslash
+
+    est = mm.PolynomialMoment(selection=None, solver="backslash").fit(lti_data)
+    exponents = monomial_exponents(2, 5)
+    # On the user's q, unscaled (as the fit has it: the scaled inputs times their scales).
+    raw = polynomial_features(lti_data.q / est.input_scale_ * est.input_scale_, exponents)
+    expected, rank = backslash(raw, lti_data.z)
+    np.testing.assert_allclose(est.user_coef_, expected, rtol=1e-9, atol=0)
+    np.testing.assert_allclose(est.predict(lti_data.omega), raw @ expected, rtol=1e-9, atol=1e-12)
+    # The LTI generator's orbit is an ellipse: the monomials are dependent there, some get no coefficient.
+    assert est.rank_ == rank < 20 and est.used_.sum() == rank and est.degree_ == 5
+    np.testing.assert_array_equal(est.used_, np.any(expected != 0, axis=1))
+    assert est.best_params_["terms"] == exponents[est.used_].tolist()
+    with pytest.warns(mm.ExtrapolationWarning):
+        assert np.all(est.predict(np.zeros(2)) == 0.0)  # no constant monomial: W_hat(0) = 0 exactly

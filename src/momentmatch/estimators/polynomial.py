@@ -5,6 +5,7 @@ from __future__ import annotations
 from itertools import combinations_with_replacement
 
 import numpy as np
+from scipy.linalg import qr, solve_triangular
 
 from .._checks import nonnegative_float, positive_int
 from ..errors import ValidationError
@@ -35,6 +36,30 @@ DEPENDENCE_TOL = 1e-7
 
 #: How the degree is chosen from the data.
 SELECTIONS = ("bic", None)
+
+#: How ``selection=None`` solves for the coefficients: the minimum-norm solution
+#: (numpy's lstsq) or MATLAB's backslash.
+SOLVERS = ("lstsq", "backslash")
+
+
+def backslash(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+    """MATLAB's ``a \\ b`` for a rectangular ``a``: the basic least-squares solution, and the rank used.
+
+    QR with column pivoting (LAPACK's geqp3, which MATLAB calls); the rank ``r`` is
+    the number of ``|R_ii|`` above ``max(m, n) eps(|R_11|)``, MATLAB's tolerance. The
+    first ``r`` pivoted columns get the triangular solve and the others a zero
+    coefficient. Written out because numpy and scipy give the minimum-norm solution
+    (``lstsq``), which differs from this one when ``a`` is rank-deficient.
+    """
+    m, n = a.shape
+    q, r, perm = qr(a, mode="economic", pivoting=True)
+    diagonal = np.abs(np.diag(r))
+    tol = max(m, n) * np.spacing(diagonal[0]) if diagonal.size else 0.0
+    rank = int(np.count_nonzero(diagonal > tol))
+    x = np.zeros((n, b.shape[1]))
+    if rank:
+        x[perm[:rank]] = solve_triangular(r[:rank, :rank], q[:, :rank].T @ b)
+    return x, rank
 
 
 def graded_independent(phi: np.ndarray, tol: float = DEPENDENCE_TOL) -> tuple[np.ndarray, np.ndarray]:
@@ -79,11 +104,18 @@ class PolynomialMoment(MomentEstimator):
     degree : int
         Highest total degree, 5 in the paper.
     selection : {"bic", None}
-        ``None``: least squares on every monomial up to ``degree``, singular values
-        below ``rcond`` cut (the previous default).
+        ``None``: least squares on every monomial up to ``degree``, solved by
+        ``solver``.
     rcond : float
-        With ``selection=None``: singular values of the feature matrix below
+        With ``solver="lstsq"``: singular values of the feature matrix below
         ``rcond`` times the largest count as zero.
+    solver : {"lstsq", "backslash"}
+        With ``selection=None``: ``"lstsq"``, the minimum-norm solution on the
+        monomials of the scaled inputs (the previous default); ``"backslash"``, the
+        paper's M1 as printed, likely solved in MATLAB: the basic solution of
+        MATLAB's backslash (:func:`backslash`) on the monomials of the user's
+        ``q(w)``, unscaled. On a generator orbit the monomials are dependent, and
+        then the two differ.
 
     Attributes
     ----------
@@ -98,6 +130,9 @@ class PolynomialMoment(MomentEstimator):
         The degree chosen (``degree`` with ``selection=None``).
     used_ : ndarray of bool, shape (n_features,)
         The monomials the fit uses.
+    rank_ : int
+        The rank of the feature matrix the solver found (with ``selection="bic"``,
+        the monomials kept).
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
@@ -105,16 +140,22 @@ class PolynomialMoment(MomentEstimator):
         Read-only, computed from the attributes above.
     """
 
-    def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10):
+    def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10, solver: str = "lstsq"):
         self.degree = degree
         self.selection = selection
         self.rcond = rcond
+        self.solver = solver
 
     def _validated(self) -> dict:
         if self.selection not in SELECTIONS:
             raise ValidationError(f"selection: expected 'bic' or None, got {self.selection!r}")
+        if not isinstance(self.solver, str) or self.solver not in SOLVERS:
+            raise ValidationError(f"solver: expected 'lstsq' or 'backslash', got {self.solver!r}")
+        if self.solver == "backslash" and self.selection is not None:
+            raise ValidationError(f"solver: 'backslash' solves for every monomial, so it needs selection=None, "
+                                  f"got selection={self.selection!r}")
         return {"degree": positive_int("degree", self.degree), "selection": self.selection,
-                "rcond": nonnegative_float("rcond", self.rcond)}
+                "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver}
 
     def _min_samples(self, d_q: int, params: dict) -> int:
         return len(monomial_exponents(d_q, params["degree"]))
@@ -124,8 +165,16 @@ class PolynomialMoment(MomentEstimator):
         phi = polynomial_features(q, self.exponents_)
         self.coef_ = np.zeros((phi.shape[1], z.shape[1]))
         if params["selection"] is None:
-            self.degree_, self.used_ = params["degree"], np.ones(phi.shape[1], bool)
-            self.coef_[:], *_ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
+            self.degree_ = params["degree"]
+            if params["solver"] == "backslash":
+                # On the monomials of the unscaled q, as printed; coef_ is for those of the scaled q.
+                monomial_scales = np.prod(self.input_scale_[None, :] ** self.exponents_, axis=1)
+                raw, self.rank_ = backslash(polynomial_features(q * self.input_scale_, self.exponents_), z)
+                self.coef_[:] = raw * monomial_scales[:, None]
+                self.used_ = np.any(raw != 0, axis=1)
+            else:
+                self.coef_[:], _, self.rank_, _ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
+                self.rank_, self.used_ = int(self.rank_), np.ones(phi.shape[1], bool)
             return
         kept, basis = graded_independent(phi)
         degrees = self.exponents_[kept].sum(axis=1)
@@ -139,6 +188,7 @@ class PolynomialMoment(MomentEstimator):
             if best is None or bic < best[0]:
                 best = (bic, int(d), kept[:k])
         _, self.degree_, used = best
+        self.rank_ = len(kept)
         self.used_ = np.zeros(phi.shape[1], bool)
         self.used_[used] = True
         self.coef_[used], *_ = np.linalg.lstsq(phi[:, used], z, rcond=None)
