@@ -20,6 +20,11 @@ at budget B (``--check-prefix`` confirms it on one run). From them:
 search's own, and S - 1 more random splits, each twin with an initial draw of its
 own), averaged, at budgets 54 and 81 (``NeuralMoment(ensemble=k, splits=S)``).
 
+``--timing-pair A B`` times fits of two parameter sets on the same runs, one after
+the other run by run (the order alternating), after a warm-up that fills the
+compilation cache for both: the cost of a change as a ratio against its baseline on
+the same machine at the same time.
+
 ``--judge`` fits ``NeuralMoment(tuner="fast")`` with its defaults (or ``--params``),
 GeLU and tanh, with M1 and M2, one timed fit per process; the first fit of each
 series runs cold (no persistent compilation cache), the others warm. ``--timing``
@@ -30,6 +35,7 @@ store, so the script resumes where it stopped; ``--report`` prints the tables.
     python bench/tuner_curve.py --bagging [--set choose] [--report]
     python bench/tuner_curve.py --judge [--set judge|protocol] [--activations gelu tanh] [--params JSON] [--report]
     python bench/tuner_curve.py --timing [--runs 101 102 103 104] [--budgets 27 54 81 162 336]
+    python bench/tuner_curve.py --timing-pair '{"ema_decay": 0.0}' '{"ema_decay": 0.9}' [--runs ...] [--report]
     python bench/tuner_curve.py --check-prefix s2 131 81
 """
 
@@ -439,6 +445,39 @@ def run_timing(store: Path, runs, benchmarks, activations, budgets, params) -> N
                           f"{record['wall_seconds']:.1f} s, Fit {record['fit']:.4f}", flush=True)
 
 
+#: Runs that warm the compilation cache before a timed pair; no other measurement depends on them.
+WARM_UP_RUNS = (141, 142, 143)
+
+
+def run_timing_pair(store: Path, runs, benchmark: str, activation: str, budget: int, pair: list[dict]) -> None:
+    """Warm fits of both parameter sets on each run, one after the other; the order alternates by run."""
+    for params in pair:  # every shape bucket either set meets is compiled once before the timed fits
+        for run in WARM_UP_RUNS:
+            _child("--time", benchmark, activation, run, budget, json.dumps(params))
+    for k, run in enumerate(runs):
+        for params in (pair if k % 2 == 0 else pair[::-1]):
+            record = _child("--time", benchmark, activation, run, budget, json.dumps(params)) | {"pair": pair}
+            _append(store, record)
+            print(f"{benchmark} {activation} run {run} {params}: {record['wall_seconds']:.1f} s, Fit {record['fit']:.4f}",
+                  flush=True)
+
+
+def report_timing_pair(store: Path, runs, benchmark: str, activation: str, pair: list[dict]) -> None:
+    records = [r for r in load(store) if r.get("pair") == pair and r["run"] in runs and r["benchmark"] == benchmark
+               and r["activation"] == activation]
+    wall = {(json.dumps(r["params"], sort_keys=True), r["run"]): r["wall_seconds"] for r in records}
+    keys = [json.dumps(p, sort_keys=True) for p in pair]
+    both = sorted(run for run in runs if all((key, run) in wall for key in keys))
+    if not both:
+        return
+    print(f"\n{benchmark}, {activation}, {len(both)} runs, warm fits in fresh processes, the order alternating:")
+    for key in keys:
+        print(f"  {key}: median {np.median([wall[key, run] for run in both]):.2f} s")
+    ratios = [wall[keys[1], run] / wall[keys[0], run] for run in both]
+    print(f"  the second / the first, per run: median {np.median(ratios):.3f} "
+          f"[{np.percentile(ratios, 25):.3f}, {np.percentile(ratios, 75):.3f}]")
+
+
 def _median_iqr(values) -> str:
     if len(values) == 0:
         return "-"
@@ -498,6 +537,8 @@ def main() -> None:
     parser.add_argument("--params", default=None,
                         help="JSON of further NeuralMoment parameters (--judge: none; --timing: SEARCH_ONLY)")
     parser.add_argument("--check-prefix", nargs=3, metavar=("BENCHMARK", "RUN", "BUDGET"))
+    parser.add_argument("--timing-pair", nargs=2, metavar=("PARAMS_A", "PARAMS_B"),
+                        help="time two parameter sets (JSON) against each other on the same runs")
     parser.add_argument("--bagging", action="store_true", help="the bagging pass instead of the curve")
     parser.add_argument("--bagging-store", type=Path, default=HERE / "results" / "tuner_curve_bagging.jsonl")
     parser.add_argument("--judge", action="store_true", help="fit with the estimator's defaults (or --params)")
@@ -536,6 +577,14 @@ def main() -> None:
                          sort_keys=True))
     elif args.check_prefix:
         check_prefix(args.check_prefix[0], int(args.check_prefix[1]), int(args.check_prefix[2]))
+    elif args.timing_pair:
+        from momentmatch.estimators.neural.multifidelity import DEFAULT_TRAININGS
+
+        pair = [json.loads(p) for p in args.timing_pair]
+        for benchmark in args.benchmarks:
+            if not args.report:
+                run_timing_pair(args.timing_store, args.runs, benchmark, args.activations[0], DEFAULT_TRAININGS, pair)
+            report_timing_pair(args.timing_store, args.runs, benchmark, args.activations[0], pair)
     elif args.timing:
         run_timing(args.timing_store, args.runs, args.benchmarks, args.activations, args.budgets,
                    SEARCH_ONLY if args.params is None else json.loads(args.params))
