@@ -83,6 +83,9 @@ def _parser() -> argparse.ArgumentParser:
                      help="local Dask worker processes (default: one per core; 1 runs in this process)")
     rep.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
     rep.add_argument("--new", action="store_true", help="start over in a folder that holds another study")
+    rep.add_argument("--import-records", type=Path, default=None, metavar="FITS_CSV",
+                     help="take the finished records of this study's fits.csv written elsewhere (with its study.json "
+                          "beside it) before running the rest")
 
     status = sub.add_parser("status", help="planned, done, failed and running counts of a study")
     status.add_argument("dir", type=Path)
@@ -213,6 +216,8 @@ def _reproduce(args: argparse.Namespace) -> int:
     def on_begin(planned: StudyPlan) -> None:
         if planned.backup:
             console.print(f"--new: the previous study is kept as {planned.backup}")
+        if args.import_records is not None:
+            console.print(f"--import-records: took {planned.imported} record(s) of {args.import_records}")
         console.print(f"[bold]{config.name}[/]: {len(config.benchmarks)} benchmark(s) x {len(config.methods)} "
                       f"method(s) x {config.runs} run(s) = {planned.total} tasks, {planned.done} already done, "
                       f"seed {config.seed} -> {out}")
@@ -224,14 +229,15 @@ def _reproduce(args: argparse.Namespace) -> int:
     interrupted = False
     try:
         result = run_study(config, out, workers=args.workers, scheduler=args.scheduler, new=args.new,
-                           on_result=on_result, on_begin=on_begin)
+                           import_records=args.import_records, on_result=on_result, on_begin=on_begin)
     except KeyboardInterrupt:
         interrupted = True
     except StudyMismatchError as exc:
         raise _FlagError(str(StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="--out",
                                                 remedy="--new starts over, keeping the old database as a backup")))
     except MomentMatchError as exc:
-        raise _as_flags(exc, {"scheduler": "--scheduler", "out": "--out", "folder": "--out"}) from exc
+        raise _as_flags(exc, {"scheduler": "--scheduler", "out": "--out", "folder": "--out",
+                              "import_records": "--import-records", "records": "--import-records"}) from exc
     finally:
         if progress:
             progress[0].__exit__(None, None, None)

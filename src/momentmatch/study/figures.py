@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from .. import methods as registry
 from ..pages import pyplot
+from .figure_runs import FigureRun
 from .records import TaskRecord
 from .store import ResultStore
 from .summary import benchmark_label, fits_of, format_fit, method_label, tuner_of
@@ -63,9 +64,16 @@ def boxplot_figure(rows: Sequence[TaskRecord], benchmarks: Sequence[str], method
     return fig
 
 
+#: How each drawn run of Fig. 5 is drawn (figure_runs.ROLES).
+_ROLE_STYLES = {"median": {"lw": 1.4, "ls": "-"}, "min": {"lw": 0.9, "ls": ":"}, "max": {"lw": 0.9, "ls": "-."}}
+
+
 def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequence[str],
-                        methods: Sequence[str]) -> None:
-    """Fig. 5 style: true output dashed, the median-Fit model solid, the min-max band shaded."""
+                        methods: Sequence[str], drawn: Mapping[tuple[str, str], Sequence[FigureRun]]) -> None:
+    """Fig. 5 style: the true output dashed, and the runs of median, minimum and maximum Fit of each method.
+
+    ``drawn`` are those runs with their outputs (:func:`.figure_runs.figure_runs`).
+    """
     plt = pyplot()
     fig, axes = plt.subplots(len(benchmarks), len(methods), figsize=(4.0 * len(methods), 2.8 * len(benchmarks)),
                              squeeze=False, sharex="row")
@@ -74,28 +82,24 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
         for j, method in enumerate(methods):
             ax = axes[i][j]
             ax.set_title(f"{benchmark_label(bench)} - {method_label(method, tuner_of(rows, bench, method))}", fontsize=9)
-            if truth is None:
+            runs = drawn.get((bench, method), [])
+            if truth is None or not runs:
                 ax.text(0.5, 0.5, "no finished run", transform=ax.transAxes, ha="center")
                 continue
             t, y = truth
-            done = [r for r in rows if r.benchmark == bench and r.method == method and r.status == "done"]
-            outputs = [(r, store.output(bench, method, r.run)) for r in done]
-            outputs = [(r, o) for r, o in outputs if o is not None]
             colour = registry.colour(method)
-            median_out = None
-            if outputs:
-                stack = np.array([o for _, o in outputs])
-                ax.fill_between(t, stack.min(axis=0), stack.max(axis=0), color=colour, alpha=0.25, lw=0, label="min-max")
-                fits = np.array([r.fit for r, _ in outputs])
-                median_row, median_out = outputs[int(np.argmin(np.abs(fits - np.median(fits))))]
-                ax.plot(t, median_out, color=colour, lw=1.4, label=f"median Fit {format_fit(median_row.fit)}")
+            for run in runs:
+                ax.plot(t, run.y_hat, color=colour, label=f"{run.role} Fit {format_fit(run.record.fit)}",
+                        **_ROLE_STYLES[run.role])
             ax.plot(t, y, "k--", lw=1.0, label="true y")
             # Keep the truth readable when an extrapolating model leaves its range.
             pad = 0.5 * max(float(np.ptp(y)), 1e-6)
             low, high = float(y.min()) - pad, float(y.max()) + pad
             ax.set_ylim(low, high)
-            if median_out is not None and (median_out.min() < low or median_out.max() > high):
-                ax.text(0.02, 0.04, "median model leaves this range", transform=ax.transAxes, fontsize=7, color=colour)
+            leaving = [run.role for run in runs if run.y_hat.min() < low or run.y_hat.max() > high]
+            if leaving:
+                ax.text(0.02, 0.04, f"{', '.join(leaving)} leave this range", transform=ax.transAxes, fontsize=7,
+                        color=colour)
             ax.legend(fontsize=6, loc="best")
             if i == len(benchmarks) - 1:
                 ax.set_xlabel("t [s]")

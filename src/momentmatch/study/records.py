@@ -9,8 +9,13 @@ all three.
 from __future__ import annotations
 
 import json
+import math
+import os
 from dataclasses import dataclass, field, fields
 from typing import Any, Optional
+
+from ..data import read_csv_rows
+from ..errors import ValidationError
 
 #: Life cycle of a record: planned -> running -> done or failed (a failed one is retried).
 STATUSES = ("planned", "running", "done", "failed")
@@ -63,7 +68,8 @@ COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(TaskRecord))
 #: The primary key of the runs table.
 KEY_COLUMNS = ("benchmark", "method", "run")
 
-_KINDS = {f.name: f.metadata["kind"] for f in fields(TaskRecord)}
+_FIELDS = {f.name: f for f in fields(TaskRecord)}
+_KINDS = {name: f.metadata["kind"] for name, f in _FIELDS.items()}
 
 
 def create_table_sql(table: str = "runs") -> str:
@@ -123,3 +129,70 @@ def to_csv(record: TaskRecord) -> dict[str, str]:
         else:
             row[name] = str(value)
     return row
+
+
+def _from_cell(name: str, text: str) -> Any:
+    """One fits.csv cell as its field's value, the inverse of :func:`to_csv`; ValueError if it is not one."""
+    kind = _KINDS[name]
+    if kind == "text":
+        return text
+    if text == "":
+        if kind == "json":
+            return {}
+        if _FIELDS[name].default is not None or kind == "int":
+            raise ValueError("expected a value, the cell is empty")
+        return None
+    if kind == "int":
+        return int(text)
+    if kind == "real":
+        value = float(text)
+        if not math.isfinite(value):
+            raise ValueError(f"expected a finite number, got {text!r}")
+        return value
+    if kind == "bool":
+        if text not in ("true", "false"):
+            raise ValueError(f"expected true or false, got {text!r}")
+        return text == "true"
+    value = json.loads(text)
+    if not isinstance(value, dict):
+        raise ValueError(f"expected a JSON object, got {text!r}")
+    return value
+
+
+def read_fits_csv(path: str | os.PathLike) -> list[tuple[int, TaskRecord]]:
+    """The records of a fits.csv that :func:`to_csv` wrote, each with its line number.
+
+    Raises
+    ------
+    ValidationError
+        On ``records``, naming the file, line and column, if the header is not
+        the records' columns or a cell is not its field's value.
+    """
+    try:
+        header, body = read_csv_rows(path, "the header " + ",".join(COLUMNS))
+    except OSError as exc:
+        raise ValidationError(f"records: cannot read {path}: {exc.strerror}") from exc
+    except UnicodeDecodeError:
+        raise ValidationError(f"records: {path} is not UTF-8 text; expected a fits.csv") from None
+    except ValidationError as exc:
+        raise ValidationError(f"records: {exc}") from exc
+    if tuple(header) != COLUMNS:
+        missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in COLUMNS]
+        raise ValidationError(f"records: {path} is not a fits.csv of this version: expected the columns "
+                              f"{', '.join(COLUMNS)}; missing {', '.join(missing) or 'none'}, unknown "
+                              f"{', '.join(unknown) or 'none'}")
+    out = []
+    for line, row in body:
+        if len(row) != len(header):
+            raise ValidationError(f"records: {path}, line {line}: expected {len(header)} cells, got {len(row)}")
+        values = {}
+        for name, text in zip(COLUMNS, row):
+            try:
+                values[name] = _from_cell(name, text)
+            except ValueError as exc:
+                raise ValidationError(f"records: {path}, line {line}, column {name}: {exc}") from None
+        if values["status"] not in STATUSES:
+            raise ValidationError(f"records: {path}, line {line}, column status: expected one of "
+                                  f"{', '.join(STATUSES)}, got {values['status']!r}")
+        out.append((line, TaskRecord(**values)))
+    return out

@@ -3,6 +3,9 @@
 Everything is drawn from the store, so ``momentmatch report DIR`` rebuilds the
 report of any study, finished or not: ``DIR/report/`` holds the figures (PNG,
 SVG), the table (Markdown, CSV) and ``index.html``; ``fits.csv`` has one row per run.
+The time histories draw a few runs; those whose outputs the store lacks (records
+imported from a fits.csv) are computed again from their seeds, and
+``recomputed.csv`` says whether each Fit came out the same.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from typing import Sequence
 
 from ..data import write_csv
 from ..pages import figure_section, write_page
+from .figure_runs import figure_runs
 from .figures import plot_boxplots, plot_time_histories
 from .records import COLUMNS, TaskRecord, to_csv
 from .store import ResultStore
@@ -75,8 +79,17 @@ def _attractivity(rows: Sequence[TaskRecord], benchmarks: Sequence[str]) -> list
     return out
 
 
-def write_report(folder: str | os.PathLike, store: ResultStore) -> Path:
-    """Write ``folder/report/``: figures (PNG, SVG), the table (Markdown, CSV), index.html."""
+#: The columns of report/recomputed.csv: the drawn runs computed again, against their records.
+RECOMPUTED_COLUMNS = ("benchmark", "method", "run", "role", "recorded_fit", "recomputed_fit", "identical")
+
+
+def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool = True) -> Path:
+    """Write ``folder/report/``: figures (PNG, SVG), the table (Markdown, CSV), index.html.
+
+    With ``recompute`` (default), a drawn run of the time histories whose output
+    the store lacks is computed again from its seed (:mod:`.figure_runs`); False
+    leaves it out of the figure (an interrupted study's quick report).
+    """
     config = store.config() or {}
     rows = store.rows()
     benchmarks = list(config.get("benchmarks") or dict.fromkeys(r.benchmark for r in rows))
@@ -85,12 +98,21 @@ def write_report(folder: str | os.PathLike, store: ResultStore) -> Path:
     out.mkdir(parents=True, exist_ok=True)
     summaries = summarize(rows, benchmarks, methods)
     plot_boxplots([out / "boxplots.png", out / "boxplots.svg"], rows, benchmarks, methods)
-    plot_time_histories([out / "time_histories.png", out / "time_histories.svg"], store, rows, benchmarks, methods)
+    drawn = figure_runs(store, rows, benchmarks, methods, config.get("methods") or {}, recompute=recompute)
+    plot_time_histories([out / "time_histories.png", out / "time_histories.svg"], store, rows, benchmarks, methods, drawn)
+    recomputed = [run for runs in drawn.values() for run in runs if run.recomputed_fit is not None]
+    write_csv(out / "recomputed.csv", RECOMPUTED_COLUMNS,
+              ([r.record.benchmark, r.record.method, r.record.run, r.role, r.record.fit, r.recomputed_fit,
+                str(r.identical).lower()] for r in recomputed))
     table = _markdown_table(summaries)
     failed = [r for r in rows if r.status == "failed"]
     attract = _attractivity(rows, benchmarks)
     md = [f"# Study {config.get('name', '')}\n", table, "\n## ROM attractivity\n"]
     md += [f"- {b}: {a}/{n} runs attractive\n" for b, a, n in attract]
+    md.append("\n## Time histories computed again\n")
+    md += [f"- {r.record.benchmark} {r.record.method} run {r.record.run} ({r.role}): recorded Fit {r.record.fit!r}, "
+           f"now {r.recomputed_fit!r}, {'identical' if r.identical else 'different'}\n" for r in recomputed] or [
+        "- none: every drawn run's output was stored\n"]
     md.append("\n## Failed runs\n")
     md += [f"- {r.benchmark} {r.method} run {r.run}: {r.error}\n" for r in failed] or ["- none\n"]
     (out / "fit_table.md").write_text(table)

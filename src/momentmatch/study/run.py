@@ -1,10 +1,12 @@
 """Running a study from Python: :func:`run_study`, what ``momentmatch reproduce`` runs.
 
-A study is a folder: its results store (``study.sqlite``), ``fits.csv`` and the
-report. :func:`run_study` plans the study's tasks, skips those the store already
+A study is a folder: its results store (``study.sqlite``), ``fits.csv`` with
+``study.json`` (the configuration and its hash, the versions and the machine), and
+the report. :func:`run_study` plans the study's tasks, skips those the store already
 holds, runs the rest (in this process, on a local Dask cluster or on a remote one),
 stores each result as it comes, and writes ``fits.csv`` and the report. Stopped by
-Ctrl-C, it keeps every finished result; the same call then resumes.
+Ctrl-C, it keeps every finished result; the same call then resumes. The same call
+on another machine resumes from a committed ``fits.csv`` (``import_records``).
 """
 
 from __future__ import annotations
@@ -21,7 +23,7 @@ from .._checks import positive_int
 from ..errors import ValidationError
 from .config import StudyConfig, load_config, load_preset, preset_names
 from .executor import run_dask, run_serial
-from .records import TaskRecord
+from .records import TaskRecord, read_fits_csv
 from .report import copy_figures, export_csv, write_report
 from .runner import TaskResult, plan
 from .store import DB_NAME, ResultStore, StudyMismatchError, start_over
@@ -43,6 +45,8 @@ class StudyPlan:
         Those the store already holds as done.
     backup : Path or None
         Where ``new=True`` moved the previous database, if there was one.
+    imported : int
+        The records ``import_records`` took (counted in ``done`` when done).
     """
 
     config: StudyConfig
@@ -50,6 +54,7 @@ class StudyPlan:
     total: int
     done: int
     backup: Optional[Path] = None
+    imported: int = 0
 
 
 @dataclass(frozen=True)
@@ -107,16 +112,51 @@ def resolve_config(config) -> StudyConfig:
     )
 
 
-def write_outputs(out: Path, store: ResultStore) -> Path:
-    """``fits.csv``, the report and its figures from the store; returns the report's ``index.html``."""
+#: Beside fits.csv: which study its records belong to, and where they were computed.
+PROVENANCE_NAME = "study.json"
+
+
+def write_outputs(out: Path, store: ResultStore, recompute: bool = True) -> Path:
+    """``fits.csv`` and ``study.json``, the report and its figures from the store; returns the report's ``index.html``.
+
+    ``recompute``: as :func:`~.report.write_report`'s.
+    """
     export_csv(out / "fits.csv", store.rows())
-    report = write_report(out, store)
+    provenance = {"name": (store.config() or {}).get("name"), "config_hash": store.meta("config_hash"),
+                  "config": store.config(), **{key: json.loads(store.meta(key) or "null") for key in ("versions", "machine")}}
+    tmp = out / f"{PROVENANCE_NAME}.tmp"
+    tmp.write_text(json.dumps(provenance, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, out / PROVENANCE_NAME)
+    report = write_report(out, store, recompute=recompute)
     copy_figures(out)
     return report / "index.html"
 
 
+def import_fits(store: ResultStore, path, config_hash: str) -> tuple[int, int]:
+    """Take the records of ``path`` (a fits.csv with its study.json) into ``store``; see :meth:`ResultStore.import_records`.
+
+    Raises
+    ------
+    ValidationError
+        On ``import_records`` if there is no study.json beside the file, or it is
+        of a study with another configuration hash; on ``records`` for a bad record.
+    """
+    path = Path(os.fspath(path))
+    provenance = path.with_name(PROVENANCE_NAME)
+    try:
+        stored_hash = json.loads(provenance.read_text()).get("config_hash")
+    except (OSError, ValueError, AttributeError):
+        raise ValidationError(f"import_records: expected {provenance} beside {path} (written with it), naming the "
+                              "study its records belong to; it is missing or unreadable") from None
+    if stored_hash != config_hash:
+        raise ValidationError(f"import_records: {path} holds records of another study (configuration hash "
+                              f"{str(stored_hash)[:12]}), not of this one ({config_hash[:12]}); import them into "
+                              "a study with the same configuration")
+    return store.import_records(read_fits_csv(path), str(path))
+
+
 def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional[str] = None, new: bool = False,
-              on_result: Optional[Callable[[TaskResult], None]] = None,
+              import_records=None, on_result: Optional[Callable[[TaskResult], None]] = None,
               on_begin: Optional[Callable[[StudyPlan], None]] = None) -> StudyResult:
     """Run, or resume, the Monte Carlo study ``config`` in the folder ``out``.
 
@@ -137,6 +177,10 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     new : bool
         Start over in a folder that holds another study; its database is kept as
         a backup (:attr:`StudyPlan.backup`).
+    import_records : path-like, optional
+        A ``fits.csv`` of this study written elsewhere, with its ``study.json``
+        beside it: its done and failed records become this study's before any task
+        runs, so that only the rest runs (a task already done here keeps its own).
     on_result : callable, optional
         Called with each :class:`~.runner.TaskResult` once it is stored.
     on_begin : callable, optional
@@ -172,10 +216,11 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         except StudyMismatchError as exc:
             raise StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="out",
                                      remedy="new=True starts over, keeping the old database as a backup") from None
+        imported = 0 if import_records is None else import_fits(store, import_records, config.hash)[0]
         pending = set(store.pending())
         todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
         if on_begin is not None:
-            on_begin(StudyPlan(config, out, len(tasks), len(tasks) - len(todo), backup))
+            on_begin(StudyPlan(config, out, len(tasks), len(tasks) - len(todo), backup, imported))
         session = _run(store, todo, workers, scheduler, on_result) if todo else None
         report = write_outputs(out, store)
         rows = store.rows()
@@ -215,7 +260,7 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
     finally:
         store.release(sorted(unfinished))  # on any exit: no task stays "running"
         if interrupted:
-            write_outputs(store.folder, store)
+            write_outputs(store.folder, store, recompute=False)  # quick: no task runs after Ctrl-C
     wall = time.perf_counter() - timing["start"]
     capacity = wall * timing["workers"]
     stats = SessionStats(len(todo), compute[0], wall, timing["workers"],

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import platform
 import sqlite3
 import time
 from importlib.metadata import PackageNotFoundError, version
@@ -55,6 +56,18 @@ def dependency_versions() -> dict[str, str]:
         except PackageNotFoundError:
             out[name] = "not installed"
     return out
+
+
+def machine() -> dict[str, object]:
+    """This machine, for a study's provenance: CPU model, cores and platform."""
+    cpu = platform.processor()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            cpu = next((line.split(":", 1)[1].strip() for line in fh if line.startswith("model name")), cpu)
+    except OSError:  # not Linux
+        pass
+    return {"cpu": cpu or "unknown", "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version()}
 
 
 def _blob(a: np.ndarray) -> bytes:
@@ -194,6 +207,7 @@ class ResultStore:
                 self._set("config_hash", config_hash)
                 self._set("created_at", repr(time.time()))
             self._set("versions", json.dumps(dependency_versions(), sort_keys=True))
+            self._set("machine", json.dumps(machine(), sort_keys=True))
             self._db.executemany(
                 "INSERT OR IGNORE INTO runs (benchmark, method, run, seed, status) VALUES (?, ?, ?, ?, 'planned')",
                 list(plan),
@@ -229,18 +243,69 @@ class ResultStore:
         """Store one finished task in a single transaction (its attempts count stays the store's)."""
         if record.status not in STATUSES:
             raise ValidationError(f"status: expected one of {', '.join(STATUSES)}, got {record.status!r}")
-        values = dict(zip(COLUMNS, to_sql(record)))
-        updated = [c for c in COLUMNS if c not in ("benchmark", "method", "run", "attempts")]
         with self._db:
-            self._db.execute(
-                f"UPDATE runs SET {', '.join(f'{c} = ?' for c in updated)} WHERE {_KEY}",
-                [values[c] for c in updated] + list(record.key),
-            )
+            self._update(record, keep_attempts=True)
             if y_hat is not None:
                 self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)", (*record.key, _blob(y_hat[:, 0])))
             if y_test is not None:
                 self._db.execute("INSERT OR IGNORE INTO truths VALUES (?, ?, ?)",
                                  (record.benchmark, _blob(t_test), _blob(y_test[:, 0])))
+
+    def _update(self, record: TaskRecord, keep_attempts: bool) -> None:
+        values = dict(zip(COLUMNS, to_sql(record)))
+        updated = [c for c in COLUMNS if c not in ("benchmark", "method", "run") and not (keep_attempts and c == "attempts")]
+        self._db.execute(f"UPDATE runs SET {', '.join(f'{c} = ?' for c in updated)} WHERE {_KEY}",
+                         [values[c] for c in updated] + list(record.key))
+
+    def import_records(self, records: Iterable[tuple[int, TaskRecord]], source: str) -> tuple[int, int]:
+        """Take the finished records of another copy of this study (``fits.csv``) as its results.
+
+        ``records`` are ``(line, record)`` pairs (:func:`~.records.read_fits_csv`). A
+        done or failed record fills its task, in one transaction; a task this store
+        already holds as done keeps its own record (a finished result is never
+        replaced), and planned or running records, which are no results, are
+        passed over. The imported tasks have no stored outputs.
+
+        Returns
+        -------
+        (int, int)
+            The records taken, and those passed over because the store had the task done.
+
+        Raises
+        ------
+        ValidationError
+            On ``records`` (nothing taken) if a record is of a task that is not in
+            this study, has another seed, or is done without a Fit.
+        """
+        tasks = {tuple(row[:3]): (row[3], row[4])
+                 for row in self._db.execute("SELECT benchmark, method, run, seed, status FROM runs")}
+        take, kept = [], 0
+        for line, r in records:
+            where = f"records: {source}, line {line}: {r.benchmark} {r.method} run {r.run}"
+            if r.status not in ("done", "failed"):
+                continue
+            if r.key not in tasks:
+                raise ValidationError(f"{where} is not a task of this study")
+            seed, status = tasks[r.key]
+            if r.seed != seed:
+                raise ValidationError(f"{where} has seed {r.seed}, but this study's is {seed}: another study's record")
+            if r.status == "done" and r.fit is None:
+                raise ValidationError(f"{where} is done but has no Fit; expected a Fit, or the status failed")
+            if status == "done":
+                kept += 1
+            else:
+                take.append(r)
+        with self._db:
+            self._db.execute("BEGIN IMMEDIATE")
+            for r in take:
+                self._update(r, keep_attempts=False)
+        return len(take), kept
+
+    def add_output(self, key: tuple[str, str, int], y_hat: np.ndarray, t_test: np.ndarray, y_test: np.ndarray) -> None:
+        """Store a task's test-window output (and the benchmark's truth) computed again after its record."""
+        with self._db:
+            self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)", (*key, _blob(y_hat[:, 0])))
+            self._db.execute("INSERT OR IGNORE INTO truths VALUES (?, ?, ?)", (key[0], _blob(t_test), _blob(y_test[:, 0])))
 
     def rows(self) -> list[TaskRecord]:
         cur = self._db.execute(f"SELECT {', '.join(COLUMNS)} FROM runs ORDER BY benchmark, method, run")
