@@ -66,6 +66,15 @@ def test_an_averaging_training_goes_on_where_it_stopped():
     assert (parts.best_val, parts.best_epoch, parts.epoch) == (whole.best_val, whole.best_epoch, 9)
 
 
+def test_a_state_goes_on_only_with_a_trainer_that_averages_as_it_did():
+    plain = BatchedTrainer(*split(), "gelu", max_iter=400, batch_size=64, n_threads=1)
+    averaging = BatchedTrainer(*split(), "gelu", max_iter=400, batch_size=64, n_threads=1, ema_decay=0.9)
+    with pytest.raises(mm.ValidationError, match="states: a training without a moving average .* ema_decay=0.9"):
+        averaging.advance(plain.start([CONFIG]), 1)
+    with pytest.raises(mm.ValidationError, match="states: a training with a moving average .* ema_decay=0.0"):
+        plain.advance(averaging.start([CONFIG]), 1)
+
+
 def test_switched_off_the_fit_is_todays_search_bitwise(lti_data):
     off = mm.NeuralMoment(**FAST, ema_decay=0.0).fit(lti_data)
     # Today's path, by hand: the search with a trainer that knows nothing of averaging.

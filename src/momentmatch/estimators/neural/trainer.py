@@ -359,7 +359,9 @@ class BatchedTrainer:
         Raises
         ------
         ValidationError
-            If a count is not a positive integer, or would run past K_max.
+            If a count is not a positive integer, or would run past K_max; on
+            ``states`` if a state has (or lacks) the moving average this trainer
+            keeps (``ema_decay``).
         """
         states = list(states)
         counts = [epochs] * len(states) if np.ndim(epochs) == 0 else list(epochs)
@@ -367,6 +369,10 @@ class BatchedTrainer:
             raise ValidationError(f"epochs: expected one count or {len(states)}, got {len(counts)}")
         counts = [positive_int("epochs", e) for e in counts]
         for s, e in zip(states, counts):
+            if bool(s.average) != bool(self.ema_decay):
+                raise ValidationError(f"states: a training {'with' if s.average else 'without'} a moving average of its "
+                                      f"weights, but this trainer has ema_decay={self.ema_decay}; go on with the "
+                                      "trainer that started it")
             if s.epoch + e > self.n_epochs:
                 raise ValidationError(f"epochs: {e} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)")
         out: list[TrainingState | None] = [None] * len(states)
