@@ -17,7 +17,7 @@ from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFou
 from .methods import METHODS
 from .persist import listed
 from .study.config import StudyConfig, load_config, load_preset, preset_names
-from .study.report import export_csv, print_table, write_report
+from .study.report import PROVENANCE_NAME, export_csv, print_table, write_report
 from .study.run import StudyPlan, run_study
 from .study.runner import TaskResult
 from .study.store import ResultStore, StudyMismatchError
@@ -91,7 +91,7 @@ def _parser() -> argparse.ArgumentParser:
     status.add_argument("dir", type=Path)
     status.add_argument("--json", action="store_true", help="print one JSON object")
 
-    export = sub.add_parser("export", help="write one CSV row per (benchmark, method, run)")
+    export = sub.add_parser("export", help="write one CSV row per (benchmark, method, run), and study.json beside it")
     export.add_argument("dir", type=Path)
     export.add_argument("--csv", type=Path, required=True)
 
@@ -276,12 +276,12 @@ def _status(args: argparse.Namespace) -> int:
 
 def _export(args: argparse.Namespace) -> int:
     with _open_study(args.dir) as store:
-        rows = store.rows()
-    try:
-        export_csv(args.csv, rows)
-    except ValidationError as exc:
-        raise _as_flags(exc, {"path": "--csv"}) from exc
-    print(f"wrote {len(rows)} rows to {args.csv}")
+        try:
+            export_csv(args.csv, store)
+        except ValidationError as exc:
+            raise _as_flags(exc, {"path": "--csv"}) from exc
+        rows = store.counts()["total"]
+    print(f"wrote {rows} rows to {args.csv}, and {Path(args.csv).with_name(PROVENANCE_NAME)}")
     return 0
 
 

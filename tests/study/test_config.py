@@ -12,7 +12,7 @@ def test_presets():
     assert quick.runs == 5 and paper.runs == fast.runs == 51 and fast.benchmarks == paper.benchmarks
     assert fast.methods["m2"] == paper.methods["m2"]
     # The fast tuner's defaults, written out, so that a change of defaults changes the study's hash.
-    assert fast.methods["m3"] == fast.methods["m4"] == {"tuner": "fast", "n_trainings": 54, "ensemble": 2, "splits": 5,
+    assert fast.methods["m3"] == fast.methods["m4"] == {"tuner": "fast", "n_trainings": 54, "ensemble": 1, "splits": 10,
                                                           "ema_decay": 0.9}
     validated = mm.NeuralMoment(tuner="fast")._validated()
     assert {k: validated[k] or mm.estimators.neural.multifidelity.DEFAULT_TRAININGS

@@ -144,6 +144,14 @@ def test_the_command_line_imports_and_says_so(finished, tmp_path, capsys):
     args = ["reproduce", "--config", str(config), "--out", str(tmp_path / "o"), "--workers", "1", "--import-records"]
     assert main([*args, str(fits)]) == 0
     assert "--import-records: took 6 record(s)" in capsys.readouterr().out
+    # What a long study commits as it goes: export from the store, then import elsewhere.
+    (tmp_path / "commit").mkdir()
+    assert main(["export", str(tmp_path / "o"), "--csv", str(tmp_path / "commit" / "fits.csv")]) == 0
+    assert "study.json" in capsys.readouterr().out
+    assert (tmp_path / "commit" / "fits.csv").read_text() == fits.read_text()
+    elsewhere = ["reproduce", "--config", str(config), "--out", str(tmp_path / "p"), "--workers", "1"]
+    assert main([*elsewhere, "--import-records", str(tmp_path / "commit" / "fits.csv")]) == 0
+    assert "took 6 record(s)" in capsys.readouterr().out
     assert main([*args, str(tmp_path / "missing.csv")]) == 2
     err = capsys.readouterr().err
     assert err.startswith("momentmatch: error: --import-records: expected") and "Traceback" not in err

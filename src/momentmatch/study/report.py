@@ -11,6 +11,7 @@ imported from a fits.csv) are computed again from their seeds, and
 from __future__ import annotations
 
 import html
+import json
 import os
 import shutil
 from pathlib import Path
@@ -43,10 +44,26 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
     console.print(table)
 
 
-def export_csv(path: str | os.PathLike, rows: Sequence[TaskRecord]) -> None:
-    """One row per (benchmark, method, run), one column per record field; a failed run has its error and no Fit."""
-    cells = [to_csv(r) for r in rows]
+#: Beside fits.csv: which study its records belong to, and where they were computed.
+PROVENANCE_NAME = "study.json"
+
+
+def export_csv(path: str | os.PathLike, store: ResultStore) -> None:
+    """The store's records as fits.csv, with its ``study.json`` beside it.
+
+    One row per (benchmark, method, run), one column per record field; a failed run
+    has its error and no Fit. ``study.json`` holds the configuration and its hash,
+    the dependency versions and the machine: what ``import_records`` checks.
+    """
+    cells = [to_csv(r) for r in store.rows()]
     write_csv(path, COLUMNS, ([row[c] for c in COLUMNS] for row in cells))
+    provenance = {"name": (store.config() or {}).get("name"), "config_hash": store.meta("config_hash"),
+                  "config": store.config(),
+                  **{key: json.loads(store.meta(key) or "null") for key in ("versions", "machine")}}
+    target = Path(os.fspath(path)).with_name(PROVENANCE_NAME)
+    tmp = target.with_name(f"{PROVENANCE_NAME}.tmp")
+    tmp.write_text(json.dumps(provenance, indent=2, sort_keys=True) + "\n")
+    os.replace(tmp, target)
 
 
 def _markdown_table(summaries: Sequence[FitSummary]) -> str:

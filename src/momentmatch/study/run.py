@@ -24,7 +24,7 @@ from ..errors import ValidationError
 from .config import StudyConfig, load_config, load_preset, preset_names
 from .executor import run_dask, run_serial
 from .records import TaskRecord, read_fits_csv
-from .report import copy_figures, export_csv, write_report
+from .report import PROVENANCE_NAME, copy_figures, export_csv, write_report
 from .runner import TaskResult, plan
 from .store import DB_NAME, ResultStore, StudyMismatchError, start_over
 from .summary import FitSummary, summarize
@@ -112,21 +112,12 @@ def resolve_config(config) -> StudyConfig:
     )
 
 
-#: Beside fits.csv: which study its records belong to, and where they were computed.
-PROVENANCE_NAME = "study.json"
-
-
 def write_outputs(out: Path, store: ResultStore, recompute: bool = True) -> Path:
     """``fits.csv`` and ``study.json``, the report and its figures from the store; returns the report's ``index.html``.
 
     ``recompute``: as :func:`~.report.write_report`'s.
     """
-    export_csv(out / "fits.csv", store.rows())
-    provenance = {"name": (store.config() or {}).get("name"), "config_hash": store.meta("config_hash"),
-                  "config": store.config(), **{key: json.loads(store.meta(key) or "null") for key in ("versions", "machine")}}
-    tmp = out / f"{PROVENANCE_NAME}.tmp"
-    tmp.write_text(json.dumps(provenance, indent=2, sort_keys=True) + "\n")
-    os.replace(tmp, out / PROVENANCE_NAME)
+    export_csv(out / "fits.csv", store)
     report = write_report(out, store, recompute=recompute)
     copy_figures(out)
     return report / "index.html"

@@ -21,7 +21,7 @@ from .training import TrainingConfig, check_ema_decay
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
 
 #: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
-DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 2, 5
+DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 1, 10
 
 #: ``tuner="fast"``'s default ``ema_decay`` (the weights' moving average): measured by bench/tuner_curve.py.
 DEFAULT_EMA_DECAY = 0.9
