@@ -77,7 +77,8 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--runs", type=int, default=None, help="number of Monte Carlo runs per benchmark")
     rep.add_argument("--benchmarks", type=_names, default=None,
                      help="comma-separated benchmark names (s1,s1-periodic,s2 or module:attribute)")
-    rep.add_argument("--methods", type=_names, default=None, help="comma-separated method names among m1..m4")
+    rep.add_argument("--methods", type=_names, default=None,
+                     help=f"comma-separated method names among {', '.join(METHODS)}")
     rep.add_argument("--seed", type=int, default=None, help="study seed (each run's seed derives from it)")
     rep.add_argument("--workers", type=int, default=None,
                      help="local Dask worker processes (default: one per core; 1 runs in this process)")
