@@ -17,7 +17,7 @@ from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFou
 from .methods import METHODS
 from .persist import listed
 from .study.config import StudyConfig, load_config, load_preset, preset_names
-from .study.report import PROVENANCE_NAME, export_csv, print_table, write_report
+from .study.report import export_csv, print_table, provenance_path, write_report
 from .study.run import StudyPlan, run_study
 from .study.runner import TaskResult
 from .study.store import ResultStore, StudyMismatchError
@@ -85,19 +85,23 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
     rep.add_argument("--new", action="store_true", help="start over in a folder that holds another study")
     rep.add_argument("--import-records", type=Path, default=None, metavar="FITS_CSV",
-                     help="take the finished records of this study's fits.csv written elsewhere (with its study.json "
-                          "beside it) before running the rest")
+                     help="take the finished records of this study's fits.csv written elsewhere (with its "
+                          "fits.study.json beside it) before running the rest")
 
     status = sub.add_parser("status", help="planned, done, failed and running counts of a study")
     status.add_argument("dir", type=Path)
     status.add_argument("--json", action="store_true", help="print one JSON object")
 
-    export = sub.add_parser("export", help="write one CSV row per (benchmark, method, run), and study.json beside it")
+    export = sub.add_parser("export", help="write one CSV row per (benchmark, method, run), and its provenance "
+                                           "(NAME.study.json) beside it")
     export.add_argument("dir", type=Path)
     export.add_argument("--csv", type=Path, required=True)
 
     report = sub.add_parser("report", help="write DIR/report/ (figures, table, index.html) from the store")
     report.add_argument("dir", type=Path)
+    report.add_argument("--recompute", action="store_true",
+                        help="compute again from their seeds the time histories' runs whose outputs the store lacks "
+                             "(records taken by --import-records); a neural one takes as long as its fit")
 
     sub.add_parser("list", help="list the benchmarks, methods and presets")
 
@@ -282,13 +286,15 @@ def _export(args: argparse.Namespace) -> int:
         except ValidationError as exc:
             raise _as_flags(exc, {"path": "--csv"}) from exc
         rows = store.counts()["total"]
-    print(f"wrote {rows} rows to {args.csv}, and {Path(args.csv).with_name(PROVENANCE_NAME)}")
+    print(f"wrote {rows} rows to {args.csv}, and {provenance_path(args.csv)}")
     return 0
 
 
 def _report(args: argparse.Namespace) -> int:
+    if args.recompute:
+        runtime.configure()  # the trainer's threads and compilation cache, as a study's workers have them
     with _open_study(args.dir) as store:
-        out = write_report(args.dir, store)
+        out = write_report(args.dir, store, recompute=args.recompute)
     print(f"wrote {out / 'index.html'}")
     return 0
 

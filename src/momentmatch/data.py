@@ -374,15 +374,20 @@ def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Seq
 
 
 def read_csv_rows(path: str | os.PathLike, expected: str) -> tuple[list[str], list[tuple[int, list[str]]]]:
-    """The stripped header and the non-empty rows, with their line numbers, of a UTF-8 CSV (a BOM is accepted).
+    """The stripped header and the non-empty rows, with the line each starts on, of a UTF-8 CSV (a BOM is accepted).
 
     ``expected`` describes the header in the message for an empty file.
     """
+    rows = []
     with open(path, newline="", encoding="utf-8-sig") as fh:
-        rows = list(csv.reader(fh))
+        reader = csv.reader(fh)
+        start = 1
+        for row in reader:
+            rows.append((start, row))
+            start = reader.line_num + 1  # a quoted cell may span lines: the next row starts after this one's last
     if not rows:
         raise ValidationError(f"{path}: expected {expected}, the file is empty")
-    return [name.strip() for name in rows[0]], [(line, row) for line, row in enumerate(rows[1:], start=2) if row]
+    return [name.strip() for name in rows[0][1]], [(line, row) for line, row in rows[1:] if row]
 
 
 def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], columns) -> np.ndarray:

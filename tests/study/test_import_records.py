@@ -10,6 +10,7 @@ import momentmatch as mm
 from momentmatch.cli import main
 from momentmatch.study import StudyConfig, run_study
 from momentmatch.study.records import COLUMNS, read_fits_csv
+from momentmatch.study.report import file_sha256
 from momentmatch.study.run import resolve_config
 from momentmatch.study.store import ResultStore
 
@@ -27,13 +28,21 @@ def finished(tmp_path_factory):
     out = tmp_path_factory.mktemp("elsewhere") / "study"
     result = run_study(_config(), out, workers=1)
     committed = tmp_path_factory.mktemp("committed")
-    for name in ("fits.csv", "study.json"):
+    for name in ("fits.csv", "fits.study.json"):
         shutil.copy(out / name, committed / name)
     return result, committed / "fits.csv"
 
 
-def _rewrite(path, change):
-    """fits.csv with ``change(rows)`` applied to its rows (dicts), written back."""
+def _copy(fits, folder):
+    """A copy of the committed fits.csv and its provenance in ``folder``; returns the CSV's path."""
+    folder.mkdir()
+    for name in ("fits.csv", "fits.study.json"):
+        shutil.copy(fits.with_name(name), folder / name)
+    return folder / "fits.csv"
+
+
+def _rewrite(path, change, reseal=True):
+    """fits.csv with ``change(rows)`` applied to its rows (dicts), written back; ``reseal``: its provenance follows."""
     with open(path, newline="") as fh:
         rows = list(csv.DictReader(fh))
     rows = change(rows)
@@ -41,14 +50,19 @@ def _rewrite(path, change):
         writer = csv.DictWriter(fh, COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
+    if reseal:  # as if the study had written these records: the checks past the file's seal are what is tested
+        provenance = path.with_name("fits.study.json")
+        written = json.loads(provenance.read_text())
+        provenance.write_text(json.dumps({**written, "fits_sha256": file_sha256(path)}))
 
 
-def test_the_provenance_names_the_study_the_machine_and_the_versions(finished):
+def test_the_provenance_names_the_study_the_file_the_machines_and_the_versions(finished):
     result, fits = finished
-    provenance = json.loads(fits.with_name("study.json").read_text())
+    provenance = json.loads(fits.with_name("fits.study.json").read_text())
     assert provenance["config_hash"] == _config().hash and provenance["config"]["name"] == "small"
-    assert provenance["machine"]["cores"] >= 1 and provenance["machine"]["cpu"]
-    assert {"numpy", "scipy", "jax", "momentmatch"} <= set(provenance["versions"])
+    assert provenance["fits_sha256"] == file_sha256(fits)
+    (machine,) = provenance["machines"]
+    assert machine["cores"] >= 1 and machine["cpu"] and {"numpy", "scipy", "jax", "momentmatch"} <= set(machine["versions"])
 
 
 def test_fits_csv_reads_back_as_the_records_bit_for_bit(finished):
@@ -59,13 +73,10 @@ def test_fits_csv_reads_back_as_the_records_bit_for_bit(finished):
 
 def test_imported_records_are_finished_tasks_and_only_the_rest_runs(finished, tmp_path, monkeypatch):
     result, fits = finished
-    partial = tmp_path / "committed"
-    partial.mkdir()
-    shutil.copy(fits.with_name("study.json"), partial / "study.json")
-    shutil.copy(fits, partial / "fits.csv")
-    _rewrite(partial / "fits.csv", lambda rows: [r for r in rows if not (r["method"] == "m1" and r["run"] == "2")])
+    partial = _copy(fits, tmp_path / "committed")
+    _rewrite(partial, lambda rows: [r for r in rows if not (r["method"] == "m1" and r["run"] == "2")])
     plans, ran = [], []
-    resumed = run_study(_config(), tmp_path / "here", workers=1, import_records=partial / "fits.csv",
+    resumed = run_study(_config(), tmp_path / "here", workers=1, import_records=partial,
                         on_begin=plans.append, on_result=lambda r: ran.append(r.record.key))
     assert [(p.total, p.done, p.imported) for p in plans] == [(6, 5, 5)]
     assert ran == [(USER, "m1", 2)]
@@ -81,43 +92,63 @@ def test_a_task_done_here_keeps_its_own_record(finished, tmp_path):
     result, fits = finished
     out = tmp_path / "here"
     run_study(_config(), out, workers=1)
-    changed = tmp_path / "committed"
-    changed.mkdir()
-    shutil.copy(fits.with_name("study.json"), changed / "study.json")
-    shutil.copy(fits, changed / "fits.csv")
-    _rewrite(changed / "fits.csv", lambda rows: [dict(r, fit="0.5") for r in rows])
+    changed = _copy(fits, tmp_path / "committed")
+    _rewrite(changed, lambda rows: [dict(r, fit="0.5") for r in rows])
     with ResultStore(out) as store:
-        assert store.import_records(read_fits_csv(changed / "fits.csv"), "x") == (0, 6)
+        assert store.import_records(read_fits_csv(changed), "x") == (0, 6)
         assert [r.fit for r in store.rows()] == [r.fit for r in result.records]
+
+
+def _last(change):
+    """``change`` applied to the last row only: the rows before it are good, and must not be taken either."""
+    return lambda rows: rows[:-1] + [change(rows[-1])]
 
 
 @pytest.mark.parametrize(
     "change, message",
     [
-        (lambda rows: [dict(rows[0], seed="12345")] + rows[1:], r"line 2: user_benchmark:lti m1 run 0 has seed 12345"),
-        (lambda rows: [dict(rows[0], run="7")] + rows[1:], "line 2: user_benchmark:lti m1 run 7 is not a task of this study"),
-        (lambda rows: [dict(rows[0], fit="")] + rows[1:], "line 2: user_benchmark:lti m1 run 0 is done but has no Fit"),
-        (lambda rows: [dict(rows[0], fit="nan")] + rows[1:], "line 2, column fit: expected a finite number, got 'nan'"),
-        (lambda rows: [dict(rows[0], rom_attractive="yes")] + rows[1:], "line 2, column rom_attractive: expected true or false"),
-        (lambda rows: [dict(rows[0], status="finished")] + rows[1:], "line 2, column status: expected one of planned"),
+        (_last(lambda r: dict(r, seed="12345")), r"line 7: user_benchmark:lti m1-printed run 2 has seed 12345"),
+        (_last(lambda r: dict(r, run="7")), "line 7: user_benchmark:lti m1-printed run 7 is not a task of this study"),
+        (_last(lambda r: dict(r, fit="")), "line 7: user_benchmark:lti m1-printed run 2 is done but has no Fit"),
+        (_last(lambda r: dict(r, fit="1.5")), r"line 7: .* has Fit 1.5; expected at most 1"),
+        (_last(lambda r: dict(r, status="failed")), r"line 7: .* failed but has a Fit"),
+        (_last(lambda r: dict(r, attempts="-1")), "line 7: .* has -1 attempts"),
+        (lambda rows: rows + [rows[0]], r"line 8: user_benchmark:lti m1 run 0 is there twice, on lines 2 and 8"),
+        (_last(lambda r: dict(r, fit="nan")), "line 7, column fit: expected a finite number, got 'nan'"),
+        (_last(lambda r: dict(r, rom_attractive="yes")), "line 7, column rom_attractive: expected true or false"),
+        (_last(lambda r: dict(r, status="finished")), "line 7, column status: expected one of planned"),
+        # A quoted cell across lines: the next record's line is the one it starts on.
+        (lambda rows: [dict(rows[0], error="two\nlines")] + rows[1:-1] + [dict(rows[-1], seed="1")],
+         "line 8: user_benchmark:lti m1-printed run 2 has seed 1"),
     ],
 )
 def test_a_record_that_cannot_be_this_studys_is_refused_and_nothing_is_taken(finished, tmp_path, change, message):
     _, fits = finished
-    bad = tmp_path / "bad"
-    bad.mkdir()
-    shutil.copy(fits.with_name("study.json"), bad / "study.json")
-    shutil.copy(fits, bad / "fits.csv")
-    _rewrite(bad / "fits.csv", change)
+    bad = _copy(fits, tmp_path / "bad")
+    _rewrite(bad, change)
     out = tmp_path / "here"
     with pytest.raises(mm.ValidationError, match=message) as info:
-        run_study(_config(), out, workers=1, import_records=bad / "fits.csv")
+        run_study(_config(), out, workers=1, import_records=bad)
     assert info.value.field == "records"
     with ResultStore.open_existing(out) as store:
         assert store.counts()["done"] == 0
 
 
-def test_records_of_another_study_or_without_their_provenance_are_refused(finished, tmp_path):
+def test_failed_and_planned_records_import_as_what_they_are(finished, tmp_path):
+    _, fits = finished
+    mixed = _copy(fits, tmp_path / "mixed")
+    _rewrite(mixed, lambda rows: [dict(rows[0], status="failed", fit="", error="RuntimeError: x")]
+             + [dict(rows[1], status="planned")] + rows[2:])
+    with ResultStore(tmp_path / "here") as store:
+        store.begin_study(_config().to_dict(), _config().hash,
+                          [(r.benchmark, r.method, r.run, r.seed) for r in finished[0].records])
+        assert store.import_records(read_fits_csv(mixed), "x") == (5, 0)
+        counts = store.counts()
+        assert (counts["done"], counts["failed"], counts["pending"]) == (4, 1, 1)
+        assert store.rows()[0].error == "RuntimeError: x"
+
+
+def test_records_of_another_study_another_file_or_without_their_provenance_are_refused(finished, tmp_path):
     _, fits = finished
     with pytest.raises(mm.ValidationError, match=r"import_records: .* holds records of another study") as info:
         run_study(_config(runs=4), tmp_path / "a", workers=1, import_records=fits)
@@ -125,14 +156,32 @@ def test_records_of_another_study_or_without_their_provenance_are_refused(finish
     alone = tmp_path / "alone"
     alone.mkdir()
     shutil.copy(fits, alone / "fits.csv")
-    with pytest.raises(mm.ValidationError, match="import_records: expected .*study.json beside"):
+    with pytest.raises(mm.ValidationError, match=r"import_records: expected .*fits.study.json beside"):
         run_study(_config(), tmp_path / "b", workers=1, import_records=alone / "fits.csv")
-    header = tmp_path / "header"
-    header.mkdir()
-    shutil.copy(fits.with_name("study.json"), header / "study.json")
-    (header / "fits.csv").write_text("benchmark,method,run\n")
+    edited = _copy(fits, tmp_path / "edited")
+    _rewrite(edited, lambda rows: rows[1:], reseal=False)
+    with pytest.raises(mm.ValidationError, match="is not the file .* was written with"):
+        run_study(_config(), tmp_path / "c", workers=1, import_records=edited)
+    header = _copy(fits, tmp_path / "header")
+    header.write_text("benchmark,method,run\n")
+    _rewrite_seal(header)
     with pytest.raises(mm.ValidationError, match="is not a fits.csv of this version: .* missing seed"):
-        run_study(_config(), tmp_path / "c", workers=1, import_records=header / "fits.csv")
+        run_study(_config(), tmp_path / "d", workers=1, import_records=header)
+
+
+def _rewrite_seal(path):
+    provenance = path.with_name("fits.study.json")
+    provenance.write_text(json.dumps({**json.loads(provenance.read_text()), "fits_sha256": file_sha256(path)}))
+
+
+def test_export_never_replaces_a_file_it_did_not_write(finished, tmp_path, capsys):
+    result, _ = finished
+    (tmp_path / "mine.study.json").write_text("my notes")
+    out = tmp_path / "here"
+    run_study(_config(), out, workers=1)
+    assert main(["export", str(out), "--csv", str(tmp_path / "mine.csv")]) == 2
+    assert "mine.study.json exists and is not a study's provenance" in capsys.readouterr().err
+    assert (tmp_path / "mine.study.json").read_text() == "my notes" and not (tmp_path / "mine.csv").exists()
 
 
 def test_the_command_line_imports_and_says_so(finished, tmp_path, capsys):
@@ -147,7 +196,7 @@ def test_the_command_line_imports_and_says_so(finished, tmp_path, capsys):
     # What a long study commits as it goes: export from the store, then import elsewhere.
     (tmp_path / "commit").mkdir()
     assert main(["export", str(tmp_path / "o"), "--csv", str(tmp_path / "commit" / "fits.csv")]) == 0
-    assert "study.json" in capsys.readouterr().out
+    assert "fits.study.json" in capsys.readouterr().out
     assert (tmp_path / "commit" / "fits.csv").read_text() == fits.read_text()
     elsewhere = ["reproduce", "--config", str(config), "--out", str(tmp_path / "p"), "--workers", "1"]
     assert main([*elsewhere, "--import-records", str(tmp_path / "commit" / "fits.csv")]) == 0
@@ -158,24 +207,34 @@ def test_the_command_line_imports_and_says_so(finished, tmp_path, capsys):
     assert len(err.strip().splitlines()) == 1
 
 
-def test_the_time_histories_recompute_the_drawn_runs_an_import_has_no_outputs_for(finished, tmp_path):
+def test_the_time_histories_recompute_the_drawn_runs_an_import_has_no_outputs_for(finished, tmp_path, capsys):
     from momentmatch.study.figure_runs import chosen_runs
+    from momentmatch.study.report import write_report
 
     result, fits = finished
     out = tmp_path / "here"
-    run_study(_config(), out, workers=1, import_records=fits)  # nothing runs: every task was imported
+    run_study(_config(), out, workers=1, import_records=fits)  # nothing runs but the drawn runs, again
     with open(out / "report" / "recomputed.csv", newline="") as fh:
         recomputed = list(csv.DictReader(fh))
-    expected = [(r.method, str(r.run), role) for method in ("m1", "m1-printed")
-                for role, r in chosen_runs([x for x in result.records if x.method == method])]
-    assert [(row["method"], row["run"], row["role"]) for row in recomputed] == expected
-    assert all(row["identical"] == "true" and row["recomputed_fit"] == row["recorded_fit"] for row in recomputed)
+    expected = sorted((r.method, r.run, role) for method in ("m1", "m1-printed")
+                      for role, r in chosen_runs([x for x in result.records if x.method == method]))
+    assert [(row["method"], int(row["run"]), row["role"]) for row in recomputed] == expected
+    assert all(row["identical"] == "true" and row["recomputed_fit"] == row["recorded_fit"] and row["error"] == ""
+               for row in recomputed)
     assert "identical" in (out / "report" / "report.md").read_text()
-    with ResultStore.open_existing(out) as store:  # the outputs are stored now: the next report runs nothing
-        assert all(store.output(USER, m, int(run)) is not None for m, run, _ in expected)
+    with ResultStore.open_existing(out) as store:  # the outputs are stored now; the verdicts stay
+        assert all(store.output(USER, m, run) is not None for m, run, _ in expected)
         assert store.truth(USER) is not None
-        from momentmatch.study.report import write_report
-
         write_report(out, store)
     with open(out / "report" / "recomputed.csv", newline="") as fh:
-        assert list(csv.DictReader(fh)) == []
+        assert list(csv.DictReader(fh)) == recomputed
+    # Without asking, a report computes nothing: the drawn runs without outputs are left out.
+    bare = tmp_path / "bare"
+    with ResultStore(bare) as store:
+        store.begin_study(_config().to_dict(), _config().hash, [(r.benchmark, r.method, r.run, r.seed) for r in result.records])
+        store.import_records(read_fits_csv(fits), "x")
+        write_report(bare, store)
+        assert store.recomputed() == {} and store.output(USER, "m1", 0) is None
+    assert main(["report", str(bare), "--recompute"]) == 0
+    with ResultStore.open_existing(bare) as store:
+        assert len(store.recomputed()) == len(expected)

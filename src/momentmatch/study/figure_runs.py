@@ -2,9 +2,10 @@
 
 A study's store holds the test-window output of every task it ran. A study resumed
 from a committed ``fits.csv`` (``import_records``) has records without outputs: the
-few tasks the figure draws are then run again from their seeds, and their outputs
-stored. Whether the Fit of a recomputed run equals its record is part of the
-report: bit for bit for M1 and M2, which are deterministic given the seed.
+few tasks the figure draws are then run again from their seeds (on request: they
+may take minutes), and their outputs stored. Whether the Fit of a recomputed run
+equals its record is kept in the store and is part of every later report: every
+step of a task is seeded, so M1 and M2 must match bit for bit.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from .records import TaskRecord
 from .runner import Task, run_task
 from .store import ResultStore
+from .summary import format_fit
 
 #: The runs drawn per (benchmark, method), in drawing order.
 ROLES = ("median", "min", "max")
@@ -24,7 +26,7 @@ ROLES = ("median", "min", "max")
 
 @dataclass(frozen=True)
 class FigureRun:
-    """One drawn run: its role, its record, its output, and the Fit it had when computed again (None: stored)."""
+    """One drawn run: its role, its record, its output, and the Fit it had when computed again (None: not)."""
 
     role: str
     record: TaskRecord
@@ -32,9 +34,12 @@ class FigureRun:
     recomputed_fit: Optional[float] = None
 
     @property
-    def identical(self) -> Optional[bool]:
-        """Whether the recomputed Fit equals the recorded one bit for bit (None: not recomputed)."""
-        return None if self.recomputed_fit is None else self.recomputed_fit == self.record.fit
+    def label(self) -> str:
+        """The legend's text: the role and the recorded Fit, and the recomputed one where it differs."""
+        text = f"{self.role} Fit {format_fit(self.record.fit)}"
+        if self.recomputed_fit is not None and self.recomputed_fit != self.record.fit:
+            text += f" (recomputed {format_fit(self.recomputed_fit)})"
+        return text
 
 
 def chosen_runs(done: Sequence[TaskRecord]) -> list[tuple[str, TaskRecord]]:
@@ -48,13 +53,15 @@ def chosen_runs(done: Sequence[TaskRecord]) -> list[tuple[str, TaskRecord]]:
 
 
 def figure_runs(store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str],
-                params: Mapping[str, Mapping], recompute: bool = True) -> dict[tuple[str, str], list[FigureRun]]:
-    """The drawn runs of each (benchmark, method), computing again from its seed each output the store lacks.
+                params: Mapping[str, Mapping], recompute: bool = False) -> dict[tuple[str, str], list[FigureRun]]:
+    """The drawn runs of each (benchmark, method); with ``recompute``, each output the store lacks is computed again.
 
     ``params`` are the study's method parameters (its configuration's ``methods``).
-    With ``recompute`` False, a run without a stored output is left out. A run
-    whose recomputation fails is left out too.
+    A recomputation's verdict, whether its Fit equals the record's bit for bit, or
+    its error, is kept in the store (:meth:`~.store.ResultStore.add_recomputed`).
+    A run without an output (not recomputed, or failed again) is left out.
     """
+    verdicts = store.recomputed()
     out = {}
     for bench in benchmarks:
         for method in methods:
@@ -62,13 +69,14 @@ def figure_runs(store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequ
             drawn = []
             for role, record in chosen_runs(done):
                 y_hat = store.output(bench, method, record.run)
-                recomputed = None
-                if y_hat is None and recompute:
+                if y_hat is None and recompute and record.key not in verdicts:
                     result = run_task(Task(bench, method, record.run, record.seed, params.get(method, {})))
-                    if result.y_hat is not None:
-                        store.add_output(record.key, result.y_hat, result.t_test, result.y_test)
-                        y_hat, recomputed = result.y_hat[:, 0], result.record.fit
+                    verdict = {"role": role, "recorded_fit": record.fit, "recomputed_fit": result.record.fit,
+                               "identical": result.record.fit == record.fit, "error": result.record.error}
+                    store.add_recomputed(record.key, verdict, result.y_hat, result.t_test, result.y_test)
+                    verdicts[record.key] = verdict
+                    y_hat = None if result.y_hat is None else result.y_hat[:, 0]
                 if y_hat is not None:
-                    drawn.append(FigureRun(role, record, y_hat, recomputed))
+                    drawn.append(FigureRun(role, record, y_hat, verdicts.get(record.key, {}).get("recomputed_fit")))
             out[bench, method] = drawn
     return out

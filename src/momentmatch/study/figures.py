@@ -89,8 +89,7 @@ def plot_time_histories(paths: Sequence[Path], store: ResultStore, rows: Sequenc
             t, y = truth
             colour = registry.colour(method)
             for run in runs:
-                ax.plot(t, run.y_hat, color=colour, label=f"{run.role} Fit {format_fit(run.record.fit)}",
-                        **_ROLE_STYLES[run.role])
+                ax.plot(t, run.y_hat, color=colour, label=run.label, **_ROLE_STYLES[run.role])
             ax.plot(t, y, "k--", lw=1.0, label="true y")
             # Keep the truth readable when an extrapolating model leaves its range.
             pad = 0.5 * max(float(np.ptp(y)), 1e-6)

@@ -10,6 +10,7 @@ imported from a fits.csv) are computed again from their seeds, and
 
 from __future__ import annotations
 
+import hashlib
 import html
 import json
 import os
@@ -18,6 +19,7 @@ from pathlib import Path
 from typing import Sequence
 
 from ..data import write_csv
+from ..errors import ValidationError
 from ..pages import figure_section, write_page
 from .figure_runs import figure_runs
 from .figures import plot_boxplots, plot_time_histories
@@ -44,24 +46,44 @@ def print_table(summaries: Sequence[FitSummary], console=None) -> None:
     console.print(table)
 
 
-#: Beside fits.csv: which study its records belong to, and where they were computed.
-PROVENANCE_NAME = "study.json"
+def provenance_path(csv_path: str | os.PathLike) -> Path:
+    """Where a fits.csv's provenance lies: beside it, named after it (``fits.csv`` -> ``fits.study.json``)."""
+    path = Path(os.fspath(csv_path))
+    return path.with_name(f"{path.stem}.study.json")
+
+
+def file_sha256(path: str | os.PathLike) -> str:
+    return hashlib.sha256(Path(os.fspath(path)).read_bytes()).hexdigest()
 
 
 def export_csv(path: str | os.PathLike, store: ResultStore) -> None:
-    """The store's records as fits.csv, with its ``study.json`` beside it.
+    """The store's records as a fits.csv, with its provenance beside it (:func:`provenance_path`).
 
     One row per (benchmark, method, run), one column per record field; a failed run
-    has its error and no Fit. ``study.json`` holds the configuration and its hash,
-    the dependency versions and the machine: what ``import_records`` checks.
+    has its error and no Fit. The provenance holds the configuration and its hash,
+    the SHA-256 of the CSV, and every machine and set of versions that ran part of
+    the study: what ``import_records`` checks.
+
+    Raises
+    ------
+    ValidationError
+        On ``path`` when the provenance's file exists and momentmatch did not write it.
     """
+    target = provenance_path(path)
+    if target.exists():
+        try:
+            ours = "config_hash" in json.loads(target.read_text())
+        except (OSError, ValueError, TypeError):
+            ours = False
+        if not ours:
+            raise ValidationError(f"path: {target} exists and is not a study's provenance; writing {path} would "
+                                  "replace it: name another CSV, or move that file")
     cells = [to_csv(r) for r in store.rows()]
     write_csv(path, COLUMNS, ([row[c] for c in COLUMNS] for row in cells))
     provenance = {"name": (store.config() or {}).get("name"), "config_hash": store.meta("config_hash"),
-                  "config": store.config(),
-                  **{key: json.loads(store.meta(key) or "null") for key in ("versions", "machine")}}
-    target = Path(os.fspath(path)).with_name(PROVENANCE_NAME)
-    tmp = target.with_name(f"{PROVENANCE_NAME}.tmp")
+                  "config": store.config(), "machines": json.loads(store.meta("machines") or "[]"),
+                  "fits_sha256": file_sha256(path)}
+    tmp = target.with_name(f"{target.name}.tmp")
     tmp.write_text(json.dumps(provenance, indent=2, sort_keys=True) + "\n")
     os.replace(tmp, target)
 
@@ -97,15 +119,16 @@ def _attractivity(rows: Sequence[TaskRecord], benchmarks: Sequence[str]) -> list
 
 
 #: The columns of report/recomputed.csv: the drawn runs computed again, against their records.
-RECOMPUTED_COLUMNS = ("benchmark", "method", "run", "role", "recorded_fit", "recomputed_fit", "identical")
+RECOMPUTED_COLUMNS = ("benchmark", "method", "run", "role", "recorded_fit", "recomputed_fit", "identical", "error")
 
 
-def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool = True) -> Path:
+def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool = False) -> Path:
     """Write ``folder/report/``: figures (PNG, SVG), the table (Markdown, CSV), index.html.
 
-    With ``recompute`` (default), a drawn run of the time histories whose output
-    the store lacks is computed again from its seed (:mod:`.figure_runs`); False
-    leaves it out of the figure (an interrupted study's quick report).
+    With ``recompute``, a drawn run of the time histories whose output the store
+    lacks is computed again from its seed (:mod:`.figure_runs`); by default it is
+    left out of the figure. ``recomputed.csv`` lists every run computed again so
+    far, and whether its Fit came out identical.
     """
     config = store.config() or {}
     rows = store.rows()
@@ -117,18 +140,19 @@ def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool 
     plot_boxplots([out / "boxplots.png", out / "boxplots.svg"], rows, benchmarks, methods)
     drawn = figure_runs(store, rows, benchmarks, methods, config.get("methods") or {}, recompute=recompute)
     plot_time_histories([out / "time_histories.png", out / "time_histories.svg"], store, rows, benchmarks, methods, drawn)
-    recomputed = [run for runs in drawn.values() for run in runs if run.recomputed_fit is not None]
+    recomputed = sorted(store.recomputed().items())
     write_csv(out / "recomputed.csv", RECOMPUTED_COLUMNS,
-              ([r.record.benchmark, r.record.method, r.record.run, r.role, r.record.fit, r.recomputed_fit,
-                str(r.identical).lower()] for r in recomputed))
+              ([*key, v["role"], v["recorded_fit"], "" if v["recomputed_fit"] is None else v["recomputed_fit"],
+                str(v["identical"]).lower(), v["error"]] for key, v in recomputed))
     table = _markdown_table(summaries)
     failed = [r for r in rows if r.status == "failed"]
     attract = _attractivity(rows, benchmarks)
     md = [f"# Study {config.get('name', '')}\n", table, "\n## ROM attractivity\n"]
     md += [f"- {b}: {a}/{n} runs attractive\n" for b, a, n in attract]
     md.append("\n## Time histories computed again\n")
-    md += [f"- {r.record.benchmark} {r.record.method} run {r.record.run} ({r.role}): recorded Fit {r.record.fit!r}, "
-           f"now {r.recomputed_fit!r}, {'identical' if r.identical else 'different'}\n" for r in recomputed] or [
+    md += [f"- {b} {m} run {run} ({v['role']}): recorded Fit {v['recorded_fit']!r}, now "
+           f"{v['recomputed_fit']!r}, {'identical' if v['identical'] else 'different'}"
+           f"{'; ' + v['error'] if v['error'] else ''}\n" for (b, m, run), v in recomputed] or [
         "- none: every drawn run's output was stored\n"]
     md.append("\n## Failed runs\n")
     md += [f"- {r.benchmark} {r.method} run {r.run}: {r.error}\n" for r in failed] or ["- none\n"]

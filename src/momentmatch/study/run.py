@@ -1,8 +1,8 @@
 """Running a study from Python: :func:`run_study`, what ``momentmatch reproduce`` runs.
 
 A study is a folder: its results store (``study.sqlite``), ``fits.csv`` with
-``study.json`` (the configuration and its hash, the versions and the machine), and
-the report. :func:`run_study` plans the study's tasks, skips those the store already
+``fits.study.json`` (the configuration and its hash, the versions and the
+machines), and the report. :func:`run_study` plans the study's tasks, skips those the store already
 holds, runs the rest (in this process, on a local Dask cluster or on a remote one),
 stores each result as it comes, and writes ``fits.csv`` and the report. Stopped by
 Ctrl-C, it keeps every finished result; the same call then resumes. The same call
@@ -24,7 +24,7 @@ from ..errors import ValidationError
 from .config import StudyConfig, load_config, load_preset, preset_names
 from .executor import run_dask, run_serial
 from .records import TaskRecord, read_fits_csv
-from .report import PROVENANCE_NAME, copy_figures, export_csv, write_report
+from .report import copy_figures, export_csv, file_sha256, provenance_path, write_report
 from .runner import TaskResult, plan
 from .store import DB_NAME, ResultStore, StudyMismatchError, start_over
 from .summary import FitSummary, summarize
@@ -113,7 +113,7 @@ def resolve_config(config) -> StudyConfig:
 
 
 def write_outputs(out: Path, store: ResultStore, recompute: bool = True) -> Path:
-    """``fits.csv`` and ``study.json``, the report and its figures from the store; returns the report's ``index.html``.
+    """``fits.csv`` and its provenance, the report and its figures from the store; returns the report's ``index.html``.
 
     ``recompute``: as :func:`~.report.write_report`'s.
     """
@@ -124,21 +124,31 @@ def write_outputs(out: Path, store: ResultStore, recompute: bool = True) -> Path
 
 
 def import_fits(store: ResultStore, path, config_hash: str) -> tuple[int, int]:
-    """Take the records of ``path`` (a fits.csv with its study.json) into ``store``; see :meth:`ResultStore.import_records`.
+    """Take the records of ``path`` (a fits.csv with its provenance) into ``store``; see :meth:`ResultStore.import_records`.
 
     Raises
     ------
     ValidationError
-        On ``import_records`` if there is no study.json beside the file, or it is
-        of a study with another configuration hash; on ``records`` for a bad record.
+        On ``import_records`` if the provenance beside the file
+        (:func:`~.report.provenance_path`) is missing, was written with another
+        CSV (or the CSV changed since), or is of a study with another
+        configuration hash; on ``records`` for a bad record.
     """
     path = Path(os.fspath(path))
-    provenance = path.with_name(PROVENANCE_NAME)
+    provenance = provenance_path(path)
     try:
-        stored_hash = json.loads(provenance.read_text()).get("config_hash")
+        written = json.loads(provenance.read_text())
+        stored_hash, sealed = written.get("config_hash"), written.get("fits_sha256")
     except (OSError, ValueError, AttributeError):
         raise ValidationError(f"import_records: expected {provenance} beside {path} (written with it), naming the "
                               "study its records belong to; it is missing or unreadable") from None
+    try:
+        same_file = sealed == file_sha256(path)
+    except OSError as exc:
+        raise ValidationError(f"import_records: cannot read {path}: {exc.strerror}") from None
+    if not same_file:
+        raise ValidationError(f"import_records: {path} is not the file {provenance} was written with (its SHA-256 "
+                              "differs): export the study again to write both")
     if stored_hash != config_hash:
         raise ValidationError(f"import_records: {path} holds records of another study (configuration hash "
                               f"{str(stored_hash)[:12]}), not of this one ({config_hash[:12]}); import them into "
@@ -169,8 +179,8 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         Start over in a folder that holds another study; its database is kept as
         a backup (:attr:`StudyPlan.backup`).
     import_records : path-like, optional
-        A ``fits.csv`` of this study written elsewhere, with its ``study.json``
-        beside it: its done and failed records become this study's before any task
+        A ``fits.csv`` of this study written elsewhere, with its provenance
+        beside it (``fits.study.json``): its done and failed records become this study's before any task
         runs, so that only the rest runs (a task already done here keeps its own).
     on_result : callable, optional
         Called with each :class:`~.runner.TaskResult` once it is stored.

@@ -59,7 +59,7 @@ def dependency_versions() -> dict[str, str]:
 
 
 def machine() -> dict[str, object]:
-    """This machine, for a study's provenance: CPU model, cores and platform."""
+    """This machine, for a study's provenance: CPU model, cores, platform and Python."""
     cpu = platform.processor()
     try:
         with open("/proc/cpuinfo") as fh:
@@ -207,7 +207,11 @@ class ResultStore:
                 self._set("config_hash", config_hash)
                 self._set("created_at", repr(time.time()))
             self._set("versions", json.dumps(dependency_versions(), sort_keys=True))
-            self._set("machine", json.dumps(machine(), sort_keys=True))
+            # Every machine and set of versions that ran part of the study, in the order they came.
+            here = {**machine(), "versions": dependency_versions()}
+            machines = json.loads(self.meta("machines") or "[]")
+            if not machines or machines[-1] != here:
+                self._set("machines", json.dumps(machines + [here], sort_keys=True))
             self._db.executemany(
                 "INSERT OR IGNORE INTO runs (benchmark, method, run, seed, status) VALUES (?, ?, ?, ?, 'planned')",
                 list(plan),
@@ -244,17 +248,22 @@ class ResultStore:
         if record.status not in STATUSES:
             raise ValidationError(f"status: expected one of {', '.join(STATUSES)}, got {record.status!r}")
         with self._db:
+            # The connection autocommits (isolation_level=None): BEGIN makes the task one transaction.
+            self._db.execute("BEGIN IMMEDIATE")
             self._update(record, keep_attempts=True)
-            if y_hat is not None:
-                self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)", (*record.key, _blob(y_hat[:, 0])))
-            if y_test is not None:
-                self._db.execute("INSERT OR IGNORE INTO truths VALUES (?, ?, ?)",
-                                 (record.benchmark, _blob(t_test), _blob(y_test[:, 0])))
+            self._insert_output(record.key, y_hat, t_test, y_test)
 
-    def _update(self, record: TaskRecord, keep_attempts: bool) -> None:
+    def _insert_output(self, key, y_hat, t_test, y_test) -> None:
+        if y_hat is not None:
+            self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)", (*key, _blob(y_hat[:, 0])))
+        if y_test is not None:
+            self._db.execute("INSERT OR IGNORE INTO truths VALUES (?, ?, ?)", (key[0], _blob(t_test), _blob(y_test[:, 0])))
+
+    def _update(self, record: TaskRecord, keep_attempts: bool, unless_done: bool = False) -> None:
         values = dict(zip(COLUMNS, to_sql(record)))
         updated = [c for c in COLUMNS if c not in ("benchmark", "method", "run") and not (keep_attempts and c == "attempts")]
-        self._db.execute(f"UPDATE runs SET {', '.join(f'{c} = ?' for c in updated)} WHERE {_KEY}",
+        guard = " AND status != 'done'" if unless_done else ""
+        self._db.execute(f"UPDATE runs SET {', '.join(f'{c} = ?' for c in updated)} WHERE {_KEY}{guard}",
                          [values[c] for c in updated] + list(record.key))
 
     def import_records(self, records: Iterable[tuple[int, TaskRecord]], source: str) -> tuple[int, int]:
@@ -275,13 +284,29 @@ class ResultStore:
         ------
         ValidationError
             On ``records`` (nothing taken) if a record is of a task that is not in
-            this study, has another seed, or is done without a Fit.
+            this study or there twice, has another seed, is done without a Fit or
+            failed with one, has a Fit above 1, or a negative count of attempts.
         """
-        tasks = {tuple(row[:3]): (row[3], row[4])
-                 for row in self._db.execute("SELECT benchmark, method, run, seed, status FROM runs")}
-        take, kept = [], 0
+        records = list(records)
+        with self._db:
+            self._db.execute("BEGIN IMMEDIATE")  # the statuses read are those the updates see
+            tasks = {tuple(row[:3]): (row[3], row[4])
+                     for row in self._db.execute("SELECT benchmark, method, run, seed, status FROM runs")}
+            take, kept = self._checked_imports(records, tasks, source)
+            for r in take:
+                self._update(r, keep_attempts=False, unless_done=True)
+        return len(take), kept
+
+    @staticmethod
+    def _checked_imports(records, tasks: dict, source: str) -> tuple[list[TaskRecord], int]:
+        """The records to take, and how many are passed over as done here; raise on one that cannot be this study's."""
+        take, kept, seen = [], 0, {}
         for line, r in records:
             where = f"records: {source}, line {line}: {r.benchmark} {r.method} run {r.run}"
+            if r.key in seen:
+                raise ValidationError(f"{where} is there twice, on lines {seen[r.key]} and {line}; expected one record "
+                                      "per task")
+            seen[r.key] = line
             if r.status not in ("done", "failed"):
                 continue
             if r.key not in tasks:
@@ -291,21 +316,39 @@ class ResultStore:
                 raise ValidationError(f"{where} has seed {r.seed}, but this study's is {seed}: another study's record")
             if r.status == "done" and r.fit is None:
                 raise ValidationError(f"{where} is done but has no Fit; expected a Fit, or the status failed")
+            if r.status == "failed" and r.fit is not None:
+                raise ValidationError(f"{where} failed but has a Fit ({r.fit!r}); expected none")
+            if r.fit is not None and r.fit > 1.0:
+                raise ValidationError(f"{where} has Fit {r.fit!r}; expected at most 1, as (17) is")
+            if r.attempts < 0:
+                raise ValidationError(f"{where} has {r.attempts} attempts; expected a count >= 0")
             if status == "done":
                 kept += 1
             else:
                 take.append(r)
+        return take, kept
+
+    def add_recomputed(self, key: tuple[str, str, int], verdict: dict, y_hat: Optional[np.ndarray] = None,
+                       t_test: Optional[np.ndarray] = None, y_test: Optional[np.ndarray] = None) -> None:
+        """Keep what computing a finished task again gave: ``verdict`` (JSON-ready) and its output, if it ran.
+
+        The verdicts stay in the store (:meth:`recomputed`), so a later report still
+        says whether each recomputed Fit equalled its record.
+        """
         with self._db:
             self._db.execute("BEGIN IMMEDIATE")
-            for r in take:
-                self._update(r, keep_attempts=False)
-        return len(take), kept
+            self._insert_output(key, y_hat, t_test, y_test)
+            verdicts = json.loads(self.meta("recomputed") or "{}")
+            verdicts["|".join(map(str, key))] = verdict
+            self._set("recomputed", json.dumps(verdicts, sort_keys=True))
 
-    def add_output(self, key: tuple[str, str, int], y_hat: np.ndarray, t_test: np.ndarray, y_test: np.ndarray) -> None:
-        """Store a task's test-window output (and the benchmark's truth) computed again after its record."""
-        with self._db:
-            self._db.execute("INSERT OR REPLACE INTO outputs VALUES (?, ?, ?, ?)", (*key, _blob(y_hat[:, 0])))
-            self._db.execute("INSERT OR IGNORE INTO truths VALUES (?, ?, ?)", (key[0], _blob(t_test), _blob(y_test[:, 0])))
+    def recomputed(self) -> dict[tuple[str, str, int], dict]:
+        """The verdicts of :meth:`add_recomputed`, by task."""
+        out = {}
+        for name, verdict in json.loads(self.meta("recomputed") or "{}").items():
+            benchmark, method, run = name.rsplit("|", 2)
+            out[benchmark, method, int(run)] = verdict
+        return out
 
     def rows(self) -> list[TaskRecord]:
         cur = self._db.execute(f"SELECT {', '.join(COLUMNS)} FROM runs ORDER BY benchmark, method, run")
