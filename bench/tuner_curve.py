@@ -61,6 +61,9 @@ BUDGETS = (27, 54, 81, 162, 336)
 ENSEMBLES = (1, 3, 5, 10)
 #: Budgets at which the remedies that train again (refit, second split) are measured.
 REMEDY_BUDGETS = (27, 54, 81, 162)
+#: The curve and the bagging pass were measured before the trainer averaged its weights: their
+#: stores keep that meaning (``docs/design.md``, "Averaging the weights", has the averaged choice).
+LAST_ITERATE = {"ema_decay": 0.0}
 #: What ``--timing`` times by default: the search alone, its single best kept (the curve's points).
 SEARCH_ONLY = {"ensemble": 1, "splits": 1}
 #: The run sets: choose the defaults on one, judge them on another; runs 1-6 have the paper protocol's fits.
@@ -132,7 +135,7 @@ def curve_record(benchmark: str, activation: str, run: int) -> dict:
         record[f"{name}_fit"] = mm.fit_index(test.y, est.predict(test.omega))
 
     est = _KeepingSearch.make(tuner="fast", n_trainings=max(BUDGETS), activation=activation, seed=run, ensemble=1,
-                              splits=1)
+                              splits=1, **LAST_ITERATE)
     start = time.perf_counter()
     est.fit(data)
     record["search_seconds"] = time.perf_counter() - start
@@ -220,7 +223,7 @@ def bagging_record(benchmark: str, activation: str, run: int, twin_epochs: str) 
     mm.runtime.configure()
     data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
     est = _KeepingSearch.make(tuner="fast", n_trainings=max(BAG_BUDGETS), activation=activation, seed=run, ensemble=1,
-                              splits=1)
+                              splits=1, **LAST_ITERATE)
     start = time.perf_counter()
     est.fit(data)
     record = {"benchmark": benchmark, "activation": activation, "run": run, "cores": os.cpu_count(),
@@ -229,7 +232,8 @@ def bagging_record(benchmark: str, activation: str, run: int, twin_epochs: str) 
     q_test = est._scaled_input(test.omega)
 
     def make_trainer(x_train, y_train, x_val, y_val):
-        return BatchedTrainer(x_train, y_train, x_val, y_val, activation, est.max_iter, est.batch_size, n_threads=1)
+        return BatchedTrainer(x_train, y_train, x_val, y_val, activation, est.max_iter, est.batch_size, n_threads=1,
+                              ema_decay=est.ema_decay_)
 
     for budget in BAG_BUDGETS:
         prefix = results[:budget]

@@ -1,4 +1,4 @@
-"""The comparison's methods M1-M4: one registry of what a study needs to know of each."""
+"""The comparison's methods, M1 (and M1 as printed) to M4: one registry of what a study needs to know of each."""
 
 from __future__ import annotations
 

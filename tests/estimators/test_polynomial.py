@@ -137,6 +137,22 @@ def test_backslash_is_the_basic_solution_matlab_gives():
     assert backslash(np.zeros((5, 2)), b[:5]) == (pytest.approx(np.zeros((2, 2))), 0)
 
 
+@pytest.mark.parametrize("factor, rank", [(0.5, 2), (2.0, 3)])
+def test_backslash_cuts_the_rank_at_matlabs_tolerance(factor, rank):
+    from momentmatch.estimators.polynomial import backslash
+
+    # Orthogonal columns of norms 1, 1e-3 and t: |R_ii| are those norms, and MATLAB's
+    # tolerance is max(m, n) eps(|R_11|) = 100 eps(1). A column just below it is dropped.
+    m = 100
+    u, _ = np.linalg.qr(np.random.default_rng(0).normal(size=(m, 3)))
+    t = factor * m * np.spacing(1.0)
+    a = u * np.array([1.0, 1e-3, t])
+    x, found = backslash(a, u @ np.ones((3, 1)))
+    assert found == rank
+    np.testing.assert_allclose(x[:2, 0], [1.0, 1e3], rtol=1e-9)
+    assert (x[2, 0] == 0.0) if rank == 2 else np.isclose(x[2, 0], 1 / t, rtol=1e-6)
+
+
 def test_m1_as_printed_solves_every_raw_monomial_by_backslash(lti_data):
     from momentmatch.estimators.polynomial import backslash
 

@@ -43,13 +43,15 @@ SOLVERS = ("lstsq", "backslash")
 
 
 def backslash(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
-    """MATLAB's ``a \\ b`` for a rectangular ``a``: the basic least-squares solution, and the rank used.
+    """MATLAB's ``a \\ b`` for a rectangular ``a`` (m x n, m > n) and a 2-D ``b``: the basic solution, and its rank.
 
     QR with column pivoting (LAPACK's geqp3, which MATLAB calls); the rank ``r`` is
     the number of ``|R_ii|`` above ``max(m, n) eps(|R_11|)``, MATLAB's tolerance. The
     first ``r`` pivoted columns get the triangular solve and the others a zero
     coefficient. Written out because numpy and scipy give the minimum-norm solution
-    (``lstsq``), which differs from this one when ``a`` is rank-deficient.
+    (``lstsq``), which differs from this one when ``a`` is rank-deficient. (For a
+    square ``a`` MATLAB solves by LU instead; for a nonsingular one both give the
+    one solution.)
     """
     m, n = a.shape
     q, r, perm = qr(a, mode="economic", pivoting=True)
@@ -130,9 +132,9 @@ class PolynomialMoment(MomentEstimator):
         The degree chosen (``degree`` with ``selection=None``).
     used_ : ndarray of bool, shape (n_features,)
         The monomials the fit uses.
-    rank_ : int
+    rank_ : int or None
         The rank of the feature matrix the solver found (with ``selection="bic"``,
-        the monomials kept).
+        the monomials kept); None for a model saved before it was recorded.
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
@@ -206,6 +208,14 @@ class PolynomialMoment(MomentEstimator):
         """
         self.check_fitted()
         return self.coef_ / np.prod(self.input_scale_[None, :] ** self.exponents_, axis=1)[:, None]
+
+    @classmethod
+    def from_state(cls, state: dict) -> "PolynomialMoment":
+        """As :meth:`MomentEstimator.from_state`; a model saved before ``rank_`` existed has it None."""
+        est = super().from_state(state)
+        if "coef_" in state["learned"] and "rank_" not in state["learned"]:
+            est.rank_ = None
+        return est
 
     def _best_params(self) -> dict:
         return {"degree": int(self.degree_), "terms": self.exponents_[self.used_].tolist()}

@@ -56,6 +56,14 @@ def file_sha256(path: str | os.PathLike) -> str:
     return hashlib.sha256(Path(os.fspath(path)).read_bytes()).hexdigest()
 
 
+def _machines(store: ResultStore) -> list:
+    """The machines of the store's meta; a store of 0.2 kept only the last one, and its versions apart."""
+    if store.meta("machines"):
+        return json.loads(store.meta("machines"))
+    last = json.loads(store.meta("machine") or "null")
+    return [{**last, "versions": json.loads(store.meta("versions") or "{}")}] if last else []
+
+
 def export_csv(path: str | os.PathLike, store: ResultStore) -> None:
     """The store's records as a fits.csv, with its provenance beside it (:func:`provenance_path`).
 
@@ -81,7 +89,7 @@ def export_csv(path: str | os.PathLike, store: ResultStore) -> None:
     cells = [to_csv(r) for r in store.rows()]
     write_csv(path, COLUMNS, ([row[c] for c in COLUMNS] for row in cells))
     provenance = {"name": (store.config() or {}).get("name"), "config_hash": store.meta("config_hash"),
-                  "config": store.config(), "machines": json.loads(store.meta("machines") or "[]"),
+                  "config": store.config(), "machines": _machines(store),
                   "fits_sha256": file_sha256(path)}
     tmp = target.with_name(f"{target.name}.tmp")
     tmp.write_text(json.dumps(provenance, indent=2, sort_keys=True) + "\n")

@@ -52,8 +52,8 @@ def test_the_average_is_the_moving_average_of_the_plain_trainings_epochs():
     assert ours.best_val == pytest.approx(history[best][0], rel=1e-4)
     for a, b in zip(ours.best_weights, history[best][1]):
         np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7)
-    # The plain training keeps its last iterate's validation, and holds no average.
-    assert state.average == () and ours.best_epoch != 0
+    assert state.average == () and state.ema_decay == 0.0  # the plain training holds no average
+    assert ours.best_epoch != 0
 
 
 def test_an_averaging_training_goes_on_where_it_stopped():
@@ -69,10 +69,13 @@ def test_an_averaging_training_goes_on_where_it_stopped():
 def test_a_state_goes_on_only_with_a_trainer_that_averages_as_it_did():
     plain = BatchedTrainer(*split(), "gelu", max_iter=400, batch_size=64, n_threads=1)
     averaging = BatchedTrainer(*split(), "gelu", max_iter=400, batch_size=64, n_threads=1, ema_decay=0.9)
-    with pytest.raises(mm.ValidationError, match="states: a training without a moving average .* ema_decay=0.9"):
+    other = BatchedTrainer(*split(), "gelu", max_iter=400, batch_size=64, n_threads=1, ema_decay=np.float32(0.5))
+    with pytest.raises(mm.ValidationError, match="states: a training started with ema_decay=0.0, .* ema_decay=0.9"):
         averaging.advance(plain.start([CONFIG]), 1)
-    with pytest.raises(mm.ValidationError, match="states: a training with a moving average .* ema_decay=0.0"):
+    with pytest.raises(mm.ValidationError, match="states: a training started with ema_decay=0.9, .* ema_decay=0.0"):
         plain.advance(averaging.start([CONFIG]), 1)
+    with pytest.raises(mm.ValidationError, match="states: a training started with ema_decay=0.9, .* ema_decay=0.5"):
+        other.advance(averaging.start([CONFIG]), 1)
 
 
 def test_switched_off_the_fit_is_todays_search_bitwise(lti_data):
@@ -104,6 +107,8 @@ def test_the_averaged_estimate_vanishes_at_the_origin_and_repeats_with_the_seed(
 def test_the_defaults_fast_averages_glisr_keeps_the_last_iterate():
     assert mm.NeuralMoment(tuner="fast")._validated()["ema_decay"] == E.DEFAULT_EMA_DECAY
     assert mm.NeuralMoment(tuner="glisr")._validated()["ema_decay"] == 0.0
+    hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
+    assert mm.NeuralMoment(tuner="fast", hyperparameters=hp)._validated()["ema_decay"] == 0.0
     assert mm.NeuralMoment(tuner="glisr", ema_decay=0.5)._validated()["ema_decay"] == 0.5
 
 

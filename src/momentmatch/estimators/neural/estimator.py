@@ -54,10 +54,10 @@ class NeuralMoment(MomentEstimator):
     all of which the first ``n_random`` are drawn at random, with poor trainings
     stopped early by successive halving (:mod:`.multifidelity`); by default it
     validates and keeps a moving average of each training's weights
-    (``ema_decay``), and averages its best configurations, each trained on
-    several train/validation splits (``ensemble``, ``splits``; :mod:`.bagging`),
-    which one network chosen by the lowest validation MSE does not match on test
-    data.
+    (``ema_decay``), and averages the networks of its best configuration trained
+    on several train/validation splits (``ensemble`` configurations, ``splits``
+    splits; :mod:`.bagging`), which one network chosen by the lowest validation
+    MSE does not match on test data.
 
     Parameters
     ----------
@@ -111,7 +111,8 @@ class NeuralMoment(MomentEstimator):
         stopping (15) keeps the average of the best epoch. It smooths the last
         iterates' mini-batch noise, which the network otherwise fits. 0: the last
         iterate, as in the paper. Default :data:`DEFAULT_EMA_DECAY` with
-        ``tuner="fast"`` (measured by bench/tuner_curve.py), 0 with ``tuner="glisr"``.
+        ``tuner="fast"`` (measured by bench/tuner_curve.py), 0 with ``tuner="glisr"``
+        or ``hyperparameters`` (the paper's training of one configuration).
     hyperparameters : dict, optional
         ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
         configuration instead of tuning.
@@ -265,7 +266,7 @@ class NeuralMoment(MomentEstimator):
             "tuner": self.tuner,
             "ensemble": ensemble,
             "splits": splits,
-            "ema_decay": check_ema_decay((DEFAULT_EMA_DECAY if self.tuner == "fast" else 0.0)
+            "ema_decay": check_ema_decay((DEFAULT_EMA_DECAY if self.tuner == "fast" and hyperparameters is None else 0.0)
                                          if self.ema_decay is None else self.ema_decay),
             "hyperparameters": hyperparameters,
             "seed": positive_int("seed", self.seed, minimum=0),

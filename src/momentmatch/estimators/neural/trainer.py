@@ -346,7 +346,8 @@ class BatchedTrainer:
             shape = padded_widths(c, self.d_in, self.d_out)
             weights = tuple(embed(initial_weights(c, self.d_in, self.d_out), shape)[0])
             states.append(TrainingState(c, shape, weights, tuple(np.zeros_like(w) for w in weights), weights,
-                                        math.inf, 0, 0, shuffle_stream(c.seed), weights if self.ema_decay else ()))
+                                        math.inf, 0, 0, shuffle_stream(c.seed), weights if self.ema_decay else (),
+                                        self.ema_decay))
         return states
 
     def advance(self, states: Sequence[TrainingState], epochs: int | Sequence[int]) -> list[TrainingState]:
@@ -360,8 +361,7 @@ class BatchedTrainer:
         ------
         ValidationError
             If a count is not a positive integer, or would run past K_max; on
-            ``states`` if a state has (or lacks) the moving average this trainer
-            keeps (``ema_decay``).
+            ``states`` if a state was started with another ``ema_decay``.
         """
         states = list(states)
         counts = [epochs] * len(states) if np.ndim(epochs) == 0 else list(epochs)
@@ -369,10 +369,9 @@ class BatchedTrainer:
             raise ValidationError(f"epochs: expected one count or {len(states)}, got {len(counts)}")
         counts = [positive_int("epochs", e) for e in counts]
         for s, e in zip(states, counts):
-            if bool(s.average) != bool(self.ema_decay):
-                raise ValidationError(f"states: a training {'with' if s.average else 'without'} a moving average of its "
-                                      f"weights, but this trainer has ema_decay={self.ema_decay}; go on with the "
-                                      "trainer that started it")
+            if s.ema_decay != self.ema_decay:
+                raise ValidationError(f"states: a training started with ema_decay={s.ema_decay}, but this trainer has "
+                                      f"ema_decay={self.ema_decay}; go on with the trainer that started it")
             if s.epoch + e > self.n_epochs:
                 raise ValidationError(f"epochs: {e} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)")
         out: list[TrainingState | None] = [None] * len(states)
@@ -439,6 +438,6 @@ class BatchedTrainer:
         return [
             TrainingState(s.config, shape, tuple(a[j] for a in w), tuple(a[j] for a in nu), tuple(a[j] for a in best_w),
                           float(best_val[j]), int(best_epoch[j]), s.epoch + epochs, shuffle_states[j],
-                          tuple(a[j] for a in avg))
+                          tuple(a[j] for a in avg), self.ema_decay)
             for j, s in enumerate(members)
         ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import math
+import numbers
 
 import numpy as np
 
@@ -39,8 +40,8 @@ def check_ema_decay(ema_decay) -> float:
     ValidationError
         If it is not a real number (a bool is not), or not in [0, 1).
     """
-    if (isinstance(ema_decay, bool) or not isinstance(ema_decay, (int, float)) or not math.isfinite(ema_decay)
-            or not 0.0 <= ema_decay < 1.0):
+    if (isinstance(ema_decay, (bool, np.bool_)) or not isinstance(ema_decay, numbers.Real)
+            or not math.isfinite(ema_decay) or not 0.0 <= ema_decay < 1.0):
         raise ValidationError(f"ema_decay: expected a number in [0, 1) (0: no averaging), got {ema_decay!r}")
     return float(ema_decay)
 
@@ -74,6 +75,8 @@ class TrainingState:
     average : tuple of ndarray
         The moving average of the weights, which validation sees (empty when the
         trainer does not average: its ``ema_decay`` is 0).
+    ema_decay : float
+        The decay of that average, the trainer's: a training goes on only with it.
     """
 
     config: TrainingConfig
@@ -86,6 +89,7 @@ class TrainingState:
     epoch: int
     shuffle_state: dict
     average: tuple[np.ndarray, ...] = ()
+    ema_decay: float = 0.0
 
     def shuffles(self, n_train: int, epochs: int) -> tuple[np.ndarray, dict]:
         """The next ``epochs`` permutations of ``range(n_train)``, and the stream's state after them."""
