@@ -238,3 +238,24 @@ def test_the_time_histories_recompute_the_drawn_runs_an_import_has_no_outputs_fo
     assert main(["report", str(bare), "--recompute"]) == 0
     with ResultStore.open_existing(bare) as store:
         assert len(store.recomputed()) == len(expected)
+
+
+def test_a_drawn_run_that_fails_to_recompute_is_reported_and_left_out(finished, tmp_path, monkeypatch):
+    from momentmatch.study import figure_runs
+    from momentmatch.study.report import write_report
+    from momentmatch.study.runner import TaskResult
+
+    result, fits = finished
+    out = tmp_path / "here"
+    with ResultStore(out) as store:
+        store.begin_study(_config().to_dict(), _config().hash, [(r.benchmark, r.method, r.run, r.seed) for r in result.records])
+        store.import_records(read_fits_csv(fits), "x")
+        monkeypatch.setattr(figure_runs, "run_task", lambda task: TaskResult(
+            task, task.record(status="failed", error="SimulationError: solver stopped")))
+        drawn = figure_runs.figure_runs(store, store.rows(), [USER], ["m1"], {}, recompute=True)
+        assert drawn == {(USER, "m1"): []}
+        verdicts = store.recomputed()
+        assert len(verdicts) == 3 and all(v["recomputed_fit"] is None and not v["identical"]
+                                          and v["error"] == "SimulationError: solver stopped" for v in verdicts.values())
+        write_report(out, store)
+    assert "failed when run again: SimulationError: solver stopped" in (out / "report" / "report.md").read_text()

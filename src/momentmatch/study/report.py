@@ -158,10 +158,10 @@ def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool 
     md = [f"# Study {config.get('name', '')}\n", table, "\n## ROM attractivity\n"]
     md += [f"- {b}: {a}/{n} runs attractive\n" for b, a, n in attract]
     md.append("\n## Time histories computed again\n")
-    md += [f"- {b} {m} run {run} ({v['role']}): recorded Fit {v['recorded_fit']!r}, now "
-           f"{v['recomputed_fit']!r}, {'identical' if v['identical'] else 'different'}"
-           f"{'; ' + v['error'] if v['error'] else ''}\n" for (b, m, run), v in recomputed] or [
-        "- none: every drawn run's output was stored\n"]
+    md += [f"- {b} {m} run {run} ({v['role']}): recorded Fit {v['recorded_fit']!r}, "
+           + (f"failed when run again: {v['error']}" if v["recomputed_fit"] is None else
+              f"now {v['recomputed_fit']!r}, {'identical' if v['identical'] else 'different'}") + "\n"
+           for (b, m, run), v in recomputed] or ["- none: every drawn run's output was stored\n"]
     md.append("\n## Failed runs\n")
     md += [f"- {r.benchmark} {r.method} run {r.run}: {r.error}\n" for r in failed] or ["- none\n"]
     (out / "fit_table.md").write_text(table)
