@@ -18,9 +18,10 @@ PACKAGE = Path(momentmatch.__file__).parent
 REPO = PACKAGE.parents[1]
 
 #: The package's parts from the bottom up: a module may import its own part and those below.
+# "": the package's __init__, the public API.
 LAYERS = ["errors", "_checks", "progress", "seeds", "references", "runtime", "pages", "systems", "simulation",
           "trajectory_check", "data", "steady_state", "metrics", "persist", "optim", "estimators", "delta", "rom",
-          "methods", "benchmarks", "plant", "study", "", "cli"]  # "": the package's __init__, the public API
+          "methods", "benchmarks", "plant", "study", "", "cli", "__main__"]
 
 
 def module_names(root: Path) -> dict[str, Path]:

@@ -173,3 +173,13 @@ def test_list_imports_no_jax_matplotlib_or_distributed():
             "print(sorted(m for m in ('jax', 'matplotlib', 'distributed', 'optuna') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_python_dash_m_runs_the_command_line():
+    import subprocess
+    import sys
+
+    import momentmatch
+
+    done = subprocess.run([sys.executable, "-m", "momentmatch", "--version"], capture_output=True, text=True)
+    assert done.returncode == 0 and done.stdout.strip() == f"momentmatch {momentmatch.__version__}"
