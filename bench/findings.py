@@ -1,20 +1,68 @@
 """Re-measure the findings F1-F3 of docs/design.md on the benchmarks as printed.
 
-    python bench/findings.py
+    python bench/findings.py [--figures DIR]
 
 F1: the S1 generator orbit (radius, period) and the disjoint data/test arcs.
 F2: attractivity of the reduced models (8) from a perturbed start.
 F3: the signal-to-noise variance ratio on each data window.
+
+``--figures DIR`` also draws F1 (the S1 orbit, with the data arc and the test
+arcs of s1 and s1-periodic) and F3 (S2's output on its data window, clean and
+measured) into DIR as ``f1_s1_arcs.png`` and ``f3_s2_noise.png``.
 """
 
 from __future__ import annotations
+
+import argparse
+from pathlib import Path
 
 import numpy as np
 
 import momentmatch as mm
 
 
+def draw_figures(folder: Path) -> None:
+    """F1 and F3 as PNG figures in ``folder``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(4.8, 4.8))
+    angle = np.linspace(0, 2 * np.pi, 400)
+    s1 = mm.benchmarks.get("s1")
+    _, test, clean = s1.sample_run(0)
+    radius = float(np.hypot(*clean.omega[0]))
+    ax.plot(radius * np.cos(angle), radius * np.sin(angle), color="0.85", lw=6, label="generator orbit")
+    ax.plot(*clean.omega.T, lw=2.5, label="data window [2, 7] s (both)")
+    ax.plot(*test.omega.T, lw=2.5, label="s1 test window [10, 15] s")
+    periodic = mm.benchmarks.get("s1-periodic").sample_run(0).test
+    ax.plot(*periodic.omega.T, ls="--", lw=1.5, color="k", label="s1-periodic test window [2 + T, 7 + T] s")
+    ax.set(xlabel="w1", ylabel="w2", aspect="equal", title="F1: S1's test arc lies off its data arc")
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(folder / "f1_s1_arcs.png", dpi=120)
+    plt.close(fig)
+
+    s2 = mm.benchmarks.get("s2")
+    run = s2.sample_run(0)
+    fig, ax = plt.subplots(figsize=(7, 3))
+    ax.plot(run.clean.t, run.data.z[:, 0], ".", ms=1.5,
+            color="0.6", label="measured (with noise)")
+    ax.plot(run.clean.t, run.clean.y[:, 0], lw=1, label="noise-free")
+    ratio = run.clean.y.var() / s2.noise_variance
+    ax.set(xlabel="t [s]", ylabel="y", title=f"F3: S2's data window, variance ratio {ratio:.1f} (the paper: SNR about 10)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(folder / "f3_s2_noise.png", dpi=120)
+    plt.close(fig)
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--figures", type=Path, help="also draw F1 and F3 into this folder")
+    args = parser.parse_args()
     mm.runtime.configure()
     s1 = mm.benchmarks.get("s1")
     _, test, clean = s1.sample_run(0)
@@ -41,6 +89,9 @@ def main() -> None:
         b = mm.benchmarks.get(name)
         clean = b.sample_run(0).clean
         print(f"    {name}: {clean.y.var() / b.noise_variance:.1f}")
+    if args.figures:
+        draw_figures(args.figures)
+        print(f"figures in {args.figures}")
 
 
 if __name__ == "__main__":

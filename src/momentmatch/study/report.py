@@ -21,6 +21,7 @@ from typing import Sequence
 from ..data import write_csv
 from ..errors import ValidationError
 from ..pages import figure_section, write_page
+from .claims import claims_markdown
 from .figure_runs import figure_runs
 from .figures import plot_boxplots, plot_time_histories
 from .records import COLUMNS, TaskRecord, to_csv
@@ -131,7 +132,7 @@ RECOMPUTED_COLUMNS = ("benchmark", "method", "run", "role", "recorded_fit", "rec
 
 
 def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool = False) -> Path:
-    """Write ``folder/report/``: figures (PNG, SVG), the table (Markdown, CSV), index.html.
+    """Write ``folder/report/``: figures (PNG, SVG), the table (Markdown, CSV), the claims (:mod:`.claims`), index.html.
 
     With ``recompute``, a drawn run of the time histories whose output the store
     lacks is computed again from its seed (:mod:`.figure_runs`); by default it is
@@ -153,9 +154,11 @@ def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool 
               ([*key, v["role"], v["recorded_fit"], "" if v["recomputed_fit"] is None else v["recomputed_fit"],
                 str(v["identical"]).lower(), v["error"]] for key, v in recomputed))
     table = _markdown_table(summaries)
+    claims = claims_markdown(rows, benchmarks, methods)
     failed = [r for r in rows if r.status == "failed"]
     attract = _attractivity(rows, benchmarks)
-    md = [f"# Study {config.get('name', '')}\n", table, "\n## ROM attractivity\n"]
+    md = [f"# Study {config.get('name', '')}\n", table, "\n## The paper's claims\n\n", claims,
+          "\n## ROM attractivity\n"]
     md += [f"- {b}: {a}/{n} runs attractive\n" for b, a, n in attract]
     md.append("\n## Time histories computed again\n")
     md += [f"- {b} {m} run {run} ({v['role']}): recorded Fit {v['recorded_fit']!r}, "
@@ -165,6 +168,7 @@ def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool 
     md.append("\n## Failed runs\n")
     md += [f"- {r.benchmark} {r.method} run {r.run}: {r.error}\n" for r in failed] or ["- none\n"]
     (out / "fit_table.md").write_text(table)
+    (out / "claims.md").write_text(claims)
     _write_table_csv(out / "fit_table.csv", summaries)
     (out / "report.md").write_text("".join(md))
     write_page(out / "index.html", f"momentmatch study {config.get('name', '')}", _html(config, summaries, attract, failed))

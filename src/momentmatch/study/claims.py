@@ -1,0 +1,109 @@
+"""The paper's claims against a study's records: Fit shares, median differences with bootstrap intervals, costs.
+
+Section 6 of the paper says that M2 and M3 reach a Fit (17) above 90% in most runs,
+that they are within 2.5% of each other median-wise, and that M1 and M4 are
+noticeably lower. These tables put numbers on each claim from the finished runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+from scipy import stats
+
+from .records import TaskRecord
+from .summary import benchmark_label, method_label, tuner_of
+
+#: The Fit of the paper's "above 90% in most runs".
+FIT_THRESHOLD = 0.9
+
+#: Bootstrap resamples and confidence level of a median difference; the seed makes the interval repeat.
+N_RESAMPLES, CONFIDENCE, BOOTSTRAP_SEED = 10_000, 0.95, 0
+
+
+@dataclass(frozen=True)
+class MedianDifference:
+    """Median Fit of a method minus the reference's, over the runs both finished, with its bootstrap interval."""
+
+    difference: float
+    low: float
+    high: float
+    runs: int
+
+
+def _done(rows: Sequence[TaskRecord], benchmark: str, method: str) -> dict[int, float]:
+    return {r.run: r.fit for r in rows if r.benchmark == benchmark and r.method == method and r.status == "done"}
+
+
+def share_above(rows: Sequence[TaskRecord], benchmark: str, method: str, threshold: float = FIT_THRESHOLD) -> float:
+    """Share of the finished runs of ``(benchmark, method)`` whose Fit exceeds ``threshold`` (NaN: none finished)."""
+    fits = np.array(list(_done(rows, benchmark, method).values()), dtype=float)
+    return float(np.mean(fits > threshold)) if fits.size else float("nan")
+
+
+def median_difference(rows: Sequence[TaskRecord], benchmark: str, method: str, reference: str) -> MedianDifference:
+    """``median(Fit of method) - median(Fit of reference)`` over the runs both finished.
+
+    The interval is scipy's BCa bootstrap, resampling runs in pairs (a run's two fits
+    share its data), with :data:`N_RESAMPLES` resamples drawn from :data:`BOOTSTRAP_SEED`.
+    """
+    mine, theirs = _done(rows, benchmark, method), _done(rows, benchmark, reference)
+    runs = sorted(set(mine) & set(theirs))
+    if not runs:
+        nan = float("nan")
+        return MedianDifference(nan, nan, nan, 0)
+    a = np.array([mine[r] for r in runs])
+    b = np.array([theirs[r] for r in runs])
+    difference = float(np.median(a) - np.median(b))
+    if len(runs) < 3 or np.all(a - b == a[0] - b[0]):
+        # Too few runs to resample, or every resample the same: no interval to speak of.
+        return MedianDifference(difference, difference if len(runs) >= 3 else float("nan"),
+                                difference if len(runs) >= 3 else float("nan"), len(runs))
+    result = stats.bootstrap((a, b), lambda x, y, axis=-1: np.median(x, axis=axis) - np.median(y, axis=axis),
+                             paired=True, vectorized=True, n_resamples=N_RESAMPLES, confidence_level=CONFIDENCE,
+                             method="BCa", random_state=np.random.default_rng(BOOTSTRAP_SEED))
+    return MedianDifference(difference, float(result.confidence_interval.low), float(result.confidence_interval.high),
+                            len(runs))
+
+
+def median_cpu_seconds(rows: Sequence[TaskRecord], benchmark: str, method: str) -> float:
+    """Median CPU seconds of a finished run of ``(benchmark, method)``: its data, the fit, the reduced model's score."""
+    seconds = [r.cpu_seconds for r in rows if r.benchmark == benchmark and r.method == method
+               and r.status == "done" and r.cpu_seconds is not None]
+    return float(np.median(seconds)) if seconds else float("nan")
+
+
+def _signed(value: float) -> str:
+    return f"{value:+.4f}" if np.isfinite(value) else "-"
+
+
+def claims_markdown(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str],
+                    reference: str = "m2") -> str:
+    """Three Markdown tables: the share of runs above :data:`FIT_THRESHOLD`, each method's median
+    difference from ``reference`` with its interval, and the median CPU seconds of a fit."""
+    labels = [method_label(m, tuner_of(rows, benchmarks[0], m) if benchmarks else "") for m in methods]
+    header = "| benchmark | " + " | ".join(labels) + " |\n|---|" + "---|" * len(methods) + "\n"
+    share = [f"| {benchmark_label(b)} | " + " | ".join(
+        f"{100 * s:.0f}%" if np.isfinite(s := share_above(rows, b, m)) else "-" for m in methods) + " |\n"
+        for b in benchmarks]
+    others = [m for m in methods if m != reference]
+    ref_label = method_label(reference, tuner_of(rows, benchmarks[0], reference) if benchmarks else "")
+    diff_header = ("| benchmark | " + " | ".join(l for m, l in zip(methods, labels) if m != reference)
+                   + " |\n|---|" + "---|" * len(others) + "\n")
+    diffs = []
+    for b in benchmarks:
+        cells = []
+        for m in others:
+            d = median_difference(rows, b, m, reference)
+            cells.append(f"{_signed(d.difference)} [{_signed(d.low)}, {_signed(d.high)}]" if d.runs else "-")
+        diffs.append(f"| {benchmark_label(b)} | " + " | ".join(cells) + " |\n")
+    cost = [f"| {benchmark_label(b)} | " + " | ".join(
+        f"{c:.2f}" if np.isfinite(c := median_cpu_seconds(rows, b, m)) else "-" for m in methods) + " |\n"
+        for b in benchmarks]
+    return (f"### Runs with a Fit above {FIT_THRESHOLD:g}\n\n" + header + "".join(share)
+            + f"\n### Median Fit minus {ref_label}'s, with a {100 * CONFIDENCE:.0f}% bootstrap interval\n\n"
+            + diff_header + "".join(diffs)
+            + "\n### Median CPU seconds per run (simulating its data, fitting, and simulating and scoring the reduced model)\n\n"
+            + header + "".join(cost))
