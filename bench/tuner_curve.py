@@ -1,7 +1,8 @@
 """The fast tuner's Fit and cost curve, and the remedies for over-fitting the validation split.
 
 On s2 and s1-periodic, Monte Carlo runs that no other measurement uses (run r has
-seed r): the defaults are chosen on runs 101-120 and judged on runs 121-140. Each
+seed r): the defaults are chosen on runs 101-120 and judged on runs 121-140 (the
+screening's on runs 141-160, ``--set judge2``). Each
 (benchmark, activation, run) is one fresh process that fits M1 and M2, then runs
 the fast tuner once at the largest budget and keeps every training. On CPU each
 training is its own compiled call, and the search asks its waves in the same
@@ -67,7 +68,8 @@ LAST_ITERATE = {"ema_decay": 0.0}
 #: What ``--timing`` times by default: the search alone, its single best kept (the curve's points).
 SEARCH_ONLY = {"ensemble": 1, "splits": 1}
 #: The run sets: choose the defaults on one, judge them on another; runs 1-6 have the paper protocol's fits.
-RUN_SETS = {"choose": range(101, 121), "judge": range(121, 141), "protocol": range(1, 7)}
+#: judge2 judges the screening (chosen on choose), as judge had judged the defaults before it.
+RUN_SETS = {"choose": range(101, 121), "judge": range(121, 141), "judge2": range(141, 161), "protocol": range(1, 7)}
 
 
 class _KeepingSearch:

@@ -12,11 +12,11 @@ def test_presets():
     assert quick.runs == 5 and paper.runs == fast.runs == 51 and fast.benchmarks == paper.benchmarks
     assert fast.methods["m2"] == paper.methods["m2"]
     # The fast tuner's defaults, written out, so that a change of defaults changes the study's hash.
-    assert fast.methods["m3"] == fast.methods["m4"] == {"tuner": "fast", "n_trainings": 54, "ensemble": 1, "splits": 10,
-                                                          "ema_decay": 0.9}
+    assert fast.methods["m3"] == fast.methods["m4"] == {"tuner": "fast", "n_trainings": 45, "ensemble": 1, "splits": 9,
+                                                          "candidates": 3, "screen_splits": 2, "ema_decay": 0.9}
     validated = mm.NeuralMoment(tuner="fast")._validated()
     assert {k: validated[k] or mm.estimators.neural.multifidelity.DEFAULT_TRAININGS
-            for k in ("n_trainings", "ensemble", "splits", "ema_decay")} == {k: v for k, v in fast.methods["m3"].items() if k != "tuner"}
+            for k in ("n_trainings", "ensemble", "splits", "candidates", "screen_splits", "ema_decay")} == {k: v for k, v in fast.methods["m3"].items() if k != "tuner"}
     assert quick.benchmarks == ("s1", "s1-periodic", "s2")
     assert set(quick.methods) == {"m1", "m2", "m3", "m4"}
     assert set(paper.methods) == set(fast.methods) == {"m1", "m1-printed", "m2", "m3", "m4"}

@@ -40,13 +40,13 @@ def test_summary_counts():
 
 
 def test_the_share_outside_the_data_is_a_median_and_shown(tmp_path):
-    from momentmatch.study.report import _markdown_table
+    from momentmatch.study.report import fit_table_markdown
 
     rows = [TaskRecord("b", "m1", k, k, "done", 0.9, True, outside_share=share) for k, share in enumerate((1.0, 0.9, 0.2))]
     rows.append(TaskRecord("b", "m1", 3, 3, "failed", None, None, error="boom"))
     (s,) = summarize(rows, ["b"], ["m1"])
     assert s.outside == 0.9
-    assert _markdown_table([s]).splitlines()[-1].endswith("| 90% |")
+    assert fit_table_markdown([s]).splitlines()[-1].endswith("| 90% |")
 
 
 def test_a_neural_method_is_labelled_with_its_tuner():

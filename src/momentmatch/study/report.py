@@ -97,7 +97,8 @@ def export_csv(path: str | os.PathLike, store: ResultStore) -> None:
     os.replace(tmp, target)
 
 
-def _markdown_table(summaries: Sequence[FitSummary]) -> str:
+def fit_table_markdown(summaries: Sequence[FitSummary]) -> str:
+    """The Fit table in Markdown: median (the best of each benchmark in bold), min, max, runs, attractivity."""
     best = best_medians(summaries)
     lines = ["| benchmark | method | median | min | max | runs done | failed | ROM attractive | outside data |",
              "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |"]
@@ -153,7 +154,7 @@ def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool 
     write_csv(out / "recomputed.csv", RECOMPUTED_COLUMNS,
               ([*key, v["role"], v["recorded_fit"], "" if v["recomputed_fit"] is None else v["recomputed_fit"],
                 str(v["identical"]).lower(), v["error"]] for key, v in recomputed))
-    table = _markdown_table(summaries)
+    table = fit_table_markdown(summaries)
     claims = claims_markdown(rows, benchmarks, methods)
     failed = [r for r in rows if r.status == "failed"]
     attract = _attractivity(rows, benchmarks)

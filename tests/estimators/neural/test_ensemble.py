@@ -83,7 +83,7 @@ def test_the_defaults_fast_averages_glisr_keeps_the_papers_single_network():
 def test_glisr_takes_the_ensemble_as_an_option(lti_data):
     est = mm.NeuralMoment(**GLISR, ensemble=3).fit(lti_data)
     assert len(est.members_) == 3 and est.best_params_ == {**est.hyperparameters_, "tuner": "glisr", "ensemble": 3, "splits": 1,
-                                                    "ema_decay": 0.0}
+                                                    "candidates": 3, "screen_splits": 0, "ema_decay": 0.0}
     single = mm.NeuralMoment(**GLISR).fit(lti_data)
     _same_weights(single.weights_, est.weights_)
 
@@ -126,7 +126,7 @@ def test_an_ensemble_of_more_than_the_converged_trainings_warns_and_averages_tho
         _same_weights(member, result.weights)
 
 
-BAGGED = {**FAST, "ensemble": 2, "splits": 3}
+BAGGED = {**FAST, "ensemble": 2, "splits": 3, "candidates": 2}
 
 
 def test_each_finalist_is_trained_again_on_further_splits_and_all_are_averaged(lti_data, monkeypatch):

@@ -55,9 +55,9 @@ def test_schedule_and_default_budget():
     assert MF.wave_sizes(60) == [27, 27, 6]
     per_wave = 27 * 1000 + 9 * 1500 + 3 * 2500
     assert MF.planned_iterations(27, 1000, 5) == per_wave
-    # The default: two whole waves, 96,000 iterations at 5 mini-batches an epoch (the paper's: 6,000,000).
-    assert MF.DEFAULT_TRAININGS == 54 and MF.wave_sizes(54) == [27, 27]
-    assert MF.planned_iterations(MF.DEFAULT_TRAININGS, 1000, 5) == 2 * per_wave == 96_000
+    # The default: a wave and two thirds, 80,000 iterations at 5 mini-batches an epoch (the paper's: 6,000,000).
+    assert MF.DEFAULT_TRAININGS == 45 and MF.wave_sizes(45) == [27, 18]
+    assert MF.planned_iterations(MF.DEFAULT_TRAININGS, 1000, 5) == per_wave + 18 * 1000 + 6 * 1500 + 2 * 2500 == 80_000
 
 
 def test_halving_keeps_the_best_third_and_counts_every_iteration():
@@ -171,7 +171,8 @@ def test_make_sampler_gets_the_seed_tpe_would_and_runs_the_same_schedule():
 
 @pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # evaluated off the data on purpose
 def test_fast_tuner_through_the_estimator(lti_data):
-    est = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(20,), n_trainings=12, n_random=6, max_iter=30, seed=2)
+    est = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(20,), n_trainings=12, n_random=6, max_iter=30, seed=2,
+                          splits=1)
     est.fit(lti_data)
     assert len(est.trials_) == 12
     iterations = [t["iterations"] for t in est.trials_]

@@ -16,6 +16,12 @@ far less. Each network is bias-free, so their mean keeps ``W_hat(0) = 0`` exactl
 networks of different splits have seen different data, which is what makes their
 errors less alike than those of networks of one split (docs/design.md, "The
 ensemble", has the measurements).
+
+Screening (``candidates`` above ``ensemble``): the ``candidates`` trainings of
+lowest validation MSE are first trained on the ``screen_splits`` splits after the
+search's, and the ``ensemble`` of lowest mean validation MSE there become the
+finalists (:func:`screened_order`); their screening twins are members, and they go
+on to the remaining splits.
 """
 
 from __future__ import annotations
@@ -54,8 +60,8 @@ def twin(config: TrainingConfig, split: int) -> TrainingConfig:
 
 def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequence[TrainingConfig],
                     epochs: Sequence[int], splits: int, val_fraction: float, seed: int,
-                    n_threads: int) -> list[list[TrainingResult]]:
-    """Train each configuration for its ``epochs`` on splits 2 to ``splits``; per configuration, its results by split.
+                    n_threads: int, first: int = 2) -> list[list[TrainingResult]]:
+    """Train each configuration for its ``epochs`` on splits ``first`` to ``splits``; per configuration, its results by split.
 
     ``make_trainer(x_train, y_train, x_val, y_val)`` builds a one-thread trainer on
     one split; ``n_threads`` trainings run at once, each its own compiled call, so
@@ -63,10 +69,11 @@ def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequenc
     best-validation weights (15) of those epochs.
     """
     trainers = {}
-    for split in range(2, splits + 1):
+    numbers = range(first, splits + 1)
+    for split in numbers:
         train, val = validation_split(len(q), val_fraction, split_seed(seed, split))
         trainers[split] = make_trainer(q[train], z[train], q[val], z[val])
-    jobs = [(i, split) for i in range(len(configs)) for split in range(2, splits + 1)]
+    jobs = [(i, split) for i in range(len(configs)) for split in numbers]
 
     def run(job):
         i, split = job
@@ -75,7 +82,19 @@ def train_on_splits(make_trainer, q: np.ndarray, z: np.ndarray, configs: Sequenc
 
     with ThreadPoolExecutor(max(1, n_threads)) as pool:
         done = dict(zip(jobs, pool.map(run, jobs)))
-    return [[done[i, split] for split in range(2, splits + 1)] for i in range(len(configs))]
+    return [[done[i, split] for split in numbers] for i in range(len(configs))]
+
+
+def screened_order(twins: Sequence[Sequence[TrainingResult]]) -> list[int]:
+    """Indices of the candidates by the mean validation MSE of their ``twins``, lowest first (stable on ties).
+
+    The twins' splits are the same for every candidate and none of them chose it, so
+    unlike the search's validation MSE, whose minimum over-fits its split, the mean
+    compares the candidates without bias. A twin that diverged makes the mean infinite.
+    """
+    means = [float(np.mean([t.val_mse for t in its])) if all(math.isfinite(t.val_mse) for t in its) else math.inf
+             for its in twins]
+    return sorted(range(len(twins)), key=lambda i: means[i])
 
 
 def twin_trained(twin_result: TrainingResult, finalist: TrainingResult) -> bool:

@@ -12,7 +12,7 @@ from ...errors import MomentMatchError, MomentMatchWarning, ValidationError, war
 from ...optim import GLISr, check_budget
 from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
-from .bagging import train_on_splits, twin_trained, validation_split
+from .bagging import screened_order, train_on_splits, twin_trained, validation_split
 from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
 from .network import check_activation, forward, layer_widths
 from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
@@ -21,7 +21,10 @@ from .training import TrainingConfig, check_ema_decay
 _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
 
 #: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
-DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 1, 10
+DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 1, 9
+
+#: ``tuner="fast"``'s defaults of ``candidates`` and ``screen_splits``: measured by bench/tuner_curve.py.
+DEFAULT_CANDIDATES, DEFAULT_SCREEN_SPLITS = 3, 2
 
 #: ``tuner="fast"``'s default ``ema_decay`` (the weights' moving average): measured by bench/tuner_curve.py.
 DEFAULT_EMA_DECAY = 0.9
@@ -105,6 +108,22 @@ class NeuralMoment(MomentEstimator):
         ``splits - 1`` more, drawn from ``seed``, each early-stopped on its own
         validation set. Default :data:`DEFAULT_SPLITS` with ``tuner="fast"``, 1
         (the search's split only) with ``tuner="glisr"``; not with ``hyperparameters``.
+    candidates : int, optional
+        Trainings screened before the finalists are chosen: the ``candidates``
+        of lowest validation MSE are each trained on the ``screen_splits`` splits
+        after the search's, and the ``ensemble`` of lowest mean validation MSE
+        there become the finalists (:func:`.bagging.screened_order`). The search's
+        lowest validation MSE, the least of dozens on one split, over-fits that
+        split; the screening splits chose nothing. At least ``ensemble``, at most
+        the number of trainings; ``ensemble`` for no screening. Default
+        :data:`DEFAULT_CANDIDATES` with ``tuner="fast"`` (measured by
+        bench/tuner_curve.py) where ``splits`` leaves room to screen, else
+        ``ensemble``; not with ``hyperparameters``.
+    screen_splits : int, optional
+        The splits the candidates are screened on (splits 2 to
+        ``1 + screen_splits``), at most ``splits - 1``; the finalists' screening
+        twins are members, and only the finalists train on the splits after.
+        Default :data:`DEFAULT_SCREEN_SPLITS` when screening.
     ema_decay : float, optional
         Decay per epoch of an exponential moving average of the weights (Polyak
         averaging), in [0, 1): every training validates the average, and early
@@ -146,19 +165,23 @@ class NeuralMoment(MomentEstimator):
     ensemble_, splits_ : int
         The finalists averaged (``ensemble``, or fewer where fewer trainings
         converged) and the splits each was trained on.
+    candidates_, screen_splits_ : int
+        The trainings screened and the splits they were screened on (``ensemble_``
+        and 0: chosen by the search's validation MSE alone).
     ema_decay_ : float
         The decay of the weights' moving average the trainings used (0: none).
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
         and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
         when ``hyperparameters`` fixed the configuration; ``"ensemble"`` and
-        ``"splits"``, as ``ensemble_`` and ``splits_``; ``"ema_decay"``, as
+        ``"splits"``, as ``ensemble_`` and ``splits_``; ``"candidates"`` and
+        ``"screen_splits"``, as ``candidates_`` and ``screen_splits_``; ``"ema_decay"``, as
         ``ema_decay_``. Read-only, computed from
         the learned attributes and the parameters ``hyperparameters`` and
         ``tuner`` (fit again after changing them).
     n_iter_ : int
-        Iterations the chosen network trained for (scikit-learn's name; from
-        ``trials_``).
+        Iterations the chosen network (``weights_``) trained for, in the search
+        (scikit-learn's name).
     """
 
     #: The searches' optimizers: each (L, n1) pair's for ``tuner="glisr"`` (see
@@ -187,6 +210,8 @@ class NeuralMoment(MomentEstimator):
         tuner: str = "glisr",
         ensemble: Optional[int] = None,
         splits: Optional[int] = None,
+        candidates: Optional[int] = None,
+        screen_splits: Optional[int] = None,
         ema_decay: Optional[float] = None,
         hyperparameters: Optional[Mapping[str, Any]] = None,
         seed: int = 0,
@@ -209,6 +234,8 @@ class NeuralMoment(MomentEstimator):
         self.tuner = tuner
         self.ensemble = ensemble
         self.splits = splits
+        self.candidates = candidates
+        self.screen_splits = screen_splits
         self.ema_decay = ema_decay
         self.hyperparameters = hyperparameters
         self.seed = seed
@@ -250,6 +277,7 @@ class NeuralMoment(MomentEstimator):
         hyperparameters = None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters)
         trainings = (n_trainings or DEFAULT_TRAININGS) if self.tuner == "fast" else budget * len(space.pairs)
         ensemble, splits = self._checked_ensemble(hyperparameters, trainings)
+        candidates, screen_splits = self._checked_screening(hyperparameters, trainings, ensemble, splits)
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
@@ -266,6 +294,8 @@ class NeuralMoment(MomentEstimator):
             "tuner": self.tuner,
             "ensemble": ensemble,
             "splits": splits,
+            "candidates": candidates,
+            "screen_splits": screen_splits,
             "ema_decay": check_ema_decay((DEFAULT_EMA_DECAY if self.tuner == "fast" and hyperparameters is None else 0.0)
                                          if self.ema_decay is None else self.ema_decay),
             "hyperparameters": hyperparameters,
@@ -288,6 +318,36 @@ class NeuralMoment(MomentEstimator):
             raise ValidationError(f"ensemble: expected at most the {trainings} trainings of the search ({what}), "
                                   f"got {ensemble}")
         return ensemble, splits
+
+    def _checked_screening(self, hyperparameters, trainings: int, ensemble: int, splits: int) -> tuple[int, int]:
+        """``(candidates, screen_splits)`` as ints; screening (``candidates > ensemble``) needs the further splits."""
+        for name in ("candidates", "screen_splits"):
+            if hyperparameters is not None and getattr(self, name) is not None:
+                raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no configuration to "
+                                      f"choose; got {name}={getattr(self, name)!r} (leave it out)")
+        fast = self.tuner == "fast" and hyperparameters is None
+        given = self.candidates is not None
+        candidates = positive_int("candidates", self.candidates) if given else None
+        if candidates is None:
+            # The default screens only where it can: the splits to screen on, and more trainings than finalists.
+            default = DEFAULT_CANDIDATES if fast and splits > DEFAULT_SCREEN_SPLITS else 1
+            candidates = max(ensemble, min(default, trainings))
+        elif candidates > trainings:
+            raise ValidationError(f"candidates: expected at most the {trainings} trainings of the search, got {candidates}")
+        elif candidates < ensemble:
+            raise ValidationError(f"candidates: expected at least ensemble={ensemble} (the finalists are chosen among "
+                                  f"the candidates), got {candidates}")
+        if self.screen_splits is None:
+            screen_splits = DEFAULT_SCREEN_SPLITS if candidates > ensemble else 0
+        else:
+            screen_splits = positive_int("screen_splits", self.screen_splits)
+        if candidates > ensemble and screen_splits > splits - 1:
+            raise ValidationError(f"screen_splits: the candidates are screened on the splits after the search's, of "
+                                  f"which splits={splits} leaves {splits - 1}; got screen_splits={screen_splits} "
+                                  f"(raise splits, or candidates={ensemble} for no screening)")
+        if candidates == ensemble:
+            screen_splits = 0
+        return candidates, screen_splits
 
     def _min_samples(self, d_q: int, params: dict) -> int:
         # At least two samples in each of the training and validation sets.
@@ -339,20 +399,35 @@ class NeuralMoment(MomentEstimator):
         if len(ranked) < params["ensemble"]:
             warn(f"NeuralMoment: ensemble={params['ensemble']}, but only {len(ranked)} of the {len(results)} "
                  f"trainings converged; the estimate averages those {len(ranked)}", MomentMatchWarning)
-        best = ranked[0]
+        candidates = ranked[:params["candidates"]]
+        screening = len(candidates) > params["ensemble"] and params["screen_splits"] > 0
+        if screening:
+            screen_twins = self._twins(q, z, candidates, trainer, params, 2, 1 + params["screen_splits"])
+            order = screened_order(screen_twins)[:params["ensemble"]]
+            finalists, twins = [candidates[i] for i in order], [screen_twins[i] for i in order]
+        else:
+            finalists, twins = ranked[:params["ensemble"]], [[] for _ in ranked[:params["ensemble"]]]
+        first = 2 + (params["screen_splits"] if screening else 0)
+        if params["splits"] >= first:
+            rest = self._twins(q, z, finalists, trainer, params, first, params["splits"])
+            twins = [done + more for done, more in zip(twins, rest)]
+        best = finalists[0]
         c = best.config
         self.hyperparameters_ = {"L": c.L, "n1": c.n1, "rho": c.rho, "lam": c.lam, "eps": c.learning_rate}
         self.val_mse_ = best.val_mse
         self.weights_ = best.weights
-        finalists = ranked[:params["ensemble"]]
+        self.n_iter_ = int(best.iterations)
         self.ensemble_, self.splits_, self.ema_decay_ = len(finalists), params["splits"], params["ema_decay"]
-        self.members_ = [r.weights for r in finalists]
-        if params["splits"] > 1:
-            self.members_ = self._with_twins(q, z, finalists, trainer, params)
+        self.candidates_ = len(candidates) if screening else len(finalists)
+        self.screen_splits_ = params["screen_splits"] if screening else 0
+        self.members_ = []
+        for finalist, its_twins in zip(finalists, twins):
+            self.members_.append(finalist.weights)
+            self.members_.extend(r.weights for r in its_twins if twin_trained(r, finalist))
         self.activation_ = params["activation"]
 
-    def _with_twins(self, q, z, finalists, trainer, params) -> list:
-        """The finalists' networks, each followed by those of its twins of splits 2 to ``splits`` that trained."""
+    def _twins(self, q, z, finalists, trainer, params, first: int, last: int) -> list:
+        """Per finalist, its twins of splits ``first`` to ``last`` (:func:`.bagging.train_on_splits`)."""
         from .trainer import BatchedTrainer
 
         def make_trainer(x_train, y_train, x_val, y_val):
@@ -360,26 +435,16 @@ class NeuralMoment(MomentEstimator):
                                   params["batch_size"], n_threads=1, ema_decay=params["ema_decay"])
 
         # A twin trains for K_max, as its finalist did: stopped at the finalist's best epoch, it did worse.
-        twins = train_on_splits(make_trainer, q, z, [r.config for r in finalists], [trainer.n_epochs] * len(finalists),
-                                params["splits"], params["val_fraction"], params["seed"], trainer.n_threads)
-        members = []
-        for finalist, its_twins in zip(finalists, twins):
-            members.append(finalist.weights)
-            members.extend(r.weights for r in its_twins if twin_trained(r, finalist))
-        return members
+        return train_on_splits(make_trainer, q, z, [r.config for r in finalists], [trainer.n_epochs] * len(finalists),
+                               last, params["val_fraction"], params["seed"], trainer.n_threads, first=first)
 
     def _best_params(self) -> dict:
         hp = self.hyperparameters_
         chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
         tuner = None if self.hyperparameters is not None else str(self.tuner)
         return {**chosen, "tuner": tuner, "ensemble": int(self.ensemble_), "splits": int(self.splits_),
+                "candidates": int(self.candidates_), "screen_splits": int(self.screen_splits_),
                 "ema_decay": float(self.ema_decay_)}
-
-    @property
-    def n_iter_(self) -> int:
-        self.check_fitted()
-        # The first of least validation MSE, as _fit chooses it.
-        return int(min(self.trials_, key=lambda trial: trial["val_mse"])["iterations"])
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         outputs = [forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
@@ -396,8 +461,13 @@ class NeuralMoment(MomentEstimator):
         est = super().from_state(state)
         if "weights_" in state["learned"] and "members_" not in state["learned"]:
             est.members_, est.ensemble_, est.splits_ = [est.weights_], 1, 1
-        if "weights_" in state["learned"] and "ema_decay_" not in state["learned"]:
+        learned = state["learned"]
+        if "weights_" in learned and "ema_decay_" not in learned:
             est.ema_decay_ = 0.0
+        if "weights_" in learned and "candidates_" not in learned:
+            # Chosen by the search's validation MSE alone: the first of the least.
+            est.candidates_, est.screen_splits_ = est.ensemble_, 0
+            est.n_iter_ = int(min(est.trials_, key=lambda trial: trial["val_mse"])["iterations"])
         return est
 
 

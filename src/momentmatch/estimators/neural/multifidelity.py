@@ -46,9 +46,9 @@ RUNG_FRACTIONS = (0.2, 0.5, 1.0)
 #: The best 1/ETA of a rung go on to the next.
 ETA = 3
 
-#: Trainings started by default: two waves. Measured by bench/tuner_curve.py on runs
+#: Trainings started by default: a wave and two thirds. Measured by bench/tuner_curve.py on runs
 #: that judge nothing else: a larger search lowers the validation MSE, not the test error.
-DEFAULT_TRAININGS = 2 * WAVE_SIZE
+DEFAULT_TRAININGS = 45
 
 
 def rung_epochs(n_epochs: int) -> tuple[int, ...]:
