@@ -1,4 +1,4 @@
-"""The paper's claims against a study's records: Fit shares, median differences with bootstrap intervals, costs.
+"""The paper's claims against a study's records: Fit shares, median differences with bootstrap intervals, costs, radii.
 
 Section 6 of the paper says that M2 and M3 reach a Fit (17) above 90% in most runs,
 that they are within 2.5% of each other median-wise, and that M1 and M4 are
@@ -75,14 +75,29 @@ def median_cpu_seconds(rows: Sequence[TaskRecord], benchmark: str, method: str) 
     return float(np.median(seconds)) if seconds else float("nan")
 
 
+def median_floquet_radii(rows: Sequence[TaskRecord], benchmark: str, method: str) -> tuple[float, float]:
+    """Median Floquet radii of the finished runs' error dynamics: with the benchmark's delta, and with design_delta's."""
+    done = [r for r in rows if r.benchmark == benchmark and r.method == method and r.status == "done"]
+    out = []
+    for name in ("floquet_radius", "designed_floquet_radius"):
+        values = [getattr(r, name) for r in done if getattr(r, name) is not None]
+        out.append(float(np.median(values)) if values else float("nan"))
+    return out[0], out[1]
+
+
+def _radius(value: float) -> str:
+    return f"{value:.3g}" if np.isfinite(value) else "-"
+
+
 def _signed(value: float) -> str:
     return f"{value:+.4f}" if np.isfinite(value) else "-"
 
 
 def claims_markdown(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str],
                     reference: str = "m2") -> str:
-    """Three Markdown tables: the share of runs above :data:`FIT_THRESHOLD`, each method's median
-    difference from ``reference`` with its interval, and the median CPU seconds of a fit."""
+    """Four Markdown tables: the share of runs above :data:`FIT_THRESHOLD`, each method's median
+    difference from ``reference`` with its interval, the median CPU seconds of a run, and the
+    median Floquet radii of the reduced model with both deltas."""
     labels = [method_label(m, tuner_of(rows, benchmarks[0], m) if benchmarks else "") for m in methods]
     header = "| benchmark | " + " | ".join(labels) + " |\n|---|" + "---|" * len(methods) + "\n"
     share = [f"| {benchmark_label(b)} | " + " | ".join(
@@ -102,8 +117,12 @@ def claims_markdown(rows: Sequence[TaskRecord], benchmarks: Sequence[str], metho
     cost = [f"| {benchmark_label(b)} | " + " | ".join(
         f"{c:.2f}" if np.isfinite(c := median_cpu_seconds(rows, b, m)) else "-" for m in methods) + " |\n"
         for b in benchmarks]
+    radii = [f"| {benchmark_label(b)} | " + " | ".join(
+        " / ".join(map(_radius, median_floquet_radii(rows, b, m))) for m in methods) + " |\n" for b in benchmarks]
     return (f"### Runs with a Fit above {FIT_THRESHOLD:g}\n\n" + header + "".join(share)
             + f"\n### Median Fit minus {ref_label}'s, with a {100 * CONFIDENCE:.0f}% bootstrap interval\n\n"
             + diff_header + "".join(diffs)
             + "\n### Median CPU seconds per run (simulating its data, fitting, and simulating and scoring the reduced model)\n\n"
-            + header + "".join(cost))
+            + header + "".join(cost)
+            + "\n### Median Floquet radius of the reduced model's error dynamics: the benchmark's delta / "
+              "design_delta's (below 1: attractive)\n\n" + header + "".join(radii))
