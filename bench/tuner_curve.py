@@ -363,7 +363,9 @@ def timing_record(benchmark: str, activation: str, run: int, budget: int, cold: 
 
     mm.runtime.configure(jax_cache=False if cold else None)
     data, test, _ = mm.benchmarks.get(benchmark).sample_run(run)
-    est = mm.NeuralMoment(tuner="fast", n_trainings=budget, activation=activation, seed=run, **params)
+    # A parameter set that names its own n_trainings (a timing pair's) overrides the budget.
+    budget = params.get("n_trainings", budget)
+    est = mm.NeuralMoment(**{"tuner": "fast", "n_trainings": budget, "activation": activation, "seed": run, **params})
     load_before = os.getloadavg()[0]
     start = time.perf_counter()
     est.fit(data)
