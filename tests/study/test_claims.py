@@ -46,12 +46,12 @@ def test_the_markdown_has_every_table_and_the_median_cpu_seconds():
     assert "| s2 | 67% | 100% |" in text
     assert "| s2 | -0.0200 [" in text and "Fit above 0.9\n" in text
     assert "| s2 | 2.00 | 2.00 |" in text
-    assert "| s2 | - / - | - / - |" in text  # no radii recorded
+    assert "| s2 | - | - |" in text  # no radii recorded
 
 
 def test_the_floquet_radii_are_the_medians_of_those_recorded():
     rows = _rows({"m2": [0.9, 0.9, 0.9]})
     for row, (radius, designed) in zip(rows, [(2.5, 0.1), (2.4, 0.3), (2.6, None)]):
         row.floquet_radius, row.designed_floquet_radius = radius, designed
-    assert claims.median_floquet_radii(rows, "s2", "m2") == (2.5, 0.2)
-    assert "| s2 | 2.5 / 0.2 |" in claims.claims_markdown(rows, ["s2"], ["m2"])
+    assert claims.median_floquet_radii(rows, "s2") == (2.5, 0.2)
+    assert "| s2 | 2.5 | 0.2 |" in claims.claims_markdown(rows, ["s2"], ["m2"])

@@ -75,9 +75,13 @@ def median_cpu_seconds(rows: Sequence[TaskRecord], benchmark: str, method: str) 
     return float(np.median(seconds)) if seconds else float("nan")
 
 
-def median_floquet_radii(rows: Sequence[TaskRecord], benchmark: str, method: str) -> tuple[float, float]:
-    """Median Floquet radii of the finished runs' error dynamics: with the benchmark's delta, and with design_delta's."""
-    done = [r for r in rows if r.benchmark == benchmark and r.method == method and r.status == "done"]
+def median_floquet_radii(rows: Sequence[TaskRecord], benchmark: str) -> tuple[float, float]:
+    """Median Floquet radii of the error dynamics over a benchmark's finished runs: with its delta, and design_delta's.
+
+    They are computed along the generator's orbit with a constant delta, so they are
+    the benchmark's, whatever the method.
+    """
+    done = [r for r in rows if r.benchmark == benchmark and r.status == "done"]
     out = []
     for name in ("floquet_radius", "designed_floquet_radius"):
         values = [getattr(r, name) for r in done if getattr(r, name) is not None]
@@ -97,7 +101,7 @@ def claims_markdown(rows: Sequence[TaskRecord], benchmarks: Sequence[str], metho
                     reference: str = "m2") -> str:
     """Four Markdown tables: the share of runs above :data:`FIT_THRESHOLD`, each method's median
     difference from ``reference`` with its interval, the median CPU seconds of a run, and the
-    median Floquet radii of the reduced model with both deltas."""
+    median Floquet radii of each benchmark's reduced model with both deltas."""
     labels = [method_label(m, tuner_of(rows, benchmarks[0], m) if benchmarks else "") for m in methods]
     header = "| benchmark | " + " | ".join(labels) + " |\n|---|" + "---|" * len(methods) + "\n"
     share = [f"| {benchmark_label(b)} | " + " | ".join(
@@ -117,12 +121,12 @@ def claims_markdown(rows: Sequence[TaskRecord], benchmarks: Sequence[str], metho
     cost = [f"| {benchmark_label(b)} | " + " | ".join(
         f"{c:.2f}" if np.isfinite(c := median_cpu_seconds(rows, b, m)) else "-" for m in methods) + " |\n"
         for b in benchmarks]
-    radii = [f"| {benchmark_label(b)} | " + " | ".join(
-        " / ".join(map(_radius, median_floquet_radii(rows, b, m))) for m in methods) + " |\n" for b in benchmarks]
+    radii = [f"| {benchmark_label(b)} | " + " | ".join(map(_radius, median_floquet_radii(rows, b))) + " |\n"
+             for b in benchmarks]
     return (f"### Runs with a Fit above {FIT_THRESHOLD:g}\n\n" + header + "".join(share)
             + f"\n### Median Fit minus {ref_label}'s, with a {100 * CONFIDENCE:.0f}% bootstrap interval\n\n"
             + diff_header + "".join(diffs)
             + "\n### Median CPU seconds per run (simulating its data, fitting, and simulating and scoring the reduced model)\n\n"
             + header + "".join(cost)
-            + "\n### Median Floquet radius of the reduced model's error dynamics: the benchmark's delta / "
-              "design_delta's (below 1: attractive)\n\n" + header + "".join(radii))
+            + "\n### Floquet radius of the reduced model's error dynamics along the orbit (below 1: attractive)\n\n"
+            + "| benchmark | the benchmark's delta | design_delta's |\n|---|---|---|\n" + "".join(radii))
