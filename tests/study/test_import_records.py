@@ -259,3 +259,29 @@ def test_a_drawn_run_that_fails_to_recompute_is_reported_and_left_out(finished, 
                                           and v["error"] == "SimulationError: solver stopped" for v in verdicts.values())
         write_report(out, store)
     assert "failed when run again: SimulationError: solver stopped" in (out / "report" / "report.md").read_text()
+
+
+def test_a_drawn_run_recomputes_with_the_blas_threads_of_a_worker(finished, tmp_path, monkeypatch):
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    from momentmatch.study import figure_runs
+    from momentmatch.study.runner import TASK_BLAS_THREADS, TaskResult
+
+    if not any(pool["user_api"] == "blas" for pool in threadpool_info()):
+        pytest.skip("threadpoolctl sees no BLAS thread pool here")
+    result, fits = finished
+    seen = []
+
+    def recording(task):
+        seen.append({pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"})
+        return TaskResult(task, task.record(status="failed", error="stopped here"))
+
+    monkeypatch.setattr(figure_runs, "run_task", recording)
+    with ResultStore(tmp_path / "here") as store, threadpool_limits(limits=2):
+        store.begin_study(_config().to_dict(), _config().hash, [(r.benchmark, r.method, r.run, r.seed) for r in result.records])
+        store.import_records(read_fits_csv(fits), "x")
+        figure_runs.figure_runs(store, store.rows(), [USER], ["m1"], {}, recompute=True)
+        after = {pool["num_threads"] for pool in threadpool_info() if pool["user_api"] == "blas"}
+    # Each run was recomputed with one BLAS thread, and the caller's limit came back after.
+    assert seen == [{TASK_BLAS_THREADS}] * 3 and TASK_BLAS_THREADS == 1
+    assert after == {2}

@@ -3,9 +3,10 @@
 A study's store holds the test-window output of every task it ran. A study resumed
 from a committed ``fits.csv`` (``import_records``) has records without outputs: the
 few tasks the figure draws are then run again from their seeds (on request: they
-may take minutes), and their outputs stored. Whether the Fit of a recomputed run
-equals its record is kept in the store and is part of every later report: every
-step of a task is seeded, so M1 and M2 must match bit for bit.
+may take minutes), and their outputs stored, with the BLAS threads of a study's
+worker. Whether the Fit of a recomputed run equals its record is kept in the store
+and is part of every later report: every step of a task is seeded, so M1 and M2
+must match bit for bit.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ from dataclasses import dataclass
 from typing import Mapping, Optional, Sequence
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from .records import TaskRecord
-from .runner import Task, run_task
+from .runner import TASK_BLAS_THREADS, Task, run_task
 from .store import ResultStore
 from .summary import format_fit
 
@@ -70,7 +72,8 @@ def figure_runs(store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequ
             for role, record in chosen_runs(done):
                 y_hat = store.output(bench, method, record.run)
                 if y_hat is None and recompute and record.key not in verdicts:
-                    result = run_task(Task(bench, method, record.run, record.seed, params.get(method, {})))
+                    with threadpool_limits(limits=TASK_BLAS_THREADS):  # as the task ran on its worker
+                        result = run_task(Task(bench, method, record.run, record.seed, params.get(method, {})))
                     verdict = {"role": role, "recorded_fit": record.fit, "recomputed_fit": result.record.fit,
                                "identical": result.record.fit == record.fit, "error": result.record.error}
                     store.add_recomputed(record.key, verdict, result.y_hat, result.t_test, result.y_test)

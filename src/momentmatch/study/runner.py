@@ -92,6 +92,11 @@ def floquet_radii(benchmark: str) -> tuple[Optional[float], Optional[float]]:
     return radii[0], radii[1]
 
 
+#: BLAS threads of a task, on the study's workers and when Fig. 5 runs one again: the
+#: thread count changes BLAS's order of summation, and so the last bits of M2's Fit.
+TASK_BLAS_THREADS = 1
+
+
 def _worker_name() -> str:
     try:
         from distributed import get_worker

@@ -11,6 +11,7 @@ from typing import Iterator
 from distributed.diagnostics.plugin import WorkerPlugin
 
 from .. import runtime
+from .runner import TASK_BLAS_THREADS
 
 #: Warnings that Dask logs when a cluster closes while tasks still run, as after Ctrl-C.
 #: The work is abandoned on purpose and the finished results are already stored, so
@@ -63,7 +64,7 @@ class RuntimeSetup(WorkerPlugin):
         self.ignore_interrupts = ignore_interrupts
 
     def setup(self, worker) -> None:
-        runtime.configure(threads=1, blas_threads=1)
+        runtime.configure(threads=1, blas_threads=TASK_BLAS_THREADS)
         if self.ignore_interrupts and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, signal.SIG_IGN)  # also in a worker that a nanny restarted
         # A worker logs its cancelled tasks only while it closes (distributed's own comment).
