@@ -263,8 +263,9 @@ def bagging_record(benchmark: str, activation: str, run: int, twin_epochs: str) 
 def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: dict) -> dict:
     """One timed fit of ``NeuralMoment(tuner="fast", **params)`` (the defaults when ``params`` is empty).
 
-    With its M1 and M2 for GeLU, and, from the same fit's members, what its search's
-    single best network and its first-split finalists alone would give.
+    With its M1 and M2 for GeLU, and, from the same fit, what its first finalist's own
+    network of the search alone would give, and the search's best trainings alone
+    (as many as ``ensemble``; before screening, these two were the same network).
     """
     import momentmatch as mm
     from momentmatch.estimators.neural import trainer
@@ -292,8 +293,9 @@ def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: 
     def fit_of(members):
         return _ensemble_fit(test.y, members, q_test, activation)
 
+    # The first finalist's own network of the search (with screening, not always the search's best).
     record["single_fit"] = fit_of([est.weights_])
-    # The finalists' own networks (members_ leaves out the twins that failed to train).
+    # The search's ensemble_ trainings of lowest validation MSE, each alone on the first split, averaged.
     record["first_split_fit"] = fit_of([r.weights for r in _ranked_results(est.kept_results_)[:est.ensemble_]])
     record.update(best_params=est.best_params_, members=len(est.members_), val_mse=est.val_mse_,
                   iterations=int(sum(t["iterations"] for t in est.trials_)), finished_at=time.time())
@@ -333,8 +335,8 @@ def report_judge(store: Path, runs, benchmarks, activations, params) -> None:
             print(f"\n{benchmark}, {activation}, {params or 'defaults'}, runs {mine[0]['run']}-{mine[-1]['run']} "
                   f"({len(mine)}), {mine[0]['members']} networks, {mine[0]['best_params']['ensemble']} x {mine[0]['best_params']['splits']}:")
             print(f"  M1 {_median_iqr(m1)}   M2 {_median_iqr(m2)}")
-            for label, values in (("M3/M4", fit), ("its single best", [r["single_fit"] for r in mine]),
-                                  ("its first split", [r["first_split_fit"] for r in mine])):
+            for label, values in (("M3/M4", fit), ("its finalist alone", [r["single_fit"] for r in mine]),
+                                  ("its search's best", [r["first_split_fit"] for r in mine])):
                 values = np.asarray(values)
                 print(f"  {label:16s} {_median_iqr(values)}; median - M2 median {np.median(values) - np.median(m2):+.4f}; "
                       f"median of (it - M2) {np.median(values - m2):+.4f}; above M2 in {int(np.sum(values > m2))}/"

@@ -55,3 +55,8 @@ def test_the_floquet_radii_are_the_medians_of_those_recorded():
         row.floquet_radius, row.designed_floquet_radius = radius, designed
     assert claims.median_floquet_radii(rows, "s2") == (2.5, 0.2)
     assert "| s2 | 2.5 | 0.2 |" in claims.claims_markdown(rows, ["s2"], ["m2"])
+
+
+def test_a_study_without_m2_has_no_table_of_differences_from_it():
+    text = claims.claims_markdown(_rows({"m3": [0.9, 0.95, 0.97], "m4": [0.9, 0.9, 0.9]}), ["s2"], ["m3", "m4"])
+    assert "Median Fit minus" not in text and "| s2 | 67% | 0% |" in text

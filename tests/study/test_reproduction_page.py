@@ -1,8 +1,10 @@
 """docs/reproduction.md against the committed study: its numbers are those of fits.csv, and rows recompute."""
 
 import json
+import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from momentmatch.study.claims import claims_markdown
@@ -38,12 +40,43 @@ def test_the_page_shows_the_fit_table_and_the_claims_of_fits_csv(study):
 
 def test_the_readme_line_has_the_medians_of_s2_and_s1_periodic(study):
     config, rows = study
-    summaries = summarize(rows, config["benchmarks"], list(config["methods"]))
-    line = next(l for l in (ROOT / "README.md").read_text().splitlines() if "docs/reproduction.md" in l and "|" in l)
-    for benchmark in ("s2", "s1-periodic"):
-        for s in summaries:
-            if s.benchmark == benchmark:
-                assert format_fit(s.median) in line, (benchmark, s.method)
+    methods = list(config["methods"])
+    medians = {(s.benchmark, s.method): s for s in summarize(rows, config["benchmarks"], methods)}
+    cells = ", ".join(f"{medians['s2', m].label} {format_fit(medians['s2', m].median)} / "
+                      f"{format_fit(medians['s1-periodic', m].median)}" for m in methods)
+    line = next(l for l in (ROOT / "README.md").read_text().splitlines() if "(docs/reproduction.md)" in l and "|" in l)
+    assert f"| {cells} |" in line
+
+
+def test_the_protocol_table_is_that_of_both_studies_records(study):
+    _, rows = study
+    protocol = [record for _, record in read_fits_csv(FITS.parent / "protocol" / "fits.csv")]
+    mine = {(r.method, r.run): r for r in protocol}
+    fast = {(r.method, r.run): r for r in rows if r.benchmark == "s2"}
+    runs = sorted({r.run for r in protocol})
+    assert all(mine[key].seed == fast[key].seed for key in mine)  # the same runs, the same data
+    lines = [f"| {run} | {mine['m3', run].fit:.4f} | {fast['m3', run].fit:.4f} | {mine['m4', run].fit:.4f} | "
+             f"{fast['m4', run].fit:.4f} | {fast['m2', run].fit:.4f} |" for run in runs]
+
+    def median(source, method, field="fit"):
+        return float(np.median([getattr(source[method, run], field) for run in runs]))
+
+    lines.append(f"| median | {median(mine, 'm3'):.4f} | {median(fast, 'm3'):.4f} | {median(mine, 'm4'):.4f} | "
+                 f"{median(fast, 'm4'):.4f} | {median(fast, 'm2'):.4f} |")
+    lines.append(f"| median CPU s | {median(mine, 'm3', 'cpu_seconds'):.0f} | {median(fast, 'm3', 'cpu_seconds'):.1f} | "
+                 f"{median(mine, 'm4', 'cpu_seconds'):.0f} | {median(fast, 'm4', 'cpu_seconds'):.1f} | "
+                 f"{median(fast, 'm2', 'cpu_seconds'):.1f} |")
+    assert "\n".join(lines) in PAGE.read_text()
+
+
+def test_every_interval_the_prose_quotes_is_one_of_the_claims_tables(study):
+    config, rows = study
+    claims = claims_markdown(rows, config["benchmarks"], list(config["methods"]))
+    prose = [line for line in PAGE.read_text().splitlines() if not line.startswith("|")]
+    quoted = re.findall(r"[+-]\d\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]", "\n".join(prose))
+    assert len(quoted) >= 6
+    for interval in quoted:
+        assert interval in claims, interval
 
 
 @pytest.mark.parametrize("method", ["m1", "m1-printed"])

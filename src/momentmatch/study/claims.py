@@ -14,7 +14,7 @@ import numpy as np
 from scipy import stats
 
 from .records import TaskRecord
-from .summary import benchmark_label, method_label, tuner_of
+from .summary import benchmark_label, fits_of, format_share, method_label, tuner_of
 
 #: The Fit of the paper's "above 90% in most runs".
 FIT_THRESHOLD = 0.9
@@ -39,7 +39,7 @@ def _done(rows: Sequence[TaskRecord], benchmark: str, method: str) -> dict[int, 
 
 def share_above(rows: Sequence[TaskRecord], benchmark: str, method: str, threshold: float = FIT_THRESHOLD) -> float:
     """Share of the finished runs of ``(benchmark, method)`` whose Fit exceeds ``threshold`` (NaN: none finished)."""
-    fits = np.array(list(_done(rows, benchmark, method).values()), dtype=float)
+    fits = fits_of(rows, benchmark, method)
     return float(np.mean(fits > threshold)) if fits.size else float("nan")
 
 
@@ -100,32 +100,34 @@ def _signed(value: float) -> str:
 def claims_markdown(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str],
                     reference: str = "m2") -> str:
     """Four Markdown tables: the share of runs above :data:`FIT_THRESHOLD`, each method's median
-    difference from ``reference`` with its interval, the median CPU seconds of a run, and the
-    median Floquet radii of each benchmark's reduced model with both deltas."""
+    difference from ``reference`` with its interval (left out when the study has no
+    ``reference``), the median CPU seconds of a run, and the median Floquet radii of
+    each benchmark's reduced model with both deltas."""
     labels = [method_label(m, tuner_of(rows, benchmarks[0], m) if benchmarks else "") for m in methods]
     header = "| benchmark | " + " | ".join(labels) + " |\n|---|" + "---|" * len(methods) + "\n"
-    share = [f"| {benchmark_label(b)} | " + " | ".join(
-        f"{100 * s:.0f}%" if np.isfinite(s := share_above(rows, b, m)) else "-" for m in methods) + " |\n"
-        for b in benchmarks]
+    share = [f"| {benchmark_label(b)} | " + " | ".join(format_share(share_above(rows, b, m)) for m in methods) + " |\n"
+             for b in benchmarks]
     others = [m for m in methods if m != reference]
     ref_label = method_label(reference, tuner_of(rows, benchmarks[0], reference) if benchmarks else "")
-    diff_header = ("| benchmark | " + " | ".join(l for m, l in zip(methods, labels) if m != reference)
-                   + " |\n|---|" + "---|" * len(others) + "\n")
-    diffs = []
-    for b in benchmarks:
-        cells = []
-        for m in others:
-            d = median_difference(rows, b, m, reference)
-            cells.append(f"{_signed(d.difference)} [{_signed(d.low)}, {_signed(d.high)}]" if d.runs else "-")
-        diffs.append(f"| {benchmark_label(b)} | " + " | ".join(cells) + " |\n")
+    differences = ""
+    if reference in methods and others:  # a study without the reference has nothing to compare with it
+        lines = ["| benchmark | " + " | ".join(l for m, l in zip(methods, labels) if m != reference)
+                 + " |\n|---|" + "---|" * len(others) + "\n"]
+        for b in benchmarks:
+            cells = []
+            for m in others:
+                d = median_difference(rows, b, m, reference)
+                cells.append(f"{_signed(d.difference)} [{_signed(d.low)}, {_signed(d.high)}]" if d.runs else "-")
+            lines.append(f"| {benchmark_label(b)} | " + " | ".join(cells) + " |\n")
+        differences = (f"\n### Median Fit minus {ref_label}'s, with a {100 * CONFIDENCE:.0f}% bootstrap interval\n\n"
+                       + "".join(lines))
     cost = [f"| {benchmark_label(b)} | " + " | ".join(
         f"{c:.2f}" if np.isfinite(c := median_cpu_seconds(rows, b, m)) else "-" for m in methods) + " |\n"
         for b in benchmarks]
     radii = [f"| {benchmark_label(b)} | " + " | ".join(map(_radius, median_floquet_radii(rows, b))) + " |\n"
              for b in benchmarks]
     return (f"### Runs with a Fit above {FIT_THRESHOLD:g}\n\n" + header + "".join(share)
-            + f"\n### Median Fit minus {ref_label}'s, with a {100 * CONFIDENCE:.0f}% bootstrap interval\n\n"
-            + diff_header + "".join(diffs)
+            + differences
             + "\n### Median CPU seconds per run (simulating its data, fitting, and simulating and scoring the reduced model)\n\n"
             + header + "".join(cost)
             + "\n### Floquet radius of the reduced model's error dynamics along the orbit (below 1: attractive)\n\n"

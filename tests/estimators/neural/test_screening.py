@@ -70,6 +70,24 @@ def test_the_candidates_are_screened_on_the_next_splits_and_the_finalist_is_thei
                                 "screen_splits": 2, "ema_decay": E.DEFAULT_EMA_DECAY}
 
 
+def test_the_finalists_are_those_the_screening_ranks_first_also_when_there_are_several(lti_data, monkeypatch):
+    monkeypatch.setattr(bagging, "TWIN_TOLERANCE", np.inf)
+    # The search's order reversed: the finalists must follow the screening, not the search.
+    monkeypatch.setattr(E, "screened_order", lambda twins: list(range(len(twins)))[::-1])
+    est = Recording(**{**SCREENED, "ensemble": 2}).fit(lti_data)
+    ranked = sorted(est.kept, key=lambda r: r.val_mse)
+    (configs, _, _, screen_twins), (rest_configs, first, last, rest) = est.calls
+    assert configs == [r.config for r in ranked[:3]]
+    assert rest_configs == [ranked[2].config, ranked[1].config] and (first, last) == (4, 4)
+    _same_weights(est.weights_, ranked[2].weights)
+    assert est.val_mse_ == ranked[2].val_mse and (est.ensemble_, est.candidates_) == (2, 3)
+    expected = [ranked[2].weights, *(t.weights for t in screen_twins[2]), rest[0][0].weights,
+                ranked[1].weights, *(t.weights for t in screen_twins[1]), rest[1][0].weights]
+    assert len(est.members_) == len(expected) == 8
+    for member, weights in zip(est.members_, expected, strict=True):
+        _same_weights(member, weights)
+
+
 def test_the_screened_estimate_is_the_members_mean_and_vanishes_at_the_origin(screened, lti_data):
     q = lti_data.q / screened.input_scale_
     expected = np.mean([forward(w, q, "gelu") for w in screened.members_], axis=0)
@@ -88,7 +106,7 @@ def test_the_same_seed_gives_the_same_screening(screened, lti_data):
 
 def test_switched_off_the_fit_is_the_search_best_and_its_twins_bitwise(lti_data, monkeypatch):
     monkeypatch.setattr(bagging, "TWIN_TOLERANCE", np.inf)
-    off = Recording(**{**SCREENED, "candidates": 1}).fit(lti_data)
+    off = Recording(**{**SCREENED, "candidates": 1, "screen_splits": None}).fit(lti_data)
     ranked = sorted(off.kept, key=lambda r: r.val_mse)
     # One call: the best of the search on splits 2 to 4, as before screening existed.
     (configs, first, last, twins), = off.calls
@@ -113,6 +131,9 @@ def test_the_defaults_fast_screens_glisr_and_fixed_hyperparameters_do_not():
     assert (fast["candidates"], fast["screen_splits"]) == (E.DEFAULT_CANDIDATES, E.DEFAULT_SCREEN_SPLITS)
     assert (mm.NeuralMoment(tuner="glisr")._validated()["candidates"]) == 1
     assert mm.NeuralMoment(tuner="fast", splits=1)._validated()["candidates"] == 1  # no split to screen on
+    assert mm.NeuralMoment(tuner="fast", splits=2, screen_splits=1)._validated()["candidates"] == 3  # room for one
+    three = mm.NeuralMoment(tuner="fast", ensemble=3)._validated()
+    assert (three["candidates"], three["screen_splits"]) == (3 + E.DEFAULT_CANDIDATES - 1, E.DEFAULT_SCREEN_SPLITS)
     hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
     assert mm.NeuralMoment(tuner="fast", hyperparameters=hp)._validated()["candidates"] == 1
 
@@ -134,8 +155,11 @@ def test_a_model_saved_before_screening_loads_as_chosen_by_the_search(screened, 
         ({**SCREENED, "candidates": True}, "candidates", "candidates: expected an integer >= 1, got True"),
         ({**SCREENED, "candidates": 13}, "candidates", "candidates: expected at most the 12 trainings of the search"),
         ({**SCREENED, "ensemble": 3, "candidates": 2}, "candidates", "candidates: expected at least ensemble=3"),
-        ({**SCREENED, "screen_splits": 4}, "screen_splits", "splits=4 leaves 3; got screen_splits=4"),
-        ({**SCREENED, "splits": 1}, "screen_splits", "splits=1 leaves 0"),
+        ({**SCREENED, "screen_splits": 4}, "screen_splits", r"splits=4 leaves 3; expected splits >= 5$"),
+        ({**SCREENED, "splits": 1}, "screen_splits", "splits=1 leaves 0; expected splits >= 3"),
+        ({"tuner": "glisr", "candidates": 3}, "candidates", r"splits=1 leaves 0; expected splits >= 3 \(or screen"),
+        ({**SCREENED, "candidates": 1}, "screen_splits", "nothing is screened with candidates=1 and ensemble=1"),
+        ({"tuner": "glisr", "splits": 5, "screen_splits": 2}, "screen_splits", "nothing is screened"),
         ({**SCREENED, "screen_splits": 0}, "screen_splits", "screen_splits: expected an integer >= 1, got 0"),
         ({"hyperparameters": {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}, "candidates": 1},
          "candidates", "candidates: hyperparameters= trains one network"),

@@ -4,7 +4,8 @@ The paper keeps the one training of lowest validation MSE (15)-(16). Chosen amon
 dozens or hundreds, that minimum over-fits the one validation split: a larger
 search lowers it and not the test error. The ensemble averages instead
 
-- the ``ensemble`` trainings of lowest validation MSE (the finalists), and
+- the ``ensemble`` finalists: the trainings of lowest validation MSE, or, with
+  screening (below), of lowest mean validation MSE on further splits, and
 - each finalist's configuration trained again on ``splits - 1`` further random
   train/validation splits, each with an initial draw of its own and early-stopped
   (15) on its own validation set.
@@ -90,7 +91,9 @@ def screened_order(twins: Sequence[Sequence[TrainingResult]]) -> list[int]:
 
     The twins' splits are the same for every candidate and none of them chose it, so
     unlike the search's validation MSE, whose minimum over-fits its split, the mean
-    compares the candidates without bias. A twin that diverged makes the mean infinite.
+    compares the candidates without bias. A twin that failed to train counts in the
+    mean (a configuration that fails on one split of few is not chosen), and a
+    diverged one makes it infinite.
     """
     means = [float(np.mean([t.val_mse for t in its])) if all(math.isfinite(t.val_mse) for t in its) else math.inf
              for its in twins]

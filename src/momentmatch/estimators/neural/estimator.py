@@ -23,7 +23,8 @@ _HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
 #: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
 DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 1, 9
 
-#: ``tuner="fast"``'s defaults of ``candidates`` and ``screen_splits``: measured by bench/tuner_curve.py.
+#: ``tuner="fast"``'s defaults of ``candidates`` (for one finalist; ``ensemble + 2`` for more) and
+#: ``screen_splits``: measured by bench/tuner_curve.py.
 DEFAULT_CANDIDATES, DEFAULT_SCREEN_SPLITS = 3, 2
 
 #: ``tuner="fast"``'s default ``ema_decay`` (the weights' moving average): measured by bench/tuner_curve.py.
@@ -57,7 +58,8 @@ class NeuralMoment(MomentEstimator):
     all of which the first ``n_random`` are drawn at random, with poor trainings
     stopped early by successive halving (:mod:`.multifidelity`); by default it
     validates and keeps a moving average of each training's weights
-    (``ema_decay``), and averages the networks of its best configuration trained
+    (``ema_decay``), screens its best configurations on further splits
+    (``candidates``), and averages the networks of the one chosen there trained
     on several train/validation splits (``ensemble`` configurations, ``splits``
     splits; :mod:`.bagging`), which one network chosen by the lowest validation
     MSE does not match on test data.
@@ -94,9 +96,10 @@ class NeuralMoment(MomentEstimator):
         GLIS-r per pair (the paper's protocol), or the fast multi-fidelity TPE
         search.
     ensemble : int, optional
-        Configurations averaged: the ``ensemble`` trainings of lowest validation
-        MSE (the finalists) and their twins on further splits (``splits``) make up
-        the estimate, the mean of their networks (:mod:`.bagging`). Each network
+        Configurations averaged: the ``ensemble`` finalists (the trainings of
+        lowest validation MSE, or of lowest mean validation MSE on the screening
+        splits, ``candidates``) and their twins on further splits (``splits``)
+        make up the estimate, the mean of their networks (:mod:`.bagging`). Each network
         is bias-free, so the mean keeps ``W_hat(0) = 0`` exactly. Choosing one
         network by the lowest of many validation MSEs over-fits the validation
         split; the mean does not. Default :data:`DEFAULT_ENSEMBLE` with
@@ -114,16 +117,19 @@ class NeuralMoment(MomentEstimator):
         after the search's, and the ``ensemble`` of lowest mean validation MSE
         there become the finalists (:func:`.bagging.screened_order`). The search's
         lowest validation MSE, the least of dozens on one split, over-fits that
-        split; the screening splits chose nothing. At least ``ensemble``, at most
-        the number of trainings; ``ensemble`` for no screening. Default
-        :data:`DEFAULT_CANDIDATES` with ``tuner="fast"`` (measured by
+        split; the screening splits chose nothing. A twin that failed to train
+        counts in the mean, so a configuration that fails on one split of few is
+        not chosen. At least ``ensemble``, at most the number of trainings;
+        ``ensemble`` for no screening. Default with ``tuner="fast"``:
+        ``ensemble + 2`` (:data:`DEFAULT_CANDIDATES` for one finalist, measured by
         bench/tuner_curve.py) where ``splits`` leaves room to screen, else
-        ``ensemble``; not with ``hyperparameters``.
+        ``ensemble``; with ``tuner="glisr"``, ``ensemble``. Not with ``hyperparameters``.
     screen_splits : int, optional
         The splits the candidates are screened on (splits 2 to
         ``1 + screen_splits``), at most ``splits - 1``; the finalists' screening
         twins are members, and only the finalists train on the splits after.
-        Default :data:`DEFAULT_SCREEN_SPLITS` when screening.
+        Default :data:`DEFAULT_SCREEN_SPLITS`; given, it needs ``candidates`` above
+        ``ensemble``.
     ema_decay : float, optional
         Decay per epoch of an exponential moving average of the weights (Polyak
         averaging), in [0, 1): every training validates the average, and early
@@ -156,7 +162,8 @@ class NeuralMoment(MomentEstimator):
         One per training: L, n1, rho, lam, eps, val_mse, best_epoch, and iterations
         (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
-        The trained weight matrices Xi_1..Xi_L of the best training.
+        The trained weight matrices Xi_1..Xi_L of the first finalist's training in
+        the search (without screening, the training of lowest validation MSE).
     members_ : list of list of ndarray
         The weights of every network averaged: finalist by finalist, best first,
         each followed by its twins of splits 2, 3, ... but those that failed to
@@ -320,33 +327,41 @@ class NeuralMoment(MomentEstimator):
         return ensemble, splits
 
     def _checked_screening(self, hyperparameters, trainings: int, ensemble: int, splits: int) -> tuple[int, int]:
-        """``(candidates, screen_splits)`` as ints; screening (``candidates > ensemble``) needs the further splits."""
+        """``(candidates, screen_splits)`` as ints, ``(ensemble, 0)`` for no screening.
+
+        Screening (``candidates > ensemble``) needs ``screen_splits`` of the
+        ``splits - 1`` splits after the search's. Left out, ``candidates`` screens
+        by default with ``tuner="fast"`` where those splits and trainings exist.
+        """
         for name in ("candidates", "screen_splits"):
             if hyperparameters is not None and getattr(self, name) is not None:
                 raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no configuration to "
                                       f"choose; got {name}={getattr(self, name)!r} (leave it out)")
-        fast = self.tuner == "fast" and hyperparameters is None
-        given = self.candidates is not None
-        candidates = positive_int("candidates", self.candidates) if given else None
-        if candidates is None:
-            # The default screens only where it can: the splits to screen on, and more trainings than finalists.
-            default = DEFAULT_CANDIDATES if fast and splits > DEFAULT_SCREEN_SPLITS else 1
-            candidates = max(ensemble, min(default, trainings))
-        elif candidates > trainings:
-            raise ValidationError(f"candidates: expected at most the {trainings} trainings of the search, got {candidates}")
-        elif candidates < ensemble:
-            raise ValidationError(f"candidates: expected at least ensemble={ensemble} (the finalists are chosen among "
-                                  f"the candidates), got {candidates}")
-        if self.screen_splits is None:
-            screen_splits = DEFAULT_SCREEN_SPLITS if candidates > ensemble else 0
+        screen_given = self.screen_splits is not None
+        screen_splits = positive_int("screen_splits", self.screen_splits) if screen_given else DEFAULT_SCREEN_SPLITS
+        if self.candidates is None:
+            fast = self.tuner == "fast" and hyperparameters is None
+            room = screen_splits <= splits - 1
+            candidates = min(ensemble + DEFAULT_CANDIDATES - 1, trainings) if fast and room else ensemble
         else:
-            screen_splits = positive_int("screen_splits", self.screen_splits)
-        if candidates > ensemble and screen_splits > splits - 1:
-            raise ValidationError(f"screen_splits: the candidates are screened on the splits after the search's, of "
-                                  f"which splits={splits} leaves {splits - 1}; got screen_splits={screen_splits} "
-                                  f"(raise splits, or candidates={ensemble} for no screening)")
+            candidates = positive_int("candidates", self.candidates)
+            if candidates > trainings:
+                raise ValidationError(f"candidates: expected at most the {trainings} trainings of the search, "
+                                      f"got {candidates}")
+            if candidates < ensemble:
+                raise ValidationError(f"candidates: expected at least ensemble={ensemble} (the finalists are chosen "
+                                      f"among the candidates), got {candidates}")
         if candidates == ensemble:
-            screen_splits = 0
+            if screen_given:
+                raise ValidationError(f"screen_splits: nothing is screened with candidates={candidates} and "
+                                      f"ensemble={ensemble}; got screen_splits={screen_splits} (give candidates above "
+                                      f"ensemble to screen, or leave screen_splits out)")
+            return candidates, 0
+        if screen_splits > splits - 1:
+            name = "screen_splits" if screen_given else "candidates"
+            raise ValidationError(f"{name}: candidates={candidates} are screened on {screen_splits} splits after the "
+                                  f"search's, and splits={splits} leaves {splits - 1}; expected splits >= "
+                                  f"{screen_splits + 1}" + ("" if screen_given else " (or screen_splits smaller)"))
         return candidates, screen_splits
 
     def _min_samples(self, d_q: int, params: dict) -> int:
