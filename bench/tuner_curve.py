@@ -54,6 +54,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _store import append_record, median_iqr, read_records  # noqa: E402
 DEFAULT_STORE = HERE / "results" / "tuner_curve.jsonl"
 
 #: Trainings started: the points of the curve.
@@ -304,7 +306,7 @@ def judge_record(benchmark: str, activation: str, run: int, cold: bool, params: 
 
 def run_judge(store: Path, runs, benchmarks, activations, params) -> None:
     """Fit every missing (activation, benchmark, run); the first fit of each series runs cold."""
-    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store) if r["params"] == params}
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in read_records(store) if r["params"] == params}
     for activation in activations:
         for benchmark in benchmarks:
             series = [r for r in runs if (benchmark, activation, r) not in have]
@@ -312,14 +314,14 @@ def run_judge(store: Path, runs, benchmarks, activations, params) -> None:
                 cold = not any(b == benchmark and a == activation for b, a, _ in have)
                 record = _child("--judge-one", benchmark, activation, run, json.dumps(params),
                                 *(["--cold"] if cold else []))
-                _append(store, record)
+                append_record(store, record)
                 have.add((benchmark, activation, run))
                 print(f"{benchmark} {activation} run {run} {'cold' if cold else 'warm'}: Fit {record['fit']:.4f} "
                       f"(M2 {record.get('m2_fit', float('nan')):.4f}) in {record['wall_seconds']:.1f} s", flush=True)
 
 
 def report_judge(store: Path, runs, benchmarks, activations, params) -> None:
-    records = [r for r in load(store) if r["run"] in runs and r["params"] == params]
+    records = [r for r in read_records(store) if r["run"] in runs and r["params"] == params]
     m12 = {(r["benchmark"], r["run"]): r for r in records if r["activation"] == "gelu"}
     for activation in activations:
         for benchmark in benchmarks:
@@ -334,11 +336,11 @@ def report_judge(store: Path, runs, benchmarks, activations, params) -> None:
             cold = [r["wall_seconds"] for r in mine if r["cold"]]
             print(f"\n{benchmark}, {activation}, {params or 'defaults'}, runs {mine[0]['run']}-{mine[-1]['run']} "
                   f"({len(mine)}), {mine[0]['members']} networks, {mine[0]['best_params']['ensemble']} x {mine[0]['best_params']['splits']}:")
-            print(f"  M1 {_median_iqr(m1)}   M2 {_median_iqr(m2)}")
+            print(f"  M1 {median_iqr(m1)}   M2 {median_iqr(m2)}")
             for label, values in (("M3/M4", fit), ("its finalist alone", [r["single_fit"] for r in mine]),
                                   ("its search's best", [r["first_split_fit"] for r in mine])):
                 values = np.asarray(values)
-                print(f"  {label:16s} {_median_iqr(values)}; median - M2 median {np.median(values) - np.median(m2):+.4f}; "
+                print(f"  {label:16s} {median_iqr(values)}; median - M2 median {np.median(values) - np.median(m2):+.4f}; "
                       f"median of (it - M2) {np.median(values - m2):+.4f}; above M2 in {int(np.sum(values > m2))}/"
                       f"{len(values)}")
             print(f"  wall: warm median {np.median(warm) if warm else float('nan'):.1f} s over {len(warm)}, "
@@ -379,49 +381,37 @@ def timing_record(benchmark: str, activation: str, run: int, budget: int, cold: 
             "load_after": os.getloadavg()[0], "cores": os.cpu_count(), "finished_at": time.time()}
 
 
-def load(store: Path) -> list[dict]:
-    if not store.exists():
-        return []
-    return [json.loads(line) for line in store.read_text().splitlines() if line.strip()]
-
-
-def _append(store: Path, record: dict) -> None:
-    store.parent.mkdir(parents=True, exist_ok=True)
-    with open(store, "a") as fh:
-        fh.write(json.dumps(record, sort_keys=True) + "\n")
-
-
 def _child(*args) -> dict:
     out = subprocess.run([sys.executable, __file__, *map(str, args)], check=True, capture_output=True, text=True).stdout
     return json.loads(out.strip().splitlines()[-1])
 
 
 def run_missing(store: Path, runs, benchmarks, activations, max_fits) -> None:
-    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store) if "curve" in r}
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in read_records(store) if "curve" in r}
     todo = [(b, a, r) for r in runs for a in activations for b in benchmarks if (b, a, r) not in have]
     for n, (benchmark, activation, run) in enumerate(todo[:max_fits]):
         print(f"[{n + 1}/{len(todo)}] {benchmark} {activation} run {run} ...", flush=True)
         record = _child("--one", benchmark, activation, run)
-        _append(store, record)
+        append_record(store, record)
         point = record["curve"]["81"]
         print(f"    M2 {record['m2_fit']:.4f}; B=81 single {point['ens-1']:.4f}, ens-5 {point['ens-5']:.4f}, "
               f"refit-5 {point['refit-5']:.4f}; search {record['search_seconds']:.0f} s", flush=True)
 
 
 def run_bagging(store: Path, runs, benchmarks, activations, max_fits, twin_epochs: str) -> None:
-    have = {(r["benchmark"], r["activation"], r["run"]) for r in load(store)
+    have = {(r["benchmark"], r["activation"], r["run"]) for r in read_records(store)
             if r.get("twin_epochs", "full") == twin_epochs}
     todo = [(b, a, r) for r in runs for a in activations for b in benchmarks if (b, a, r) not in have]
     for n, (benchmark, activation, run) in enumerate(todo[:max_fits]):
         record = _child("--bag-one", benchmark, activation, run, twin_epochs)
-        _append(store, record)
+        append_record(store, record)
         print(f"[{n + 1}/{len(todo)}] {benchmark} {activation} run {run}: B=81 single {record['81']['single']:.4f}, "
               f"bag-3x3 {record['81']['bag-3x3']:.4f}", flush=True)
 
 
 def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations, twin_epochs: str) -> None:
-    m2 = {(r["benchmark"], r["activation"], r["run"]): r["m2_fit"] for r in load(curve_store) if "curve" in r}
-    records = [r for r in load(store) if r["run"] in runs and r.get("twin_epochs", "full") == twin_epochs]
+    m2 = {(r["benchmark"], r["activation"], r["run"]): r["m2_fit"] for r in read_records(curve_store) if "curve" in r}
+    records = [r for r in read_records(store) if r["run"] in runs and r.get("twin_epochs", "full") == twin_epochs]
     for activation in activations:
         for benchmark in benchmarks:
             mine = sorted((r for r in records if r["benchmark"] == benchmark and r["activation"] == activation
@@ -430,7 +420,7 @@ def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations
                 continue
             ref = np.array([m2[benchmark, activation, r["run"]] for r in mine])
             print(f"\n{benchmark}, {activation}, bagging with {twin_epochs} twin epochs, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
-                  f"M2 {_median_iqr(ref)}")
+                  f"M2 {median_iqr(ref)}")
             for budget in BAG_BUDGETS:
                 for method in ["single"] + [f"bag-{k}x{n}{suffix}" for k in BAG_FINALISTS for n in BAG_SPLITS
                                             for suffix in ("", "-all")]:
@@ -438,7 +428,7 @@ def report_bagging(store: Path, curve_store: Path, runs, benchmarks, activations
                     its = int(np.median([r[str(budget)]["iterations"]
                                          + r[str(budget)].get(f"{method.removesuffix('-all')}_iterations", 0)
                                          for r in mine]))
-                    print(f"  {budget:6d} {method:10s} {_median_iqr(fits):26s} {np.median(fits - ref):+9.4f} "
+                    print(f"  {budget:6d} {method:10s} {median_iqr(fits):26s} {np.median(fits - ref):+9.4f} "
                           f"{int(np.sum(fits > ref)):2d}/{len(fits):<2d} {its:10d}")
 
 
@@ -450,7 +440,7 @@ def run_timing(store: Path, runs, benchmarks, activations, budgets, params) -> N
                 for k, run in enumerate(runs):
                     record = _child("--time", benchmark, activation, run, budget, json.dumps(params),
                                     *(["--cold"] if k == 0 else []))
-                    _append(store, record)
+                    append_record(store, record)
                     print(f"{benchmark} {activation} B={budget} run {run} {'cold' if k == 0 else 'warm'}: "
                           f"{record['wall_seconds']:.1f} s, Fit {record['fit']:.4f}", flush=True)
 
@@ -467,13 +457,13 @@ def run_timing_pair(store: Path, runs, benchmark: str, activation: str, budget: 
     for k, run in enumerate(runs):
         for params in (pair if k % 2 == 0 else pair[::-1]):
             record = _child("--time", benchmark, activation, run, budget, json.dumps(params)) | {"pair": pair}
-            _append(store, record)
+            append_record(store, record)
             print(f"{benchmark} {activation} run {run} {params}: {record['wall_seconds']:.1f} s, Fit {record['fit']:.4f}",
                   flush=True)
 
 
 def report_timing_pair(store: Path, runs, benchmark: str, activation: str, pair: list[dict]) -> None:
-    records = [r for r in load(store) if r.get("pair") == pair and r["run"] in runs and r["benchmark"] == benchmark
+    records = [r for r in read_records(store) if r.get("pair") == pair and r["run"] in runs and r["benchmark"] == benchmark
                and r["activation"] == activation]
     wall = {(json.dumps(r["params"], sort_keys=True), r["run"]): r["wall_seconds"] for r in records}
     keys = [json.dumps(p, sort_keys=True) for p in pair]
@@ -488,16 +478,9 @@ def report_timing_pair(store: Path, runs, benchmark: str, activation: str, pair:
           f"[{np.percentile(ratios, 25):.3f}, {np.percentile(ratios, 75):.3f}]")
 
 
-def _median_iqr(values) -> str:
-    if len(values) == 0:
-        return "-"
-    q1, q2, q3 = np.percentile(values, [25, 50, 75])
-    return f"{q2:.4f} [{q1:.4f}, {q3:.4f}]"
-
-
 def report(store: Path, timing_store: Path, runs, benchmarks, activations) -> None:
-    records = [r for r in load(store) if r["run"] in runs]
-    timing = load(timing_store)
+    records = [r for r in read_records(store) if r["run"] in runs]
+    timing = read_records(timing_store)
     for activation in activations:
         for benchmark in benchmarks:
             mine = sorted((r for r in records if r["benchmark"] == benchmark and r["activation"] == activation),
@@ -506,7 +489,7 @@ def report(store: Path, timing_store: Path, runs, benchmarks, activations) -> No
                 continue
             m2 = np.array([r["m2_fit"] for r in mine])
             print(f"\n{benchmark}, {activation}, runs {mine[0]['run']}-{mine[-1]['run']} ({len(mine)}): "
-                  f"M1 {_median_iqr([r['m1_fit'] for r in mine])}, M2 {_median_iqr(m2)}")
+                  f"M1 {median_iqr([r['m1_fit'] for r in mine])}, M2 {median_iqr(m2)}")
             print(f"  {'budget':>6s} {'method':10s} {'Fit median [IQR]':26s} {'M3-M2 med':>9s} {'wins':>5s} "
                   f"{'iterations':>10s} {'warm s':>7s} {'cold s':>7s}")
             for budget in BUDGETS:
@@ -523,7 +506,7 @@ def report(store: Path, timing_store: Path, runs, benchmarks, activations) -> No
                     extra = np.median([p.get(f"{method.replace('bag', 'split2')}_iterations", 0) for p in points])
                     its = np.median([p["iterations"] for p in points]) + extra
                     label = "single" if method == "ens-1" else method
-                    print(f"  {budget:6d} {label:10s} {_median_iqr(fits):26s} {np.median(fits - m2):+9.4f} "
+                    print(f"  {budget:6d} {label:10s} {median_iqr(fits):26s} {np.median(fits - m2):+9.4f} "
                           f"{int(np.sum(fits > m2)):2d}/{len(fits):<2d} {its:10.0f} "
                           + (f"{np.median(warm):7.1f} {np.median(cold):7.1f}" if method == "ens-1" and warm and cold
                              else ""))

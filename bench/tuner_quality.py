@@ -39,6 +39,8 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _store import append_record, median_iqr, read_records  # noqa: E402
 DEFAULT_STORE = HERE / "results" / "tuner_quality.jsonl"
 
 #: Runs per tuner: the paper protocol's (and its schedule's) are the expensive ones.
@@ -55,7 +57,6 @@ def estimator(tuner: str, **params):
     """The estimator of one column of the comparison, with NeuralMoment's ``params``."""
     import momentmatch as mm
 
-    sys.path.insert(0, str(HERE))
     from _tuner_baselines import fast_random_estimator, random_estimator
 
     if tuner == "paper":
@@ -92,13 +93,8 @@ def fit_once(benchmark: str, tuner: str, run: int, cold: bool) -> dict:
 
 
 def load(store: Path) -> dict:
-    records = {}
-    if store.exists():
-        for line in store.read_text().splitlines():
-            if line.strip():
-                r = json.loads(line)
-                records[(r["benchmark"], r["tuner"], r["run"])] = r
-    return records
+    """The store's records by (benchmark, tuner, run)."""
+    return {(r["benchmark"], r["tuner"], r["run"]): r for r in read_records(store)}
 
 
 def run_missing(store: Path, benchmarks, tuners, max_fits: int | None) -> None:
@@ -113,18 +109,9 @@ def run_missing(store: Path, benchmarks, tuners, max_fits: int | None) -> None:
         cmd = [sys.executable, __file__, "--one", benchmark, tuner, str(run)] + (["--cold"] if cold else [])
         out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
         record = json.loads(out.strip().splitlines()[-1])
-        store.parent.mkdir(parents=True, exist_ok=True)
-        with open(store, "a") as fh:
-            fh.write(json.dumps(record, sort_keys=True) + "\n")
+        append_record(store, record)
         records[(benchmark, tuner, run)] = record
         print(f"    Fit {record['fit']:.4f}, val MSE {record['val_mse']:.3e}, {record['wall_seconds']:.1f} s", flush=True)
-
-
-def _median_iqr(values) -> str:
-    if not values:
-        return "-"
-    q1, q2, q3 = np.percentile(values, [25, 50, 75])
-    return f"{q2:.4g} [{q1:.4g}, {q3:.4g}]"
 
 
 def report(store: Path, benchmarks, tuners) -> None:
@@ -137,8 +124,8 @@ def report(store: Path, benchmarks, tuners) -> None:
             warm = [r["wall_seconds"] for r in mine if not r["cold"]]
             cold = [r["wall_seconds"] for r in mine if r["cold"]]
             its = sorted({r["iterations"] for r in mine})
-            print(f"{b:12s} {t:12s} {len(mine):4d}  {_median_iqr([r['fit'] for r in mine]):30s} "
-                  f"{_median_iqr([r['val_mse'] for r in mine]):34s} "
+            print(f"{b:12s} {t:12s} {len(mine):4d}  {median_iqr([r['fit'] for r in mine], '.4g'):30s} "
+                  f"{median_iqr([r['val_mse'] for r in mine], '.4g'):34s} "
                   f"{'/'.join(map(str, its)) if its else '-':>10s} "
                   f"{np.median(warm) if warm else float('nan'):7.1f} {np.median(cold) if cold else float('nan'):7.1f}")
         for other in [t for t in tuners if t != "fast"]:
