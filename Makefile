@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   := .venv
 PIP    := $(VENV)/bin/python -m pip
 
-.PHONY: run test bench clean
+.PHONY: run test docs bench clean
 
 $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
@@ -18,6 +18,11 @@ test: $(VENV)/bin/python
 	$(PIP) install -e ".[test]"
 	$(VENV)/bin/python -m pytest
 
+# The documentation site into docs/_build/html: warnings are errors, and every cross-reference must resolve.
+docs: $(VENV)/bin/python
+	$(PIP) install -e ".[docs]"
+	$(VENV)/bin/sphinx-build -b html -W --keep-going -n docs docs/_build/html
+
 # Performance scripts; the PyTorch baseline of train_throughput.py needs
 # `pip install torch==2.13.0` (a CPU build) and is skipped without it.
 bench: $(VENV)/bin/python
@@ -31,4 +36,4 @@ bench: $(VENV)/bin/python
 	$(VENV)/bin/python bench/train_profile.py
 
 clean:
-	rm -rf $(VENV) results
+	rm -rf $(VENV) results docs/_build docs/api/generated

@@ -84,7 +84,7 @@ class Dataset:
         cover more of the generator's state space. Default: one experiment.
     trajectory_rtol : float or None
         How far a sample may miss the generator's flow from the sample before it,
-        as a share of the step's length (default :data:`TRAJECTORY_RTOL`). None
+        as a share of the step's length (default ``TRAJECTORY_RTOL``). None
         turns the check off, for an omega that is measured with noise.
 
     Raises

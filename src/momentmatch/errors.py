@@ -70,11 +70,11 @@ def _rebuild(cls: type, message: str, field: str | None, attributes: dict) -> "M
 
 
 class ValidationError(MomentMatchError, ValueError):
-    """Invalid user input; the message names the field (:attr:`field`) and what was expected."""
+    """Invalid user input; the message names the field (``field``) and what was expected."""
 
 
 class StudyNotFound(ValidationError):
-    """A folder that should hold a study holds none (no results store); :attr:`folder` names it."""
+    """A folder that should hold a study holds none (no results store); ``folder`` names it."""
 
     def __init__(self, message: str, folder: str):
         super().__init__(message, field="folder")

@@ -333,7 +333,7 @@ def read_metadata(path: str | os.PathLike) -> dict:
 
 def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
          delta: Optional[Callable | np.ndarray] = None, allow_imports: bool = False) -> Any:
-    """Read a model written by :func:`save` (``estimator.save`` or ``reduced_model.save``).
+    """Read a model written by ``save`` (``estimator.save`` or ``reduced_model.save``).
 
     Parameters
     ----------
@@ -351,7 +351,7 @@ def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
     ValidationError
         For a folder that is not a model, another major format version, or a
         checksum that does not match (a truncated or edited file); an
-        :class:`~momentmatch.errors.ObjectNeeded` for a needed object that was not
+        ``momentmatch.errors.ObjectNeeded`` for a needed object that was not
         passed (its role, as ``field``, and its references as attributes).
     """
     if not isinstance(allow_imports, bool):

@@ -172,10 +172,10 @@ class ReducedModel:
             Strictly increasing sample times.
         u : callable or array_like
             ``u(t) -> (n_inputs,)``, or samples at ``t`` of shape ``(n,)`` or
-            ``(n, n_inputs)``, interpolated in between (:class:`SampledInput`).
+            ``(n, n_inputs)``, interpolated in between (``SampledInput``).
         xi0 : array_like, shape (d_omega,)
         bound : float, optional
-            Divergence threshold on ``|xi|``; default 1e6 max(1, |omega0|).
+            Divergence threshold on ``|xi|``; default ``1e6 max(1, |omega0|)``.
         interpolation : {"cubic", "linear"}
             Of sampled ``u``: a cubic spline (smooth inputs; the solver's steps
             are not cut at every sample), or straight lines (inputs with jumps).
@@ -256,7 +256,7 @@ class ReducedModel:
         return bool(self.attractivity(t_end, **options))
 
     def to_state(self) -> dict:
-        """The moment's state, the generator and ``delta``, for :func:`momentmatch.persist.save`."""
+        """The moment's state, the generator and ``delta``, for ``momentmatch.persist.save``."""
         if not isinstance(self.moment, MomentEstimator):
             raise ValidationError("moment: only a reduced model of a fitted estimator can be saved, "
                                   f"not of a {type(self.moment).__name__}")
@@ -278,7 +278,7 @@ class ReducedModel:
         A lambda ``delta`` or generator is recorded as one to pass again:
         ``load(path, generator=..., delta=...)``. A folder that holds files already
         is refused unless ``overwrite=True``, which replaces the model's own files
-        only. See :func:`momentmatch.persist.save`.
+        only. See ``momentmatch.persist.save``.
         """
         return persist.save(self, path, references, overwrite=overwrite)
 

@@ -214,10 +214,10 @@ def simulate(
     max_step : float
         Largest step the solver may take.
     state_bound : float, optional
-        Largest norm of the state ``(w, x)``; default :data:`STATE_BOUND_FACTOR`
+        Largest norm of the state ``(w, x)``; default ``STATE_BOUND_FACTOR``
         times ``max(1, |(w(0), x0)|)``.
     max_evaluations : int
-        Most evaluations of the vector field (:data:`MAX_EVALUATIONS`).
+        Most evaluations of the vector field (``MAX_EVALUATIONS``).
 
     Returns
     -------

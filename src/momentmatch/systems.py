@@ -239,7 +239,7 @@ class SignalGenerator:
         """``u = l(w)`` for each row of ``omega``, shape ``(n, n_inputs)``, without checking ``omega``.
 
         For callers that have checked ``omega`` already, a finite float array of
-        shape ``(n, d_omega)`` (:func:`momentmatch.data.moment_input`, an
+        shape ``(n, d_omega)`` (:func:`momentmatch.moment_input`, an
         estimator's ``predict``): a prediction checks its states once, not once per
         layer. Users call :meth:`input`, which checks them.
         """

@@ -71,7 +71,7 @@ class MomentEstimator:
         parameters such as M1's ``coef_`` are in these scaled inputs, ``q / input_scale_``.
     steady_state_ : dict
         The verdict of the steady-state test on the fitted Dataset
-        (:mod:`momentmatch.steady_state`); absent after ``fit(X, y)``.
+        (``momentmatch.steady_state``); absent after ``fit(X, y)``.
     """
 
     def __init_subclass__(cls, **kwargs):
@@ -147,7 +147,7 @@ class MomentEstimator:
         -----
         SteadyStateWarning
             When a Dataset's samples at the same generator state differ between
-            passes of the orbit by more than noise: a transient (:mod:`momentmatch.steady_state`).
+            passes of the orbit by more than noise: a transient (``momentmatch.steady_state``).
             The verdict, also "unknown" where the data cannot tell, is kept in
             ``steady_state_``.
         """
@@ -325,9 +325,9 @@ class MomentEstimator:
         )
 
     def to_state(self) -> dict[str, Any]:
-        """Hyperparameters and learned attributes, for :func:`momentmatch.persist.save`.
+        """Hyperparameters and learned attributes, for ``momentmatch.persist.save``.
 
-        The generator is an :class:`~momentmatch.persist.ObjectSlot`, needed again
+        The generator is a ``momentmatch.persist.ObjectSlot``, needed again
         only for a system that is not strictly proper.
         """
         learned = {k: v for k, v in vars(self).items() if k.endswith("_") and not k.startswith("_")}
@@ -352,7 +352,7 @@ class MomentEstimator:
         """Save to the folder ``path`` (JSON and ``.npz``, no pickle); read it with :func:`momentmatch.load`.
 
         A folder that holds files already is refused unless ``overwrite=True``, which
-        replaces the model's own files only. See :func:`momentmatch.persist.save`
+        replaces the model's own files only. See ``momentmatch.persist.save``
         for ``references``.
         """
         return persist.save(self, path, references, overwrite=overwrite)

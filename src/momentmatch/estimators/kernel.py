@@ -58,7 +58,7 @@ LOW_RANK_PATH_MATRICES = 2
 #: at the grid's own log spacing there, at most this many times (then it warns).
 MAX_EXTENSIONS = 3
 
-#: Smallest gamma an extension reaches (the rounding floor of :data:`DEFAULT_GAMMAS`).
+#: Smallest gamma an extension reaches (the rounding floor of ``DEFAULT_GAMMAS``).
 GAMMA_FLOOR = 1e-12
 
 SOLVERS = ("auto", "exact", "low-rank")
@@ -149,7 +149,7 @@ def pivoted_cholesky(q: np.ndarray, sigma: float, rank_tol: float, max_rank: int
 
 
 def _extension(grid: np.ndarray, side: int, floor: float) -> np.ndarray:
-    """The points that up to :data:`MAX_EXTENSIONS` extensions add beyond one end of ``grid``.
+    """The points that up to ``MAX_EXTENSIONS`` extensions add beyond one end of ``grid``.
 
     ``side`` is 0 for the lower end, -1 for the upper; the step is the grid's log
     spacing at that end. A point is not taken below ``floor``: the last step stops at it.
@@ -213,13 +213,13 @@ class KernelMoment(MomentEstimator):
     ``K_VS (K_SS + lambda I)^-1 z_S = F_V (F_S^T F_S + lambda I)^-1 F_S^T z_S``
     (docs/design.md, "The cross-validation fast path"). A choice on the edge of
     its grid extends the grid beyond that edge, by the grid's own log spacing, at
-    most :data:`MAX_EXTENSIONS` times per side, and the CV runs again on the
-    extended grid; gamma stops at its rounding floor :data:`GAMMA_FLOOR`.
+    most ``MAX_EXTENSIONS`` times per side, and the CV runs again on the
+    extended grid; gamma stops at its rounding floor ``GAMMA_FLOOR``.
 
     Two paths compute it (docs/design.md, "M2 at large N"). The exact path builds
     each N x N kernel matrix, factors it at its numerical rank (LAPACK ``dpstrf``),
     so that the CV is exact up to rounding, and solves ``(K + N gamma I) c = z``.
-    The low-rank path never forms it: :func:`pivoted_cholesky` computes ``F``
+    The low-rank path never forms it: ``pivoted_cholesky`` computes ``F``
     (N x r) column by column from the kernel, to the relative trace ``rank_tol``,
     and the final fit is the same regression on the features of ``F``: with the
     pivots ``P`` and ``L = F_P`` (lower triangular),
@@ -232,7 +232,7 @@ class KernelMoment(MomentEstimator):
     Parameters
     ----------
     sigmas, gammas : array_like, optional
-        Candidate grids; default :data:`DEFAULT_SIGMAS` and :data:`DEFAULT_GAMMAS`.
+        Candidate grids; default ``DEFAULT_SIGMAS`` and ``DEFAULT_GAMMAS``.
         A single value each skips the cross-validation; a single value of one
         is kept, not extended.
     n_folds, n_repeats : int
@@ -249,7 +249,7 @@ class KernelMoment(MomentEstimator):
     low_rank_from : int
         Samples from which ``solver="auto"`` takes the low-rank path.
     verbose : int
-        0 (default) is silent; 1 reports each CV fold (:mod:`momentmatch.progress`).
+        0 (default) is silent; 1 reports each CV fold (``momentmatch.progress``).
 
     Attributes
     ----------
@@ -275,8 +275,8 @@ class KernelMoment(MomentEstimator):
     ------
     ValidationError
         On ``dataset`` when the path's matrices would not fit in the memory
-        available (:data:`EXACT_PATH_MATRICES` N x N ones on the exact path,
-        :data:`LOW_RANK_PATH_MATRICES` N x ``max_rank`` ones on the low-rank path),
+        available (``EXACT_PATH_MATRICES`` N x N ones on the exact path,
+        ``LOW_RANK_PATH_MATRICES`` N x ``max_rank`` ones on the low-rank path),
         before any is allocated; the message gives the GiB needed and the largest
         N that fits.
 
@@ -284,7 +284,7 @@ class KernelMoment(MomentEstimator):
     -----
     GridBoundaryWarning
         When a chosen value lies on the edge of its grid after the extensions,
-        naming ``sigmas=`` or ``gammas=``; for gamma at :data:`GAMMA_FLOOR`, that
+        naming ``sigmas=`` or ``gammas=``; for gamma at ``GAMMA_FLOOR``, that
         the data ask for less regularization than the floor allows.
     MomentMatchWarning
         When the low-rank factor of the chosen sigma stops at ``max_rank``
@@ -453,7 +453,7 @@ class KernelMoment(MomentEstimator):
 
         ``tick(mse, extra, fold)`` is called after each fold, with the arrays filled so far.
 
-        The factor is let go on return, before the next sigma's (:data:`EXACT_PATH_MATRICES`).
+        The factor is let go on return, before the next sigma's (``EXACT_PATH_MATRICES``).
         """
         n = q.shape[0]
         factor = factorize(q, sigma)

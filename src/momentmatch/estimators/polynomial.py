@@ -115,7 +115,7 @@ class PolynomialMoment(MomentEstimator):
         With ``selection=None``: ``"lstsq"``, the minimum-norm solution on the
         monomials of the scaled inputs (the previous default); ``"backslash"``, the
         paper's M1 as printed, likely solved in MATLAB: the basic solution of
-        MATLAB's backslash (:func:`backslash`) on the monomials of the user's
+        MATLAB's backslash (``backslash``) on the monomials of the user's
         ``q(w)``, unscaled. On a generator orbit the monomials are dependent, and
         then the two differ.
 

@@ -56,12 +56,12 @@ class NeuralMoment(MomentEstimator):
     the best training of all is kept (footnote 5). ``tuner="fast"`` goes beyond
     the paper: one TPE search over all five hyperparameters, ``n_trainings`` in
     all of which the first ``n_random`` are drawn at random, with poor trainings
-    stopped early by successive halving (:mod:`.multifidelity`); by default it
+    stopped early by successive halving (``multifidelity``); by default it
     validates and keeps a moving average of each training's weights
     (``ema_decay``), screens its best configurations on further splits
     (``candidates``), and averages the networks of the one chosen there trained
     on several train/validation splits (``ensemble`` configurations, ``splits``
-    splits; :mod:`.bagging`), which one network chosen by the lowest validation
+    splits; ``bagging``), which one network chosen by the lowest validation
     MSE does not match on test data.
 
     Parameters
@@ -82,7 +82,7 @@ class NeuralMoment(MomentEstimator):
         stands for ``n_random``.
     n_trainings : int, optional
         ``tuner="fast"``: trainings started in all (default
-        :data:`~.multifidelity.DEFAULT_TRAININGS`, chosen by measurement: a larger
+        ``multifidelity.DEFAULT_TRAININGS``, chosen by measurement: a larger
         search lowers the validation MSE and not the test error).
     n_random : int, optional
         ``tuner="fast"``: trainings drawn at random before TPE models the results
@@ -99,43 +99,43 @@ class NeuralMoment(MomentEstimator):
         Configurations averaged: the ``ensemble`` finalists (the trainings of
         lowest validation MSE, or of lowest mean validation MSE on the screening
         splits, ``candidates``) and their twins on further splits (``splits``)
-        make up the estimate, the mean of their networks (:mod:`.bagging`). Each network
+        make up the estimate, the mean of their networks (``bagging``). Each network
         is bias-free, so the mean keeps ``W_hat(0) = 0`` exactly. Choosing one
         network by the lowest of many validation MSEs over-fits the validation
-        split; the mean does not. Default :data:`DEFAULT_ENSEMBLE` with
+        split; the mean does not. Default ``DEFAULT_ENSEMBLE`` with
         ``tuner="fast"`` (measured by bench/tuner_curve.py), 1 with
         ``tuner="glisr"`` (the paper's choice (15)-(16)). At most the number of
         trainings; not with ``hyperparameters``.
     splits : int, optional
         Train/validation splits each finalist is trained on: the search's own and
         ``splits - 1`` more, drawn from ``seed``, each early-stopped on its own
-        validation set. Default :data:`DEFAULT_SPLITS` with ``tuner="fast"``, 1
+        validation set. Default ``DEFAULT_SPLITS`` with ``tuner="fast"``, 1
         (the search's split only) with ``tuner="glisr"``; not with ``hyperparameters``.
     candidates : int, optional
         Trainings screened before the finalists are chosen: the ``candidates``
         of lowest validation MSE are each trained on the ``screen_splits`` splits
         after the search's, and the ``ensemble`` of lowest mean validation MSE
-        there become the finalists (:func:`.bagging.screened_order`). The search's
+        there become the finalists (``bagging.screened_order``). The search's
         lowest validation MSE, the least of dozens on one split, over-fits that
         split; the screening splits chose nothing. A twin that failed to train
         counts in the mean, so a configuration that fails on one split of few is
         not chosen. At least ``ensemble``, at most the number of trainings;
         ``ensemble`` for no screening. Default with ``tuner="fast"``:
-        ``ensemble + 2`` (:data:`DEFAULT_CANDIDATES` for one finalist, measured by
+        ``ensemble + 2`` (``DEFAULT_CANDIDATES`` for one finalist, measured by
         bench/tuner_curve.py) where ``splits`` leaves room to screen, else
         ``ensemble``; with ``tuner="glisr"``, ``ensemble``. Not with ``hyperparameters``.
     screen_splits : int, optional
         The splits the candidates are screened on (splits 2 to
         ``1 + screen_splits``), at most ``splits - 1``; the finalists' screening
         twins are members, and only the finalists train on the splits after.
-        Default :data:`DEFAULT_SCREEN_SPLITS`; given, it needs ``candidates`` above
+        Default ``DEFAULT_SCREEN_SPLITS``; given, it needs ``candidates`` above
         ``ensemble``.
     ema_decay : float, optional
         Decay per epoch of an exponential moving average of the weights (Polyak
         averaging), in [0, 1): every training validates the average, and early
         stopping (15) keeps the average of the best epoch. It smooths the last
         iterates' mini-batch noise, which the network otherwise fits. 0: the last
-        iterate, as in the paper. Default :data:`DEFAULT_EMA_DECAY` with
+        iterate, as in the paper. Default ``DEFAULT_EMA_DECAY`` with
         ``tuner="fast"`` (measured by bench/tuner_curve.py), 0 with ``tuner="glisr"``
         or ``hyperparameters`` (the paper's training of one configuration).
     hyperparameters : dict, optional
@@ -150,7 +150,7 @@ class NeuralMoment(MomentEstimator):
         the number of cores).
     verbose : int
         0 (default): silent; 1: a line on stderr at most once a second with the
-        trainings done and the best validation MSE so far (:mod:`momentmatch.progress`).
+        trainings done and the best validation MSE so far (``momentmatch.progress``).
 
     Attributes
     ----------
@@ -167,7 +167,7 @@ class NeuralMoment(MomentEstimator):
     members_ : list of list of ndarray
         The weights of every network averaged: finalist by finalist, best first,
         each followed by its twins of splits 2, 3, ... but those that failed to
-        train (:func:`.bagging.twin_trained`); ``members_[0]`` is ``weights_``. One
+        train (``bagging.twin_trained``); ``members_[0]`` is ``weights_``. One
         entry when ``ensemble`` and ``splits`` are 1.
     ensemble_, splits_ : int
         The finalists averaged (``ensemble``, or fewer where fewer trainings
