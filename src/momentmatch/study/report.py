@@ -54,6 +54,7 @@ def provenance_path(csv_path: str | os.PathLike) -> Path:
 
 
 def file_sha256(path: str | os.PathLike) -> str:
+    """SHA-256 of a file's bytes, in hex: what a provenance seals its fits.csv with."""
     return hashlib.sha256(Path(os.fspath(path)).read_bytes()).hexdigest()
 
 

@@ -283,6 +283,11 @@ class NeuralMoment(MomentEstimator):
         space = SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds)
         hyperparameters = None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters)
         trainings = (n_trainings or DEFAULT_TRAININGS) if self.tuner == "fast" else budget * len(space.pairs)
+        if hyperparameters is not None:
+            for name in ("ensemble", "splits", "candidates", "screen_splits"):
+                if getattr(self, name) is not None:
+                    raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no ensemble or "
+                                          f"configuration to choose; got {name}={getattr(self, name)!r} (leave it out)")
         ensemble, splits = self._checked_ensemble(hyperparameters, trainings)
         candidates, screen_splits = self._checked_screening(hyperparameters, trainings, ensemble, splits)
         val_fraction = self.val_fraction
@@ -313,10 +318,6 @@ class NeuralMoment(MomentEstimator):
 
     def _checked_ensemble(self, hyperparameters, trainings: int) -> tuple[int, int]:
         """``(ensemble, splits)`` as ints: the tuner's defaults, or the values given; ``ensemble <= trainings``."""
-        for name in ("ensemble", "splits"):
-            if hyperparameters is not None and getattr(self, name) is not None:
-                raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no ensemble to "
-                                      f"choose; got {name}={getattr(self, name)!r} (leave it out)")
         fast = self.tuner == "fast" and hyperparameters is None
         ensemble = (DEFAULT_ENSEMBLE if fast else 1) if self.ensemble is None else positive_int("ensemble", self.ensemble)
         splits = (DEFAULT_SPLITS if fast else 1) if self.splits is None else positive_int("splits", self.splits)
@@ -333,10 +334,6 @@ class NeuralMoment(MomentEstimator):
         ``splits - 1`` splits after the search's. Left out, ``candidates`` screens
         by default with ``tuner="fast"`` where those splits and trainings exist.
         """
-        for name in ("candidates", "screen_splits"):
-            if hyperparameters is not None and getattr(self, name) is not None:
-                raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no configuration to "
-                                      f"choose; got {name}={getattr(self, name)!r} (leave it out)")
         screen_given = self.screen_splits is not None
         screen_splits = positive_int("screen_splits", self.screen_splits) if screen_given else DEFAULT_SCREEN_SPLITS
         if self.candidates is None:
