@@ -1,14 +1,19 @@
-"""Pages for a person to read: the one matplotlib set-up and the one HTML page skeleton.
+"""Pages for a person to read: the one matplotlib set-up, the one HTML page skeleton, and its check.
 
 The study's report (``momentmatch reproduce`` / ``report``) and the fit report of a
 user's own plant (``momentmatch fit``) draw their figures and write their pages here,
-so both look alike and neither needs a display.
+so both look alike and neither needs a display. The tests and ``make docs`` open
+pages in headless Chromium with :func:`rendered_dom`, to check that they render.
 """
 
 from __future__ import annotations
 
 import html
+import re
+import shutil
+import subprocess
 from pathlib import Path
+from typing import Optional
 
 #: The pages' style sheet: readable tables, figures no wider than the page.
 STYLE = ("body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse}"
@@ -16,13 +21,40 @@ STYLE = ("body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-c
          "td:first-child,td:nth-child(2){text-align:left}img{max-width:100%;border:1px solid #eee}")
 
 #: Marks the page once every image has loaded, so a headless browser can check it.
-IMAGES_LOADED_SCRIPT = """<script>
-window.addEventListener("load", function () {
+IMAGES_LOADED_JS = """window.addEventListener("load", function () {
   var imgs = Array.from(document.images);
   var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
   document.body.setAttribute("data-images-loaded", ok + "/" + imgs.length);
-});
-</script>"""
+});"""
+IMAGES_LOADED_SCRIPT = f"<script>\n{IMAGES_LOADED_JS}\n</script>"
+
+#: Why a browser check does not run where Chromium is missing.
+NO_CHROMIUM = "Chromium is not installed (Debian package 'chromium'; .ci/run installs it)"
+
+#: Headless Chromium for a local file: no network, no first-run or background work.
+_CHROMIUM_FLAGS = ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                   "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                   "--allow-file-access-from-files", "--virtual-time-budget=10000", "--dump-dom")
+
+
+def chromium() -> Optional[str]:
+    """The Chromium executable on ``PATH``, or None."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def rendered_dom(page: Path, profile: Path, timeout: float = 120.0) -> str:
+    """The DOM of the HTML file ``page`` once headless Chromium has loaded it (``profile``: a scratch folder)."""
+    browser = chromium()
+    if browser is None:
+        raise FileNotFoundError(NO_CHROMIUM)
+    return subprocess.run([browser, *_CHROMIUM_FLAGS, f"--user-data-dir={profile}", Path(page).resolve().as_uri()],
+                          capture_output=True, text=True, timeout=timeout, check=False).stdout
+
+
+def images_loaded(dom: str) -> Optional[tuple[int, int]]:
+    """``(loaded, total)`` images of a page rendered with :data:`IMAGES_LOADED_JS`, or None if it never ran."""
+    found = re.search(r'data-images-loaded="(\d+)/(\d+)"', dom)
+    return None if found is None else (int(found.group(1)), int(found.group(2)))
 
 
 def pyplot():

@@ -1,34 +1,21 @@
 """The report: its summary table, and index.html opened in headless Chromium (every image must load)."""
 
-import re
-import shutil
-import subprocess
-
 import pytest
 
 from momentmatch.cli import main
+from momentmatch.pages import NO_CHROMIUM, chromium, images_loaded, rendered_dom
 from momentmatch.study.records import TaskRecord
 from momentmatch.study.summary import summarize
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
-
-@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian package 'chromium'; .ci/run installs it)")
+@pytest.mark.skipif(chromium() is None, reason=NO_CHROMIUM)
 def test_index_html_images_load_in_chromium(tmp_path):
     (tmp_path / "study.toml").write_text('runs = 2\nbenchmarks = ["user_benchmark:lti"]\n[methods.m1]\ndegree = 2\n')
     out = tmp_path / "out"
     assert main(["reproduce", "--config", str(tmp_path / "study.toml"), "--out", str(out), "--workers", "1"]) == 0
     page = out / "report" / "index.html"
-    dom = subprocess.run(
-        [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-         "--disable-background-networking", "--disable-component-update", "--disable-sync",
-         f"--user-data-dir={tmp_path / 'profile'}", "--allow-file-access-from-files",
-         "--virtual-time-budget=10000", "--dump-dom", page.as_uri()],
-        capture_output=True, text=True, timeout=120,
-    ).stdout
-    loaded = re.search(r'data-images-loaded="(\d+)/(\d+)"', dom)
-    assert loaded, dom[:2000]
-    assert loaded.group(1) == loaded.group(2) == "2"
+    dom = rendered_dom(page, tmp_path / "profile")
+    assert images_loaded(dom) == (2, 2), dom[:2000]
     assert "Fit index (17)" in dom
 
 
