@@ -25,7 +25,19 @@ N_TEST = 10_000
 
 
 class SampledRun(NamedTuple):
-    """One Monte Carlo run of a benchmark: what an estimator sees, and what it is scored on."""
+    """One Monte Carlo run of a benchmark: what an estimator sees, and what it is scored on.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> run = mm.benchmarks.get("s2").sample_run(0)
+    >>> bool(np.array_equal(run.data.t, run.clean.t))
+    True
+    >>> noise = run.data.z - run.clean.y        # the data are the clean output plus noise
+    >>> bool(0.01 < noise.var() < 0.02)          # S2's noise variance is 1.5e-2
+    True
+    """
 
     #: The noisy dataset (9) on the data window.
     data: Dataset
@@ -58,6 +70,16 @@ class Benchmark:
         Test instants of the Fit index (17).
     solver : mapping
         Keyword arguments for :func:`momentmatch.simulate` (method, tolerances).
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> b = mm.benchmarks.get("s2")
+    >>> b.system.n_states, b.n_samples, b.data_window, b.noise_variance
+    (4, 1500, (400.0, 450.0), 0.015)
+    >>> run = b.sample_run(0)           # run 0 of the Monte Carlo study
+    >>> run.data.n_samples, run.test.t.size
+    (1500, 10000)
     """
 
     name: str
@@ -113,7 +135,15 @@ def _dg(v: np.ndarray) -> np.ndarray:
 
 
 def rc_ladder_f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """Vector field of S1: ``x1' = -g(x1) - g(x1-x2) + u``, ..., ``x25' = g(x24-x25)``."""
+    """Vector field of S1: ``x1' = -g(x1) - g(x1-x2) + u``, ..., ``x25' = g(x24-x25)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from momentmatch.benchmarks import rc_ladder_f
+    >>> rc_ladder_f(np.zeros(25), np.array([1.0]))[:3]     # only the first node is driven
+    array([1., 0., 0.])
+    """
     flow = _g(x[:-1] - x[1:])  # current through the diode between node i and i+1
     dx = np.empty_like(x)
     dx[0] = -_g(x[0]) - flow[0] + u[0]
@@ -123,7 +153,20 @@ def rc_ladder_f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
 
 
 def rc_ladder_jac(x: np.ndarray, _u: np.ndarray) -> np.ndarray:
-    """Tridiagonal Jacobian ``df/dx`` of S1."""
+    """Tridiagonal Jacobian ``df/dx`` of S1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from momentmatch.benchmarks import rc_ladder_f, rc_ladder_jac
+    >>> x = np.linspace(0.0, 0.01, 25)
+    >>> J = rc_ladder_jac(x, np.zeros(1))
+    >>> J.shape, bool(np.count_nonzero(np.triu(J, 2)) == 0)     # tridiagonal
+    ((25, 25), True)
+    >>> e = np.eye(25)[3] * 1e-7                                  # agrees with a finite difference
+    >>> bool(np.allclose((rc_ladder_f(x + e, np.zeros(1)) - rc_ladder_f(x, np.zeros(1))) / 1e-7, J[:, 3], atol=1e-4))
+    True
+    """
     slope = _dg(x[:-1] - x[1:])
     jac = np.zeros((x.size, x.size))
     idx = np.arange(x.size - 1)
@@ -257,7 +300,14 @@ def _import_benchmark(spec: str) -> Benchmark:
 
 
 def names() -> list[str]:
-    """Names of the registered benchmarks."""
+    """Names of the registered benchmarks.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> mm.benchmarks.names()
+    ['s1', 's1-periodic', 's2']
+    """
     return list(_FACTORIES)
 
 
@@ -271,6 +321,16 @@ def get(name: str) -> Benchmark:
     ------
     ValidationError
         If no benchmark of that name is registered or importable.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> mm.benchmarks.get("s1").system.n_states
+    25
+    >>> mm.benchmarks.get("s3")
+    Traceback (most recent call last):
+        ...
+    momentmatch.errors.ValidationError: benchmark: ...
     """
     if not isinstance(name, str):
         raise ValidationError(f"benchmark: expected a name such as 's2' or 'module:attribute', got {name!r}")

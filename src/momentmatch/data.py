@@ -32,6 +32,21 @@ def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strict
     Returns
     -------
     ndarray, shape (n, d_q)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> omega = np.array([[1.0, 0.0], [0.0, 1.0]])
+    >>> mm.moment_input(omega, gen, strictly_proper=True)      # q = w
+    array([[1., 0.],
+           [0., 1.]])
+    >>> mm.moment_input(omega, gen, strictly_proper=False)     # q = (w, l(w))
+    array([[1., 0., 1.],
+           [0., 1., 0.]])
     """
     if not isinstance(strictly_proper, (bool, np.bool_)):
         raise ValidationError(f"strictly_proper: expected True or False, got {strictly_proper!r}")
@@ -94,6 +109,25 @@ class Dataset:
         increase within an experiment, a bad ``experiment``, an ``omega`` whose
         width differs from the generator's, or an ``omega`` that does not follow
         the generator (the message gives the mismatch and its likely cause).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> t = np.linspace(20.0, 40.0, 200)
+    >>> omega = np.column_stack((np.cos(t), -np.sin(t)))      # the generator's state at t
+    >>> z = mm.simulate(plant, gen, t).y[:, 0]                 # measured outputs
+    >>> data = mm.Dataset(t, omega, z, generator=gen)
+    >>> data.n_samples, data.q.shape
+    (200, (200, 2))
+    >>> try:
+    ...     mm.Dataset(t, omega * [1.0, -1.0], z, generator=gen)  # omega_2 with the wrong sign
+    ... except mm.ValidationError as exc:
+    ...     print(exc)
+    omega: does not follow the generator (d omega/dt = s(omega)): ... has the opposite sign ...
     """
 
     def __init__(self, t, omega, z, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True,
@@ -537,6 +571,19 @@ def collect_data(
         On a malformed argument; on ``n_samples`` too, before anything is simulated,
         when the trajectory of ``N`` samples would not fit in the memory available
         (the message gives the GiB needed and the largest ``N`` that fits).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-4, rng=0)
+    >>> data.n_samples, data.d_omega, data.n_outputs
+    (200, 2, 1)
+    >>> float(data.t[0]), float(data.t[-1])
+    (20.0, 40.0)
     """
     t0, t1 = number_pair("window", window, "(t0, t1)")
     if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1):

@@ -48,6 +48,19 @@ class ConstantDelta:
     floquet_radius : float or None
         Set by :func:`design_delta`: the spectral radius of the monodromy matrix of
         the linearized error dynamics over one period (below 1: attractive).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> delta = mm.ConstantDelta([1.0, 0.0])
+    >>> delta(np.array([0.3, -0.2]))        # the same gain at every xi
+    array([1., 0.])
+    >>> round(mm.floquet_radius(gen, delta), 4)
+    0.0432
     """
 
     def __init__(self, value, floquet_radius: Optional[float] = None):
@@ -203,6 +216,18 @@ def floquet_radius(generator: SignalGenerator, delta) -> float:
     -------
     float
         Below 1: the manifold ``xi = omega`` of (8) attracts; above 1, it repels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> round(mm.floquet_radius(gen, [1.0, 0.0]), 4)     # e' = (S - delta L) e, Re(eig) = -1/2
+    0.0432
+    >>> mm.floquet_radius(gen, [-1.0, 0.0]) > 1           # the error grows: not attractive
+    True
     """
     if not isinstance(generator, SignalGenerator):
         raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
@@ -279,6 +304,19 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
         For a nonlinear generator whose orbit is not periodic, a generator whose
         state is not observable through ``l``, or when no gain within ``max_gain``
         brings the radius below 1.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> delta = mm.design_delta(gen)
+    >>> delta.floquet_radius < 0.05
+    True
+    >>> bool(np.isclose(mm.floquet_radius(gen, delta), delta.floquet_radius))
+    True
     """
     if not isinstance(generator, SignalGenerator):
         raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")

@@ -36,6 +36,15 @@ class MomentMatchError(Exception):
     field : str or None
         What a caller (the command line) needs to say which of its own names was
         at fault, without parsing the message.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> try:
+    ...     mm.benchmarks.get("s3")
+    ... except mm.MomentMatchError as exc:                    # every error of the package
+    ...     print(type(exc).__name__)
+    ValidationError
     """
 
     def __init__(self, message: str = "", *, field: str | None = None):
@@ -70,11 +79,34 @@ def _rebuild(cls: type, message: str, field: str | None, attributes: dict) -> "M
 
 
 class ValidationError(MomentMatchError, ValueError):
-    """Invalid user input; the message names the field (``field``) and what was expected."""
+    """Invalid user input; the message names the field (``field``) and what was expected.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> try:
+    ...     mm.fit_index([1.0, 2.0], [1.0])
+    ... except mm.ValidationError as exc:                     # also a ValueError
+    ...     print(isinstance(exc, ValueError), exc.field)
+    True y_hat
+    """
 
 
 class StudyNotFound(ValidationError):
-    """A folder that should hold a study holds none (no results store); ``folder`` names it."""
+    """A folder that should hold a study holds none (no results store); ``folder`` names it.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import momentmatch as mm
+    >>> from momentmatch.study.store import ResultStore
+    >>> with tempfile.TemporaryDirectory() as empty:
+    ...     try:
+    ...         ResultStore.open_existing(empty)          # what momentmatch status and report open
+    ...     except mm.StudyNotFound as exc:
+    ...         print(exc.field, exc.folder == empty)
+    folder True
+    """
 
     def __init__(self, message: str, folder: str):
         super().__init__(message, field="folder")
@@ -148,6 +180,15 @@ class NotFittedError(ValidationError, AttributeError):
     learned attribute that a property computes (``best_params_``,
     ``n_features_in_``) raises it before ``fit``, and ``hasattr`` then says False,
     as it does for the learned attributes that ``fit`` sets.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> mm.KernelMoment().predict(np.zeros((1, 2)))
+    Traceback (most recent call last):
+        ...
+    momentmatch.errors.NotFittedError: KernelMoment: ...
     """
 
 
@@ -174,7 +215,20 @@ def _also_sklearns(sklearn_not_fitted: type) -> type:
 
 
 class SimulationError(MomentMatchError, RuntimeError):
-    """The ODE solver failed; the message gives the time reached and the solver's message."""
+    """The ODE solver failed; the message gives the time reached and the solver's message.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> gen = mm.SignalGenerator(lambda w: np.array([-w[1], w[0]]), lambda w: w[:1], [1.0, 0.0])
+    >>> blows_up = mm.NonlinearSystem(lambda x, u: x**2 + u, lambda x, u: x, 1)     # finite escape time
+    >>> try:
+    ...     mm.simulate(blows_up, gen, np.linspace(0.0, 10.0, 11), x0=[2.0])
+    ... except mm.SimulationError as exc:
+    ...     print(exc.t_reached < 10.0)
+    True
+    """
 
     def __init__(self, message: str, t_reached: float | None = None):
         super().__init__(message, field="solver")
@@ -182,19 +236,79 @@ class SimulationError(MomentMatchError, RuntimeError):
 
 
 class DivergenceError(SimulationError):
-    """A reduced model's state left its bound or became non-finite."""
+    """A reduced model's state left its bound or became non-finite.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x + u, lambda x, u: x, 1)
+    >>> moment = mm.PolynomialMoment().fit(mm.collect_data(plant, gen, (20.0, 40.0), 200))
+    >>> rom = mm.ReducedModel(gen, moment, mm.ConstantDelta([-1.0, 0.0]))   # not attractive
+    >>> t = np.linspace(0.0, 100.0, 101)
+    >>> try:
+    ...     rom.simulate(t, np.cos(t), xi0=[1.0, 0.1], bound=1e3)
+    ... except mm.DivergenceError as exc:
+    ...     print(isinstance(exc, mm.SimulationError))
+    True
+    """
 
 
 class MomentMatchWarning(UserWarning):
-    """Base class of the package's warnings: ``warnings.simplefilter("ignore", MomentMatchWarning)`` silences them all."""
+    """Base class of the package's warnings: ``warnings.simplefilter("ignore", MomentMatchWarning)`` silences them all.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import momentmatch as mm
+    >>> issubclass(mm.ExtrapolationWarning, mm.MomentMatchWarning), issubclass(mm.MomentMatchWarning, UserWarning)
+    (True, True)
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("ignore", mm.MomentMatchWarning)   # silences every warning of the package
+    ...     warnings.warn("outside the data", mm.ExtrapolationWarning)
+    """
 
 
 class GridBoundaryWarning(MomentMatchWarning):
-    """A hyperparameter chosen by cross-validation lies on the edge of its grid."""
+    """A hyperparameter chosen by cross-validation lies on the edge of its grid.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> linear = mm.NonlinearSystem(lambda x, u: -x + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(linear, gen, (20.0, 40.0), 200, noise_variance=1e-4, rng=0)
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = mm.KernelMoment(sigmas=[0.1, 0.3, 1.0], n_repeats=1).fit(data)
+    >>> [w.category.__name__ for w in caught]                 # a linear moment wants a wider kernel
+    ['GridBoundaryWarning']
+    """
 
 
 class ExtrapolationWarning(MomentMatchWarning):
-    """A moment was evaluated far from the data it was fitted on; the message gives the share."""
+    """A moment was evaluated far from the data it was fitted on; the message gives the share.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> est = mm.PolynomialMoment().fit(mm.collect_data(plant, gen, (20.0, 40.0), 200))
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     _ = est.predict(3.0 * np.column_stack((np.cos(np.arange(20)), np.sin(np.arange(20)))))
+    >>> [w.category.__name__ for w in caught]                 # an orbit three times the data's
+    ['ExtrapolationWarning']
+    """
 
 
 class SteadyStateWarning(MomentMatchWarning):
@@ -207,6 +321,21 @@ class SteadyStateWarning(MomentMatchWarning):
     visit a state twice (less than one pass of the orbit) cannot tell: then no
     warning is given, the estimator's ``steady_state_`` says "unknown" and why,
     and ``momentmatch fit`` says so once, in a note.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> slow = mm.NonlinearSystem(lambda x, u: -0.1 * x + u, lambda x, u: x, 1)
+    >>> early = mm.collect_data(slow, gen, (0.0, 20.0), 400, noise_variance=1e-6, x0=[3.0], rng=0)
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     est = mm.PolynomialMoment().fit(early)              # the transient has not died out
+    >>> [w.category.__name__ for w in caught], est.steady_state_["verdict"]
+    (['SteadyStateWarning'], 'transient')
     """
 
 

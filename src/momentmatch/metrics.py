@@ -26,6 +26,18 @@ def fit_index(y, y_hat) -> float:
     ------
     ValidationError
         If the shapes differ, a value is not finite, or ``y`` is constant.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> y = np.sin(np.linspace(0.0, 6.0, 50))
+    >>> mm.fit_index(y, y)
+    1.0
+    >>> mm.fit_index(y, np.full_like(y, y.mean()))     # no better than the mean
+    0.0
+    >>> round(mm.fit_index(y, 0.9 * y), 3)
+    0.9
     """
     y = as_float_array("y", y, (1, 2))
     y_hat = as_float_array("y_hat", y_hat, (1, 2))

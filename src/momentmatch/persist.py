@@ -353,6 +353,33 @@ def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
         checksum that does not match (a truncated or edited file); an
         ``momentmatch.errors.ObjectNeeded`` for a needed object that was not
         passed (its role, as ``field``, and its references as attributes).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> est = mm.PolynomialMoment().fit(data)
+    >>> _ = est.save(Path(folder.name) / "m1")
+    >>> back = mm.load(Path(folder.name) / "m1")
+    >>> bool(np.array_equal(back.predict(data.omega), est.predict(data.omega)))
+    True
+    >>> rom = mm.ReducedModel(gen, est, mm.ConstantDelta([1.0, 0.0]))
+    >>> _ = rom.save(Path(folder.name) / "rom")
+    >>> try:
+    ...     mm.load(Path(folder.name) / "rom")      # the generator's lambdas could not be saved
+    ... except mm.ValidationError as exc:
+    ...     print(exc)
+    generator: the model was saved with a SignalGenerator made of lambdas or local functions, ...
+    >>> mm.load(Path(folder.name) / "rom", generator=gen).delta
+    ConstantDelta([1.0, 0.0])
+    >>> folder.cleanup()
     """
     if not isinstance(allow_imports, bool):
         raise ValidationError(f"allow_imports: expected True or False, got {allow_imports!r}")

@@ -23,7 +23,22 @@ DEFAULT_BOUND = 1e6
 
 @dataclass(frozen=True, eq=False)
 class ReducedTrajectory:
-    """Samples of a simulated reduced model: ``t (n,)``, ``xi (n, d)``, ``u (n, m)``, ``y (n, d_y)``."""
+    """Samples of a simulated reduced model: ``t (n,)``, ``xi (n, d)``, ``u (n, m)``, ``y (n, d_y)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> rom = mm.ReducedModel(gen, mm.PolynomialMoment().fit(data), mm.design_delta(gen))
+    >>> t = np.linspace(0.0, 10.0, 101)
+    >>> traj = rom.simulate(t, np.cos(t), xi0=[1.0, 0.0])     # driven by u = l(w(t)) = cos(t)
+    >>> traj.xi.shape, traj.u.shape, traj.y.shape
+    ((101, 2), (101, 1), (101, 1))
+    """
 
     t: np.ndarray
     xi: np.ndarray
@@ -33,7 +48,23 @@ class ReducedTrajectory:
 
 @dataclass(frozen=True)
 class Attractivity:
-    """Outcome of :meth:`ReducedModel.attractivity`; true when the manifold ``xi = w`` attracts."""
+    """Outcome of :meth:`ReducedModel.attractivity`; true when the manifold ``xi = w`` attracts.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> rom = mm.ReducedModel(gen, mm.PolynomialMoment().fit(data), mm.design_delta(gen))
+    >>> result = rom.attractivity(t_end=50.0)
+    >>> bool(result), result.diverged_at
+    (True, None)
+    >>> bool(result.final_error <= 0.1 * result.initial_error)
+    True
+    """
 
     attractive: bool
     initial_error: float
@@ -104,6 +135,23 @@ class ReducedModel:
     (:meth:`steady_state_output`). Whether that manifold attracts depends on
     ``delta`` only (the state equation does not involve ``W_hat``); check it with
     :meth:`is_attractive`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> moment = mm.KernelMoment().fit(data)
+    >>> rom = mm.ReducedModel(gen, moment, mm.design_delta(gen))
+    >>> truth = mm.simulate(plant, gen, np.linspace(40.0, 50.0, 200))
+    >>> y_hat = rom.steady_state_output(truth.omega)      # W_hat(w(t)), on the invariant manifold
+    >>> bool(mm.fit_index(truth.y, y_hat) > 0.99)
+    True
+    >>> rom.is_attractive(t_end=50.0)
+    True
     """
 
     def __init__(self, generator: SignalGenerator, moment, delta):

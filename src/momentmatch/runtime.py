@@ -28,13 +28,28 @@ CACHE_VARIABLE = "MOMENTMATCH_CACHE_DIR"
 
 
 def default_cache_dir() -> Path:
-    """``~/.cache/momentmatch/jax``: where the on-disk cache of compiled trainers lives by default."""
+    """``~/.cache/momentmatch/jax``: where the on-disk cache of compiled trainers lives by default.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> mm.runtime.default_cache_dir().parts[-3:]
+    ('.cache', 'momentmatch', 'jax')
+    """
     return Path.home() / ".cache" / "momentmatch" / "jax"
 
 
 @dataclass(frozen=True)
 class RuntimeSettings:
-    """What :func:`configure` applied."""
+    """What :func:`configure` applied.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> applied = mm.runtime.configure(threads=1, jax_cache=False)
+    >>> applied.threads, applied.jax_cache, applied.blas_threads
+    (1, None, None)
+    """
 
     threads: int
     jax_cache: Optional[str]
@@ -92,6 +107,17 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
     Returns
     -------
     RuntimeSettings
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> applied = mm.runtime.configure(threads=2, jax_cache=False)
+    >>> applied.threads, "--xla_cpu_multi_thread_eigen=false" in applied.xla_flags
+    (2, True)
+    >>> mm.runtime.configure(threads=0)
+    Traceback (most recent call last):
+        ...
+    momentmatch.errors.ValidationError: threads: ...
     """
     global _settings
     threads = positive_int("threads", threads) if threads is not None else (_env_threads() or os.cpu_count() or 1)
@@ -119,12 +145,28 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
 
 
 def settings() -> Optional[RuntimeSettings]:
-    """What :func:`configure` last applied in this process, or None."""
+    """What :func:`configure` last applied in this process, or None.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> applied = mm.runtime.configure(threads=1, jax_cache=False)
+    >>> mm.runtime.settings() == applied
+    True
+    """
     return _settings
 
 
 def trainer_threads() -> int:
-    """Concurrent trainings on a CPU: :func:`configure`'s value, else ``MOMENTMATCH_THREADS``, else the cores."""
+    """Concurrent trainings on a CPU: :func:`configure`'s value, else ``MOMENTMATCH_THREADS``, else the cores.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> _ = mm.runtime.configure(threads=2, jax_cache=False)
+    >>> mm.runtime.trainer_threads()
+    2
+    """
     if _settings is not None:
         return _settings.threads
     return _env_threads() or os.cpu_count() or 1
@@ -134,6 +176,13 @@ def worker_environment() -> dict[str, str]:
     """Environment for study worker processes: one BLAS, OpenMP, XLA and trainer thread each.
 
     One process per core is faster than threads fighting over the cores.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> env = mm.runtime.worker_environment()
+    >>> env["OMP_NUM_THREADS"], env["MOMENTMATCH_THREADS"]
+    ('1', '1')
     """
     return {
         "OMP_NUM_THREADS": "1",

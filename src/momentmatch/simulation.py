@@ -62,6 +62,19 @@ class Trajectory:
         Input ``u(t) = l(w(t))``.
     y : ndarray, shape (n, n_outputs)
         Noise-free output ``y(t) = h(x(t), u(t))``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> traj = mm.simulate(plant, gen, np.linspace(0.0, 10.0, 101))
+    >>> traj.omega.shape, traj.x.shape, traj.u.shape, traj.y.shape
+    ((101, 2), (101, 1), (101, 1), (101, 1))
+    >>> bool(np.allclose(traj.u[:, 0], np.cos(traj.t), atol=1e-6))     # u = l(w) = w_1
+    True
     """
 
     t: np.ndarray
@@ -232,6 +245,21 @@ def simulate(
         If the solver fails, the state's norm passes ``state_bound``, or the
         solver needs more than ``max_evaluations``; the message gives the time
         reached and the reason.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> t = np.linspace(0.0, 30.0, 301)
+    >>> traj = mm.simulate(plant, gen, t, x0=[0.5])
+    >>> bool(np.allclose(traj.omega[-1], [np.cos(30.0), -np.sin(30.0)], atol=1e-6))
+    True
+    >>> other = mm.simulate(plant, gen, t, x0=[-2.0])     # at steady state, x0 no longer matters
+    >>> bool(np.allclose(traj.y[-1], other.y[-1], atol=1e-6))
+    True
     """
     if not isinstance(system, NonlinearSystem) or not isinstance(generator, SignalGenerator):
         raise ValidationError(

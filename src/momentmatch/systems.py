@@ -56,6 +56,18 @@ class NonlinearSystem:
         If a dimension is not a positive integer, a function returns the wrong
         shape, ``f(0,0)`` or ``h(0,0)`` is not zero, or ``strictly_proper`` is
         claimed while ``h`` depends on ``u`` at the origin.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> plant.n_states, plant.n_inputs, plant.n_outputs, plant.strictly_proper
+    (1, 1, 1, True)
+    >>> mm.NonlinearSystem(lambda x, u: 1.0 - x + u, lambda x, u: x, 1)     # f(0, 0) = 1
+    Traceback (most recent call last):
+        ...
+    momentmatch.errors.ValidationError: f(0, 0): expected 0 at the origin (the origin must be an equilibrium), got [1.]
     """
 
     f: Callable[[Array, Array], Array]
@@ -175,6 +187,17 @@ class SignalGenerator:
     ValidationError
         If ``omega0`` is not a finite vector, a function returns the wrong shape,
         or ``s(0)`` or ``l(0)`` is not zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])               # a harmonic oscillator: u = cos(t)
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> gen.d_omega, gen.n_inputs
+    (2, 1)
+    >>> gen.s(np.array([1.0, 0.0])), gen.input(np.array([1.0, 0.0]))
+    (array([ 0., -1.]), array([1.]))
     """
 
     s: Callable[[Array], Array]

@@ -72,6 +72,24 @@ class MomentEstimator:
     steady_state_ : dict
         The verdict of the steady-state test on the fitted Dataset
         (``momentmatch.steady_state``); absent after ``fit(X, y)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> isinstance(mm.KernelMoment(), mm.MomentEstimator)
+    True
+    >>> est = mm.PolynomialMoment().fit(data)                 # every estimator: fit, predict, coverage
+    >>> est.predict(np.zeros((1, 2)), check_extrapolation=False)       # W_hat(0) = 0 exactly
+    array([[0.]])
+    >>> bool(est.coverage(data.omega).max() < 1)               # on the data's orbit
+    True
+    >>> bool(est.score(data.omega, data.z) > 0.99)             # R^2, as scikit-learn's regressors
+    True
     """
 
     def __init_subclass__(cls, **kwargs):

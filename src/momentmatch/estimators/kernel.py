@@ -289,6 +289,23 @@ class KernelMoment(MomentEstimator):
     MomentMatchWarning
         When the low-rank factor of the chosen sigma stops at ``max_rank``
         before ``rank_tol``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> est = mm.KernelMoment(n_repeats=1).fit(data)        # sigma and gamma by 10-fold CV
+    >>> sorted(est.best_params_)
+    ['gamma', 'sigma']
+    >>> truth = mm.simulate(plant, gen, np.linspace(40.0, 50.0, 200))
+    >>> bool(mm.fit_index(truth.y, est.predict(truth.omega)) > 0.99)
+    True
+    >>> est.predict(np.zeros((1, 2)), check_extrapolation=False)       # W_hat(0) = 0 exactly
+    array([[0.]])
     """
 
     def __init__(self, sigmas=None, gammas=None, n_folds: int = 10, n_repeats: int = 5, seed: int = 0,

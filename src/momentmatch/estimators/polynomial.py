@@ -140,6 +140,23 @@ class PolynomialMoment(MomentEstimator):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
         lists of the monomials used, e.g. ``[[1, 0], [0, 1], [3, 0]]``.
         Read-only, computed from the attributes above.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> est = mm.PolynomialMoment().fit(data)
+    >>> est.best_params_["degree"] >= 1
+    True
+    >>> truth = mm.simulate(plant, gen, np.linspace(40.0, 50.0, 200))
+    >>> bool(mm.fit_index(truth.y, est.predict(truth.omega)) > 0.99)
+    True
+    >>> est.exponents_.shape[1], est.user_coef_.shape[1]      # monomials of q = (w_1, w_2); one output
+    (2, 1)
     """
 
     def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10, solver: str = "lstsq"):

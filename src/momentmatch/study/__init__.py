@@ -1,6 +1,11 @@
 """The Monte Carlo study: configuration, execution, store and report; :func:`run_study` runs one."""
 
 from .config import StudyConfig, load_config, load_preset, preset_names
-from .run import StudyPlan, StudyResult, run_study
+from .records import TaskRecord
+from .run import SessionStats, StudyPlan, StudyResult, run_study
+from .runner import TaskResult
+from .store import StudyMismatchError
+from .summary import FitSummary
 
-__all__ = ["StudyConfig", "StudyPlan", "StudyResult", "load_config", "load_preset", "preset_names", "run_study"]
+__all__ = ["FitSummary", "SessionStats", "StudyConfig", "StudyMismatchError", "StudyPlan", "StudyResult", "TaskRecord",
+           "TaskResult", "load_config", "load_preset", "preset_names", "run_study"]

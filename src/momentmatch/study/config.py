@@ -20,7 +20,17 @@ _KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods"}
 
 @dataclass(frozen=True)
 class StudyConfig:
-    """What a Monte Carlo study runs: benchmarks x methods x runs, from one seed."""
+    """What a Monte Carlo study runs: benchmarks x methods x runs, from one seed.
+
+    Examples
+    --------
+    >>> from momentmatch.study import StudyConfig
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}, "m2": {"n_repeats": 1}})
+    >>> config.runs * len(config.benchmarks) * len(config.methods)       # tasks
+    4
+    >>> len(config.hash)
+    64
+    """
 
     name: str
     runs: int
@@ -111,13 +121,30 @@ class StudyConfig:
 
 
 def preset_names() -> list[str]:
-    """Names of the presets shipped with the package."""
+    """Names of the presets shipped with the package.
+
+    Examples
+    --------
+    >>> from momentmatch.study import preset_names
+    >>> preset_names()
+    ['fast', 'paper', 'quick']
+    """
     files = resources.files("momentmatch.study").joinpath("presets").iterdir()
     return sorted(f.name.removesuffix(".toml") for f in files if f.name.endswith(".toml"))
 
 
 def load_preset(name: str) -> StudyConfig:
-    """The shipped preset ``name`` (``"quick"`` or ``"paper"``)."""
+    """The shipped preset ``name`` (``"quick"``, ``"paper"`` or ``"fast"``).
+
+    Examples
+    --------
+    >>> from momentmatch.study import load_preset
+    >>> quick = load_preset("quick")
+    >>> quick.runs, sorted(quick.methods)
+    (5, ['m1', 'm2', 'm3', 'm4'])
+    >>> load_preset("paper").runs
+    51
+    """
     if name not in preset_names():
         raise ValidationError(f"preset: unknown preset {name!r}; expected one of {', '.join(preset_names())}")
     text = resources.files("momentmatch.study").joinpath("presets", f"{name}.toml").read_text()
@@ -125,7 +152,21 @@ def load_preset(name: str) -> StudyConfig:
 
 
 def load_config(path: str | os.PathLike) -> StudyConfig:
-    """A user's study from a TOML file (same keys as the presets); every error names the key."""
+    r"""A user's study from a TOML file (same keys as the presets); every error names the key.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import load_config
+    >>> lines = ["runs = 3", 'benchmarks = ["s2"]', "[methods.m1]", "[methods.m2]", "n_folds = 5"]
+    >>> with tempfile.TemporaryDirectory() as folder:
+    ...     path = Path(folder) / "mine.toml"
+    ...     _ = path.write_text("\n".join(lines))
+    ...     config = load_config(path)
+    >>> config.runs, config.benchmarks, dict(config.methods["m2"])
+    (3, ('s2',), {'n_folds': 5})
+    """
     try:
         with open(path, "rb") as fh:
             table = tomllib.load(fh)

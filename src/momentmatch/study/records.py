@@ -28,7 +28,22 @@ def _column(sql: str, kind: str, **options) -> Any:
 
 @dataclass
 class TaskRecord:
-    """The outcome of one (benchmark, method, run) of a study."""
+    """The outcome of one (benchmark, method, run) of a study.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> record = run_study(config, Path(folder.name) / "tiny", workers=1).records[0]
+    >>> record.benchmark, record.method, record.run, record.status, record.attempts
+    ('s2', 'm1', 0, 'done', 1)
+    >>> bool(record.fit > 0.9), "degree" in record.hyperparameters
+    (True, True)
+    >>> folder.cleanup()
+    """
 
     benchmark: str = _column("TEXT NOT NULL", "text")
     method: str = _column("TEXT NOT NULL", "text")

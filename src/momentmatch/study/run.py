@@ -47,6 +47,22 @@ class StudyPlan:
         Where ``new=True`` moved the previous database, if there was one.
     imported : int
         The records ``import_records`` took (counted in ``done`` when done).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> plans = []
+    >>> _ = run_study(config, Path(folder.name) / "tiny", workers=1, on_begin=plans.append)
+    >>> plans[0].total, plans[0].done
+    (2, 0)
+    >>> _ = run_study(config, Path(folder.name) / "tiny", workers=1, on_begin=plans.append)
+    >>> plans[1].total, plans[1].done                         # the second call finds both done
+    (2, 2)
+    >>> folder.cleanup()
     """
 
     config: StudyConfig
@@ -59,7 +75,22 @@ class StudyPlan:
 
 @dataclass(frozen=True)
 class SessionStats:
-    """The tasks one call ran, their summed compute, its wall time and the workers' share idle."""
+    """The tasks one call ran, their summed compute, its wall time and the workers' share idle.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> session = run_study(config, Path(folder.name) / "tiny", workers=1).session
+    >>> session.tasks, session.workers
+    (2, 1)
+    >>> bool(session.task_seconds > 0)
+    True
+    >>> folder.cleanup()
+    """
 
     tasks: int
     task_seconds: float
@@ -84,6 +115,21 @@ class StudyResult:
         The results store, ``study.sqlite``.
     session : SessionStats or None
         The tasks this call ran; None when the store already held them all.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> result = run_study(config, Path(folder.name) / "tiny", workers=1)
+    >>> (s,) = result.summary                                 # one row per (benchmark, method)
+    >>> s.done, s.failed, bool(s.median > 0.9)
+    (2, 0, True)
+    >>> result.failed
+    []
+    >>> folder.cleanup()
     """
 
     records: list[TaskRecord]
@@ -177,13 +223,13 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         is then not used.
     new : bool
         Start over in a folder that holds another study; its database is kept as
-        a backup (:attr:`StudyPlan.backup`).
+        a backup (``StudyPlan.backup``).
     import_records : path-like, optional
         A ``fits.csv`` of this study written elsewhere, with its provenance
         beside it (``fits.study.json``): its done and failed records become this study's before any task
         runs, so that only the rest runs (a task already done here keeps its own).
     on_result : callable, optional
-        Called with each :class:`~.runner.TaskResult` once it is stored.
+        Called with each :class:`TaskResult` once it is stored.
     on_begin : callable, optional
         Called with the :class:`StudyPlan` before any task runs.
 
@@ -194,11 +240,27 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     Raises
     ------
     ValidationError
-        On a bad ``config``, ``workers`` or ``out``; :class:`~.store.StudyMismatchError`
+        On a bad ``config``, ``workers`` or ``out``; :class:`StudyMismatchError`
         when ``out`` holds another study and ``new`` is False.
     KeyboardInterrupt
         Re-raised after Ctrl-C, once every finished result is stored, the running
         tasks are released and ``fits.csv`` and the report are written.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> result = run_study(config, Path(folder.name) / "tiny", workers=1)
+    >>> [(r.method, r.run, r.status) for r in result.records]
+    [('m1', 0, 'done'), ('m1', 1, 'done')]
+    >>> result.report.name
+    'index.html'
+    >>> run_study(config, Path(folder.name) / "tiny", workers=1).session is None     # resumed: nothing to run
+    True
+    >>> folder.cleanup()
     """
     if workers is not None:
         workers = positive_int("workers", workers)

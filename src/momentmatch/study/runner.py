@@ -60,7 +60,23 @@ class Task:
 
 @dataclass
 class TaskResult:
-    """A task's record, its test-window output, and the test-window truth for the figures."""
+    """A task's record, its test-window output, and the test-window truth for the figures.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> finished = []
+    >>> _ = run_study(config, Path(folder.name) / "tiny", workers=1, on_result=finished.append)
+    >>> [(r.record.run, r.record.status) for r in finished]
+    [(0, 'done'), (1, 'done')]
+    >>> finished[0].y_hat.shape == finished[0].y_test.shape      # the test-window output and truth
+    True
+    >>> folder.cleanup()
+    """
 
     task: Task
     record: TaskRecord

@@ -86,6 +86,23 @@ class StudyMismatchError(ValidationError):
     folder : Path
     stored_hash, new_hash : str
         The configuration hashes of the stored study and of the one asked for.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> from momentmatch.study import StudyMismatchError
+    >>> _ = run_study(config, Path(folder.name) / "tiny", workers=1)
+    >>> other = StudyConfig(name="tiny", runs=3, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> try:
+    ...     run_study(other, Path(folder.name) / "tiny", workers=1)
+    ... except StudyMismatchError as exc:
+    ...     print(exc.field, exc.stored_hash == config.hash, exc.new_hash == other.hash)
+    out True True
+    >>> folder.cleanup()
     """
 
     def __init__(self, folder: Path, stored_hash: str, new_hash: str, remedy: str = "start_over(folder) moves it aside",

@@ -15,7 +15,22 @@ from .records import TaskRecord
 
 @dataclass(frozen=True)
 class FitSummary:
-    """Median, min and max Fit of one (benchmark, method) over its finished runs."""
+    """Median, min and max Fit of one (benchmark, method) over its finished runs.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from momentmatch.study import StudyConfig, run_study
+    >>> config = StudyConfig(name="tiny", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    >>> folder = tempfile.TemporaryDirectory()
+    >>> (summary,) = run_study(config, Path(folder.name) / "tiny", workers=1).summary
+    >>> summary.label, summary.done, summary.failed
+    ('M1', 2, 0)
+    >>> bool(summary.minimum <= summary.median <= summary.maximum)
+    True
+    >>> folder.cleanup()
+    """
 
     benchmark: str
     method: str

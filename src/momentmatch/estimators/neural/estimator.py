@@ -189,6 +189,24 @@ class NeuralMoment(MomentEstimator):
     n_iter_ : int
         Iterations the chosen network (``weights_``) trained for, in the search
         (scikit-learn's name).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
+    >>> est = mm.NeuralMoment(hyperparameters=dict(L=2, n1=20, rho=1.0, lam=1e-6, eps=1e-2),
+    ...                       max_iter=500, seed=0).fit(data)
+    >>> est.hyperparameters_["L"], len(est.trials_)
+    (2, 1)
+    >>> truth = mm.simulate(plant, gen, np.linspace(40.0, 50.0, 200))
+    >>> bool(mm.fit_index(truth.y, est.predict(truth.omega)) > 0.9)
+    True
+    >>> est.predict(np.zeros((1, 2)), check_extrapolation=False)       # no biases: W_hat(0) = 0
+    array([[0.]])
     """
 
     #: The searches' optimizers: each (L, n1) pair's for ``tuner="glisr"`` (see
