@@ -163,8 +163,11 @@ def test_library_errors_name_parameters_not_flags():
 
 def test_nothing_cites_files_outside_the_repository():
     outside = re.compile("SP" + "EC|sha" + "red/|DES" + r"IGN\.md")
-    files = [REPO / "README.md", *(REPO / d for d in ("src", "tests", "bench"))]
-    texts = [p for f in files for p in ([f] if f.is_file() else f.rglob("*.py"))]
+    files = [REPO / "README.md", REPO / "CITATION.cff", *(REPO / d for d in ("src", "tests", "bench", "examples", "docs"))]
+    texts = [p for f in files for p in ([f] if f.is_file() else
+                                        (q for ext in ("*.py", "*.md", "*.rst") for q in f.rglob(ext)
+                                         if "_build" not in q.parts and "generated" not in q.parts
+                                         and "auto_examples" not in q.parts))]
     assert [str(p) for p in texts if outside.search(p.read_text())] == []
     assert (REPO / "docs" / "design.md").is_file()
 
