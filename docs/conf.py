@@ -27,7 +27,8 @@ numpydoc_xref_ignore = {"optional", "shape", "of", "or", "as", "n", "d_y", "d_om
                         "n_centers", "n_states", "n_outputs", "array_like", "callable", "default", "same", "True",
                         "False", "mapping", "estimator", "path"}
 # Type words that name the package's own classes, from modules that document them under other names.
-numpydoc_xref_aliases = {name: f"momentmatch.{name}" for name in ("NonlinearSystem", "SignalGenerator", "ValidationError")}
+numpydoc_xref_aliases = {name: f"momentmatch.{name}" for name in ("NonlinearSystem", "SignalGenerator", "ValidationError",
+                                                                   "MomentMatchError")}
 numpydoc_xref_aliases |= {name: f"momentmatch.study.{name}" for name in ("TaskRecord", "FitSummary", "SessionStats",
                                                                          "TaskResult", "StudyMismatchError")}
 numpydoc_xref_aliases["Path"] = "pathlib.Path"

@@ -9,13 +9,14 @@ import threading
 import time
 import warnings
 from pathlib import Path
-from typing import Sequence
+from typing import Optional, Sequence
 
 from . import __version__, benchmarks, progress, runtime
 from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, TrajectoryMismatch, ValidationError,
                      reworded)
 from .methods import METHODS
 from .persist import listed
+from .study.cluster import SlurmSettings
 from .study.config import StudyConfig, load_config, load_preset, preset_names
 from .study.report import export_csv, print_table, provenance_path, write_report
 from .study.run import StudyPlan, run_study
@@ -83,6 +84,17 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--workers", type=int, default=None,
                      help="local Dask worker processes (default: one per core; 1 runs in this process)")
     rep.add_argument("--scheduler", default=None, help="address of an existing Dask scheduler, e.g. tcp://HOST:8786")
+    rep.add_argument("--cluster", choices=["slurm"], default=None,
+                     help="run the workers as SLURM jobs (the slurm extra); excludes --workers and --scheduler")
+    rep.add_argument("--jobs", type=int, default=None, help="SLURM jobs kept running (default 1)")
+    for key, text in (("partition", "SLURM partition (default: the cluster's)"),
+                      ("walltime", "wall time of a job, HH:MM:SS or D-HH:MM:SS (default 00:30:00)"),
+                      ("memory", "memory of a job, with its unit (default 2GB)"),
+                      ("account", "SLURM account to charge (default: yours)")):
+        rep.add_argument(f"--slurm-{key}", default=None, help=text)
+    rep.add_argument("--slurm-cores", type=int, default=None, help="cores of a job (default 1)")
+    rep.add_argument("--slurm-processes", type=int, default=None,
+                     help="worker processes of a job (default: one per core, one thread each)")
     rep.add_argument("--new", action="store_true", help="start over in a folder that holds another study")
     rep.add_argument("--import-records", type=Path, default=None, metavar="FITS_CSV",
                      help="take the finished records of this study's fits.csv written elsewhere (with its "
@@ -184,6 +196,33 @@ class _Progress:
 #: Study fields that a flag of `reproduce` overrides.
 _OVERRIDE_FLAGS = {"runs": "--runs", "seed": "--seed", "benchmarks": "--benchmarks",
                    "methods": "--methods"}
+#: The keys of a study's [cluster] table that a flag of `reproduce` sets.
+_CLUSTER_FLAGS = {"jobs": "--jobs", **{k: f"--slurm-{k}" for k in ("partition", "walltime", "memory", "account",
+                                                                   "cores", "processes")}}
+
+
+def _cluster(args: argparse.Namespace, config: StudyConfig) -> Optional[SlurmSettings]:
+    """The SLURM settings of the study file's [cluster] table and the flags; None to run as --workers says."""
+    given = {key: getattr(args, flag[2:].replace("-", "_")) for key, flag in _CLUSTER_FLAGS.items()}
+    given = {key: value for key, value in given.items() if value is not None}
+    if args.cluster and (args.workers is not None or args.scheduler is not None):
+        raise _FlagError("--cluster: excludes --workers and --scheduler; give one of them")
+    if not args.cluster and (args.workers is not None or args.scheduler is not None):
+        if given:
+            raise _FlagError(f"{_CLUSTER_FLAGS[next(iter(given))]}: applies to --cluster slurm, not to "
+                             "--workers or --scheduler")
+        return None
+    if not args.cluster and config.cluster is None:
+        if given:
+            raise _FlagError(f"{_CLUSTER_FLAGS[next(iter(given))]}: needs --cluster slurm, or a [cluster] table "
+                             "in the study file")
+        return None
+    table = (config.cluster.to_table() if config.cluster else {"kind": "slurm"}) | given
+    try:
+        return SlurmSettings.from_table(table)
+    except ValidationError as exc:
+        key = (exc.field or "").removeprefix("cluster.")
+        raise _as_flags(exc, {exc.field: _CLUSTER_FLAGS[key]} if key in _CLUSTER_FLAGS else {}) from exc
 
 
 def _study_config(args: argparse.Namespace) -> StudyConfig:
@@ -212,6 +251,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise ValidationError(f"--workers: expected an integer >= 1, got {args.workers}")
     config = _study_config(args)
+    cluster = _cluster(args, config)
     out = args.out or Path("results") / config.name
     console = Console()
     if not console.is_terminal:
@@ -234,14 +274,15 @@ def _reproduce(args: argparse.Namespace) -> int:
     interrupted = False
     try:
         result = run_study(config, out, workers=args.workers, scheduler=args.scheduler, new=args.new,
-                           import_records=args.import_records, on_result=on_result, on_begin=on_begin)
+                           import_records=args.import_records, on_result=on_result, on_begin=on_begin,
+                           cluster=cluster)
     except KeyboardInterrupt:
         interrupted = True
     except StudyMismatchError as exc:
         raise _FlagError(str(StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="--out",
                                                 remedy="--new starts over, keeping the old database as a backup")))
     except MomentMatchError as exc:
-        raise _as_flags(exc, {"scheduler": "--scheduler", "out": "--out", "folder": "--out",
+        raise _as_flags(exc, {"scheduler": "--scheduler", "out": "--out", "folder": "--out", "cluster": "--cluster",
                               "import_records": "--import-records", "records": "--import-records"}) from exc
     finally:
         if progress:

@@ -102,11 +102,13 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
         study = subprocess.Popen(_reproduce(config, out, "--scheduler", address), env=_env(),
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
-        def busy_worker():
-            return next((w for w, keys in client.processing().items() if keys), None)
+        def executing():
+            running = client.run(lambda dask_worker: [ts.key for ts in dask_worker.state.tasks.values()
+                                                      if ts.state == "executing"])
+            return next(((w, keys[0]) for w, keys in running.items() if keys), None)
 
-        _wait(busy_worker, 60, "a worker running a task")
-        victim = busy_worker()
+        _wait(executing, 60, "a worker running a task")
+        victim, key = executing()
         pid = client.run(os.getpid, workers=[victim])[victim]
         os.kill(pid, signal.SIGKILL)  # the nanny replaces the worker; the scheduler reruns its task
         output, _ = study.communicate(timeout=300)
@@ -115,6 +117,9 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
         assert victim not in client.scheduler_info()["workers"]
         fits = _fits(out)
         assert len(fits) == 8 and all(status == "done" for status, _ in fits.values())
+        with ResultStore(out) as store:
+            attempts = {f"{r.benchmark}-{r.method}-{r.run}-{r.seed}": r.attempts for r in store.rows()}
+        assert attempts.pop(key) == 2 and set(attempts.values()) == {1}  # the killed task ran twice
         client.close()
     finally:
         for p in procs:
@@ -152,8 +157,10 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     config = tmp_path / "kill.toml"
     config.write_text(CONFIG.format(runs=6, repeats=5))
     out = tmp_path / "out"
+    # A shell's background job starts with Ctrl-C ignored; the study must see it as a terminal's would.
     study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(), start_new_session=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     _wait(lambda: _done(out) >= 1, 120, "a finished task")
     os.killpg(study.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the client and its workers
     output, _ = study.communicate(timeout=120)

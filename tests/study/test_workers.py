@@ -32,10 +32,17 @@ def _ignores_interrupts():
 
 @pytest.mark.parametrize("ignore", [True, False])
 def test_a_local_worker_leaves_ctrl_c_to_the_client(ignore):
+    import signal
+
     from distributed import Client, LocalCluster
 
-    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
-            Client(cluster) as client:
-        client.register_plugin(RuntimeSetup(ignore_interrupts=ignore))
-        (ignored,) = client.run(_ignores_interrupts).values()
+    # Spawned workers inherit this process's disposition, which a shell's background job starts ignored.
+    saved = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+                Client(cluster) as client:
+            client.register_plugin(RuntimeSetup(ignore_interrupts=ignore))
+            (ignored,) = client.run(_ignores_interrupts).values()
+    finally:
+        signal.signal(signal.SIGINT, saved)
     assert ignored is ignore

@@ -6,16 +6,17 @@ import hashlib
 import json
 import os
 import tomllib
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from importlib import resources
-from typing import Any, Mapping, Sequence
+from typing import Any, Mapping, Optional, Sequence
 
 from .. import benchmarks
 from .._checks import positive_int
 from ..errors import ValidationError, reworded
 from ..methods import get_method
+from .cluster import SlurmSettings
 
-_KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods"}
+_KEYS = {"name", "description", "runs", "seed", "benchmarks", "methods", "cluster"}
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,9 @@ class StudyConfig:
     benchmarks: tuple[str, ...]
     methods: Mapping[str, Mapping[str, Any]]
     description: str = ""
+    #: Where the workers run (a study file's ``[cluster]`` table). Not part of
+    #: :meth:`to_dict` or :attr:`hash`: it never changes the results.
+    cluster: Optional[SlurmSettings] = field(default=None, compare=False)
 
     def __post_init__(self) -> None:
         positive_int("runs", self.runs)
@@ -51,6 +55,8 @@ class StudyConfig:
                 raise ValidationError(reworded(exc, "benchmarks")) from exc
         if len(set(self.benchmarks)) != len(self.benchmarks):
             raise ValidationError(f"benchmarks: names repeat in {list(self.benchmarks)}")
+        if self.cluster is not None and not isinstance(self.cluster, SlurmSettings):
+            raise ValidationError(f"cluster: expected SlurmSettings, got {self.cluster!r}")
         if not self.methods:
             raise ValidationError("methods: expected at least one method")
         for name, params in self.methods.items():
@@ -96,6 +102,7 @@ class StudyConfig:
                 seed=table.get("seed", 0),
                 benchmarks=tuple(bench),
                 methods={name: dict(params) if isinstance(params, Mapping) else params for name, params in methods.items()},
+                cluster=SlurmSettings.from_table(table["cluster"]) if "cluster" in table else None,
             )
         except ValidationError as exc:  # the field stays the key's dotted path, not the file's name
             raise ValidationError(f"{source}: {exc}", field=exc.field) from exc

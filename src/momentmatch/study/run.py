@@ -3,7 +3,8 @@
 A study is a folder: its results store (``study.sqlite``), ``fits.csv`` with
 ``fits.study.json`` (the configuration and its hash, the versions and the
 machines), and the report. :func:`run_study` plans the study's tasks, skips those the store already
-holds, runs the rest (in this process, on a local Dask cluster or on a remote one),
+holds, runs the rest (in this process, on a local Dask cluster, on SLURM jobs or on a
+remote cluster),
 stores each result as it comes, and writes ``fits.csv`` and the report. Stopped by
 Ctrl-C, it keeps every finished result; the same call then resumes. The same call
 on another machine resumes from a committed ``fits.csv`` (``import_records``).
@@ -16,11 +17,12 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable, Mapping, Optional
 
 from .. import runtime
 from .._checks import positive_int
 from ..errors import ValidationError
+from .cluster import SlurmSettings
 from .config import StudyConfig, load_config, load_preset, preset_names
 from .executor import run_dask, run_serial
 from .records import TaskRecord, read_fits_csv
@@ -158,6 +160,21 @@ def resolve_config(config) -> StudyConfig:
     )
 
 
+def resolve_cluster(cluster, config: StudyConfig, workers: Optional[int], scheduler: Optional[str]):
+    """SlurmSettings, a user's cluster object, or None (local or ``scheduler``), from ``run_study``'s arguments."""
+    if cluster is None:
+        return config.cluster if workers is None and scheduler is None else None
+    if workers is not None or scheduler is not None:
+        raise ValidationError("cluster: cannot be combined with workers or scheduler; give one of them")
+    if isinstance(cluster, SlurmSettings):
+        return cluster
+    if isinstance(cluster, Mapping):
+        return SlurmSettings.from_table(cluster)
+    if hasattr(cluster, "scheduler_address"):
+        return cluster
+    raise ValidationError(f"cluster: expected SlurmSettings, a [cluster] table or a distributed cluster, got {cluster!r}")
+
+
 def write_outputs(out: Path, store: ResultStore, recompute: bool = True) -> Path:
     """``fits.csv`` and its provenance, the report and its figures from the store; returns the report's ``index.html``.
 
@@ -204,7 +221,7 @@ def import_fits(store: ResultStore, path, config_hash: str) -> tuple[int, int]:
 
 def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional[str] = None, new: bool = False,
               import_records=None, on_result: Optional[Callable[[TaskResult], None]] = None,
-              on_begin: Optional[Callable[[StudyPlan], None]] = None) -> StudyResult:
+              on_begin: Optional[Callable[[StudyPlan], None]] = None, cluster=None) -> StudyResult:
     """Run, or resume, the Monte Carlo study ``config`` in the folder ``out``.
 
     Parameters
@@ -221,6 +238,14 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     scheduler : str, optional
         Address of an existing Dask scheduler (``tcp://HOST:8786``); ``workers``
         is then not used.
+    cluster : SlurmSettings, mapping or object, optional
+        Where the workers run instead: SLURM jobs (:class:`SlurmSettings`, or a
+        mapping of the keys of a study file's ``[cluster]`` table), submitted
+        here and cancelled at the end; or any ``distributed`` cluster object
+        (``SLURMCluster``, ``LocalCluster``...) that the caller built, and closes.
+        Default: the ``[cluster]`` table of ``config``, unless ``workers`` or
+        ``scheduler`` is given. It excludes ``workers`` and ``scheduler``, and
+        never changes the results: the store and the hash stay the same.
     new : bool
         Start over in a folder that holds another study; its database is kept as
         a backup (``StudyPlan.backup``).
@@ -240,8 +265,11 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     Raises
     ------
     ValidationError
-        On a bad ``config``, ``workers`` or ``out``; :class:`StudyMismatchError`
+        On a bad ``config``, ``workers``, ``cluster`` or ``out``; :class:`StudyMismatchError`
         when ``out`` holds another study and ``new`` is False.
+    MomentMatchError
+        When the SLURM jobs cannot start (no SLURM, a script SLURM refuses, no
+        worker within ``start_timeout``).
     KeyboardInterrupt
         Re-raised after Ctrl-C, once every finished result is stored, the running
         tasks are released and ``fits.csv`` and the report are written.
@@ -267,6 +295,7 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     if not isinstance(new, bool):
         raise ValidationError(f"new: expected True or False, got {new!r}")
     config = resolve_config(config)
+    cluster = resolve_cluster(cluster, config, workers, scheduler)
     if not isinstance(out, (str, os.PathLike)) or not os.fspath(out):
         raise ValidationError(f"out: expected a folder path, got {out!r}")
     out = Path(os.fspath(out))
@@ -284,14 +313,14 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
         if on_begin is not None:
             on_begin(StudyPlan(config, out, len(tasks), len(tasks) - len(todo), backup, imported))
-        session = _run(store, todo, workers, scheduler, on_result) if todo else None
+        session = _run(store, todo, workers, scheduler, on_result, cluster) if todo else None
         report = write_outputs(out, store)
         rows = store.rows()
     return StudyResult(rows, summarize(rows, config.benchmarks, list(config.methods)), report, out / DB_NAME, session)
 
 
 def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[str],
-         on_result: Optional[Callable[[TaskResult], None]]) -> SessionStats:
+         on_result: Optional[Callable[[TaskResult], None]], cluster=None) -> SessionStats:
     """Run ``todo`` and store each result as it comes; on Ctrl-C, release the rest and write the outputs."""
     compute, timing = [0.0], {"workers": 1, "start": time.perf_counter()}
     unfinished = {t.key for t in todo}
@@ -304,7 +333,7 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
         timing["start"] = time.perf_counter()
 
     def stored(result: TaskResult) -> None:
-        store.record(result.record, result.y_hat, result.t_test, result.y_test)
+        store.record(result.record, result.y_hat, result.t_test, result.y_test, restarts=result.starts - 1)
         unfinished.discard(result.record.key)
         compute[0] += result.record.wall_seconds or 0.0
         if on_result is not None:
@@ -312,11 +341,11 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
 
     interrupted = False
     try:
-        if scheduler is None and workers == 1:
+        if scheduler is None and cluster is None and workers == 1:
             on_start(None)
             run_serial(todo, stored)
         else:
-            run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start)
+            run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start, cluster=cluster)
     except KeyboardInterrupt:
         interrupted = True
         raise

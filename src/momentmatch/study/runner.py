@@ -83,6 +83,9 @@ class TaskResult:
     y_hat: Optional[np.ndarray] = None
     t_test: Optional[np.ndarray] = None
     y_test: Optional[np.ndarray] = None
+    #: How many times a worker started the task in this session: more than 1 when
+    #: a worker died, or its job ended, while running it.
+    starts: int = 1
 
 
 def _describe(exc: BaseException) -> str:

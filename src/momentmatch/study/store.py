@@ -260,14 +260,20 @@ class ResultStore:
                                  list(keys))
 
     def record(self, record: TaskRecord, y_hat: Optional[np.ndarray] = None, t_test: Optional[np.ndarray] = None,
-               y_test: Optional[np.ndarray] = None) -> None:
-        """Store one finished task in a single transaction (its attempts count stays the store's)."""
+               y_test: Optional[np.ndarray] = None, restarts: int = 0) -> None:
+        """Store one finished task in a single transaction.
+
+        Its attempts count stays the store's (one a session that ran it), plus
+        ``restarts``: the times a worker started it again in this session.
+        """
         if record.status not in STATUSES:
             raise ValidationError(f"status: expected one of {', '.join(STATUSES)}, got {record.status!r}")
         with self._db:
             # The connection autocommits (isolation_level=None): BEGIN makes the task one transaction.
             self._db.execute("BEGIN IMMEDIATE")
             self._update(record, keep_attempts=True)
+            if restarts:
+                self._db.execute(f"UPDATE runs SET attempts = attempts + ? WHERE {_KEY}", (int(restarts), *record.key))
             self._insert_output(record.key, y_hat, t_test, y_test)
 
     def _insert_output(self, key, y_hat, t_test, y_test) -> None:

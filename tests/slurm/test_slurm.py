@@ -1,0 +1,129 @@
+"""Studies on a real SLURM: the same records as a local run, jobs cancelled or out of wall time, Ctrl-C, bad input."""
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from momentmatch.cli import main
+from momentmatch.study import SlurmSettings, StudyConfig, run_study
+
+from .conftest import queued, wait_until
+
+pytestmark = pytest.mark.slow
+BIN = Path(sys.executable).parent
+METHODS = {"m1": {}, "m2": {"n_repeats": 2}}
+
+
+def study(runs: int) -> StudyConfig:
+    return StudyConfig(name="slurm", runs=runs, seed=3, benchmarks=("s1-periodic", "s2"), methods=METHODS)
+
+
+def slurm(jobs: int = 2, **options) -> SlurmSettings:
+    return SlurmSettings(jobs=jobs, memory="1GB", walltime=options.pop("walltime", "00:10:00"), start_timeout=120,
+                         **options)
+
+
+def fits(records) -> dict:
+    return {(r.benchmark, r.method, r.run): (r.status, r.fit) for r in records}
+
+
+@pytest.fixture(scope="module")
+def local(tmp_path_factory):
+    """The 5-run study on a LocalCluster of 2 one-thread workers, as the SLURM workers run it."""
+    return fits(run_study(study(5), tmp_path_factory.mktemp("local"), workers=2).records)
+
+
+def test_a_study_on_two_slurm_jobs_has_the_records_of_a_local_run(empty_queue, local, tmp_path):
+    result = run_study(study(3), tmp_path / "out", cluster=slurm())
+    assert result.session.workers == 2
+    got = fits(result.records)
+    assert len(got) == 12 and got == {key: local[key] for key in got}  # every Fit, bit for bit
+    assert {r.attempts for r in result.records} == {1}
+
+
+def _cancel_a_job_running_m2(cancelled: dict):
+    """An on_result callback: once a worker executes an M2 task, scancel its job, then wait for a new one."""
+    from distributed import default_client
+
+    def on_result(_result):
+        if cancelled:
+            return
+        client = default_client()
+        running = client.run(lambda dask_worker: (os.environ.get("SLURM_JOB_ID"), [
+            ts.key for ts in dask_worker.state.tasks.values() if ts.state == "executing"]))
+        for job, keys in running.values():
+            if any("-m2-" in key for key in keys):
+                subprocess.run(["scancel", job], check=True, timeout=30)
+                cancelled.update(job=job, key=next(k for k in keys if "-m2-" in k))
+                # The client submits a job in its place: two in the queue again, the old one gone.
+                wait_until(lambda: job not in queued() and len(queued()) == 2, 60, "a job in place of the cancelled one")
+                return
+
+    return on_result
+
+
+def test_a_cancelled_job_loses_no_result_and_is_replaced(empty_queue, local, tmp_path):
+    cancelled = {}
+    result = run_study(study(5), tmp_path / "out", cluster=slurm(), on_result=_cancel_a_job_running_m2(cancelled))
+    assert cancelled, "no M2 task was seen running"
+    got = fits(result.records)
+    assert len(got) == 20 and all(status == "done" for status, _ in got.values())
+    assert got == local  # every Fit equals the local run's
+    benchmark, method, run, _seed = cancelled["key"].rsplit("-", 3)
+    record = next(r for r in result.records if (r.benchmark, r.method, r.run) == (benchmark, method, int(run)))
+    assert record.attempts == 2
+    assert sum(r.attempts for r in result.records) == 21
+
+
+def test_a_job_out_of_wall_time_is_handled_like_a_cancelled_one(empty_queue, tmp_path):
+    # SLURM's shortest wall time is a minute, enforced within 30 s after it: the study needs about 2 minutes.
+    config = StudyConfig(name="walltime", runs=84, seed=4, benchmarks=("s2",), methods={"m2": {}})
+    result = run_study(config, tmp_path / "out", cluster=slurm(walltime="00:01:00"))
+    assert all(r.status == "done" for r in result.records) and len(result.records) == 84
+    assert result.session.wall_seconds > 60  # so the first jobs ran out of time
+    assert max(r.attempts for r in result.records) == 2  # the tasks they were running ran again
+
+
+def _done(out: Path) -> int:
+    from momentmatch.study.store import ResultStore
+
+    try:
+        with ResultStore.open_existing(out) as store:
+            return store.counts()["done"]
+    except Exception:  # not created yet, or being created
+        return 0
+
+
+def test_ctrl_c_cancels_the_jobs(empty_queue, tmp_path):
+    config = tmp_path / "long.toml"
+    config.write_text('runs = 30\nbenchmarks = ["s2"]\n[methods.m2]\n')
+    out = tmp_path / "out"
+    command = [str(BIN / "momentmatch"), "reproduce", "--config", str(config), "--out", str(out),
+               "--cluster", "slurm", "--jobs", "2", "--slurm-memory", "1GB"]
+    # A shell's background job starts with Ctrl-C ignored; the study must see it as a terminal's would.
+    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)) as proc:
+        try:
+            wait_until(lambda: _done(out) >= 1 and len(queued()) == 2, 120, "two jobs and a finished task")
+            proc.send_signal(signal.SIGINT)
+            output, _ = proc.communicate(timeout=120)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+    assert proc.returncode == 130 and "interrupted" in output and "Traceback" not in output, output
+    wait_until(lambda: not queued(), 30, "the queue to empty")
+
+
+def test_a_bad_partition_is_one_line_and_exit_2(empty_queue, tmp_path, capsys):
+    config = tmp_path / "tiny.toml"
+    config.write_text('runs = 1\nbenchmarks = ["s2"]\n[methods.m1]\n')
+    code = main(["reproduce", "--config", str(config), "--out", str(tmp_path / "out"), "--cluster", "slurm",
+                 "--slurm-partition", "nosuch"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1, err
+    assert "invalid partition" in err[0] and err[0].startswith("momentmatch: error: --cluster: SLURM refused the job: sbatch: error:")
+    assert not queued()

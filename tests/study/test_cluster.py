@@ -1,0 +1,112 @@
+"""SLURM settings without a SLURM: checked keys, the [cluster] table, the flags, and the one-line errors."""
+
+import os
+
+import pytest
+
+from momentmatch import ValidationError
+from momentmatch.cli import main
+from momentmatch.study import SlurmSettings, StudyConfig, load_config, run_study
+from momentmatch.study.store import ResultStore
+
+
+@pytest.mark.parametrize("table, message", [
+    ({"walltime": "2h"}, "cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, got '2h'"),
+    ({"walltime": "1-25:00:00"}, "cluster.walltime: expected HH:MM:SS or D-HH:MM:SS"),
+    ({"memory": "2"}, "cluster.memory: expected a size with its unit"),
+    ({"memory": "0GB"}, "cluster.memory: expected a size with its unit"),
+    ({"jobs": 0}, "cluster.jobs: expected an integer >= 1, got 0"),
+    ({"jobs": 1.5}, "cluster.jobs: expected an integer >= 1"),
+    ({"cores": 4, "processes": 3}, "cluster.processes: expected a divisor of cores=4, got 3"),
+    ({"partition": "a b"}, "cluster.partition: expected a SLURM partition name"),
+    ({"kind": "pbs"}, 'cluster.kind: expected "slurm", got \'pbs\''),
+    ({"queue": "debug"}, "cluster: unknown key(s) ['queue']"),
+])
+def test_a_bad_setting_names_its_key(table, message):
+    with pytest.raises(ValidationError) as caught:
+        SlurmSettings.from_table({"kind": "slurm", **table})
+    assert str(caught.value).startswith(message)
+
+
+def test_defaults_are_one_single_threaded_worker_per_job():
+    settings = SlurmSettings.from_table({"kind": "slurm"})
+    assert (settings.jobs, settings.cores, settings.processes, settings.threads_per_worker) == (1, 1, 1, 1)
+    assert SlurmSettings(cores=32).processes == 32
+    assert SlurmSettings.from_table(settings.to_table()) == settings
+
+
+def test_the_cluster_table_does_not_enter_the_hash(tmp_path):
+    body = 'runs = 2\nbenchmarks = ["s2"]\n[methods.m1]\n'
+    (tmp_path / "here.toml").write_text(body)
+    (tmp_path / "there.toml").write_text(body + '[cluster]\nkind = "slurm"\njobs = 4\nwalltime = "01:00:00"\n')
+    here, there = load_config(tmp_path / "here.toml"), load_config(tmp_path / "there.toml")
+    assert there.cluster == SlurmSettings(jobs=4, walltime="01:00:00") and here.cluster is None
+    assert here.hash == there.hash
+    assert {**here.to_dict(), "name": ""} == {**there.to_dict(), "name": ""}  # the stored configuration too
+    with pytest.raises(ValidationError, match=r"cluster.walltime"):
+        (tmp_path / "bad.toml").write_text(body + '[cluster]\nkind = "slurm"\nwalltime = "soon"\n')
+        load_config(tmp_path / "bad.toml")
+
+
+def test_a_study_started_here_resumes_with_a_cluster_table(tmp_path):
+    """The same store serves both: the hash is the same, so nothing runs again."""
+    config = StudyConfig(name="t", runs=2, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    run_study(config, tmp_path / "out", workers=1)
+    with_cluster = StudyConfig(**{**config.__dict__, "cluster": SlurmSettings(jobs=2)})
+    assert run_study(with_cluster, tmp_path / "out", workers=1).session is None
+
+
+def test_run_study_takes_a_cluster_or_workers_not_both(tmp_path):
+    config = StudyConfig(name="t", runs=1, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    with pytest.raises(ValidationError, match="cluster: cannot be combined with workers or scheduler"):
+        run_study(config, tmp_path / "out", workers=2, cluster=SlurmSettings())
+    with pytest.raises(ValidationError, match="cluster.jobs"):
+        run_study(config, tmp_path / "out", cluster={"kind": "slurm", "jobs": 0})
+    with pytest.raises(ValidationError, match="cluster: expected SlurmSettings"):
+        run_study(config, tmp_path / "out", cluster="slurm")
+
+
+@pytest.fixture()
+def tiny(tmp_path):
+    path = tmp_path / "tiny.toml"
+    path.write_text('runs = 1\nbenchmarks = ["s2"]\n[methods.m1]\n')
+    return ["reproduce", "--config", str(path), "--out", str(tmp_path / "out")]
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--cluster", "slurm", "--workers", "2"], "--cluster: excludes --workers and --scheduler"),
+    (["--cluster", "slurm", "--scheduler", "tcp://127.0.0.1:1"], "--cluster: excludes --workers and --scheduler"),
+    (["--cluster", "slurm", "--slurm-walltime", "90"], "--slurm-walltime: expected HH:MM:SS or D-HH:MM:SS"),
+    (["--cluster", "slurm", "--slurm-memory", "lots"], "--slurm-memory: expected a size with its unit"),
+    (["--cluster", "slurm", "--jobs", "0"], "--jobs: expected an integer >= 1, got 0"),
+    (["--jobs", "2"], "--jobs: needs --cluster slurm, or a [cluster] table in the study file"),
+    (["--workers", "2", "--slurm-partition", "debug"], "--slurm-partition: applies to --cluster slurm"),
+])
+def test_a_bad_flag_is_one_line_and_exit_2(tiny, flags, message, capsys):
+    assert main([*tiny, *flags]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_without_sbatch_the_study_says_so_in_one_line(tiny, tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    assert main([*tiny, "--cluster", "slurm"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("momentmatch: error: --cluster:"), err
+    assert "sbatch not found" in err[0] or "dask-jobqueue is not installed" in err[0]
+    with ResultStore.open_existing(tmp_path / "out") as store:
+        assert store.counts()["running"] == 0  # nothing was left marked running
+
+
+def test_restarts_add_to_the_stored_attempts(tmp_path):
+    from momentmatch.study.runner import plan, run_task
+
+    config = StudyConfig(name="t", runs=1, seed=0, benchmarks=("s2",), methods={"m1": {}})
+    (task,) = plan(config)
+    with ResultStore(tmp_path) as store:
+        store.begin_study(config.to_dict(), config.hash, [(task.benchmark, task.method, task.run, task.seed)])
+        store.mark_running([task.key])
+        result = run_task(task)
+        store.record(result.record, restarts=1)
+        (row,) = store.rows()
+    assert (row.status, row.attempts) == ("done", 2)
