@@ -4,6 +4,10 @@
 # munge's key, which it creates if missing. Prints the slurm.conf path; stop.sh DIR stops it all.
 set -euo pipefail
 dir=$(realpath "$1")
+if pgrep -x slurmctld >/dev/null || pgrep -x slurmd >/dev/null; then
+  echo "start.sh: a slurmctld or slurmd is already running here; the tests start their own" >&2
+  exit 1
+fi
 mkdir -p "$dir/state" "$dir/spool" "$dir/log"
 host=$(hostname -s)
 cores=$(nproc)

@@ -62,6 +62,9 @@ class SlurmSettings:
         always set first.
     start_timeout : float
         Seconds to wait for the first worker before giving up.
+    log_directory : str, optional
+        Where the jobs write their output; :func:`~momentmatch.study.run_study`
+        makes it ``slurm-logs/`` in the study's folder, never the working folder.
 
     Examples
     --------
@@ -84,6 +87,7 @@ class SlurmSettings:
     processes: Optional[int] = None
     prologue: tuple[str, ...] = field(default=())
     start_timeout: float = DEFAULT_START_TIMEOUT
+    log_directory: Optional[str] = None
 
     def __post_init__(self) -> None:
         positive_int("cluster.jobs", self.jobs)
@@ -106,6 +110,8 @@ class SlurmSettings:
         if isinstance(self.prologue, str) or not all(isinstance(line, str) for line in self.prologue):
             raise ValidationError(f"cluster.prologue: expected a list of shell lines, got {self.prologue!r}")
         object.__setattr__(self, "prologue", tuple(self.prologue))
+        if self.log_directory is not None and not isinstance(self.log_directory, str):
+            raise ValidationError(f"cluster.log_directory: expected a folder path, got {self.log_directory!r}")
         timeout = self.start_timeout
         if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
             raise ValidationError(f"cluster.start_timeout: expected a positive number of seconds, got {timeout!r}")
@@ -196,7 +202,8 @@ def start_slurm(settings: SlurmSettings):
         refuses the job script.
     """
     SLURMCluster = _import_slurm_cluster()
-    options = {"queue": settings.partition, "account": settings.account, "walltime": settings.walltime}
+    options = {"queue": settings.partition, "account": settings.account, "walltime": settings.walltime,
+               "log_directory": settings.log_directory}
     cluster = SLURMCluster(
         cores=settings.cores, processes=settings.processes, memory=settings.memory,
         job_script_prologue=_job_script_prologue(settings), scheduler_options={"dashboard": False},

@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping, Optional
 
@@ -299,6 +299,8 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     if not isinstance(out, (str, os.PathLike)) or not os.fspath(out):
         raise ValidationError(f"out: expected a folder path, got {out!r}")
     out = Path(os.fspath(out))
+    if isinstance(cluster, SlurmSettings) and cluster.log_directory is None:
+        cluster = replace(cluster, log_directory=str(out / "slurm-logs"))
     runtime.configure()  # XLA flags, trainer threads and the on-disk JAX cache, for this process
     backup = start_over(out) if new else None
     tasks = plan(config)
