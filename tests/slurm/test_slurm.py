@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from processes import interruptible
 
 from momentmatch.cli import main
 from momentmatch.study import SlurmSettings, StudyConfig, run_study
@@ -104,9 +105,7 @@ def test_ctrl_c_cancels_the_jobs(empty_queue, tmp_path):
     out = tmp_path / "out"
     command = [str(BIN / "momentmatch"), "reproduce", "--config", str(config), "--out", str(out),
                "--cluster", "slurm", "--jobs", "2", "--slurm-memory", "1GB"]
-    # A shell's background job starts with Ctrl-C ignored; the study must see it as a terminal's would.
-    with subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL)) as proc:
+    with subprocess.Popen(interruptible(command), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) as proc:
         try:
             wait_until(lambda: _done(out) >= 1 and len(queued()) == 2, 120, "two jobs and a finished task")
             proc.send_signal(signal.SIGINT)

@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
+from processes import interruptible
 
 from momentmatch.study.config import StudyConfig
 from momentmatch.study.executor import run_dask, run_serial
@@ -157,10 +158,8 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     config = tmp_path / "kill.toml"
     config.write_text(CONFIG.format(runs=6, repeats=5))
     out = tmp_path / "out"
-    # A shell's background job starts with Ctrl-C ignored; the study must see it as a terminal's would.
-    study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(), start_new_session=True,
-                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    study = subprocess.Popen(interruptible(_reproduce(config, out, "--workers", "2")), env=_env(),
+                             start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     _wait(lambda: _done(out) >= 1, 120, "a finished task")
     os.killpg(study.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the client and its workers
     output, _ = study.communicate(timeout=120)
