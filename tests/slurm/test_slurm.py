@@ -40,29 +40,31 @@ def local(tmp_path_factory):
 
 def test_a_study_on_two_slurm_jobs_has_the_records_of_a_local_run(empty_queue, local, tmp_path):
     result = run_study(study(3), tmp_path / "out", cluster=slurm())
-    assert result.session.workers == 2
+    assert len({r.worker for r in result.records}) == 2  # both jobs ran tasks
     got = fits(result.records)
     assert len(got) == 12 and got == {key: local[key] for key in got}  # every Fit, bit for bit
     assert {r.attempts for r in result.records} == {1}
 
 
 def _cancel_a_job_running_m2(cancelled: dict):
-    """An on_result callback: once a worker executes an M2 task, scancel its job, then wait for a new one."""
+    """An on_result callback: once the worker that sent a result starts an M2 task, scancel its job.
+
+    Its next task has only just started, so it cannot finish before the job ends.
+    Then it waits until a new job has taken the cancelled one's place.
+    """
     from distributed import default_client
 
-    def on_result(_result):
+    def on_result(result):
         if cancelled:
             return
         client = default_client()
-        running = client.run(lambda dask_worker: (os.environ.get("SLURM_JOB_ID"), [
-            ts.key for ts in dask_worker.state.tasks.values() if ts.state == "executing"]))
-        for job, keys in running.values():
-            if any("-m2-" in key for key in keys):
-                subprocess.run(["scancel", job], check=True, timeout=30)
-                cancelled.update(job=job, key=next(k for k in keys if "-m2-" in k))
-                # The client submits a job in its place: two in the queue again, the old one gone.
-                wait_until(lambda: job not in queued() and len(queued()) == 2, 60, "a job in place of the cancelled one")
-                return
+        worker = result.record.worker
+        job, keys = client.run(lambda dask_worker: (os.environ.get("SLURM_JOB_ID"), [
+            ts.key for ts in dask_worker.state.tasks.values() if ts.state == "executing"]), workers=[worker])[worker]
+        if any("-m2-" in key for key in keys):
+            subprocess.run(["scancel", job], check=True, timeout=30)
+            cancelled.update(job=job, key=next(k for k in keys if "-m2-" in k))
+            wait_until(lambda: job not in queued() and len(queued()) == 2, 60, "a job in place of the cancelled one")
 
     return on_result
 

@@ -11,7 +11,9 @@ from momentmatch.study.store import ResultStore
 
 
 @pytest.mark.parametrize("table, message", [
-    ({"walltime": "2h"}, "cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, got '2h'"),
+    ({"walltime": "2h"}, "cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, longer than 0, got '2h'"),
+    ({"walltime": "00:00:00"}, "cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, longer than 0"),
+    ({"memory": "1GB", "cores": 4}, "cluster.memory: 1GB for 4 worker processes is 238 MiB each; expected at least"),
     ({"walltime": "1-25:00:00"}, "cluster.walltime: expected HH:MM:SS or D-HH:MM:SS"),
     ({"memory": "2"}, "cluster.memory: expected a size with its unit"),
     ({"memory": "0GB"}, "cluster.memory: expected a size with its unit"),
@@ -30,9 +32,22 @@ def test_a_bad_setting_names_its_key(table, message):
 
 def test_defaults_are_one_single_threaded_worker_per_job():
     settings = SlurmSettings.from_table({"kind": "slurm"})
-    assert (settings.jobs, settings.cores, settings.processes, settings.threads_per_worker) == (1, 1, 1, 1)
-    assert SlurmSettings(cores=32).processes == 32
+    assert (settings.jobs, settings.cores, settings.worker_processes, settings.threads_per_worker) == (1, 1, 1, 1)
+    assert settings.job_memory == "2GB"
+    many = SlurmSettings(cores=32)
+    assert (many.worker_processes, many.threads_per_worker, many.job_memory) == (32, 1, "64GB")
+    assert SlurmSettings(cores=4, processes=2, memory="8G").threads_per_worker == 2  # SLURM's own unit spelling
     assert SlurmSettings.from_table(settings.to_table()) == settings
+    assert "processes" not in settings.to_table() and "memory" not in settings.to_table()  # resolved, not stored
+
+
+def test_sbatchs_own_line_is_kept_from_dask_jobqueues_error():
+    from momentmatch.study.cluster import _sbatch_error
+
+    error = RuntimeError("Command exited with non-zero exit code.\nExit code: 1\nCommand:\nsbatch /tmp/x.sh\n"
+                         "stdout:\n\nstderr:\nsbatch: error: QOSMaxSubmitJobPerUserLimit\n"
+                         "sbatch: error: Batch job submission failed: Job violates accounting/QOS policy\n")
+    assert _sbatch_error(error) == "sbatch: error: Batch job submission failed: Job violates accounting/QOS policy"
 
 
 def test_the_cluster_table_does_not_enter_the_hash(tmp_path):
@@ -81,6 +96,7 @@ def tiny(tmp_path):
     (["--cluster", "slurm", "--jobs", "0"], "--jobs: expected an integer >= 1, got 0"),
     (["--jobs", "2"], "--jobs: needs --cluster slurm, or a [cluster] table in the study file"),
     (["--workers", "2", "--slurm-partition", "debug"], "--slurm-partition: applies to --cluster slurm"),
+    (["--cluster", "slurm", "--slurm-cores", "4", "--slurm-memory", "1GB"], "--slurm-memory: 1GB for 4 worker"),
 ])
 def test_a_bad_flag_is_one_line_and_exit_2(tiny, flags, message, capsys):
     assert main([*tiny, *flags]) == 2
@@ -110,3 +126,56 @@ def test_restarts_add_to_the_stored_attempts(tmp_path):
         store.record(result.record, restarts=1)
         (row,) = store.rows()
     assert (row.status, row.attempts) == ("done", 2)
+
+
+class _Job:
+    def __init__(self, job_id):
+        self.job_id, self.closed = job_id, False
+
+    async def close(self):
+        self.closed = True
+
+
+class _Cluster:
+    """What JobKeeper uses of a SLURMCluster: its jobs, their specs, and a submission that can fail."""
+
+    def __init__(self):
+        self.workers, self.worker_spec, self.new_spec, self.fail, self.ids = {}, {}, {"cls": "Job"}, False, 0
+
+    def _new_worker_name(self, index):
+        return f"job-{index}"
+
+    def sync(self, func, *args):
+        import asyncio
+
+        return asyncio.run(func(*args))
+
+    async def _correct_state(self):
+        for name in sorted(set(self.worker_spec) - set(self.workers)):
+            if self.fail:
+                self.workers[name] = _Job(None)
+                raise RuntimeError("Command exited with non-zero exit code.\nstderr:\nsbatch: error: invalid account")
+            self.ids += 1
+            self.workers[name] = _Job(str(self.ids))
+
+
+def test_the_keeper_replaces_a_job_that_left_under_a_new_name_and_says_why_sbatch_failed():
+    import asyncio
+
+    from momentmatch import MomentMatchError
+    from momentmatch.study.cluster import JobKeeper
+
+    cluster = _Cluster()
+    keeper = JobKeeper(cluster, SlurmSettings(jobs=2))
+    keeper.submit()
+    assert {n: j.job_id for n, j in cluster.workers.items()} == {"job-0": "1", "job-1": "2"}
+    first = cluster.workers["job-0"]
+    asyncio.run(keeper._reconcile({"2"}))  # job 1 left the queue (cancelled, out of wall time)
+    assert first.closed and {n: j.job_id for n, j in cluster.workers.items()} == {"job-1": "2", "job-2": "3"}
+    cluster.fail = True
+    with pytest.raises(MomentMatchError, match=r"^cluster: sbatch failed: sbatch: error: invalid account$"):
+        asyncio.run(keeper._reconcile({"3"}))  # job 2 left; its replacement cannot be submitted
+    assert set(cluster.workers) == {"job-2"} and set(cluster.worker_spec) == {"job-2"}  # the next round retries
+    cluster.fail = False
+    asyncio.run(keeper._reconcile({"3"}))
+    assert len(cluster.workers) == 2 and "job-1" not in cluster.workers and "job-3" not in cluster.workers

@@ -11,24 +11,32 @@ own message rather than a job that never starts.
 
 from __future__ import annotations
 
+import getpass
 import re
+import shlex
 import shutil
 import signal
 import subprocess
 import tempfile
 import threading
+import time
+import warnings
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Mapping, Optional
 
 from .. import runtime
 from .._checks import positive_int
-from ..errors import MomentMatchError, ValidationError
+from ..errors import MomentMatchError, MomentMatchWarning, ValidationError
 
 #: ``HH:MM:SS`` or ``D-HH:MM:SS`` (hours below 24 after a day count), as SLURM's ``--time`` takes them.
 _WALLTIME = re.compile(r"(?:\d+-(?:[01]?\d|2[0-3])|\d+):[0-5]\d:[0-5]\d")
-#: A size with its unit, as dask parses it: ``2GB``, ``500 MiB``.
-_MEMORY = re.compile(r"\d+(?:\.\d+)?\s*(?:[kKMGTP]i?B)")
+#: A size with its unit, as SLURM and dask read it: ``2GB``, ``2G``, ``500 MiB``.
+_MEMORY = re.compile(r"\d+(?:\.\d+)?\s*[kKmMgGtTpP]i?[bB]?")
+#: Memory a worker process needs at least: a neural fit's process peaks near 0.5 GiB (bench/estimator_cost.py).
+MIN_MEMORY_PER_PROCESS = 512 * 2**20
+#: The default memory of a worker process.
+DEFAULT_MEMORY_PER_PROCESS_GB = 2
 
 #: How long a study waits for the first SLURM worker by default (seconds).
 DEFAULT_START_TIMEOUT = 600.0
@@ -49,13 +57,15 @@ class SlurmSettings:
         SLURM's ``--partition`` and ``--account``; default: the cluster's own.
     walltime : str, optional
         ``HH:MM:SS`` or ``D-HH:MM:SS``; default dask-jobqueue's (``00:30:00``).
-    memory : str
-        Memory per job, with its unit (``"2GB"``).
+    memory : str, optional
+        Memory per job, with its unit (``"2GB"``), shared by its worker
+        processes; default 2 GB per process. At least 512 MiB per process.
     cores : int
         Cores per job.
     processes : int, optional
         Worker processes per job, each with ``cores // processes`` threads;
-        default ``cores``, one single-threaded worker per core.
+        default ``cores``, one single-threaded worker per core
+        (:attr:`worker_processes`).
     prologue : tuple of str
         Shell lines run before the workers start (``module load ...``, activating
         an environment); the one-thread variables of the study's workers are
@@ -70,18 +80,18 @@ class SlurmSettings:
     --------
     >>> from momentmatch.study import SlurmSettings
     >>> settings = SlurmSettings.from_table({"kind": "slurm", "jobs": 4, "walltime": "02:00:00", "cores": 8})
-    >>> settings.jobs, settings.processes, settings.threads_per_worker
-    (4, 8, 1)
+    >>> settings.jobs, settings.worker_processes, settings.threads_per_worker, settings.job_memory
+    (4, 8, 1, '16GB')
     >>> SlurmSettings.from_table({"kind": "slurm", "walltime": "2h"})
     Traceback (most recent call last):
         ...
-    momentmatch.errors.ValidationError: cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, got '2h'
+    momentmatch.errors.ValidationError: cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, longer than 0, got '2h'
     """
 
     jobs: int = 1
     partition: Optional[str] = None
     walltime: Optional[str] = None
-    memory: str = "2GB"
+    memory: Optional[str] = None
     account: Optional[str] = None
     cores: int = 1
     processes: Optional[int] = None
@@ -92,21 +102,20 @@ class SlurmSettings:
     def __post_init__(self) -> None:
         positive_int("cluster.jobs", self.jobs)
         positive_int("cluster.cores", self.cores)
-        processes = self.cores if self.processes is None else positive_int("cluster.processes", self.processes)
+        processes = self.worker_processes if self.processes is None else positive_int("cluster.processes",
+                                                                                      self.processes)
         if processes > self.cores or self.cores % processes:
             raise ValidationError(f"cluster.processes: expected a divisor of cores={self.cores}, got {processes}")
-        object.__setattr__(self, "processes", processes)
         for key in ("partition", "account"):
             value = getattr(self, key)
-            if value is not None and (not isinstance(value, str) or not re.fullmatch(r"[\w.-]+", value)):
+            if value is not None and (not isinstance(value, str) or not re.fullmatch(r"[\w.,-]+", value)):
                 raise ValidationError(f"cluster.{key}: expected a SLURM {key} name, got {value!r}")
-        if self.walltime is not None and (not isinstance(self.walltime, str)
-                                          or not _WALLTIME.fullmatch(self.walltime)):
-            raise ValidationError(f"cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, got {self.walltime!r}")
-        if not isinstance(self.memory, str) or not _MEMORY.fullmatch(self.memory.strip()) \
-                or float(re.match(r"[\d.]+", self.memory.strip()).group()) <= 0:
-            raise ValidationError(f"cluster.memory: expected a size with its unit such as '2GB' or '500MiB', "
-                                  f"got {self.memory!r}")
+        if self.walltime is not None and (not isinstance(self.walltime, str) or not _WALLTIME.fullmatch(self.walltime)
+                                          or not re.search(r"[1-9]", self.walltime)):
+            raise ValidationError(f"cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, longer than 0, "
+                                  f"got {self.walltime!r}")
+        if self.memory is not None:
+            self._check_memory(processes)
         if isinstance(self.prologue, str) or not all(isinstance(line, str) for line in self.prologue):
             raise ValidationError(f"cluster.prologue: expected a list of shell lines, got {self.prologue!r}")
         object.__setattr__(self, "prologue", tuple(self.prologue))
@@ -116,9 +125,36 @@ class SlurmSettings:
         if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
             raise ValidationError(f"cluster.start_timeout: expected a positive number of seconds, got {timeout!r}")
 
+    def _check_memory(self, processes: int) -> None:
+        from dask.utils import parse_bytes
+
+        text = self.memory.strip() if isinstance(self.memory, str) else None
+        try:
+            size = parse_bytes(text) if text and _MEMORY.fullmatch(text) else 0
+        except ValueError:
+            size = 0
+        if size <= 0:
+            raise ValidationError(f"cluster.memory: expected a size with its unit such as '2GB' or '500MiB', "
+                                  f"got {self.memory!r}")
+        if size / processes < MIN_MEMORY_PER_PROCESS:
+            raise ValidationError(f"cluster.memory: {self.memory} for {processes} worker processes is "
+                                  f"{size / processes / 2**20:.0f} MiB each; expected at least 512 MiB per process "
+                                  "(memory is per job)")
+
+    @property
+    def worker_processes(self) -> int:
+        """Worker processes per job: ``processes``, else one per core."""
+        return self.cores if self.processes is None else self.processes
+
+    @property
+    def job_memory(self) -> str:
+        """Memory per job: ``memory``, else 2 GB per worker process."""
+        return self.memory or f"{DEFAULT_MEMORY_PER_PROCESS_GB * self.worker_processes}GB"
+
     @property
     def threads_per_worker(self) -> int:
-        return self.cores // self.processes
+        """Threads of each worker process: ``cores // worker_processes``."""
+        return self.cores // self.worker_processes
 
     @classmethod
     def from_table(cls, table: Mapping[str, Any]) -> "SlurmSettings":
@@ -141,9 +177,9 @@ class SlurmSettings:
 
 
 def _job_script_prologue(settings: SlurmSettings) -> list[str]:
-    """The one-thread variables of the study's workers, then the user's lines."""
-    return [f"export {name}={value!r}" for name, value in runtime.worker_environment().items()] + \
-        list(settings.prologue)
+    """The user's lines, then the one-thread variables of the study's workers (a ``module load`` may reset them)."""
+    return list(settings.prologue) + [f"export {name}={shlex.quote(value)}"
+                                      for name, value in runtime.worker_environment().items()]
 
 
 def check_job_script(script: str) -> None:
@@ -192,27 +228,135 @@ def _import_slurm_cluster():
     return SLURMCluster
 
 
+def _sbatch_error(exc: BaseException) -> str:
+    """SLURM's own line out of dask-jobqueue's multi-line error of a failed ``sbatch``."""
+    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line.lower() and not line.startswith("Command")]
+    return (errors or lines or [type(exc).__name__])[-1]
+
+
+class JobKeeper:
+    """Submits a SLURM cluster's jobs, and keeps them at ``jobs``: a job that left the queue is replaced.
+
+    dask-jobqueue's ``scale`` only schedules the submission, so a failing ``sbatch``
+    would surface as a traceback in its event loop; and it keeps a job that SLURM
+    ended (cancelled, out of wall time) in its list, so it would never start
+    another. This submits in the cluster's loop and raises or warns in one line;
+    a thread drops the jobs that left the queue and submits new ones, under new
+    names, so that distributed's clean-up of the old worker never cancels a new job.
+    """
+
+    def __init__(self, cluster, settings: SlurmSettings):
+        self.cluster, self.settings = cluster, settings
+        self.names = set(cluster.worker_spec)
+        self.stop = threading.Event()
+        self._warned: set[str] = set()
+        self._short_since: Optional[float] = None
+        self._thread = threading.Thread(target=self._watch, name="momentmatch-slurm-jobs", daemon=True)
+
+    def _fresh_name(self) -> str:
+        index = len(self.names)
+        while (name := self.cluster._new_worker_name(index)) in self.names:
+            index += 1
+        self.names.add(name)
+        return name
+
+    async def _reconcile(self, queued: Optional[set[str]]) -> None:
+        """In the cluster's loop: drop the jobs not in ``queued`` (None: drop none), submit the missing ones."""
+        cluster = self.cluster
+        for name, job in list(cluster.workers.items()):
+            job_id = getattr(job, "job_id", None)
+            if job_id is None or (queued is not None and job_id not in queued):
+                del cluster.workers[name]
+                cluster.worker_spec.pop(name, None)
+                await job.close()  # scancel: a no-op for a job that ended
+        while len(cluster.worker_spec) < self.settings.jobs:
+            cluster.worker_spec[self._fresh_name()] = cluster.new_spec
+        try:
+            await cluster._correct_state()  # starts the jobs of worker_spec that are not running
+        except Exception as exc:  # a failed sbatch: its job never started, so it goes, and the next round retries
+            for name, job in list(cluster.workers.items()):
+                if getattr(job, "job_id", None) is None:
+                    del cluster.workers[name]
+                    cluster.worker_spec.pop(name, None)
+            raise MomentMatchError(f"cluster: sbatch failed: {_sbatch_error(exc)}", field="cluster") from None
+
+    def submit(self) -> None:
+        """Submit the jobs now; a failing ``sbatch`` raises :class:`MomentMatchError` naming SLURM's message."""
+        self.cluster.sync(self._reconcile, None)
+
+    def __enter__(self) -> "JobKeeper":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop.set()
+        self._thread.join(timeout=WATCH_INTERVAL + 15)
+
+    def _warn_once(self, text: str) -> None:
+        if text not in self._warned:
+            self._warned.add(text)
+            warnings.warn(text, MomentMatchWarning, stacklevel=1)
+
+    def _watch(self) -> None:
+        while not self.stop.wait(WATCH_INTERVAL):
+            try:
+                queued = queued_jobs()
+                if queued is None or self.stop.is_set():
+                    continue
+                self.cluster.sync(self._reconcile, queued)
+                running = sum(getattr(job, "job_id", None) in queued for job in list(self.cluster.workers.values()))
+            except MomentMatchError as exc:
+                self._warn_once(f"{exc}; trying again every {WATCH_INTERVAL:g} s")
+                running = 0
+            except Exception as exc:  # the cluster is closing, or its loop has gone
+                if not self.stop.is_set():
+                    self._warn_once(f"cluster: cannot keep the SLURM jobs: {type(exc).__name__}: {exc}")
+                continue
+            if running >= self.settings.jobs:
+                self._short_since = None
+            elif self._short_since is None:
+                self._short_since = time.monotonic()
+            elif time.monotonic() - self._short_since > self.settings.start_timeout:
+                self._warn_once(f"cluster: {running} of {self.settings.jobs} SLURM jobs in the queue for "
+                                f"{self.settings.start_timeout:g} s; the study goes on with the workers it has")
+
+
+def queued_jobs() -> Optional[set[str]]:
+    """The ids of this user's SLURM jobs that are pending or running; None if squeue does not answer."""
+    try:
+        done = subprocess.run(["squeue", f"--user={getpass.getuser()}", "-h", "-o", "%i",
+                               "-t", "PENDING,RUNNING,CONFIGURING,SUSPENDED"], capture_output=True, text=True,
+                              timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return set(done.stdout.split()) if done.returncode == 0 else None
+
+
 def start_slurm(settings: SlurmSettings):
-    """A ``dask_jobqueue.SLURMCluster`` of these settings, its job script checked, scaled to ``jobs``.
+    """A ``dask_jobqueue.SLURMCluster`` of these settings, its job script checked and its jobs submitted.
+
+    Returns the cluster and its :class:`JobKeeper` (not yet watching).
 
     Raises
     ------
     MomentMatchError
         Without dask-jobqueue (the ``slurm`` extra) or SLURM, or when SLURM
-        refuses the job script.
+        refuses the job script or its submission.
     """
     SLURMCluster = _import_slurm_cluster()
     options = {"queue": settings.partition, "account": settings.account, "walltime": settings.walltime,
                "log_directory": settings.log_directory}
     cluster = SLURMCluster(
-        cores=settings.cores, processes=settings.processes, memory=settings.memory,
+        cores=settings.cores, processes=settings.worker_processes, memory=settings.job_memory,
         job_script_prologue=_job_script_prologue(settings), scheduler_options={"dashboard": False},
         **{k: v for k, v in options.items() if v is not None},
     )
     try:
         check_job_script(cluster.job_script())
-        cluster.scale(jobs=settings.jobs)
+        keeper = JobKeeper(cluster, settings)
+        keeper.submit()
     except BaseException:
         cluster.close()
         raise
-    return cluster
+    return cluster, keeper

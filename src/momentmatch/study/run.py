@@ -347,7 +347,8 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
             on_start(None)
             run_serial(todo, stored)
         else:
-            run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start, cluster=cluster)
+            peak = run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start, cluster=cluster)
+            timing["workers"] = max(timing["workers"], peak)  # SLURM workers may join after the start
     except KeyboardInterrupt:
         interrupted = True
         raise
