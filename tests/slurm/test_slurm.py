@@ -7,7 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from processes import interruptible
+from processes import done_tasks, interruptible
 
 from momentmatch.cli import main
 from momentmatch.study import SlurmSettings, StudyConfig, run_study
@@ -91,16 +91,6 @@ def test_a_job_out_of_wall_time_is_handled_like_a_cancelled_one(empty_queue, tmp
     assert max(r.attempts for r in result.records) == 2  # the tasks they were running ran again
 
 
-def _done(out: Path) -> int:
-    from momentmatch.study.store import ResultStore
-
-    try:
-        with ResultStore.open_existing(out) as store:
-            return store.counts()["done"]
-    except Exception:  # not created yet, or being created
-        return 0
-
-
 def test_ctrl_c_cancels_the_jobs(empty_queue, tmp_path):
     config = tmp_path / "long.toml"
     config.write_text('runs = 30\nbenchmarks = ["s2"]\n[methods.m2]\n')
@@ -109,7 +99,7 @@ def test_ctrl_c_cancels_the_jobs(empty_queue, tmp_path):
                "--cluster", "slurm", "--jobs", "2", "--slurm-memory", "1GB"]
     with subprocess.Popen(interruptible(command), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) as proc:
         try:
-            wait_until(lambda: _done(out) >= 1 and len(queued()) == 2, 120, "two jobs and a finished task")
+            wait_until(lambda: done_tasks(out) >= 1 and len(queued()) == 2, 120, "two jobs and a finished task")
             proc.send_signal(signal.SIGINT)
             output, _ = proc.communicate(timeout=120)
         finally:

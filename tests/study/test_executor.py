@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from processes import interruptible
+from processes import done_tasks, interruptible
 
 from momentmatch.study.config import StudyConfig
 from momentmatch.study.executor import run_dask, run_serial
@@ -57,16 +57,6 @@ def _wait(predicate, timeout, what):
             return
         time.sleep(0.2)
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
-
-
-def _done(out: Path) -> int:
-    if not (out / "study.sqlite").exists():
-        return 0
-    try:
-        with ResultStore(out) as store:
-            return store.counts()["done"]
-    except Exception:  # the database is being created
-        return 0
 
 
 def _fits(out: Path) -> dict:
@@ -142,7 +132,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
     study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(), start_new_session=True,
                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
-        _wait(lambda: _done(out) >= 2, 120, "two finished tasks")
+        _wait(lambda: done_tasks(out) >= 2, 120, "two finished tasks")
     finally:
         os.killpg(study.pid, signal.SIGKILL)  # the client and its local cluster, at once
         study.wait()
@@ -160,7 +150,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     out = tmp_path / "out"
     study = subprocess.Popen(interruptible(_reproduce(config, out, "--workers", "2")), env=_env(),
                              start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    _wait(lambda: _done(out) >= 1, 120, "a finished task")
+    _wait(lambda: done_tasks(out) >= 1, 120, "a finished task")
     os.killpg(study.pid, signal.SIGINT)  # as a terminal's Ctrl-C does: the client and its workers
     output, _ = study.communicate(timeout=120)
     assert study.returncode == 130, output

@@ -203,9 +203,15 @@ def check_job_script(script: str) -> None:
             raise MomentMatchError("cluster: sbatch did not answer its test of the job script within 60 s: "
                                    "is slurmctld running?", field="cluster") from None
     if done.returncode != 0:
-        lines = [line.strip() for line in (done.stderr + done.stdout).splitlines() if line.strip()]
-        errors = [line for line in lines if "error" in line.lower()] or lines or [f"exit status {done.returncode}"]
-        raise MomentMatchError(f"cluster: SLURM refused the job: {errors[-1]}", field="cluster")
+        message = slurm_message(done.stderr + done.stdout, f"exit status {done.returncode}")
+        raise MomentMatchError(f"cluster: SLURM refused the job: {message}", field="cluster")
+
+
+def slurm_message(text: str, otherwise: str) -> str:
+    """The last error line of SLURM's output (``sbatch: error: ...``), else its last line, else ``otherwise``."""
+    lines = [line.strip() for line in text.splitlines() if line.strip()]
+    errors = [line for line in lines if "error" in line.lower() and not line.startswith("Command")]
+    return (errors or lines or [otherwise])[-1]
 
 
 def _import_slurm_cluster():
@@ -230,9 +236,7 @@ def _import_slurm_cluster():
 
 def _sbatch_error(exc: BaseException) -> str:
     """SLURM's own line out of dask-jobqueue's multi-line error of a failed ``sbatch``."""
-    lines = [line.strip() for line in str(exc).splitlines() if line.strip()]
-    errors = [line for line in lines if "error" in line.lower() and not line.startswith("Command")]
-    return (errors or lines or [type(exc).__name__])[-1]
+    return slurm_message(str(exc), type(exc).__name__)
 
 
 class JobKeeper:
