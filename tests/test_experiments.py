@@ -139,8 +139,8 @@ def test_a_seam_between_experiments_does_not_cover_the_space_between_them():
     midway = np.array([[1.0, 0.0]])
     one = mm.PolynomialMoment(degree=1).fit(mm.Dataset(np.r_[t, t + 2.0], omega, z))  # one experiment: a jump
     two = mm.PolynomialMoment(degree=1).fit(mm.Dataset(np.r_[t, t], omega, z, experiment=np.repeat([0, 1], 50)))
-    assert one.coverage(midway)[0] < 1.0  # the jump's length became a spacing
-    assert two.coverage(midway)[0] > 100.0
+    assert one.coverage(midway)[0] > 100.0  # the spacing comes from the data's geometry: no jump counts
+    assert two.coverage(midway)[0] == one.coverage(midway)[0]
 
 
 def test_momentmatch_fit_takes_several_files_or_one_with_the_column(tmp_path, monkeypatch):

@@ -131,6 +131,7 @@ CALLS = {
 #: modules (runtime.configure changes the process; tests/test_runtime.py covers it).
 NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "ExtrapolationWarning", "GridBoundaryWarning",
               "MomentMatchError", "StudyNotFound", "MomentMatchWarning", "SteadyStateWarning",
+              "SteadyStateUnknownWarning",
               "NotFittedError", "ReducedTrajectory", "SampledRun", "SimulationError", "Trajectory",
               "ValidationError", "benchmarks", "runtime", "MomentEstimator"}
 

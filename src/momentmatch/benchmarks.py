@@ -70,6 +70,10 @@ class Benchmark:
         Test instants of the Fit index (17).
     solver : mapping
         Keyword arguments for :func:`momentmatch.simulate` (method, tolerances).
+    steady_data : bool
+        Whether the data window is known to be at steady state (the paper's
+        windows are). A study then ignores :class:`~momentmatch.SteadyStateUnknownWarning`,
+        which S1's window, less than one pass of its orbit, would give in every run.
 
     Examples
     --------
@@ -93,6 +97,7 @@ class Benchmark:
     n_samples: int
     test_times: np.ndarray
     solver: Mapping[str, object] = field(default_factory=dict)
+    steady_data: bool = False
 
     @property
     def data_times(self) -> np.ndarray:
@@ -211,6 +216,7 @@ def _s1_benchmark() -> Benchmark:
         # once it detects stiffness: at rtol 1e-9 faster than scipy's BDF and at least
         # as accurate (bench/simulation_time.py; docs/performance.md has the figures).
         solver={"method": "LSODA"},
+        steady_data=True,
     )
 
 
@@ -276,6 +282,7 @@ def _s2_benchmark() -> Benchmark:
         n_samples=1500,
         test_times=np.linspace(600.0, 710.0, N_TEST),
         solver={"method": "LSODA"},
+        steady_data=True,
     )
 
 

@@ -317,10 +317,10 @@ class SteadyStateWarning(MomentMatchWarning):
     At steady state the output depends on the generator's state alone, so two
     samples at the same state on different passes of the orbit agree up to noise;
     the message gives how far they differ, against the noise level, and where the
-    transient is seen (docs/design.md, "The steady-state test"). Data that never
-    visit a state twice (less than one pass of the orbit) cannot tell: then no
-    warning is given, the estimator's ``steady_state_`` says "unknown" and why,
-    and ``momentmatch fit`` says so once, in a note.
+    transient is seen (docs/design.md, "The steady-state test"). Each experiment
+    of a Dataset is judged on its own, and the message names each one that holds a
+    transient or cannot be judged, with its time span. Data that cannot tell give
+    the subclass :class:`SteadyStateUnknownWarning` instead.
 
     Examples
     --------
@@ -336,6 +336,38 @@ class SteadyStateWarning(MomentMatchWarning):
     ...     est = mm.PolynomialMoment().fit(early)              # the transient has not died out
     >>> [w.category.__name__ for w in caught], est.steady_state_["verdict"]
     (['SteadyStateWarning'], 'transient')
+    """
+
+
+class SteadyStateUnknownWarning(SteadyStateWarning):
+    """``fit`` cannot tell whether the data are at steady state: no state is visited twice.
+
+    Data that pass no generator state twice (less than one pass of the orbit, and
+    no other experiment through the same states) fit any transient into the
+    moment, so the test cannot judge them; the message names each experiment that
+    cannot be judged, with its time span, and ``steady_state_`` keeps the
+    verdict "unknown". A subclass of :class:`SteadyStateWarning`, so that a user
+    (or a benchmark) whose data are known to be at steady state can filter this one
+    alone. ``fit(X, y)`` has no times, tests nothing and stays silent.
+
+    Examples
+    --------
+    >>> import warnings
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
+    >>> short = mm.collect_data(plant, gen, (20.0, 24.0), 200)    # less than one period of 6.28 s
+    >>> with warnings.catch_warnings(record=True) as caught:
+    ...     warnings.simplefilter("always")
+    ...     est = mm.PolynomialMoment().fit(short)
+    >>> [w.category.__name__ for w in caught], est.steady_state_["verdict"]
+    (['SteadyStateUnknownWarning'], 'unknown')
+    >>> with warnings.catch_warnings():
+    ...     warnings.simplefilter("error")
+    ...     warnings.simplefilter("ignore", mm.SteadyStateUnknownWarning)   # known to be steady
+    ...     _ = mm.PolynomialMoment().fit(short)
     """
 
 

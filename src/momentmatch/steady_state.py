@@ -3,14 +3,18 @@
 At steady state the output depends on the generator's state alone, ``y = W(w)``
 (6), so two samples at the same ``w`` on different passes of the orbit have the
 same output up to noise. A transient breaks that: the earlier pass still carries
-it, the later one less. The test pairs each sample with the later pass through
-the same state, interpolates the later pass's output there, and compares the
-differences with the noise level, measured from the data's own second differences
-in time (docs/design.md, "The steady-state test").
+it, the later one less. The test pairs each sample with another pass through the
+same state (later in the same experiment, or in another experiment whatever its
+clock) and interpolates that pass's output there. A transient is smooth in time
+and decays, while noise is neither: so the differences are averaged over blocks of
+consecutive pairs, and the blocks' chi-square against the noise, measured from the
+data's own second differences in time, is scanned from each experiment's earliest
+blocks on (docs/design.md, "The steady-state test").
 
-Data that never visit a state twice (less than one pass of the orbit, in every
-experiment) cannot tell a transient from the moment: the verdict is then
-"unknown", and nothing is guessed.
+Each experiment gets its own verdict; the data are "steady" only if every one is.
+An experiment whose states no other pass visits (less than one pass of the orbit,
+and no other experiment through the same states) cannot tell a transient from the
+moment: its verdict is "unknown", and nothing is guessed.
 """
 
 from __future__ import annotations
@@ -19,57 +23,119 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
+from scipy.stats import chi2
 
 #: A sample and its partner must be this close, in median steps along the data, to be
 #: on the same state (then the partner's pass runs through it).
 PAIR_DISTANCE = 0.5
 
-#: ... and this far apart along the path in between, in median steps, to be on another pass.
+#: ... and, in one experiment, this far apart along the path in between, in median
+#: steps, to be on another pass.
 OTHER_PASS_PATH = 20.0
 
-#: Fewer pairs than this cannot tell.
+#: Fewer pairs than this, in an experiment, cannot tell.
 MIN_PAIRS = 20
 
-#: The data hold a transient when the RMS difference between passes exceeds this many
-#: times what noise alone gives ...
-NOISE_RATIO = 1.5
+#: Consecutive pairs (consecutive samples, with consecutive partners) averaged in one
+#: block: noise averages out over a block, a transient, smooth over this many samples, does not.
+BLOCK_PAIRS = 16
 
-#: ... and this share of the output's spread (noise-free data have no noise level to
-#: compare with).
+#: The scan's shortest prefix, in blocks; each further one doubles it, up to all of them.
+FIRST_PREFIX = 4
+
+#: An experiment holds a transient when the scan's smallest p-value, times the number
+#: of prefixes tried (Bonferroni), is below this ...
+FALSE_ALARM = 1e-4
+
+#: ... and the blocks' RMS mean difference exceeds this share of the output's spread
+#: (noise-free data have no noise level to compare with).
 RELATIVE_SIZE = 1e-3
+
+#: A block whose chi-square exceeds this (three standard deviations) shows the transient:
+#: the earliest one gives ``first_time``.
+SEEN = 9.0
+
+VERDICTS = ("steady", "transient", "unknown")
+
+
+@dataclass(frozen=True)
+class ExperimentSteadyState:
+    """The verdict of :func:`steady_state` on one experiment.
+
+    Attributes
+    ----------
+    experiment : int
+        Its label in ``Dataset.experiment``.
+    t_start, t_end : float
+        Its time span.
+    verdict : {"steady", "transient", "unknown"}
+    pairs : int
+        Its samples paired with another pass through the same state (a pair with
+        another experiment counts in both).
+    noise_ratio : float
+        The RMS mean difference of its blocks over what noise alone gives (about
+        1 at steady state), the largest over the outputs: over all its blocks when
+        steady, over the earliest ones that tell most when transient. NaN when unknown.
+    relative_size : float
+        The RMS mean difference of those blocks over the output's standard deviation.
+    p_value : float
+        The scan's smallest p-value times the number of prefixes tried, at most 1:
+        how often noise alone gives blocks this far apart. NaN when unknown.
+    first_time : float
+        Earliest time of a block that shows the transient (NaN if none).
+    """
+
+    experiment: int
+    t_start: float
+    t_end: float
+    verdict: str
+    pairs: int
+    noise_ratio: float
+    relative_size: float
+    p_value: float
+    first_time: float
+
+    @property
+    def span(self) -> str:
+        """``"experiment 1 (t from 0 to 8.5)"``: how messages name it."""
+        return f"experiment {self.experiment} (t from {self.t_start!r} to {self.t_end!r})"
 
 
 @dataclass(frozen=True)
 class SteadyState:
-    """The verdict of :func:`steady_state` on a dataset.
+    """The verdict of :func:`steady_state` on a dataset, and of each of its experiments.
 
     Attributes
     ----------
     verdict : {"steady", "transient", "unknown"}
+        "steady" only if every experiment is; "transient" if one is; else "unknown".
     pairs : int
-        Samples paired with a later pass through the same state.
-    noise_ratio : float
-        The RMS difference between passes over what noise alone gives (about 1 at
-        steady state); the largest over the outputs. NaN when unknown.
-    relative_size : float
-        The RMS difference between passes over the output's standard deviation.
-    first_time : float
-        Earliest time of a sample that differs from its later pass by more than
-        three noise levels (NaN if none): where the transient is seen.
+        Samples paired with another pass through the same state.
+    noise_ratio, relative_size, p_value, first_time : float
+        Those of the experiment that decides the verdict (see :class:`ExperimentSteadyState`).
     reason : str
-        The verdict in words.
+        The verdict in words, naming each experiment that is transient or cannot be judged.
+    experiments : tuple of ExperimentSteadyState
+        One per experiment, in the order of the data.
     """
 
     verdict: str
     pairs: int
     noise_ratio: float
     relative_size: float
+    p_value: float
     first_time: float
     reason: str
+    experiments: tuple[ExperimentSteadyState, ...] = ()
 
     def to_dict(self) -> dict:
         """Plain JSON-ready values, as an estimator keeps them in ``steady_state_``."""
-        return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in asdict(self).items()}
+        def plain(values: dict) -> dict:
+            return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in values.items()}
+
+        out = plain({k: v for k, v in asdict(self).items() if k != "experiments"})
+        out["experiments"] = [plain(asdict(e)) for e in self.experiments]
+        return out
 
 
 def _paths(u: np.ndarray, experiment: np.ndarray) -> tuple[np.ndarray, float]:
@@ -81,26 +147,37 @@ def _paths(u: np.ndarray, experiment: np.ndarray) -> tuple[np.ndarray, float]:
     return np.r_[0.0, np.cumsum(steps)], step
 
 
-def _later_pass(u, t, experiment, path, step) -> tuple[np.ndarray, np.ndarray]:
-    """Each sample that a later pass runs through (index a), and that pass's nearest sample (index b)."""
+def _partners(u, t, experiment, path, step) -> tuple[np.ndarray, np.ndarray]:
+    """Each sample that another pass runs through (index a), and that pass's nearest sample (index b).
+
+    In one experiment the other pass is a later one, far along the path; another
+    experiment's pass counts whatever the two clocks say, each pair of experiments
+    once (the one of the larger label is the partner).
+    """
     n = len(u)
     k = min(n, 32)
     _, index = cKDTree(u).query(u, k=k, distance_upper_bound=2.0 * step)
     a = np.repeat(np.arange(n)[:, None], k, axis=1)
     found = index < n
     b = np.where(found, index, 0)
-    other = found & (t[b] > t[a]) & ((experiment[b] != experiment[a]) |
-                                     (np.abs(path[b] - path[a]) > OTHER_PASS_PATH * step))
+    same = experiment[b] == experiment[a]
+    later_pass = same & (t[b] > t[a]) & (np.abs(path[b] - path[a]) > OTHER_PASS_PATH * step)
+    other = found & (later_pass | (~same & (experiment[b] > experiment[a])))
     has = other.any(axis=1)
     first = np.argmax(other, axis=1)  # neighbours come nearest first
     return np.flatnonzero(has), index[has, first[has]]
 
 
-def _interpolated(u, z, experiment, a, b) -> tuple[np.ndarray, np.ndarray]:
-    """The later pass's output at each state ``u[a]``, linear on the segment next to ``b``; and the distance to it."""
+def _interpolated(u, z, experiment, a, b):
+    """The partner pass's output at each state ``u[a]``, linear on the segment next to ``b``.
+
+    Returns the value, the distance of ``u[a]`` to that segment, the segment's other
+    end ``c`` and the weight ``p`` of ``z[c]`` (``z[b]`` has ``1 - p``).
+    """
     n = len(u)
     distance = np.full(len(a), np.inf)
     value = np.zeros((len(a), z.shape[1]))
+    other_end, weight = b.copy(), np.zeros(len(a))
     for side in (-1, 1):
         c = np.clip(b + side, 0, n - 1)
         usable = (b + side >= 0) & (b + side < n) & (experiment[c] == experiment[b])
@@ -113,7 +190,8 @@ def _interpolated(u, z, experiment, a, b) -> tuple[np.ndarray, np.ndarray]:
         better = inside & (gap < distance)
         value[better] = (z[b] + position[:, None] * (z[c] - z[b]))[better]
         distance[better] = gap[better]
-    return value, distance
+        other_end[better], weight[better] = c[better], position[better]
+    return value, distance, other_end, weight
 
 
 def noise_level(z: np.ndarray, experiment: np.ndarray) -> np.ndarray:
@@ -130,41 +208,160 @@ def noise_level(z: np.ndarray, experiment: np.ndarray) -> np.ndarray:
     return 1.4826 * mad / np.sqrt(6.0)
 
 
-def steady_state(t: np.ndarray, omega: np.ndarray, z: np.ndarray, experiment: np.ndarray) -> SteadyState:
-    """Test whether the data ``(t, omega, z)`` still hold a transient (module docstring)."""
+def _blocks(a, b, experiment) -> np.ndarray:
+    """The block of each pair (sorted by ``a``): runs of consecutive samples with nearby partners, cut every BLOCK_PAIRS."""
+    cut = np.r_[True, (np.diff(a) != 1) | (np.abs(np.diff(b)) > 2) | (experiment[a[1:]] != experiment[a[:-1]])
+                | (experiment[b[1:]] != experiment[b[:-1]])]
+    run = np.cumsum(cut) - 1
+    position = np.arange(len(a)) - np.flatnonzero(cut)[run]
+    return np.cumsum(np.r_[True, (run[1:] != run[:-1]) | (position[1:] % BLOCK_PAIRS == 0)]) - 1
+
+
+@dataclass(frozen=True)
+class _Blocks:
+    """Each block's chi-square per output, its mean difference, and where it lies in each experiment's clock."""
+
+    chi: np.ndarray        # (n_blocks, d_y): (sum of differences)^2 over its variance under noise alone
+    mean: np.ndarray       # (n_blocks, d_y): the mean difference
+    experiment_a: np.ndarray
+    experiment_b: np.ndarray
+    time_a: np.ndarray     # the block's first sample's time
+    time_b: np.ndarray     # its partner's time
+
+
+def _block_statistics(t, experiment, a, b, c, p, difference, sigma) -> _Blocks:
+    n = len(t)
+    block = _blocks(a, b, experiment)
+    count = np.bincount(block)
+    sums = np.zeros((len(count), difference.shape[1]))
+    np.add.at(sums, block, difference)
+    # Under noise alone a block's sum has variance sigma^2 (k + sum_j W_j^2): its k own samples,
+    # and each partner sample j with its total interpolation weight W_j in the block.
+    keys, where = np.unique(np.r_[block * n + b, block * n + c], return_inverse=True)
+    total = np.bincount(where, weights=np.r_[1.0 - p, p])
+    variance = count + np.bincount(keys // n, weights=total**2, minlength=len(count))
+    expected = variance[:, None] * sigma[None, :] ** 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        chi = np.where(expected > 0, sums**2 / np.where(expected > 0, expected, 1.0),
+                       np.where(sums != 0, np.inf, 0.0))
+    first = np.r_[0, np.cumsum(count)[:-1]]
+    return _Blocks(chi, sums / count[:, None], experiment[a[first]], experiment[b[first]], t[a[first]], t[b[first]])
+
+
+def _scan(chi: np.ndarray) -> tuple[float, int]:
+    """The prefix scan over time-ordered blocks: (corrected p-value, the prefix's length).
+
+    A transient decays, so the earliest blocks carry most of it: each prefix of
+    all the blocks, half of them, a quarter... down to FIRST_PREFIX is tested
+    against the chi-square distribution that noise alone gives, and the smallest
+    p-value is corrected for the number of prefixes tried (Bonferroni).
+    """
+    n = len(chi)
+    lengths = [n]
+    while lengths[0] > FIRST_PREFIX:
+        lengths.insert(0, max(FIRST_PREFIX, lengths[0] // 2))
+    totals = np.cumsum(chi, axis=0)
+    best = (np.inf, n)
+    for m in lengths:
+        p = float(np.min(chi2.sf(totals[m - 1], df=m)))  # the most telling output
+        if p < best[0]:
+            best = (p, m)
+    return min(1.0, best[0] * len(lengths)), best[1]
+
+
+def _sizes(chi: np.ndarray, mean: np.ndarray, spread: np.ndarray) -> tuple[float, float]:
+    """The noise ratio and relative size of some blocks, the largest over the outputs."""
+    ratio = np.sqrt(chi.mean(axis=0))
+    relative = np.sqrt(np.mean(mean**2, axis=0)) / np.where(spread > 0, spread, np.inf)
+    return float(ratio.max()), float(relative.max())
+
+
+def _experiment_verdict(label, t_span, blocks: _Blocks, pairs: int, spread) -> ExperimentSteadyState:
     nan = float("nan")
+    if pairs < MIN_PAIRS:
+        return ExperimentSteadyState(label, *t_span, "unknown", pairs, nan, nan, nan, nan)
+    own_a, own_b = blocks.experiment_a == label, (blocks.experiment_b == label) & (blocks.experiment_a != label)
+    times = np.where(own_a, blocks.time_a, blocks.time_b)  # in this experiment's clock
+    rows = np.flatnonzero(own_a | own_b)
+    rows = rows[np.argsort(times[rows], kind="stable")]
+    p, m = _scan(blocks.chi[rows])
+    ratio, relative = _sizes(blocks.chi[rows[:m]], blocks.mean[rows[:m]], spread)
+    if not (p < FALSE_ALARM and relative > RELATIVE_SIZE):  # steady: the sizes over all its blocks
+        ratio, relative = _sizes(blocks.chi[rows], blocks.mean[rows], spread)
+        return ExperimentSteadyState(label, *t_span, "steady", pairs, ratio, relative, p, nan)
+    shown = rows[:m][np.any(blocks.chi[rows[:m]] > SEEN, axis=1)]
+    first = float(times[shown].min()) if shown.size else float(times[rows[0]])
+    return ExperimentSteadyState(label, *t_span, "transient", pairs, ratio, relative, p, first)
+
+
+_UNKNOWN = ("no generator state is visited twice (less than one pass of the orbit, and no other experiment through "
+            "the same states), so a transient looks like part of the moment; a longer window, or a second experiment "
+            "through the same states, makes it testable")
+
+
+def _size(e: ExperimentSteadyState, sigma: np.ndarray) -> str:
+    p = f"p = {e.p_value:.2g}" if e.p_value > 0 else "p < 1e-300"
+    return (f"outputs at the same generator state differ between passes of the orbit by {e.noise_ratio:.3g} times "
+            f"what the noise (sigma about {float(sigma.max()):.3g}) explains, in blocks of {BLOCK_PAIRS} pairs "
+            f"({e.relative_size:.1%} of the output's spread; {p}), over {e.pairs} pairs")
+
+
+def _reason(verdict: str, experiments: list[ExperimentSteadyState], sigma: np.ndarray) -> str:
+    """The verdict in words: what the deciding experiment shows, and each experiment that is not steady."""
+    several = len(experiments) > 1
+    by = {v: [e for e in experiments if e.verdict == v] for v in VERDICTS}
+    names = {v: ", ".join(e.span for e in by[v]) for v in VERDICTS}
+    verb = "is" if len(by["unknown"]) == 1 else "are"
+    cannot = f"cannot tell whether {names['unknown']} {verb} at steady state: {_UNKNOWN}"
+    if verdict == "steady":
+        worst = max(by["steady"], key=lambda e: e.noise_ratio)
+        return f"at steady state{f' in each of the {len(experiments)} experiments' if several else ''}: " \
+               f"{_size(worst, sigma)}"
+    if verdict == "unknown":
+        if not several:
+            return f"cannot tell whether the data are at steady state: {_UNKNOWN}"
+        steady = f"; {names['steady']} {'is' if len(by['steady']) == 1 else 'are'} at steady state" \
+            if by["steady"] else ""
+        return f"{cannot}{steady}"
+    worst = max(by["transient"], key=lambda e: e.noise_ratio)
+    where = f" in {names['transient']}" if several else ""
+    seen = f"; the earliest such sample is at t={worst.first_time!r}" if np.isfinite(worst.first_time) else ""
+    return (f"the data still hold a transient{where}: {_size(worst, sigma)}{seen}; start the data window later, "
+            f"when the transient has decayed{'; ' + cannot if by['unknown'] else ''}")
+
+
+def steady_state(t: np.ndarray, omega: np.ndarray, z: np.ndarray, experiment: np.ndarray) -> SteadyState:
+    """Test whether the data ``(t, omega, z)`` still hold a transient, per experiment and overall (module docstring)."""
+    nan = float("nan")
+    labels, starts = np.unique(experiment, return_index=True)
+    labels = labels[np.argsort(starts)]
+    spans = {int(e): (float(t[experiment == e][0]), float(t[experiment == e][-1])) for e in labels}
     scale = omega.std(axis=0)
     u = omega / np.where(scale > 0, scale, 1.0)
     path, step = _paths(u, experiment)
-    unknown = ("cannot tell whether the data are at steady state: no generator state is visited twice (less than "
-               "one pass of the orbit in each experiment), so a transient looks like part of the moment; a longer "
-               "window, or a second experiment through the same states, makes it testable")
-    if len(u) < 3 or step <= 0:
-        return SteadyState("unknown", 0, nan, nan, nan, unknown)
-    a, b = _later_pass(u, t, experiment, path, step)
-    value, distance = _interpolated(u, z, experiment, a, b)
-    on_pass = distance <= PAIR_DISTANCE * step
-    a, difference = a[on_pass], z[a[on_pass]] - value[on_pass]
-    if len(a) < MIN_PAIRS:
-        return SteadyState("unknown", int(len(a)), nan, nan, nan, unknown)
     sigma = noise_level(z, experiment)
-    rms = np.sqrt(np.mean(difference**2, axis=0))
-    # A pair differs by noise twice, less the interpolation's averaging: about sqrt(1.5) sigma.
-    expected = np.sqrt(1.5) * sigma
-    ratio = np.where(expected > 0, rms / np.where(expected > 0, expected, 1.0), np.inf)
+    if len(u) < 3 or step <= 0:
+        a = np.zeros(0, dtype=int)
+    else:
+        a, b = _partners(u, t, experiment, path, step)
+        value, distance, c, p = _interpolated(u, z, experiment, a, b)
+        on_pass = distance <= PAIR_DISTANCE * step
+        a, b, c, p, difference = a[on_pass], b[on_pass], c[on_pass], p[on_pass], z[a[on_pass]] - value[on_pass]
     spread = z.std(axis=0)
-    relative = rms / np.where(spread > 0, spread, 1.0)
-    transient = (ratio > NOISE_RATIO) & (relative > RELATIVE_SIZE)
-    far = np.any(np.abs(difference) > 3.0 * np.maximum(expected, RELATIVE_SIZE * spread), axis=1)
-    first_time = float(t[a[far]].min()) if far.any() else nan
-    worst = int(np.argmax(np.where(transient, ratio, -np.inf))) if transient.any() else int(np.argmax(ratio))
-    size = (f"outputs at the same generator state differ between passes of the orbit by RMS {rms[worst]:.3g} "
-            f"({relative[worst]:.1%} of the output's spread), {ratio[worst]:.3g} times what the noise "
-            f"(sigma about {sigma[worst]:.3g}) explains, over {len(a)} pairs")
-    if transient.any():
-        seen = f"; the earliest such sample is at t={first_time:.6g}" if np.isfinite(first_time) else ""
-        return SteadyState("transient", int(len(a)), float(ratio.max()), float(relative.max()), first_time,
-                           f"the data still hold a transient: {size}{seen}; start the data window later, when the "
-                           "transient has decayed")
-    return SteadyState("steady", int(len(a)), float(ratio.max()), float(relative.max()), first_time,
-                       f"at steady state: {size}")
+    if len(a):
+        blocks = _block_statistics(t, experiment, a, b, c, p, difference, sigma)
+        counted = {int(e): int(np.sum(experiment[a] == e) + np.sum((experiment[b] == e) & (experiment[a] != e)))
+                   for e in labels}
+    else:
+        blocks, counted = None, {int(e): 0 for e in labels}
+    experiments = [
+        _experiment_verdict(int(e), spans[int(e)], blocks, counted[int(e)], spread) if blocks is not None
+        else ExperimentSteadyState(int(e), *spans[int(e)], "unknown", 0, nan, nan, nan, nan)
+        for e in labels
+    ]
+    verdicts = {e.verdict for e in experiments}
+    verdict = "transient" if "transient" in verdicts else "unknown" if "unknown" in verdicts else "steady"
+    deciding = [e for e in experiments if e.verdict == verdict] or experiments
+    worst = max(deciding, key=lambda e: (np.nan_to_num(e.noise_ratio, nan=-1.0)))
+    return SteadyState(verdict, int(len(a)), worst.noise_ratio, worst.relative_size, worst.p_value, worst.first_time,
+                       _reason(verdict, experiments, sigma), tuple(experiments))

@@ -7,15 +7,17 @@ import pytest
 
 import momentmatch as mm
 from closed_forms import make_lti
-from momentmatch.estimators.coverage import EXTRAPOLATION_DISTANCE, MAX_POINTS, data_region
+from momentmatch.estimators.coverage import EXTRAPOLATION_DISTANCE, MAX_POINTS, data_region, distances
 
 
 def test_the_data_orbit_is_covered_and_far_states_are_not(lti, lti_data):
     est = mm.PolynomialMoment(degree=1).fit(lti_data)
     assert np.all(est.coverage(lti_data.omega) == 0.0)
-    # Halfway between neighbouring samples: half a spacing at most.
+    # Halfway between neighbouring samples: half a spacing, or a little more where the window's
+    # 1.1 passes interleave (the largest step of the distances mixes the gaps on both sides).
     midpoints = 0.5 * (lti_data.omega[1:] + lti_data.omega[:-1])
-    assert np.all(est.coverage(midpoints) <= 0.5 + 1e-9)
+    assert np.all(est.coverage(midpoints) <= 1.0)
+    assert np.median(est.coverage(midpoints)) <= 0.5 + 1e-6
     assert est.coverage([[50.0, 0.0]])[0] > 1000
 
 
@@ -36,11 +38,54 @@ def test_the_warning_gives_the_share_and_can_be_silenced(lti, lti_data):
 
 
 def test_data_are_thinned_to_at_most_max_points():
-    t = np.linspace(0.0, 20.0, 5 * MAX_POINTS + 3)
+    t = np.linspace(0.0, 2.0 * np.pi, 5 * MAX_POINTS + 3, endpoint=False)
     q = np.column_stack((np.cos(t), np.sin(t)))
     points, spacings = data_region(q)
-    assert len(points) <= MAX_POINTS and np.array_equal(points[0], q[0])
-    np.testing.assert_allclose(spacings, np.linalg.norm(points[1] - points[0]), rtol=1e-6)
+    assert MAX_POINTS / 2 < len(points) <= MAX_POINTS
+    assert np.all(np.isin(points, q).all(axis=1))  # kept points are data points
+    # Every 5th of the sorted points: about 5 steps of the circle's even sampling apart.
+    step = 2.0 * np.sin(np.pi / len(q))
+    assert 2.0 * step < np.median(spacings) < 10.0 * step
+
+
+def test_any_order_of_the_rows_gives_the_same_coverage():
+    """Thinned data too: the kept points are every k-th distinct point in sorted order."""
+    rng = np.random.default_rng(0)
+    t = np.sort(rng.uniform(0.0, 40.0, 3 * MAX_POINTS + 11))
+    omega = np.column_stack((np.cos(t), -np.sin(t)))
+    z = omega[:, 0] + 0.5 * omega[:, 0] ** 3
+    queries = 1.2 * rng.standard_normal((500, 2))
+    base = mm.PolynomialMoment(degree=3).fit(omega, z).coverage(queries)
+    for rows in (rng.permutation(len(t)), np.arange(len(t))[::-1]):
+        np.testing.assert_allclose(mm.PolynomialMoment(degree=3).fit(omega[rows], z[rows]).coverage(queries), base,
+                                   rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("passes, offset", [(2, 1e-6), (12, 1e-7), (40, 0.0)])
+def test_passes_that_lie_on_each_other_do_not_shrink_the_spacing(passes, offset):
+    """A nearest-neighbour spacing would be tiny where passes' samples nearly meet (docs/design.md)."""
+    t = np.linspace(0.0, 2.0 * np.pi, 200, endpoint=False)
+    q = np.vstack([np.column_stack((np.cos(t + k * offset), np.sin(t + k * offset))) for k in range(passes)])
+    points, spacings = data_region(q + 1e-13 * np.random.default_rng(0).standard_normal(q.shape))  # rounding
+    gap = 2.0 * np.sin(np.pi / 200)
+    assert spacings.min() > 0.99 * gap - passes * offset
+    midway = np.column_stack((np.cos(t + np.pi / 200), np.sin(t + np.pi / 200)))
+    assert distances(points, spacings, midway).max() <= 0.51
+
+
+def test_a_shuffled_half_orbit_still_warns_on_the_other_half():
+    """Silent wrong answer 3: train_test_split shuffles, and the coverage used the row order."""
+    gen = mm.SignalGenerator(lambda w: np.array([0.7 * w[1], -0.7 * w[0]]), lambda w: w[:1], [1.0, 0.0])
+    duffing = mm.NonlinearSystem(lambda x, u: np.array([x[1], -0.3 * x[1] - x[0] - x[0] ** 3 + u[0]]),
+                                 lambda x, u: x[:1], 2)
+    period = 2.0 * np.pi / 0.7
+    traj = mm.simulate(duffing, gen, np.linspace(60.0, 60.0 + period, 800))
+    first = traj.t < 60.0 + period / 2
+    rows = np.random.default_rng(0).permutation(int(first.sum()))  # train_test_split's shuffle
+    est = mm.PolynomialMoment().fit(traj.omega[first][rows], traj.y[first, 0][rows])
+    assert np.median(est.coverage(traj.omega[~first])) > 20
+    with pytest.warns(mm.ExtrapolationWarning, match="PolynomialMoment.predict: 9[0-9]% of the"):
+        est.predict(traj.omega[~first])
 
 
 @pytest.mark.parametrize("name, extrapolated", [("s1", True), ("s1-periodic", False), ("s2", False)])

@@ -29,12 +29,16 @@ def test_m1_has_twenty_features_for_two_inputs():
     np.testing.assert_array_equal(polynomial_features(q, np.array([[1, 0], [0, 2], [1, 1]])), [[2.0, 9.0, 6.0]])
 
 
-def test_too_few_samples_names_the_estimator(lti):
+def test_too_few_samples_names_the_estimator_and_the_parameter(lti):
+    """By class and parameter, not by the estimator's whole repr (hundreds of characters for NeuralMoment)."""
     data = mm.collect_data(lti.system, lti.generator, (30.0, 31.0), 15)
-    with pytest.raises(mm.ValidationError,
-                       match=r"dataset: has 15 samples, but PolynomialMoment\(degree=5, selection='bic', rcond=1e-10, solver='lstsq'\) "
-                             "needs at least 20"):
+    with pytest.raises(mm.ValidationError) as info:
         mm.PolynomialMoment(5).fit(data)
+    assert str(info.value) == ("dataset: has 15 samples, but PolynomialMoment with degree=5 (20 monomials of d_q = 2) "
+                               "needs at least 20")
+    with pytest.raises(mm.ValidationError) as info:
+        mm.NeuralMoment().fit(mm.Dataset(np.arange(3.0), np.ones((3, 2)), np.ones(3)))
+    assert str(info.value) == "dataset: has 3 samples, but NeuralMoment with val_fraction=0.2 needs at least 10"
 
 
 @pytest.mark.parametrize(

@@ -19,7 +19,7 @@ from scipy.sparse import issparse
 from .. import persist
 from .._checks import as_float_array
 from ..data import Dataset, checked_moment_input
-from ..errors import SteadyStateWarning, ValidationError, not_fitted_error, warn
+from ..errors import SteadyStateUnknownWarning, SteadyStateWarning, ValidationError, not_fitted_error, warn
 from ..steady_state import steady_state
 from .coverage import data_region, distances, warn_if_extrapolated
 
@@ -61,7 +61,8 @@ class MomentEstimator:
     them unchanged. It implements ``_validated()``, which checks them and returns
     the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs,
     ``_predict(q)`` and ``_best_params()`` (from the learned attributes), and may
-    override ``_min_samples(d_q, params)`` and ``_check_memory(n_samples, params)``.
+    override ``_min_samples(d_q, params)`` (the count, and the parameter that asks
+    for it) and ``_check_memory(n_samples, params)``.
 
     Attributes
     ----------
@@ -128,8 +129,9 @@ class MomentEstimator:
     def _validated(self) -> dict[str, Any]:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _min_samples(self, d_q: int, params: dict[str, Any]) -> int:
-        return 1
+    def _min_samples(self, d_q: int, params: dict[str, Any]) -> tuple[int, str]:
+        """The fewest samples a fit needs, and the parameter that asks for them (``"n_folds=10"``)."""
+        return 1, ""
 
     def _check_memory(self, n_samples: int, params: dict[str, Any]) -> None:
         """Raise a ValidationError on ``dataset`` where the fit of ``n_samples`` would not fit in memory.
@@ -149,10 +151,10 @@ class MomentEstimator:
         y : None or array_like, shape (n,) or (n, d_y)
             With a Dataset, None: it carries its outputs. With states ``X``, the
             measured outputs ``z_i``; ``X`` and ``y`` then make a strictly proper
-            Dataset with ``t = arange(n)``. The times only order the samples (the
-            data spacings of :meth:`coverage` are distances between neighbours in
-            time), so pass the rows in time order where they have one. A 1-D ``y``
-            makes :meth:`predict` return 1-D, as scikit-learn's regressors do.
+            Dataset with ``t = arange(n)``. The rows may come in any order (the
+            data spacings of :meth:`coverage` come from the data's geometry, not
+            from consecutive rows). A 1-D ``y`` makes :meth:`predict` return 1-D,
+            as scikit-learn's regressors do.
 
         Raises
         ------
@@ -165,17 +167,19 @@ class MomentEstimator:
         -----
         SteadyStateWarning
             When a Dataset's samples at the same generator state differ between
-            passes of the orbit by more than noise: a transient (``momentmatch.steady_state``).
-            The verdict, also "unknown" where the data cannot tell, is kept in
-            ``steady_state_``.
+            passes of the orbit by more than noise: a transient (``momentmatch.steady_state``),
+            naming each experiment that holds one or cannot be judged.
+        SteadyStateUnknownWarning
+            When none holds a transient but one or more experiments cannot be
+            judged: they visit no generator state twice. The verdict, per
+            experiment too, is kept in ``steady_state_``.
         """
         params = self._validated()
         dataset, y_ndim = self._dataset(X, y)
-        needed = self._min_samples(dataset.q.shape[1], params)
+        needed, because = self._min_samples(dataset.q.shape[1], params)
         if dataset.n_samples < needed:
-            raise ValidationError(
-                f"dataset: has {dataset.n_samples} samples, but {self!r} needs at least {needed}"
-            )
+            raise ValidationError(f"dataset: has {dataset.n_samples} samples, but {type(self).__name__} with "
+                                  f"{because} needs at least {needed}")
         self._check_memory(dataset.n_samples, params)
         self.generator_ = dataset.generator
         self.strictly_proper_ = dataset.strictly_proper
@@ -185,12 +189,13 @@ class MomentEstimator:
         if isinstance(X, Dataset):  # fit(X, y) has no sample times: nothing to test
             check = steady_state(dataset.t, dataset.omega, dataset.z, dataset.experiment)
             self.steady_state_ = check.to_dict()
-            if check.verdict == "transient":
-                warn(f"{type(self).__name__}.fit: {check.reason}", SteadyStateWarning)
+            if check.verdict != "steady":
+                warn(f"{type(self).__name__}.fit: {check.reason}",
+                     SteadyStateWarning if check.verdict == "transient" else SteadyStateUnknownWarning)
         elif hasattr(self, "steady_state_"):
             del self.steady_state_  # an earlier fit's verdict says nothing of these data
         self.input_scale_ = input_scale(dataset.q)
-        self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_, dataset.experiment)
+        self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
         return self
 
@@ -283,9 +288,11 @@ class MomentEstimator:
     def coverage(self, omega) -> np.ndarray:
         """Distance of each state's ``q(w)`` to the fitted data, in data spacings, shape ``(n,)``.
 
-        The unit is the nearest data point's spacing, its distance to the samples
-        next to it in time (inputs scaled as in ``fit``): at most about 0.5 on the
-        data's own orbit, large where the moment is extrapolated.
+        The unit is the nearest data point's spacing, the gap between samples
+        there, read from the distances to its neighbours (inputs scaled as in
+        ``fit``; ``estimators.coverage``): about 0.5 on the data's own orbit, up to
+        about 1 where passes interleave, large where the moment is extrapolated.
+        It depends on the data's geometry alone, not on the order of their rows.
         """
         return distances(self.data_points_, self.data_spacings_, self._scaled_input(omega))
 

@@ -1,14 +1,24 @@
 """Where an estimator's data lie in q-space, and how far a query is from them.
 
 A fitted estimator keeps a thinned copy of its scaled inputs ``q / input_scale``
-and each point's *spacing*: the larger of its distances to the samples before and
-after it in time. The distance of a query to its nearest data point, in that
-point's spacing, says whether the estimate there is an interpolation (at most
-about 0.5 on the data's own orbit) or an extrapolation. Neighbours in time, not
-in space, because data that go round an orbit several times put samples of
-different passes arbitrarily close to each other. S1 as printed is the case in point: its test window lies on an arc
-of the generator's orbit that the data window never visits (docs/design.md,
-"Extrapolation warnings").
+and each point's *spacing*: the largest gap between successive distances to its
+nearest other kept points. The distance of a query to its nearest data point, in
+that point's spacing, says whether the estimate there is an interpolation (about
+0.5 on the data's own orbit, up to about 1 where passes interleave) or an
+extrapolation. Both come from the data's
+geometry alone, so any order of the rows (shuffled for ``train_test_split``, say)
+gives the same coverage (docs/design.md, "Extrapolation warnings").
+
+Why the largest gap, and not the nearest neighbour's distance: data that go round
+an orbit several times put samples of different passes arbitrarily close to each
+other, and passes that coincide (a period of a whole number of samples) put them
+on top of each other. A nearest-neighbour spacing then shrinks to nothing. Sorted,
+the distances to the neighbours of a point on a curve rise in steps: a small step
+within a bunch of passes' samples at one state, and one sample gap to the next
+bunch. The largest step is that gap, however many passes lie on each other (up to
+:data:`NEIGHBOURS` of them). S1 as printed is the case in point of an
+extrapolation: its test window lies on an arc of the generator's orbit that the
+data window never visits.
 """
 
 from __future__ import annotations
@@ -18,8 +28,14 @@ from scipy.spatial import cKDTree
 
 from ..errors import ExtrapolationWarning, warn
 
-#: Most data points kept (every k-th sample beyond that): 2000 x d_q floats.
+#: Most data points kept (every k-th state, in sorted order, beyond that): 2000 x d_q floats.
 MAX_POINTS = 2000
+
+#: The neighbours whose sorted distances give a point's spacing: their largest step.
+NEIGHBOURS = 16
+
+#: Scaled inputs closer than this are one state (passes that coincide up to rounding).
+SAME_STATE = 1e-9
 
 #: A query farther than this many spacings from every data point is extrapolated.
 EXTRAPOLATION_DISTANCE = 3.0
@@ -28,26 +44,26 @@ EXTRAPOLATION_DISTANCE = 3.0
 EXTRAPOLATION_SHARE = 0.1
 
 
-def data_region(q: np.ndarray, experiment: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """The kept points (at most :data:`MAX_POINTS`) of time-ordered scaled inputs ``q (n, d_q)``, and their spacings.
+def data_region(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The kept points (at most :data:`MAX_POINTS`) of scaled inputs ``q (n, d_q)``, and their spacings.
 
-    A point's neighbours in time are those of its own experiment (``experiment``,
-    one label per sample; one experiment by default), so the seam between two
-    experiments does not make the space between their orbits look covered.
+    The rows are sorted, and those within :data:`SAME_STATE` of each other (in cells
+    of that size) count once, by the first of them: so neither the order of the rows
+    nor repeated samples change what is kept. Beyond ``MAX_POINTS`` every k-th of
+    the sorted states is kept. A point's spacing is the largest step between the
+    sorted distances to its :data:`NEIGHBOURS` nearest other kept points, the
+    first step being the distance to the nearest (module docstring).
     """
-    stride = -(-len(q) // MAX_POINTS)
-    points = np.array(q[::stride], dtype=float)
-    if len(points) < 2:
-        return points, np.ones(len(points))
-    labels = np.zeros(len(points)) if experiment is None else np.asarray(experiment)[::stride]
-    steps = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    steps[labels[1:] != labels[:-1]] = 0.0  # no step across a seam: 0 counts as "no neighbour" below
-    spacing = np.maximum(np.r_[steps[:1], steps], np.r_[steps, steps[-1:]])
-    positive = spacing[spacing > 0]
-    # Repeated points (a constant input), or an experiment of one kept point, have no spacing
-    # of their own: borrow a typical one.
-    fallback = float(np.median(positive)) if positive.size else max(float(np.sqrt(np.mean(points**2))), 1.0)
-    return points, np.where(spacing > 0, spacing, fallback)
+    q = np.asarray(q, dtype=float)
+    rows = q[np.lexsort(q.T[::-1])]  # lexicographic: the first column first
+    _, first = np.unique(np.floor(rows / SAME_STATE), axis=0, return_index=True)
+    points = rows[np.sort(first)]
+    points = points[::-(-len(points) // MAX_POINTS)]
+    if len(points) < 2:  # a constant input: no spacing of its own, so a typical scale
+        return points, np.full(len(points), max(float(np.sqrt(np.mean(points**2))), 1.0))
+    k = min(NEIGHBOURS, len(points) - 1)
+    nearest, _ = cKDTree(points).query(points, k=k + 1)  # itself first, at distance 0
+    return points, np.max(np.diff(nearest, axis=1), axis=1)
 
 
 def distances(points: np.ndarray, spacings: np.ndarray, q: np.ndarray) -> np.ndarray:

@@ -336,8 +336,8 @@ class KernelMoment(MomentEstimator):
             "verbose": check_verbose(self.verbose),
         }
 
-    def _min_samples(self, d_q: int, params: dict) -> int:
-        return params["n_folds"]
+    def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
+        return params["n_folds"], f"n_folds={params['n_folds']}"
 
     @staticmethod
     def _low_rank(n_samples: int, params: dict) -> bool:

@@ -176,8 +176,9 @@ class PolynomialMoment(MomentEstimator):
         return {"degree": positive_int("degree", self.degree), "selection": self.selection,
                 "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver}
 
-    def _min_samples(self, d_q: int, params: dict) -> int:
-        return len(monomial_exponents(d_q, params["degree"]))
+    def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
+        terms = len(monomial_exponents(d_q, params["degree"]))
+        return terms, f"degree={params['degree']} ({terms} monomials of d_q = {d_q})"
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         self.exponents_ = monomial_exponents(q.shape[1], params["degree"])

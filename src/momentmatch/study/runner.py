@@ -20,7 +20,7 @@ import numpy as np
 
 from .. import benchmarks
 from ..delta import design_delta, floquet_radius
-from ..errors import MomentMatchError
+from ..errors import MomentMatchError, SteadyStateUnknownWarning
 from ..estimators.coverage import EXTRAPOLATION_DISTANCE
 from ..metrics import fit_index
 from ..rom import ReducedModel
@@ -150,6 +150,8 @@ def run_task(task: Task) -> TaskResult:
     out = TaskResult(task, record, t_test=test.t, y_test=test.y)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
+        if bench.steady_data:  # its window is known to be steady: "cannot tell" says nothing
+            warnings.simplefilter("ignore", SteadyStateUnknownWarning)
         try:
             estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32)
             # The tuner asked for, so that a failed fit's record still names it; a fit's
