@@ -29,6 +29,7 @@ bench: $(VENV)/bin/python
 	$(PIP) install -e ".[bench]"
 	$(VENV)/bin/python bench/m2_fit_time.py
 	$(VENV)/bin/python bench/simulation_time.py
+	$(VENV)/bin/python bench/sampled_input.py
 	$(VENV)/bin/python bench/m2_large_n.py
 	$(VENV)/bin/python bench/steady_state.py
 	$(VENV)/bin/python bench/findings.py

@@ -1,9 +1,8 @@
 """Simulation time per Monte Carlo run: one trajectory through the data and test windows.
 
 For S1 it also compares solvers and the analytic Jacobian against finite differences,
-as ratios to the benchmark's own solver setting in the same run. Last, a reduced model
-(8) on a 2-state harmonic generator over 3000 time points driven by a sampled u
-(cubic and linear interpolation) against the same u as a callable, as ratios.
+as ratios to the benchmark's own solver setting in the same run. A reduced model
+driven by a sampled input is bench/sampled_input.py's.
 
     python bench/simulation_time.py [--repeats 5]
 """
@@ -52,17 +51,6 @@ def main() -> None:
             error = np.abs(mm.simulate(system, b.generator, times, x0, method=method).y - reference.y).max()
             show(f"  s1 {label}", m, s)
             print(f"{'':<48s} ratio to {b.solver['method']}: {m / med:.2f}, max |y error| {error:.1e}")
-    S = np.array([[0.0, 1.0], [-1.0, 0.0]])
-    gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
-    rom = mm.ReducedModel(gen, lambda w: w[:, :1], mm.design_delta(gen))
-    t = np.linspace(0.0, 30.0, 3000)
-    callable_u, _ = median_seconds(lambda: rom.simulate(t, lambda tau: np.array([np.cos(tau)]), np.zeros(2)),
-                                   args.repeats)
-    show("ROM, u a callable", callable_u, _)
-    for kind in ("cubic", "linear"):
-        m, s = median_seconds(lambda: rom.simulate(t, np.cos(t), np.zeros(2), interpolation=kind), args.repeats)
-        show(f"ROM, u sampled ({kind})", m, s)
-        print(f"{'':<48s} ratio to the callable: {m / callable_u:.2f}")
 
 
 if __name__ == "__main__":

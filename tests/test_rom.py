@@ -84,10 +84,11 @@ def test_an_unfitted_or_mismatched_moment_is_refused(lti, lti_data):
         mm.ReducedModel(one_state, fitted, np.ones(1))
 
 
-def test_the_reduced_model_integrates_through_the_one_ode_path(monkeypatch):
-    """simulate and attractivity both go through simulation.integrate, |xi| (not |w|) bounded."""
+def test_the_reduced_model_integrates_through_the_package_s_ode_paths(monkeypatch):
+    """attractivity and a callable or spline u go through simulation.integrate, |xi| (not |w|) bounded; a
+    sampled u held linear, through simulation.integrate_on_grid, with the same bound."""
     import momentmatch.rom as rom_module
-    from momentmatch.simulation import integrate
+    from momentmatch.simulation import integrate, integrate_on_grid
 
     calls = []
 
@@ -95,12 +96,54 @@ def test_the_reduced_model_integrates_through_the_one_ode_path(monkeypatch):
         calls.append(kwargs["bounded"])
         return integrate(*args, **kwargs)
 
+    def on_grid(*args, **kwargs):
+        calls.append(("grid", kwargs["state_bound"]))
+        return integrate_on_grid(*args, **kwargs)
+
     monkeypatch.setattr(rom_module, "integrate", recorded)
+    monkeypatch.setattr(rom_module, "integrate_on_grid", on_grid)
     b = mm.benchmarks.get("s1")
-    rom = mm.ReducedModel(b.generator, lambda w: w[:, :1], b.delta)
+    rom = mm.ReducedModel(b.generator, lambda w: w[:, :1], b.delta)  # delta depends on xi: not the exact hold
     rom.attractivity(1.0, seed=0)
-    rom.simulate(np.linspace(0.0, 1.0, 11), np.zeros(11), b.generator.omega0)
-    assert calls == [slice(2, 4), slice(0, 2)]
+    t = np.linspace(0.0, 1.0, 11)
+    rom.simulate(t, np.zeros(11), b.generator.omega0, interpolation="cubic")
+    rom.simulate(t, np.zeros(11), b.generator.omega0)
+    assert calls == [slice(2, 4), slice(0, 2), ("grid", rom._bound(None))]
+
+
+def _held(t, u, rom, xi0):
+    """The linear hold by DOP853 restarted at every sample, rtol 1e-13: slow, and independent of the package's schemes."""
+    from scipy.integrate import solve_ivp
+
+    xi = [np.asarray(xi0, dtype=float)]
+    for k in range(t.size - 1):
+        slope = (u[k + 1] - u[k]) / (t[k + 1] - t[k])
+        sol = solve_ivp(lambda tau, x: rom.vector_field(x, u[k] + slope * (tau - t[k])), (t[k], t[k + 1]), xi[-1],
+                        method="DOP853", rtol=1e-13, atol=1e-15)
+        xi.append(sol.y[:, -1])
+    return np.array(xi)
+
+
+def test_a_sampled_input_is_held_linear_between_samples_by_default():
+    """As python-control and scipy's lsim: exact for an LTI model (8), Dormand-Prince on the grid otherwise."""
+    rng = np.random.default_rng(0)
+    t = np.r_[0.0, np.sort(rng.uniform(0.0, 10.0, 200)), 10.0]  # uneven, as a lab's log
+    u = np.cos(t) + 0.01 * rng.standard_normal(t.size)
+    S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
+    delta = mm.design_delta(gen)
+    lti = mm.ReducedModel(gen, lambda w: w[:, :1], delta)
+    reference = _held(t, u, lti, gen.omega0)
+    scale = np.abs(reference).max()
+    exact = lti.simulate(t, u, gen.omega0)
+    assert np.abs(exact.xi - reference).max() < 1e-12 * scale  # the first-order hold: rounding only
+    grid = mm.ReducedModel(gen, lambda w: w[:, :1], lambda xi: delta.value).simulate(t, u, gen.omega0)
+    assert np.abs(grid.xi - reference).max() < 1e-9 * scale  # below the default rtol
+    assert np.array_equal(exact.u[:, 0], u) and np.array_equal(exact.y, exact.xi[:, :1])
+    spline = lti.simulate(t, u, gen.omega0, interpolation="cubic")
+    assert np.abs(spline.xi - reference).max() > 1e-4 * scale  # a spline through noisy samples is another input
+    with pytest.raises(mm.DivergenceError, match=r"reduced model: the state norm .* passed the bound 10 at t="):
+        mm.ReducedModel(gen, lambda w: w[:, :1], [-1.0, 0.0]).simulate(t, u, np.zeros(2), bound=10.0)
 
 
 def test_integrate_bounds_only_the_chosen_components():
@@ -134,10 +177,10 @@ def test_a_sampled_input_is_built_once_and_read_in_constant_time(monkeypatch):
     gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
     rom = mm.ReducedModel(gen, lambda w: w[:, :1], [1.0, 0.5])
     grid = np.linspace(0.0, 20.0, 2001)
-    sampled = rom.simulate(grid, np.cos(grid), np.zeros(2))
+    sampled = rom.simulate(grid, np.cos(grid), np.zeros(2), interpolation="cubic")
     smooth = rom.simulate(grid, lambda tau: np.array([np.cos(tau)]), np.zeros(2))
     assert built == [1]
     np.testing.assert_allclose(sampled.xi, smooth.xi, atol=1e-7)
     np.testing.assert_array_equal(sampled.u[:, 0], np.cos(grid))
-    with pytest.raises(mm.ValidationError, match="interpolation: expected one of cubic, linear"):
+    with pytest.raises(mm.ValidationError, match="interpolation: expected one of linear, cubic"):
         rom.simulate(grid, np.cos(grid), np.zeros(2), interpolation="spline")

@@ -60,20 +60,36 @@ def test_the_bound_and_the_evaluation_limit_are_what_stop_the_solver(lti):
     mm.simulate(lti.system, lti.generator, t)  # the defaults leave a stable run alone
 
 
-def test_an_unstable_generator_is_refused_as_not_neutrally_stable():
+def _rotation(w):
+    return np.array([w[1], -w[0]])
+
+
+def test_a_generator_that_is_not_neutrally_stable_is_refused():
+    """One check (systems.check_neutrally_stable) for SignalGenerator, collect_data and design_delta."""
+    S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    for sign, what in ((1.0, "grow"), (-1.0, "decay")):  # linear: refused as soon as it is made
+        with pytest.raises(mm.ValidationError, match=rf"generator: s\(w\) = S w has the eigenvalue {sign * 0.05:g}\+1j, "
+                                                     rf"off the imaginary axis: its orbits {what}"):
+            mm.SignalGenerator(lambda w, M=S + sign * 0.05 * np.eye(2): M @ w, lambda w: w[:1], [1.0, 0.0])
+    mm.SignalGenerator(lambda w: S @ w + 1e-14 * w, lambda w: w[:1], [1.0, 0.0])  # rounding is not growth
     system = mm.NonlinearSystem(lambda x, u: -x + u, lambda x, u: x, 1)
-    growing = mm.SignalGenerator(lambda w: w, lambda w: w[:1], [1.0])
-    with pytest.raises(mm.SimulationError, match=r"\|w\(t\)\| = 10 at t=2.3.*expected a neutrally stable generator"):
-        mm.collect_data(system, growing, (0.0, 4.0), 100)
-    with pytest.raises(mm.SimulationError, match="the state norm .* passed the bound"):
-        mm.collect_data(system, growing, (0.0, 40.0), 100)  # e^40: the state bound stops it first
+    growing = mm.SignalGenerator(lambda w: _rotation(w) + 0.05 * w * (w @ w) / (1.0 + w @ w), lambda w: w[:1],
+                                 [1.0, 0.0])
+    with pytest.raises(mm.ValidationError, match=r"generator: \|w\(t\)\| = 10 at t=.*, over 10 times \|w\(0\)\| = 1; "
+                                                 "expected a neutrally stable generator"):
+        mm.collect_data(system, growing, (0.0, 60.0), 2000)
+    decaying = mm.SignalGenerator(lambda w: _rotation(w) - 0.1 * w * (1.0 + w[0] ** 2), lambda w: w[:1], [1.0, 0.0])
+    with pytest.raises(mm.ValidationError, match=r"generator: \|w\(t\)\| = 0.1 at t=.*, under 1/10 of \|w\(0\)\|"):
+        mm.collect_data(system, decaying, (0.0, 40.0), 2000)
+    with pytest.raises(mm.ValidationError, match="generator: its orbit from omega0 is not periodic"):
+        mm.design_delta(growing)  # which a neutrally stable nonlinear generator's orbit must be
 
 
 def test_the_lotka_volterra_orbit_of_s2_is_neutrally_stable():
     b = mm.benchmarks.get("s2")
     data = mm.collect_data(b.system, b.generator, (0.0, float(b.test_times[-1])), 2000)
     growth = np.linalg.norm(data.omega, axis=1).max() / np.linalg.norm(b.generator.omega0)
-    assert 1.0 < growth < mm.data.GENERATOR_GROWTH_BOUND / 5
+    assert 1.0 < growth < mm.systems.NEUTRAL_FACTOR / 5
 
 
 @pytest.mark.parametrize(

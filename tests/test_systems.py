@@ -149,6 +149,7 @@ class TestGeneratorInvariants:
             gen.period()
 
     def test_decaying_generator_has_no_period(self):
-        gen = mm.SignalGenerator(lambda w: np.array([w[1] - 0.1 * w[0], -w[0] - 0.1 * w[1]]), lambda w: w[:1], [1.0, 0.0])
+        gen = mm.SignalGenerator(lambda w: np.array([w[1], -w[0]]) - 0.1 * w * (1.0 + w[0] ** 2), lambda w: w[:1],
+                                 [1.0, 0.0])  # nonlinear: a linear one is refused as it is made
         with pytest.raises(mm.ValidationError, match="does not return to omega0"):
             gen.period(t_max=50.0)

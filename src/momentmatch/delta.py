@@ -24,7 +24,7 @@ from scipy.signal import place_poles
 from ._checks import as_float_array, positive_float, positive_int
 from .errors import ValidationError
 from .simulation import integrate
-from .systems import SignalGenerator
+from .systems import SignalGenerator, check_neutrally_stable, linear_parts
 
 #: Default target of :func:`design_delta`: the error shrinks 100-fold per period of the orbit.
 DEFAULT_RADIUS = 1e-2
@@ -113,19 +113,6 @@ def _jacobian(func: Callable, w: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
-def linear_parts(generator: SignalGenerator) -> Optional[tuple[np.ndarray, np.ndarray]]:
-    """``(S, L)`` when ``s(w) = S w`` and ``l(w) = L w``, else None (tested at random states)."""
-    d, m = generator.d_omega, generator.n_inputs
-    S = np.column_stack([generator.s(e) for e in np.eye(d)]).reshape(d, d)
-    L = np.column_stack([np.atleast_1d(generator.l(e)) for e in np.eye(d)]).reshape(m, d)
-    scale = max(1.0, float(np.linalg.norm(generator.omega0)))
-    for w in np.random.default_rng(0).standard_normal((3, d)) * scale:
-        if not (np.allclose(generator.s(w), S @ w, rtol=1e-9, atol=1e-12 * scale)
-                and np.allclose(np.atleast_1d(generator.l(w)), L @ w, rtol=1e-9, atol=1e-12 * scale)):
-            return None
-    return S, L
-
-
 @dataclass(frozen=True)
 class _Orbit:
     """The generator's periodic orbit on a midpoint grid, with the Jacobians of s and l there."""
@@ -150,6 +137,7 @@ def _orbit(generator: SignalGenerator, steps: int = STEPS_PER_PERIOD) -> _Orbit:
     sol = integrate(lambda _t, w: generator.s(w), (0.0, period), generator.omega0, midpoints, method="DOP853",
                     rtol=1e-11, atol=1e-13)
     omega = sol.y.T
+    check_neutrally_stable(generator, midpoints, omega)
     d, m = generator.d_omega, generator.n_inputs
     J_s = np.array([_jacobian(generator.s, w, d) for w in omega])
     J_l = np.array([_jacobian(generator.l, w, m) for w in omega])

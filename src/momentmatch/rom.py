@@ -7,14 +7,15 @@ from typing import Callable, Optional
 
 import numpy as np
 from scipy.interpolate import CubicSpline
+from scipy.linalg import expm
 
 from . import persist
 from ._checks import as_float_array, as_rng, positive_float, strictly_increasing
 from .delta import ConstantDelta, as_delta
 from .errors import DivergenceError, SimulationError, ValidationError
 from .estimators import MomentEstimator
-from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method, integrate
-from .systems import SignalGenerator
+from .simulation import DEFAULT_ATOL, DEFAULT_RTOL, check_solver_method, integrate, integrate_on_grid
+from .systems import SignalGenerator, linear_parts
 
 #: Default bound on |xi|, relative to max(1, |omega0|), beyond which a reduced model
 #: counts as divergent.
@@ -76,17 +77,18 @@ class Attractivity:
         return self.attractive
 
 
-#: How :meth:`ReducedModel.simulate` interpolates a sampled input.
-INTERPOLATIONS = ("cubic", "linear")
+#: How :meth:`ReducedModel.simulate` interpolates a sampled input: held linear between
+#: samples (the default, as python-control and scipy's ``lsim`` do), or a cubic spline.
+INTERPOLATIONS = ("linear", "cubic")
 
 
 class SampledInput:
-    """A sampled input ``u(t)`` as piecewise polynomials, built once for an integration.
+    """A sampled input ``u(t)`` as piecewise polynomials, for ``solve_ivp``: a callable ``u``.
 
     ``"cubic"``: scipy's not-a-knot cubic spline, twice continuously
-    differentiable, so the solver's steps are not cut at every sample (a kink at
-    each sample, as linear interpolation has, makes LSODA step to each one).
-    ``"linear"``: straight lines, for inputs with jumps. The solver asks for ``u``
+    differentiable, so the solver's steps are not cut at every sample;
+    :meth:`ReducedModel.simulate` uses it with ``interpolation="cubic"``.
+    ``"linear"``: straight lines between the samples. The solver asks for ``u``
     at times that mostly move forward a little, so a cursor on the last interval
     finds the next in a step or two: constant time per call.
     """
@@ -113,6 +115,30 @@ class SampledInput:
         for c in self.coefficients[1:, i]:
             out = out * x + c
         return out
+
+
+def first_order_hold(A: np.ndarray, B: np.ndarray, t: np.ndarray, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """``x`` at ``t`` of ``x' = A x + B u`` with ``u`` linear between its samples: exact, up to rounding.
+
+    Over a step ``h`` from ``t_k``, ``u = u_k + s_k (tau - t_k)``; with ``u' = s`` and
+    ``s' = 0`` appended to the state, the step is one matrix exponential, whose
+    first block row is ``[Phi, Gamma_0, Gamma_1]``: ``x_{k+1} = Phi x_k + Gamma_0
+    u_k + Gamma_1 s_k``, the first-order hold of ``scipy.signal.lsim``, here on an
+    uneven grid (one exponential per step, computed as one batch).
+    """
+    d, m = B.shape
+    h = np.diff(t)
+    augmented = np.zeros((d + 2 * m, d + 2 * m))
+    augmented[:d, :d], augmented[:d, d:d + m], augmented[d:d + m, d + m:] = A, B, np.eye(m)
+    blocks = expm(augmented[None] * h[:, None, None])[:, :d]
+    transition, hold, ramp = blocks[:, :, :d], blocks[:, :, d:d + m], blocks[:, :, d + m:]
+    drive = np.einsum("kij,kj->ki", hold, u[:-1]) + np.einsum("kij,kj->ki", ramp, np.diff(u, axis=0) / h[:, None])
+    x = np.empty((t.size, d))
+    x[0] = x0
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverging model: its norm is checked by the caller
+        for k in range(t.size - 1):
+            x[k + 1] = transition[k] @ x[k] + drive[k]
+    return x
 
 
 @persist.register
@@ -193,9 +219,10 @@ class ReducedModel:
         return out.reshape(out.shape[0], -1)
 
     def vector_field(self, xi: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Right-hand side of (8)."""
+        """Right-hand side of (8), for a state ``xi`` of shape ``(d_omega,)`` that a solver gives (not checked again)."""
         gain = np.asarray(self.delta(xi), dtype=float).reshape(self.generator.d_omega, -1)
-        return self.generator.s(xi) + gain @ (np.atleast_1d(u) - self.generator.input(xi))
+        return self.generator.s(xi) + gain @ (np.atleast_1d(u) - np.atleast_1d(np.asarray(self.generator.l(xi),
+                                                                                         dtype=float)))
 
     def _integrate(self, rhs, t_span, y0, t_eval, bound, n_xi, method, rtol, atol, offset=0):
         """:func:`~momentmatch.simulation.integrate` with ``|xi|`` bounded: a stop is a :class:`DivergenceError`."""
@@ -210,7 +237,7 @@ class ReducedModel:
 
     def simulate(
         self, t, u, xi0, *, method: str = "LSODA", rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL,
-        bound: Optional[float] = None, interpolation: str = "cubic",
+        bound: Optional[float] = None, interpolation: str = "linear",
     ) -> ReducedTrajectory:
         """Simulate (8) from ``xi(t[0]) = xi0``.
 
@@ -220,13 +247,27 @@ class ReducedModel:
             Strictly increasing sample times.
         u : callable or array_like
             ``u(t) -> (n_inputs,)``, or samples at ``t`` of shape ``(n,)`` or
-            ``(n, n_inputs)``, interpolated in between (``SampledInput``).
+            ``(n, n_inputs)``, interpolated in between (``interpolation``).
         xi0 : array_like, shape (d_omega,)
+        method : str
+            The :func:`scipy.integrate.solve_ivp` method for a callable ``u`` and
+            for ``interpolation="cubic"``.
+        rtol, atol : float
+            Tolerances of every path.
         bound : float, optional
             Divergence threshold on ``|xi|``; default ``1e6 max(1, |omega0|)``.
-        interpolation : {"cubic", "linear"}
-            Of sampled ``u``: a cubic spline (smooth inputs; the solver's steps
-            are not cut at every sample), or straight lines (inputs with jumps).
+        interpolation : {"linear", "cubic"}
+            Of sampled ``u``. ``"linear"`` (default) holds ``u`` linear between
+            samples, as python-control's ``input_output_response`` and scipy's
+            ``lsim`` do; right for measured logs, noisy or unevenly sampled. The
+            model is integrated on the sample grid, never across a sample: exactly
+            (matrix exponentials of the first-order hold) when ``s`` and ``l`` are
+            linear and ``delta`` constant, else by Dormand-Prince 5(4) with its
+            error estimate (``simulation.integrate_on_grid``). ``"cubic"``: a
+            not-a-knot spline through the samples, integrated by ``method``; for
+            clean, evenly sampled logs of a smooth input, where it is more accurate
+            between samples. Through noisy or irregular samples a spline
+            oscillates (docs/design.md, "Sampled inputs").
 
         Raises
         ------
@@ -244,6 +285,8 @@ class ReducedModel:
         xi0 = as_float_array("xi0", xi0, 1)
         if xi0.shape != (d,):
             raise ValidationError(f"xi0: expected shape ({d},), got {xi0.shape}")
+        positive_float("rtol", rtol)
+        positive_float("atol", atol)
         if callable(u):
             u_of_t: Callable[[float], np.ndarray] = u
         else:
@@ -253,6 +296,9 @@ class ReducedModel:
                     f"u: expected a callable or samples of shape ({t.size}, {m}), got shape {samples.shape}"
                 )
             samples = samples.reshape(t.size, m)
+            if interpolation == "linear":
+                xi = self._linear_hold(t, samples, xi0, rtol, atol, self._bound(bound))
+                return ReducedTrajectory(t=t, xi=xi, u=samples, y=self._output(xi))
             u_of_t = SampledInput(t, samples, interpolation)
         sol = self._integrate(
             lambda tau, xi: self.vector_field(xi, u_of_t(tau)), (t[0], t[-1]), xi0, t,
@@ -262,6 +308,32 @@ class ReducedModel:
         inputs = u_of_t.samples if isinstance(u_of_t, SampledInput) else \
             np.array([np.atleast_1d(u_of_t(tau)) for tau in t]).reshape(t.size, m)
         return ReducedTrajectory(t=t, xi=xi, u=inputs, y=self._output(xi))
+
+    def _linear_hold(self, t: np.ndarray, samples: np.ndarray, xi0: np.ndarray, rtol: float, atol: float,
+                     bound: float) -> np.ndarray:
+        """``xi`` at ``t`` of (8) driven by ``samples`` held linear in between, integrated on the sample grid."""
+        d = self.generator.d_omega
+        linear = linear_parts(self.generator) if isinstance(self.delta, ConstantDelta) else None
+        if linear is not None:
+            S, L = linear
+            gain = self.delta.value.reshape(d, -1)
+            xi = first_order_hold(S - gain @ L, gain, t, samples, xi0)
+            norms = np.linalg.norm(xi, axis=1)
+            beyond = np.flatnonzero(~(norms <= bound))  # NaN too
+            if beyond.size:
+                k = int(beyond[0])
+                raise DivergenceError(f"reduced model: the state norm {norms[k]:.3g} passed the bound {bound:.3g} at "
+                                      f"t={t[k]!r}", float(t[k]))
+            return xi
+        slopes = np.diff(samples, axis=0) / np.diff(t)[:, None]
+
+        def field(k: int, tau: float, xi: np.ndarray) -> np.ndarray:
+            return self.vector_field(xi, samples[k] + slopes[k] * (tau - t[k]))
+
+        try:
+            return integrate_on_grid(field, t, xi0, rtol=rtol, atol=atol, state_bound=bound)
+        except SimulationError as exc:
+            raise DivergenceError(f"reduced model: {exc}", exc.t_reached) from None
 
     def attractivity(
         self, t_end: float, *, perturbation: float = 1e-3, seed=0, contraction: float = 0.1,

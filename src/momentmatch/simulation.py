@@ -133,12 +133,15 @@ def integrate(
     bounded: slice = slice(None),
     max_evaluations: int = MAX_EVALUATIONS,
 ):
-    """The package's one ODE path: :func:`scipy.integrate.solve_ivp` with its bound rules.
+    """The package's ODE path: :func:`scipy.integrate.solve_ivp` with its bound rules.
 
     Every integration (the interconnection (3) in :func:`simulate`, the reduced
-    model (8) and its attractivity check) runs here, so all stop the same way: when
-    the norm of the ``bounded`` part of the state passes ``state_bound`` (or turns
-    NaN), after ``max_evaluations`` evaluations of ``field``, or when the solver fails.
+    model (8) and its attractivity check) runs here, or, for a right-hand side with
+    a kink at every point of a grid (a sampled input held linear), in
+    :func:`integrate_on_grid`, which keeps the same rules. So all stop the same way:
+    when the norm of the ``bounded`` part of the state passes ``state_bound`` (or
+    turns NaN), after ``max_evaluations`` evaluations of ``field``, or when the
+    solver fails.
 
     Parameters
     ----------
@@ -193,6 +196,101 @@ def integrate(
         first = int(np.argmax(~np.all(np.isfinite(sol.y), axis=0)))
         raise SimulationError(f"state became non-finite at t={sol.t[first]:.6g}", float(sol.t[first]))
     return sol
+
+
+#: Dormand-Prince 5(4), the pair of scipy's RK45: nodes, stages (the last row is the
+#: 5th-order solution, whose derivative is the next step's first stage), and the
+#: weights of the embedded error estimate (5th- minus 4th-order solution).
+_DP_NODES = np.array([0.0, 1 / 5, 3 / 10, 4 / 5, 8 / 9, 1.0, 1.0])
+_DP_STAGES = np.array([
+    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [1 / 5, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [3 / 40, 9 / 40, 0.0, 0.0, 0.0, 0.0],
+    [44 / 45, -56 / 15, 32 / 9, 0.0, 0.0, 0.0],
+    [19372 / 6561, -25360 / 2187, 64448 / 6561, -212 / 729, 0.0, 0.0],
+    [9017 / 3168, -355 / 33, 46732 / 5247, 49 / 176, -5103 / 18656, 0.0],
+    [35 / 384, 0.0, 500 / 1113, 125 / 192, -2187 / 6784, 11 / 84],
+])
+_DP_ERROR = np.array([71 / 57600, 0.0, -71 / 16695, 71 / 1920, -17253 / 339200, 22 / 525, -1 / 40])
+
+
+def integrate_on_grid(
+    field: Callable[[int, float, np.ndarray], np.ndarray],
+    t: np.ndarray,
+    z0: np.ndarray,
+    *,
+    rtol: float = DEFAULT_RTOL,
+    atol: float = DEFAULT_ATOL,
+    state_bound: float = np.inf,
+    bounded: slice = slice(None),
+    max_evaluations: int = MAX_EVALUATIONS,
+) -> np.ndarray:
+    """Integrate ``dz/dt = field(k, tau, z)`` from ``z(t[0]) = z0``, stepping within each ``[t[k], t[k+1]]``.
+
+    For a right-hand side that is smooth inside each interval of the grid ``t`` but
+    not across its points: a sampled input held linear between samples has a kink
+    at every sample, which cuts an adaptive solver's steps there, and restarting
+    ``solve_ivp`` at each sample costs more than the steps themselves. This is
+    Dormand-Prince 5(4), as scipy's RK45, with its embedded error estimate and
+    step control (``rtol``, ``atol``, the RMS norm); its steps land on every grid
+    point and never cross one, and its last stage is the next step's first (the
+    field is continuous at the grid points). Written out because scipy offers no
+    solver that keeps its state across such restarts. ``field`` is only called with
+    ``tau`` in ``[t[k], t[k+1]]``.
+
+    Returns
+    -------
+    ndarray, shape (len(t), z0.size)
+        ``z`` at each grid point.
+
+    Raises
+    ------
+    SimulationError
+        As :func:`integrate`: when the norm of the ``bounded`` part passes
+        ``state_bound`` (or turns NaN), after ``max_evaluations`` evaluations, or
+        when the step falls below rounding.
+    """
+    z = np.array(z0, dtype=float)
+    out = np.empty((len(t), z.size))
+    out[0] = z
+    stages = np.empty((7, z.size))
+    derivative = np.asarray(field(0, float(t[0]), z), dtype=float)
+    evaluations = 1
+    step = float(t[1] - t[0]) if len(t) > 1 else 0.0
+    order = 5.0
+    for k in range(len(t) - 1):
+        tau, end = float(t[k]), float(t[k + 1])
+        while tau < end:
+            h = min(step, end - tau)
+            if h <= 1e3 * np.finfo(float).eps * max(abs(tau), 1.0):
+                raise SimulationError(f"the step fell below rounding at t={tau:.6g}", tau)
+            stages[0] = derivative
+            for i in range(1, 6):
+                stages[i] = field(k, tau + _DP_NODES[i] * h, z + h * (_DP_STAGES[i, :i] @ stages[:i]))
+            trial = z + h * (_DP_STAGES[6] @ stages[:6])
+            stages[6] = field(k, tau + h, trial)
+            evaluations += 6
+            scale = atol + rtol * np.maximum(np.abs(z), np.abs(trial))
+            error = float(np.sqrt(np.mean((h * (_DP_ERROR @ stages) / scale) ** 2)))
+            if not np.isfinite(error):
+                raise SimulationError(f"the state became non-finite at t={tau + h:.6g}", tau + h)
+            if error <= 1.0:
+                tau = end if h == end - tau else tau + h
+                z, derivative = trial, stages[6].copy()
+                norm = float(np.linalg.norm(z[bounded]))
+                if not norm <= state_bound:
+                    raise SimulationError(f"the state norm {norm:.3g} passed the bound {state_bound:.3g} at "
+                                          f"t={tau:.6g}", tau)
+                grown = h * (min(10.0, 0.9 * error ** (-1.0 / order)) if error > 0 else 10.0)
+                # A step cut short by the grid point says nothing against the longer one proposed.
+                step = max(step, grown) if h < step else grown
+            else:
+                step = h * max(0.2, 0.9 * error ** (-1.0 / order))
+            if evaluations > max_evaluations:
+                raise SimulationError(f"the solver needed more than max_evaluations={max_evaluations} evaluations "
+                                      f"(it got to t={tau:.6g})", tau)
+        out[k + 1] = z
+    return out
 
 
 def simulate(

@@ -21,6 +21,16 @@ CONTROL_PROBES = 3
 #: First horizon, in seconds, of the search for the generator's period (doubled until a return).
 FIRST_PERIOD_HORIZON = 16.0
 
+#: A generator's ``|w(t)|`` must stay within this factor of ``|w(0)|``, up and down: the
+#: moment is defined on a neutrally stable orbit (the assumption of (2)). S2's
+#: Lotka-Volterra orbit stays within 1.08 times its ``|w(0)|``.
+NEUTRAL_FACTOR = 10.0
+
+#: A linear generator's eigenvalues may lie this far off the imaginary axis, relative to
+#: ``max(1, |S|)``: rounding. The eigenvalues of a Jordan block scatter by about
+#: ``sqrt(eps |S|)``; S +- 0.05 I lies far beyond.
+EIGENVALUE_TOLERANCE = 1e-6
+
 Array = np.ndarray
 
 
@@ -168,6 +178,85 @@ class NonlinearSystem:
                    strictly_proper=not depends_on_u if strictly_proper is None else strictly_proper)
 
 
+def linear_parts(generator: "SignalGenerator") -> Optional[tuple[Array, Array]]:
+    """``(S, L)`` when ``s(w) = S w`` and ``l(w) = L w``, else None (tested at random states, from seed 0).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
+    >>> S_found, L_found = mm.systems.linear_parts(gen)
+    >>> bool(np.array_equal(S_found, S)), L_found
+    (True, array([[1., 0.]]))
+    """
+    d, m = generator.d_omega, generator.n_inputs
+    S = np.column_stack([generator.s(e) for e in np.eye(d)]).reshape(d, d)
+    L = np.column_stack([np.atleast_1d(generator.l(e)) for e in np.eye(d)]).reshape(m, d)
+    scale = max(1.0, float(np.linalg.norm(generator.omega0)))
+    for w in np.random.default_rng(0).standard_normal((3, d)) * scale:
+        if not (np.allclose(generator.s(w), S @ w, rtol=1e-9, atol=1e-12 * scale)
+                and np.allclose(np.atleast_1d(generator.l(w)), L @ w, rtol=1e-9, atol=1e-12 * scale)):
+            return None
+    return S, L
+
+
+def check_neutrally_stable(generator: "SignalGenerator", t: Optional[Array] = None,
+                           omega: Optional[Array] = None) -> None:
+    """Raise unless the generator is neutrally stable: the one check of SignalGenerator, collect_data and design_delta.
+
+    A linear generator (``s(w) = S w``) is refused if an eigenvalue of ``S`` lies off
+    the imaginary axis beyond rounding (:data:`EIGENVALUE_TOLERANCE`): its orbits grow
+    or decay, from every ``omega0``. A nonlinear one is refused if ``|w|`` leaves
+    ``[|w0| / NEUTRAL_FACTOR, NEUTRAL_FACTOR |w0|]`` over a simulated span, the
+    samples ``omega`` at ``t``; without them only the linear test runs.
+
+    Raises
+    ------
+    ValidationError
+        On ``generator``, naming the eigenvalue, or the time and norm where the
+        orbit left the band.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import momentmatch as mm
+    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
+    >>> mm.SignalGenerator(lambda w: (S + 0.05 * np.eye(2)) @ w, lambda w: w[:1], [1.0, 0.0])
+    Traceback (most recent call last):
+        ...
+    momentmatch.errors.ValidationError: generator: s(w) = S w has the eigenvalue 0.05+1j, off the imaginary axis: ...
+    """
+    if t is None:
+        linear = linear_parts(generator)
+        if linear is None:
+            return
+        S = linear[0]
+        eigenvalues = np.linalg.eigvals(S)
+        k = int(np.argmax(np.abs(eigenvalues.real)))
+        if abs(eigenvalues[k].real) > EIGENVALUE_TOLERANCE * max(1.0, float(np.linalg.norm(S, 2))):
+            value = complex(np.round(eigenvalues[k], 12))
+            grows = "grow" if value.real > 0 else "decay"
+            raise ValidationError(
+                f"generator: s(w) = S w has the eigenvalue {value:g}, off the imaginary axis: its orbits {grows} "
+                f"like exp({value.real:.3g} t); expected a neutrally stable generator, whose eigenvalues lie on "
+                "the imaginary axis and whose orbit neither grows nor decays"
+            )
+        return
+    norms = np.linalg.norm(np.asarray(omega, dtype=float), axis=1)
+    start = float(np.linalg.norm(generator.omega0))
+    outside = np.flatnonzero(~((norms >= start / NEUTRAL_FACTOR) & (norms <= NEUTRAL_FACTOR * start)))
+    if outside.size:
+        k = int(outside[0])
+        where = "over" if norms[k] > start else "under"
+        bound = f"{NEUTRAL_FACTOR:g} times" if norms[k] > start else f"1/{NEUTRAL_FACTOR:g} of"
+        raise ValidationError(
+            f"generator: |w(t)| = {norms[k]:.3g} at t={float(t[k])!r}, {where} {bound} |w(0)| = {start:.3g}; "
+            "expected a neutrally stable generator, whose orbit neither grows nor decays"
+        )
+
+
 @dataclass(frozen=True, eq=False)
 class SignalGenerator:
     """The signal generator (2): ``w' = s(w)``, ``u = l(w)``, ``w(0) = omega0``.
@@ -186,7 +275,9 @@ class SignalGenerator:
     ------
     ValidationError
         If ``omega0`` is not a finite vector, a function returns the wrong shape,
-        or ``s(0)`` or ``l(0)`` is not zero.
+        ``s(0)`` or ``l(0)`` is not zero, or ``s(w) = S w`` is linear with an
+        eigenvalue off the imaginary axis (``systems.check_neutrally_stable``; a
+        nonlinear ``s`` is checked where it is simulated).
 
     Examples
     --------
@@ -238,6 +329,7 @@ class SignalGenerator:
         _check_vanishes("l(0)", u0)
         call_checked("s", self.s, (omega0,), (d,), "at omega0")
         object.__setattr__(self, "_n_inputs", u0.size)
+        check_neutrally_stable(self)
 
     @property
     def d_omega(self) -> int:
