@@ -140,12 +140,23 @@ def test_an_unreachable_scheduler_leaves_no_task_running(study_file, capsys, mon
 
     monkeypatch.setattr(study_run, "run_dask", unreachable)
     out = study_file
-    assert main(["reproduce", "--config", str(out.parent / "study.toml"), "--out", str(out),
-                 "--scheduler", "tcp://127.0.0.1:1"]) == 2
+    command = ["reproduce", "--config", str(out.parent / "study.toml"), "--out", str(out),
+               "--scheduler", "tcp://127.0.0.1:1"]
+    assert main(command) == 2
     assert "--scheduler: cannot connect" in capsys.readouterr().err
+    assert not out.exists()  # a failed start leaves no new study folder behind
+    original = study_run.run_serial
+
+    def one_task_then_ctrl_c(todo, on_result):
+        original(todo[:1], on_result)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(study_run, "run_serial", one_task_then_ctrl_c)
+    assert _reproduce(out) == 130
+    assert main(command) == 2  # a study that holds a result keeps it
     with ResultStore(out) as store:
         counts = store.counts()
-    assert counts["running"] == 0 and counts["pending"] == counts["total"] == 6
+    assert (counts["done"], counts["running"], counts["pending"]) == (1, 0, 5)
 
 
 def test_an_interrupted_session_puts_its_unfinished_tasks_back(study_file, capsys, monkeypatch):

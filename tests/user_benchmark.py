@@ -1,5 +1,7 @@
 """A user's own benchmark, importable as ``user_benchmark:lti`` (tests of module:attribute)."""
 
+import dataclasses
+
 import numpy as np
 
 import momentmatch as mm
@@ -23,3 +25,7 @@ lti = mm.Benchmark(
 )
 
 not_a_benchmark = 3
+
+# As many samples and test points as the paper's benchmarks: predicting M2 is then a product
+# large enough for BLAS to split over its threads (tests/study/test_executor.py).
+dense = dataclasses.replace(lti, name="dense", n_samples=1500, test_times=np.linspace(50.0, 60.0, 10_000))

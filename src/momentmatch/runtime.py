@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import os
 import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Optional, Union
+from typing import Iterator, Optional, Union
 
 from ._checks import positive_int
 from .errors import ValidationError
@@ -142,6 +143,41 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
             jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     _settings = RuntimeSettings(threads, folder, flags, blas_threads)
     return _settings
+
+
+@contextmanager
+def worker_limits(blas_threads: int = 1) -> Iterator[RuntimeSettings]:
+    """Run a block under a study worker's limits: one trainer thread, ``blas_threads`` BLAS threads.
+
+    The thread counts change the order of BLAS's sums, and so the last bits of a
+    result: a task run in this process (``--workers 1``, or a Fig. 5 run computed
+    again) must compute what a worker computes. Scoped: the caller's thread pools
+    and :func:`trainer_threads` come back on exit, also on an exception. XLA's
+    flags cannot change once JAX has started; :func:`configure` sets the same ones
+    as a worker's, and ``run_study`` calls it.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> _ = mm.runtime.configure(threads=2, jax_cache=False)
+    >>> with mm.runtime.worker_limits():
+    ...     mm.runtime.trainer_threads()
+    1
+    >>> mm.runtime.trainer_threads()
+    2
+    """
+    from threadpoolctl import threadpool_limits
+
+    global _settings
+    saved = _settings
+    flags = os.environ.get("XLA_FLAGS", "")
+    _settings = RuntimeSettings(1, saved.jax_cache if saved else None, saved.xla_flags if saved else flags,
+                                positive_int("blas_threads", blas_threads))
+    try:
+        with threadpool_limits(limits=blas_threads):
+            yield _settings
+    finally:
+        _settings = saved
 
 
 def settings() -> Optional[RuntimeSettings]:

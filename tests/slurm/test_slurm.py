@@ -91,21 +91,29 @@ def test_a_job_out_of_wall_time_is_handled_like_a_cancelled_one(empty_queue, tmp
     assert max(r.attempts for r in result.records) == 2  # the tasks they were running ran again
 
 
-def test_ctrl_c_cancels_the_jobs(empty_queue, tmp_path):
+@pytest.mark.parametrize("stop, status, said", [(signal.SIGINT, 130, "interrupted"),
+                                                (signal.SIGTERM, 143, "terminated (SIGTERM)")], ids=["ctrl-c", "sigterm"])
+def test_ctrl_c_and_sigterm_cancel_the_jobs(empty_queue, tmp_path, stop, status, said):
+    """SIGTERM goes to the whole process group, as SLURM's time limit for the client's own job sends it."""
     config = tmp_path / "long.toml"
-    config.write_text('runs = 30\nbenchmarks = ["s2"]\n[methods.m2]\n')
+    config.write_text('runs = 200\nbenchmarks = ["s2"]\n[methods.m1]\n')  # short tasks, more than run in time
     out = tmp_path / "out"
     command = [str(BIN / "momentmatch"), "reproduce", "--config", str(config), "--out", str(out),
                "--cluster", "slurm", "--jobs", "2", "--slurm-memory", "1GB"]
-    with subprocess.Popen(interruptible(command), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) as proc:
+    with subprocess.Popen(interruptible(command), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                          start_new_session=True) as proc:
         try:
             wait_until(lambda: done_tasks(out) >= 1 and len(queued()) == 2, 120, "two jobs and a finished task")
-            proc.send_signal(signal.SIGINT)
+            if stop == signal.SIGINT:
+                proc.send_signal(stop)
+            else:
+                os.killpg(proc.pid, stop)
             output, _ = proc.communicate(timeout=120)
         finally:
             if proc.poll() is None:
                 proc.kill()
-    assert proc.returncode == 130 and "interrupted" in output and "Traceback" not in output, output
+    assert proc.returncode == status and said in output and "Traceback" not in output, output
+    assert 1 <= done_tasks(out) < 200
     wait_until(lambda: not queued(), 30, "the queue to empty")
 
 

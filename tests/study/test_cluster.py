@@ -1,6 +1,7 @@
 """SLURM settings without a SLURM: checked keys, the [cluster] table, the flags, and the one-line errors."""
 
 import os
+import sys
 
 import pytest
 
@@ -104,14 +105,17 @@ def test_a_bad_flag_is_one_line_and_exit_2(tiny, flags, message, capsys):
     assert len(err) == 1 and message in err[0], err
 
 
-def test_without_sbatch_the_study_says_so_in_one_line(tiny, tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+@pytest.mark.parametrize("missing", ["sbatch", "the slurm extra"])
+def test_a_failed_start_says_so_in_one_line_and_leaves_no_folder(tiny, tmp_path, monkeypatch, capsys, missing):
+    if missing == "sbatch":
+        monkeypatch.setenv("PATH", str(tmp_path / "empty"))
+    else:
+        monkeypatch.setitem(sys.modules, "dask_jobqueue", None)  # as if not installed
     assert main([*tiny, "--cluster", "slurm"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("momentmatch: error: --cluster:"), err
     assert "sbatch not found" in err[0] or "dask-jobqueue is not installed" in err[0]
-    with ResultStore.open_existing(tmp_path / "out") as store:
-        assert store.counts()["running"] == 0  # nothing was left marked running
+    assert not (tmp_path / "out").exists()  # no study.sqlite of a study that never ran
 
 
 def test_restarts_add_to_the_stored_attempts(tmp_path):

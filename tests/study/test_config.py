@@ -24,6 +24,30 @@ def test_presets():
     assert paper.methods["m3"] == {} and quick.methods["m3"]["budget"] == 10
 
 
+#: The presets' configuration hashes before NeuralMoment's default tuner became "fast" (issue 33):
+#: a change of a library default must not change what a preset means, nor its hash.
+PRESET_HASHES = {"quick": "de36306f76def8f49a9ab247c0b8d9725c4af3a876c6fe7da521941077f716f4",
+                 "paper": "93b6b16000d3be72ed5946b0ba25150f792b075af08a33c1310ea6ed9237f8ed",
+                 "fast": "fda3f22ab5056dafe93e8c6490008dbd99c64f6612fa7eb02d5066cbda872a7b"}
+
+
+@pytest.mark.parametrize("name", sorted(PRESET_HASHES))
+def test_the_presets_keep_their_hash_and_meaning_when_a_default_changes(name):
+    from momentmatch.methods import get_method
+
+    preset = load_preset(name)
+    assert preset.hash == PRESET_HASHES[name]
+    for key in ("m3", "m4"):
+        table = preset.methods[key]
+        built = get_method(key).build(table, seed=7)
+        tuner = table.get("tuner", "glisr")  # a table without tuner is the paper's GLIS-r protocol
+        expected = mm.NeuralMoment(**{"tuner": tuner, **table, "activation": "gelu" if key == "m3" else "tanh",
+                                      "seed": 7})
+        assert built.get_params() == expected.get_params() and built.tuner == ("fast" if name == "fast" else "glisr")
+    # Outside a table (momentmatch fit --method m3 without --config) the estimator's own default counts.
+    assert get_method("m3").build({}, seed=7, from_table=False).tuner == "fast" == mm.NeuralMoment().tuner
+
+
 def test_overrides():
     cfg = load_preset("quick").with_overrides(runs=2, benchmarks=["s2"], methods=["m1"], seed=9)
     assert (cfg.runs, cfg.benchmarks, list(cfg.methods), cfg.seed) == (2, ("s2",), ["m1"], 9)

@@ -12,8 +12,7 @@ import pytest
 from processes import done_tasks, interruptible
 
 from momentmatch.study.config import StudyConfig
-from momentmatch.study.executor import run_dask, run_serial
-from momentmatch.study.runner import plan
+from momentmatch.study import run_study
 from momentmatch.study.store import ResultStore
 
 pytestmark = pytest.mark.slow
@@ -32,16 +31,18 @@ n_repeats = {repeats}
 """
 
 
-def test_dask_equals_serial():
-    """Results do not depend on where or in which order the tasks run."""
-    cfg = StudyConfig(name="t", runs=3, seed=2, benchmarks=(USER,), methods={"m1": {"degree": 3}, "m2": {"n_repeats": 1}})
-    serial, dask = {}, {}
-    run_serial(plan(cfg), lambda r: serial.__setitem__(r.task.key, r.record.fit))
-    run_dask(plan(cfg), lambda r: dask.__setitem__(r.task.key, r.record.fit), workers=2)
-    # Equal up to rounding: this process's BLAS uses every core, a worker's one thread.
-    assert serial.keys() == dask.keys() and len(serial) == 6 and all(v is not None for v in serial.values())
-    for key, fit in serial.items():
-        assert dask[key] == pytest.approx(fit, rel=1e-9, abs=1e-12)
+def test_one_worker_and_two_give_the_same_bits(tmp_path):
+    """Where a study runs does not change its results: --workers 1 runs each task under a worker's limits."""
+    small_m3 = {"tuner": "fast", "layers": [2], "widths": [8], "n_trainings": 4, "n_random": 3, "ensemble": 1,
+                "splits": 1, "max_iter": 60}
+    cfg = StudyConfig(name="t", runs=1, seed=2, benchmarks=("user_benchmark:dense",),
+                      methods={"m1": {"degree": 3}, "m2": {"n_repeats": 1}, "m3": small_m3})
+    fits = {}
+    for workers in (1, 2):
+        result = run_study(cfg, tmp_path / str(workers), workers=workers)
+        fits[workers] = {r.key: r.fit for r in result.records}
+    assert len(fits[1]) == 3 and all(v is not None for v in fits[1].values())
+    assert fits[1] == fits[2]  # bit for bit, M2 and M3 too
 
 
 def _env():
@@ -142,6 +143,30 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert "already done" in resumed.stdout
     assert _fits(out) == _fits(clean)
+
+
+def test_sigterm_to_the_process_group_stops_as_ctrl_c_does(tmp_path):
+    """A scheduler's time limit, a CI timeout and `timeout` send SIGTERM, often to the whole process group.
+
+    The study's benchmark is the user's own module in the working folder, with no
+    PYTHONPATH: the client, and the local workers, import it from there.
+    """
+    (tmp_path / "my_bench.py").write_text((TESTS / "user_benchmark.py").read_text())
+    (tmp_path / "term.toml").write_text('runs = 40\nseed = 5\nbenchmarks = ["my_bench:lti"]\n[methods.m1]\ndegree = 3\n')
+    out = tmp_path / "out"
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    study = subprocess.Popen(_reproduce(Path("term.toml"), Path("out"), "--workers", "2"), cwd=tmp_path, env=env,
+                             start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    _wait(lambda: done_tasks(out) >= 1, 120, "a finished task")
+    os.killpg(study.pid, signal.SIGTERM)
+    output, _ = study.communicate(timeout=120)
+    assert study.returncode == 143, output
+    assert "terminated (SIGTERM): finished tasks are stored" in output
+    assert "Traceback" not in output and "distributed" not in output and "WARNING" not in output, output
+    with ResultStore(out) as store:
+        counts = store.counts()
+    assert 1 <= counts["done"] < 40 and counts["running"] == 0 and counts["failed"] == 0
+    assert (out / "report" / "index.html").exists()
 
 
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):

@@ -130,8 +130,7 @@ def test_a_record_that_cannot_be_this_studys_is_refused_and_nothing_is_taken(fin
     with pytest.raises(mm.ValidationError, match=message) as info:
         run_study(_config(), out, workers=1, import_records=bad)
     assert info.value.field == "records"
-    with ResultStore.open_existing(out) as store:
-        assert store.counts()["done"] == 0
+    assert not out.exists()  # nothing taken, and no new study folder left behind
 
 
 def test_failed_and_planned_records_import_as_what_they_are(finished, tmp_path):

@@ -11,17 +11,15 @@ counted, so that its record's ``attempts`` says how often it ran.
 from __future__ import annotations
 
 import os
-import signal
-import threading
 from collections import Counter
 from contextlib import contextmanager, nullcontext
 from dataclasses import replace
 from typing import Callable, Iterator, Optional, Sequence
 
-from .. import runtime
+from .. import interrupts, runtime
 from ..errors import MomentMatchError
 from .cluster import DEFAULT_START_TIMEOUT, SlurmSettings, start_slurm
-from .runner import Task, TaskResult, run_task
+from .runner import TASK_BLAS_THREADS, Task, TaskResult, run_task
 
 #: The Dask event topic on which a worker reports each task it starts.
 START_TOPIC = "momentmatch-task-start"
@@ -45,30 +43,15 @@ def _worker_environment() -> Iterator[None]:
                 os.environ[key] = value
 
 
-@contextmanager
-def _interrupts_ignored() -> Iterator[None]:
-    """Ignore Ctrl-C while the local cluster starts (about a second), or while a cluster closes.
-
-    Closing, a second Ctrl-C would leave SLURM jobs running.
-
-    A terminal sends SIGINT to the workers too, which would die with tracebacks. An
-    ignored signal is the one disposition a spawned process inherits, so the workers
-    started here never see Ctrl-C: this process alone handles it and closes the cluster.
-    """
-    if threading.current_thread() is not threading.main_thread():  # only the main thread handles signals
-        yield
-        return
-    saved = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, saved)
-
-
 def run_serial(tasks: Sequence[Task], on_result: OnResult) -> None:
-    """Run the tasks one after the other in this process."""
+    """Run the tasks one after the other in this process, each under a worker's thread limits.
+
+    So that a study's results do not depend on where it runs (docs/design.md).
+    """
     for task in tasks:
-        on_result(run_task(task))
+        with runtime.worker_limits(TASK_BLAS_THREADS):
+            result = run_task(task)
+        on_result(result)
 
 
 def _lost(task: Task, exc: BaseException) -> TaskResult:
@@ -107,10 +90,19 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
     existing one. Otherwise a LocalCluster of ``workers`` processes (default: one
     per core) of one thread each. Results reach ``on_result`` in the order they
     finish, each with the number of times a worker started its task (``starts``).
-    Ctrl-C hands every finished result to ``on_result``, cancels what is still
-    running, closes the cluster (SLURM: cancels its jobs) and re-raises
-    ``KeyboardInterrupt``. Returns the most worker threads the cluster had.
+    Ctrl-C, or SIGTERM raised as ``interrupts.Terminated``, hands
+    every finished result to ``on_result``, cancels what is still running, closes
+    the cluster (SLURM: cancels its jobs) and re-raises it. Returns the most worker
+    threads the cluster had.
     """
+    from .workers import CONNECTION_NOISE, shutdown_noise_dropped
+
+    with shutdown_noise_dropped(CONNECTION_NOISE):
+        return _run_on_dask(tasks, on_result, scheduler, workers, on_start, cluster)
+
+
+def _run_on_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str], workers: Optional[int],
+                 on_start: Callable[[object], None] | None, cluster) -> int:
     from distributed import Client, LocalCluster, as_completed
 
     from .workers import RuntimeSetup, shutdown_noise_dropped
@@ -135,10 +127,11 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
                     raise MomentMatchError(f"scheduler: cannot connect to {scheduler}: {exc}") from exc
             else:
                 n = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
-                with _interrupts_ignored():
+                with interrupts.stops_ignored():
                     owned = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None)
                 client = Client(owned)
-        client.register_plugin(RuntimeSetup(ignore_interrupts=isinstance(owned, LocalCluster)))
+        client.register_plugin(RuntimeSetup(ignore_interrupts=isinstance(owned, LocalCluster),
+                                            working_folder=os.getcwd()))
         client.subscribe_topic(START_TOPIC, lambda event: starts.update([event[1]]))
         if on_start:
             on_start(client)
@@ -171,7 +164,7 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
                 interrupted = True
                 raise
     finally:
-        with shutdown_noise_dropped() if interrupted else nullcontext(), _interrupts_ignored():
+        with shutdown_noise_dropped() if interrupted else nullcontext(), interrupts.stops_ignored():
             if client is not None:
                 if cluster is not None and owned is None:  # the user's cluster: leave it as it was
                     client.unregister_worker_plugin(RuntimeSetup.name)

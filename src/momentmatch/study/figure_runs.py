@@ -15,8 +15,8 @@ from dataclasses import dataclass
 from typing import Mapping, Optional, Sequence
 
 import numpy as np
-from threadpoolctl import threadpool_limits
 
+from .. import runtime
 from .records import TaskRecord
 from .runner import TASK_BLAS_THREADS, Task, run_task
 from .store import ResultStore
@@ -72,7 +72,7 @@ def figure_runs(store: ResultStore, rows: Sequence[TaskRecord], benchmarks: Sequ
             for role, record in chosen_runs(done):
                 y_hat = store.output(bench, method, record.run)
                 if y_hat is None and recompute and record.key not in verdicts:
-                    with threadpool_limits(limits=TASK_BLAS_THREADS):  # as the task ran on its worker
+                    with runtime.worker_limits(TASK_BLAS_THREADS):  # as the task ran on its worker
                         result = run_task(Task(bench, method, record.run, record.seed, params.get(method, {})))
                     verdict = {"role": role, "recorded_fit": record.fit, "recomputed_fit": result.record.fit,
                                "identical": result.record.fit == record.fit, "error": result.record.error}

@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Callable, Mapping, Optional
 
-from .. import runtime
+from .. import interrupts, runtime
 from .._checks import positive_int
 from ..errors import ValidationError
 from .cluster import SlurmSettings
@@ -30,6 +31,9 @@ from .report import copy_figures, export_csv, file_sha256, provenance_path, writ
 from .runner import TaskResult, plan
 from .store import DB_NAME, ResultStore, StudyMismatchError, start_over
 from .summary import FitSummary, summarize
+
+#: The study folder's subfolder for SLURM's job logs, unless the [cluster] table names another.
+SLURM_LOGS = "slurm-logs"
 
 
 @dataclass(frozen=True)
@@ -272,7 +276,9 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         worker within ``start_timeout``).
     KeyboardInterrupt
         Re-raised after Ctrl-C, once every finished result is stored, the running
-        tasks are released and ``fits.csv`` and the report are written.
+        tasks are released (SLURM jobs cancelled) and ``fits.csv`` and the report
+        are written; SIGTERM does the same and raises
+        ``interrupts.Terminated``, a ``KeyboardInterrupt``.
 
     Examples
     --------
@@ -300,25 +306,54 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         raise ValidationError(f"out: expected a folder path, got {out!r}")
     out = Path(os.fspath(out))
     if isinstance(cluster, SlurmSettings) and cluster.log_directory is None:
-        cluster = replace(cluster, log_directory=str(out / "slurm-logs"))
+        cluster = replace(cluster, log_directory=str(out / SLURM_LOGS))
     runtime.configure()  # XLA flags, trainer threads and the on-disk JAX cache, for this process
     backup = start_over(out) if new else None
     tasks = plan(config)
-    with ResultStore(out) as store:
-        try:
-            store.begin_study(config.to_dict(), config.hash, [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
-        except StudyMismatchError as exc:
-            raise StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="out",
-                                     remedy="new=True starts over, keeping the old database as a backup") from None
-        imported = 0 if import_records is None else import_fits(store, import_records, config.hash)[0]
-        pending = set(store.pending())
-        todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
-        if on_begin is not None:
-            on_begin(StudyPlan(config, out, len(tasks), len(tasks) - len(todo), backup, imported))
-        session = _run(store, todo, workers, scheduler, on_result, cluster) if todo else None
-        report = write_outputs(out, store)
-        rows = store.rows()
+    created, empty = not out.exists(), False
+    try:
+        with ResultStore(out) as store:
+            try:
+                store.begin_study(config.to_dict(), config.hash,
+                                  [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
+            except StudyMismatchError as exc:
+                raise StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="out",
+                                         remedy="new=True starts over, keeping the old database as a backup") from None
+            try:
+                imported = 0 if import_records is None else import_fits(store, import_records, config.hash)[0]
+                pending = set(store.pending())
+                todo = [t for t in tasks if (t.benchmark, t.method, t.run, t.seed) in pending]
+                if on_begin is not None:
+                    on_begin(StudyPlan(config, out, len(tasks), len(tasks) - len(todo), backup, imported))
+                session = _run(store, todo, workers, scheduler, on_result, cluster) if todo else None
+            except BaseException:
+                counts = store.counts()
+                empty = created and counts["done"] == counts["failed"] == 0
+                raise
+            report = write_outputs(out, store)
+            rows = store.rows()
+    finally:
+        if empty:
+            remove_new_study(out)
     return StudyResult(rows, summarize(rows, config.benchmarks, list(config.methods)), report, out / DB_NAME, session)
+
+
+def remove_new_study(out: Path) -> None:
+    """Remove what a study that this call created, and that stored no result, wrote: a failed start leaves nothing.
+
+    Only the study's own files go (the store, ``fits.csv`` and its provenance, the
+    report, an empty folder for SLURM's job logs); the folder goes too if that
+    empties it. Job logs are kept: the error of jobs that never connected points
+    to them.
+    """
+    for name in (DB_NAME, f"{DB_NAME}-wal", f"{DB_NAME}-shm", "fits.csv", provenance_path(out / "fits.csv").name):
+        (out / name).unlink(missing_ok=True)
+    shutil.rmtree(out / "report", ignore_errors=True)
+    for folder in (out / SLURM_LOGS, out):
+        try:
+            folder.rmdir()
+        except OSError:  # it holds something else, or is not there
+            pass
 
 
 def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[str],
@@ -343,12 +378,14 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
 
     interrupted = False
     try:
-        if scheduler is None and cluster is None and workers == 1:
-            on_start(None)
-            run_serial(todo, stored)
-        else:
-            peak = run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start, cluster=cluster)
-            timing["workers"] = max(timing["workers"], peak)  # SLURM workers may join after the start
+        with interrupts.terminate_as_interrupt():  # SIGTERM (a scheduler's time limit, kill) as Ctrl-C
+            if scheduler is None and cluster is None and workers == 1:
+                on_start(None)
+                run_serial(todo, stored)
+            else:
+                peak = run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start,
+                                cluster=cluster)
+                timing["workers"] = max(timing["workers"], peak)  # SLURM workers may join after the start
     except KeyboardInterrupt:
         interrupted = True
         raise

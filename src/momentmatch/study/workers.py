@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import logging
-import signal
-import threading
+import os
+import sys
 from contextlib import contextmanager
-from typing import Iterator
+from typing import Iterator, Optional
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from .. import runtime
+from .. import interrupts, runtime
 from .runner import TASK_BLAS_THREADS
 
 #: Warnings that Dask logs when a cluster closes while tasks still run, as after Ctrl-C.
@@ -20,6 +20,12 @@ SHUTDOWN_NOISE = {
     "distributed.worker.state_machine": "Async instruction for",  # "... ended with CancelledError"
     "distributed.nanny": "Worker process still alive after",
 }
+
+
+#: What the scheduler (in the client's process) logs, with a traceback, when a worker's
+#: connection closes: a SLURM job that ends or is replaced, a worker that a nanny
+#: restarts. Dask re-runs the task and the study counts it; the traceback is noise.
+CONNECTION_NOISE = {"distributed.batched": "Batched Comm Closed"}
 
 
 class _DropShutdownNoise(logging.Filter):
@@ -32,9 +38,9 @@ class _DropShutdownNoise(logging.Filter):
 
 
 @contextmanager
-def shutdown_noise_dropped() -> Iterator[None]:
-    """Drop :data:`SHUTDOWN_NOISE` from this process's Dask loggers while the block runs."""
-    filters = [(logging.getLogger(name), _DropShutdownNoise(prefix)) for name, prefix in SHUTDOWN_NOISE.items()]
+def shutdown_noise_dropped(noise: dict[str, str] = SHUTDOWN_NOISE) -> Iterator[None]:
+    """Drop ``noise`` (logger name to message prefix; :data:`SHUTDOWN_NOISE`) from this process's loggers in the block."""
+    filters = [(logging.getLogger(name), _DropShutdownNoise(prefix)) for name, prefix in noise.items()]
     for logger, noise in filters:
         logger.addFilter(noise)
     try:
@@ -53,20 +59,29 @@ class RuntimeSetup(WorkerPlugin):
     Parameters
     ----------
     ignore_interrupts
-        Ignore SIGINT, as the workers of the study's own LocalCluster do from the
-        start: Ctrl-C is for the client, which closes the cluster. Left off for a
-        remote cluster, whose workers belong to the user's own terminal.
+        Ignore SIGINT and SIGTERM, as the workers of the study's own LocalCluster
+        do from the start: a stop that reaches the whole process group (Ctrl-C,
+        ``timeout``, a scheduler's time limit) is for the client, which closes the
+        cluster. Left off for a remote cluster, whose workers belong to the user's
+        own terminal.
+    working_folder
+        The client's working folder, from which the study's ``module:attribute``
+        benchmarks were imported: a worker imports from it too (after its own
+        working folder), where that folder exists on the worker's machine.
     """
 
     name = "momentmatch-runtime"
 
-    def __init__(self, ignore_interrupts: bool = False):
+    def __init__(self, ignore_interrupts: bool = False, working_folder: Optional[str] = None):
         self.ignore_interrupts = ignore_interrupts
+        self.working_folder = working_folder
 
     def setup(self, worker) -> None:
         runtime.configure(threads=1, blas_threads=TASK_BLAS_THREADS)
-        if self.ignore_interrupts and threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # also in a worker that a nanny restarted
+        if self.working_folder and os.path.isdir(self.working_folder) and self.working_folder not in sys.path:
+            sys.path.append(self.working_folder)
+        if self.ignore_interrupts:
+            interrupts.ignore_stops()  # also in a worker that a nanny restarted
         # A worker logs its cancelled tasks only while it closes (distributed's own comment).
         logger, prefix = "distributed.worker.state_machine", SHUTDOWN_NOISE["distributed.worker.state_machine"]
         logging.getLogger(logger).addFilter(_DropShutdownNoise(prefix))

@@ -1,0 +1,129 @@
+"""Ctrl-C and SIGTERM: the two ways a user, a scheduler or a CI runner stops the package.
+
+A terminal sends SIGINT (Ctrl-C); a scheduler's time limit (SLURM), a CI timeout,
+``timeout`` and ``kill`` send SIGTERM, often to the whole process group. Python
+turns SIGINT into ``KeyboardInterrupt``, which unwinds the stack and lets every
+``finally`` store what finished; SIGTERM, left to its default, kills the process
+at once. :func:`terminate_as_interrupt` makes SIGTERM raise :class:`Terminated`, a
+``KeyboardInterrupt``, so that every path that handles Ctrl-C handles it too, and
+the exit status tells them apart (130 and 143, as a shell reports them).
+"""
+
+from __future__ import annotations
+
+import signal
+import threading
+from contextlib import contextmanager
+from typing import Iterator
+
+#: The signals that stop a run.
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: raised where Ctrl-C's ``KeyboardInterrupt`` would be.
+
+    Examples
+    --------
+    >>> from momentmatch.interrupts import Terminated, exit_status
+    >>> issubclass(Terminated, KeyboardInterrupt), exit_status(Terminated()), exit_status(KeyboardInterrupt())
+    (True, 143, 130)
+    """
+
+
+def exit_status(stop: KeyboardInterrupt) -> int:
+    """The status a shell gives a process stopped by that signal: 143 for SIGTERM, 130 for Ctrl-C."""
+    return 128 + (signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT)
+
+
+def _main_thread() -> bool:
+    return threading.current_thread() is threading.main_thread()
+
+
+def _raise_terminated(_signum, _frame) -> None:
+    raise Terminated()
+
+
+@contextmanager
+def terminate_as_interrupt() -> Iterator[None]:
+    """While the block runs, SIGTERM raises :class:`Terminated` in the main thread.
+
+    Only where SIGTERM has its default disposition (a handler of the caller's own
+    is kept), and only in the main thread, the one Python delivers signals to. The
+    previous disposition comes back on exit.
+
+    Examples
+    --------
+    >>> import os, signal
+    >>> from momentmatch.interrupts import Terminated, terminate_as_interrupt
+    >>> try:
+    ...     with terminate_as_interrupt():
+    ...         os.kill(os.getpid(), signal.SIGTERM)
+    ... except Terminated:
+    ...     print("stopped as by Ctrl-C")
+    stopped as by Ctrl-C
+    """
+    if not _main_thread() or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
+        yield
+        return
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+@contextmanager
+def stops_ignored() -> Iterator[None]:
+    """Ignore SIGINT and SIGTERM while the block runs (the start or the close of a cluster, about a second).
+
+    An ignored signal is the one disposition a spawned process inherits, so worker
+    processes started in the block never see a stop that reaches the whole process
+    group: the client alone handles it, and closes the cluster. Closing, a second
+    stop would leave SLURM jobs running. Only in the main thread.
+    """
+    if not _main_thread():
+        yield
+        return
+    saved = {s: signal.signal(s, signal.SIG_IGN) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+
+
+def ignore_stops() -> None:
+    """Ignore SIGINT and SIGTERM for good, in a worker process that the client stops (main thread only)."""
+    if _main_thread():
+        for s in STOP_SIGNALS:
+            signal.signal(s, signal.SIG_IGN)
+
+
+@contextmanager
+def stops_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back while the block runs, and act on them after it.
+
+    For a few renames that must all happen or none (a fit's files moved into
+    place). A stop that arrives is noted, and once the block is done the handler
+    that was in place runs: Ctrl-C's ``KeyboardInterrupt``, or :class:`Terminated`.
+    Handlers, not the signal mask: Python runs them in the main thread whichever
+    thread the signal reached, and a mask holds back only the thread that sets it.
+    Only in the main thread; elsewhere signals are not handled anyway.
+    """
+    if not _main_thread():
+        yield
+        return
+    caught: list[int] = []
+    saved = {s: signal.signal(s, lambda signum, _frame: caught.append(signum)) for s in STOP_SIGNALS}
+    try:
+        yield
+    finally:
+        for s, handler in saved.items():
+            signal.signal(s, handler)
+        if caught:
+            handler = saved[caught[0]]
+            if callable(handler):
+                handler(caught[0], None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(caught[0])
