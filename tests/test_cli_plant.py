@@ -1,6 +1,8 @@
 """`momentmatch fit` and `momentmatch predict` on a user's own plant, against the library."""
 
 import csv
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -141,3 +143,77 @@ def test_predict_far_from_the_data_warns_in_one_line(plant, capsys):
     assert done.returncode == 0, done.stderr
     err = done.stderr.strip()
     assert err.startswith("momentmatch: warning: PolynomialMoment.predict: 100% of the 1 states") and "\n" not in err
+
+
+def _command(*args) -> list[str]:
+    return [str(Path(sys.executable).parent / "momentmatch"), *args]
+
+
+def _no_pythonpath() -> dict:
+    return {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+
+
+def test_the_readmes_command_runs_beside_the_users_module(plant, monkeypatch):
+    """MODULE:ATTR imports from the working folder first, as python -m does: no PYTHONPATH needed.
+
+    The `momentmatch` script's sys.path[0] is its own folder; here the module's folder
+    is on no sys.path entry either, only the working folder.
+    """
+    _, tmp = plant
+    lab = tmp / "lab"
+    lab.mkdir()
+    (lab / "lab_plant.py").write_text(PLANT)
+    (tmp / "lab.csv").rename(lab / "lab.csv")
+    monkeypatch.chdir(lab)
+    monkeypatch.delitem(sys.modules, "lab_plant", raising=False)
+    assert str(lab) not in sys.path and "" not in sys.path
+    assert main(["fit", "lab.csv", "--generator", "lab_plant:generator", "--method", "m1", "--delta", "design",
+                 "--out", "model"]) == 0
+    assert (lab / "model" / "reduced_model" / "model.json").exists()
+    assert str(lab) not in sys.path  # only for the import: the user's folder shadows nothing afterwards
+
+
+def test_sigterm_stops_a_fit_and_leaves_no_folder_behind(tmp_path, monkeypatch):
+    """As a CI timeout or `kill` sends it, to the whole process group."""
+    write_plant(tmp_path, monkeypatch, 3000)  # an M2 fit of many seconds
+    before = {p.name for p in tmp_path.iterdir()}
+    with subprocess.Popen(_command("fit", "lab.csv", "--generator", "my_plant:generator", "--method", "m2",
+                                   "--out", "model"), cwd=tmp_path, env=_no_pythonpath(), start_new_session=True,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as proc:
+        first = proc.stderr.readline()  # its first progress line: the fit runs
+        os.killpg(proc.pid, signal.SIGTERM)
+        out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, first + err
+    assert err.strip().endswith("momentmatch: terminated") and "Traceback" not in first + err
+    assert {p.name for p in tmp_path.iterdir()} - {"__pycache__"} == before - {"__pycache__"}  # no model, no .partial
+
+
+def test_a_european_export_with_units_reads_with_two_flags(plant, capsys):
+    """A lab's header with units, ';' between cells and decimal commas."""
+    _, tmp = plant
+    data = mm.Dataset.from_csv(tmp / "lab.csv")
+    table = np.column_stack((data.t, data.omega, data.z))
+    lines = ["t [s];omega_1 [-];omega_2 [-];y (V)"] + [";".join(repr(float(v)).replace(".", ",") for v in row)
+                                                       for row in table]
+    (tmp / "eu.csv").write_text("\n".join(lines) + "\n")
+    read = mm.Dataset.from_csv(tmp / "eu.csv", delimiter=";", decimal=",")
+    assert np.array_equal(read.t, data.t) and np.array_equal(read.omega, data.omega) and np.array_equal(read.z, data.z)
+    assert read.units == {"t": "s", "omega_1": "-", "omega_2": "-", "z_1": "V"} and read.label("t") == "t [s]"
+    read.to_csv(tmp / "back.csv")
+    assert (tmp / "back.csv").read_text().splitlines()[0] == "t [s],omega_1 [-],omega_2 [-],z_1 [V]"
+    assert mm.Dataset.from_csv(tmp / "back.csv").units == read.units
+    fit = ["fit", str(tmp / "eu.csv"), "--generator", "my_plant:generator", "--method", "m1", "--out", str(tmp / "m")]
+    _one_line_error(capsys, fit, "looks ';'-delimited; expected commas, as in 't,omega_1,omega_2,z_1', or read it "
+                                 "with --delimiter ';' (and --decimal ',' if its numbers have decimal commas)")
+    _one_line_error(capsys, fit + ["--delimiter", ";"], "eu.csv, line 2, column t [s]: expected a finite number, got "
+                                                        f"{repr(float(data.t[0])).replace('.', ',')!r}; if the file's "
+                                                        "numbers have decimal commas, read it with --decimal ','")
+    assert main(fit + ["--delimiter", ";", "--decimal", ","]) == 0
+    np.testing.assert_array_equal(mm.load(tmp / "m").coef_, mm.PolynomialMoment().fit(data).coef_)
+
+
+def test_fit_help_says_that_m3_runs_the_fast_search(capsys):
+    with pytest.raises(SystemExit):
+        main(["fit", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    assert 'm3 and m4 use the fast search (tuner = "fast")' in text and "without tuner means the paper's GLIS-r" in text

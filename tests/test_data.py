@@ -54,7 +54,10 @@ def test_csv_round_trip(tmp_path, lti):
         ("t,omega_1,z_1\n0,1,abc\n", "bad.csv, line 2, column z_1: expected a finite number, got 'abc'"),
         ("t,omega_1,z_1\n0,1\n", "line 2: expected 3 cells, got 2"),
         ("t,omega_1,z_1\n0,1,2\n1,1,2\n1,1,2\n",
-         "bad.csv, line 4: expected strictly increasing times within an experiment, but t = 1 does not exceed t = 1 on line 3"),
+         "bad.csv, line 4: expected strictly increasing times within an experiment, but t = 1.0 does not exceed t = 1.0 on line 3"),
+        ("t,omega_1,z_1\n48.9886,1,2\n48.9887,1,2\n48.9887,1,2\n",  # its shortest exact form, as the file has it
+         "line 4: expected strictly increasing times within an experiment, but t = 48.9887 does not exceed t = "
+         "48.9887 on line 3"),
         ("t,omega_1,z_1\n0,1,nan\n", "bad.csv, line 2, column z_1: expected a finite number, got 'nan'"),
         ("t,omega_1,omega_3,z_1\n0,1,2,3\n", r"column omega_2 is missing \(the header has omega_3\)"),
         ("t,omega_2,z_1\n0,1,2\n", "column omega_1 is missing"),

@@ -12,14 +12,14 @@ def _neural(**params):
 
 
 def test_neural_verbose_prints_trainings_and_the_best_mse(lti_data, capsys):
-    _neural(budget=3, n_initial=2, verbose=1).fit(lti_data)
+    _neural(tuner="glisr", budget=3, n_initial=2, verbose=1).fit(lti_data)
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1].startswith("NeuralMoment: 3/3 trainings, best validation MSE ")
-    _neural(budget=3, n_initial=2).fit(lti_data)
+    _neural(tuner="glisr", budget=3, n_initial=2).fit(lti_data)
     assert capsys.readouterr().err == ""
 
 
-@pytest.mark.parametrize("params, total", [({"budget": 3, "n_initial": 2}, 3),
+@pytest.mark.parametrize("params, total", [({"tuner": "glisr", "budget": 3, "n_initial": 2}, 3),
                                            ({"tuner": "fast", "n_trainings": 4, "n_random": 3}, 4)])
 def test_a_listener_gets_every_step_whatever_verbose(lti_data, params, total):
     steps = []

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 import threading
 import time
@@ -11,9 +12,10 @@ import warnings
 from pathlib import Path
 from typing import Optional, Sequence
 
-from . import __version__, benchmarks, progress, runtime
+from . import __version__, benchmarks, interrupts, progress, runtime
 from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, TrajectoryMismatch, ValidationError,
                      reworded)
+from .interrupts import Terminated, exit_status
 from .methods import METHODS
 from .persist import listed
 from .study.cluster import SlurmSettings
@@ -21,7 +23,7 @@ from .study.config import StudyConfig, load_config, load_preset, preset_names
 from .study.report import export_csv, print_table, provenance_path, write_report
 from .study.run import StudyPlan, run_study
 from .study.runner import TaskResult
-from .study.store import ResultStore, StudyMismatchError
+from .study.store import DB_NAME, ResultStore, StudyMismatchError
 from .study.summary import summarize
 from .trajectory_check import TRAJECTORY_RTOL
 
@@ -122,7 +124,10 @@ def _parser() -> argparse.ArgumentParser:
                      help="CSV with columns t, omega_1.., z_1.. (and experiment, for several); several files are "
                           "several experiments of one generator")
     fit.add_argument("--generator", required=True, help="MODULE:ATTR of the SignalGenerator that drove the data")
-    fit.add_argument("--method", required=True, choices=list(METHODS))
+    fit.add_argument("--method", required=True, choices=list(METHODS),
+                     help="the estimator; m3 and m4 use the fast search (tuner = \"fast\"), unless a --config "
+                          "table names another: a [methods.m3] table without tuner means the paper's GLIS-r protocol, "
+                          "as in a study file, which takes many times longer")
     fit.add_argument("--delta", default=None, help="delta of the reduced model (8): VALUES (comma-separated), "
                      "MODULE:ATTR, or 'design' (design_delta: attractive along the orbit); also writes "
                      "DIR/reduced_model")
@@ -132,6 +137,7 @@ def _parser() -> argparse.ArgumentParser:
     fit.add_argument("--trajectory-rtol", type=_rtol, default=TRAJECTORY_RTOL, metavar="RTOL",
                      help=f"how far omega may miss the generator's flow (default {TRAJECTORY_RTOL:g}); 'none' skips "
                           "the check, for an omega measured with noise")
+    _csv_format_flags(fit)
     fit.add_argument("--out", type=Path, required=True, help="output folder DIR (new or empty, unless --force)")
     fit.add_argument("--force", action="store_true",
                      help="replace the model files of an existing --out folder (the model, its report and figures, "
@@ -146,7 +152,14 @@ def _parser() -> argparse.ArgumentParser:
     predict.add_argument("--generator", default=None, help="MODULE:ATTR, for a model that needs its generator")
     predict.add_argument("--allow-imports", action="store_true",
                          help="import the MODULE:ATTR references saved in the model")
+    _csv_format_flags(predict)
     return parser
+
+
+def _csv_format_flags(command: argparse.ArgumentParser) -> None:
+    command.add_argument("--delimiter", default=",", help="the CSV files' separator, e.g. ';' (default ',')")
+    command.add_argument("--decimal", default=".", choices=[".", ","],
+                         help="the CSV files' decimal mark: ',' for decimal commas, with --delimiter ';' (default '.')")
 
 
 class _Progress:
@@ -271,13 +284,13 @@ def _reproduce(args: argparse.Namespace) -> int:
     def on_result(result: TaskResult) -> None:
         progress[0].advance(result.record.status != "done")
 
-    interrupted = False
+    interrupted: Optional[KeyboardInterrupt] = None
     try:
         result = run_study(config, out, workers=args.workers, scheduler=args.scheduler, new=args.new,
                            import_records=args.import_records, on_result=on_result, on_begin=on_begin,
                            cluster=cluster)
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (interrupts.Terminated)
+        interrupted = stop
     except StudyMismatchError as exc:
         raise _FlagError(str(StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="--out",
                                                 remedy="--new starts over, keeping the old database as a backup")))
@@ -287,7 +300,11 @@ def _reproduce(args: argparse.Namespace) -> int:
     finally:
         if progress:
             progress[0].__exit__(None, None, None)
-    if interrupted:
+    if interrupted is not None:
+        if not (out / DB_NAME).exists():  # stopped before any task finished: the new folder is gone again
+            print(f"momentmatch: {'terminated' if isinstance(interrupted, Terminated) else 'interrupted'} before any "
+                  "task finished; nothing was stored", file=sys.stderr)
+            return exit_status(interrupted)
         with ResultStore.open_existing(out) as store:
             rows = store.rows()
     else:
@@ -299,9 +316,10 @@ def _reproduce(args: argparse.Namespace) -> int:
     print_table(summarize(rows, config.benchmarks, list(config.methods)), console)
     for r in [r for r in rows if r.status == "failed"][:10]:
         console.print(f"[red]failed[/] {r.benchmark} {r.method} run {r.run}: {r.error}")
-    if interrupted:
-        console.print("[yellow]interrupted[/]: finished tasks are stored; run the same command again to resume")
-        return 130
+    if interrupted is not None:
+        what = "terminated (SIGTERM)" if isinstance(interrupted, Terminated) else "interrupted"
+        console.print(f"[yellow]{what}[/]: finished tasks are stored; run the same command again to resume")
+        return exit_status(interrupted)
     console.print(f"wrote {out / 'fits.csv'} and {result.report}")
     return 0
 
@@ -390,7 +408,15 @@ class _FitProgress:
 
 #: Library parameters that a flag of `fit` or `predict` sets.
 _FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--config", "out": "--out", "path": "MODEL",
-              "omega": "--omega", "methods": "--method"}
+              "omega": "--omega", "methods": "--method", "delimiter": "--delimiter", "decimal": "--decimal"}
+
+
+def _csv_format_error(exc: ValidationError) -> _FlagError:
+    """A CSV file read with the wrong separator or decimal mark: the message names the flags, not the parameters."""
+    text = str(exc)
+    for name in ("delimiter", "decimal"):
+        text = re.sub(rf"\b{name}=('[^']*')", rf"--{name} \1", text)
+    return _FlagError(text)
 
 
 def _fit(args: argparse.Namespace) -> int:
@@ -403,7 +429,8 @@ def _fit(args: argparse.Namespace) -> int:
         with _FitProgress(Console(stderr=True)) as bar, progress.listening(bar.step):
             outcome = fit_csv(args.data, args.generator, args.method, args.out, delta=args.delta,
                               strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed,
-                              overwrite=args.force, trajectory_rtol=args.trajectory_rtol)
+                              overwrite=args.force, trajectory_rtol=args.trajectory_rtol, delimiter=args.delimiter,
+                              decimal=args.decimal)
     except TrajectoryMismatch as exc:
         raise _FlagError(f"{exc.prefix}{exc.diagnosis}; if omega is measured with noise, --trajectory-rtol none "
                          "skips this check") from exc
@@ -411,13 +438,12 @@ def _fit(args: argparse.Namespace) -> int:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc
     except ValidationError as exc:
+        if exc.field in ("delimiter", "decimal") and not str(exc).startswith(f"{exc.field}: "):
+            raise _csv_format_error(exc) from exc  # about a file's format: it names the file
         raise _as_flags(exc, _FIT_FLAGS) from exc
-    print(f"wrote {args.out} ({outcome.estimator!r})"
+    print(f"wrote {args.out} ({type(outcome.estimator).__name__})"
           + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")
           + f"; report {outcome.report}")
-    steady = getattr(outcome.estimator, "steady_state_", {})
-    if steady.get("verdict") == "unknown":
-        print(f"momentmatch: note: {steady['reason']}")
     return 0
 
 
@@ -439,10 +465,13 @@ def _predict(args: argparse.Namespace) -> int:
     from .plant import predict_csv
 
     try:
-        rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports)
+        rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports,
+                           delimiter=args.delimiter, decimal=args.decimal)
     except ObjectNeeded as exc:
         raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:
+        if exc.field in ("delimiter", "decimal") and not str(exc).startswith(f"{exc.field}: "):
+            raise _csv_format_error(exc) from exc
         raise _as_flags(exc, _FIT_FLAGS) from exc
     print(f"wrote {rows} rows to {args.out}")
     return 0
@@ -459,10 +488,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "predict": _predict}
     saved_format, warnings.formatwarning = warnings.formatwarning, _one_line_warning  # warnings for a user, one line
     try:
-        return commands[args.command](args) if args.command in commands else _list()
-    except KeyboardInterrupt:  # before a study runs: nothing to store, no traceback
-        print("momentmatch: interrupted", file=sys.stderr)
-        return 130
+        with interrupts.terminate_as_interrupt():  # SIGTERM stops a command as Ctrl-C does
+            return commands[args.command](args) if args.command in commands else _list()
+    except KeyboardInterrupt as stop:  # before a study runs, or a fit: nothing to store, no traceback
+        print(f"momentmatch: {'terminated' if isinstance(stop, Terminated) else 'interrupted'}", file=sys.stderr)
+        return exit_status(stop)
     except MomentMatchError as exc:
         print(f"momentmatch: error: {exc}", file=sys.stderr)
         return 2

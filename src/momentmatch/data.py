@@ -7,16 +7,16 @@ import os
 import re
 import sys
 from pathlib import Path
-from typing import Iterable, Optional, Sequence
+from typing import Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
 from ._checks import (as_float_array, as_rng, check_memory, nonnegative_float, number_pair, positive_float,
                       positive_int)
-from .errors import SimulationError, TrajectoryMismatch, ValidationError
+from .errors import TrajectoryMismatch, ValidationError
 from .simulation import Trajectory, simulate
 from .trajectory_check import TRAJECTORY_RTOL, check_trajectory
-from .systems import NonlinearSystem, SignalGenerator
+from .systems import NonlinearSystem, SignalGenerator, check_neutrally_stable
 
 
 def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strictly_proper: bool) -> np.ndarray:
@@ -101,6 +101,9 @@ class Dataset:
         How far a sample may miss the generator's flow from the sample before it,
         as a share of the step's length (default ``TRAJECTORY_RTOL``). None
         turns the check off, for an omega that is measured with noise.
+    units : mapping of str to str, optional
+        The unit of a column, by its name: ``{"t": "s", "z_1": "V"}``. Only shown:
+        the fit report's axes, and :meth:`to_csv`'s header (``t [s]``).
 
     Raises
     ------
@@ -131,7 +134,7 @@ class Dataset:
     """
 
     def __init__(self, t, omega, z, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True,
-                 experiment=None, trajectory_rtol: Optional[float] = TRAJECTORY_RTOL):
+                 experiment=None, trajectory_rtol: Optional[float] = TRAJECTORY_RTOL, units=None):
         t = as_float_array("t", t, 1)
         omega = as_float_array("omega", omega, (1, 2))
         z = as_float_array("z", z, (1, 2))
@@ -165,6 +168,16 @@ class Dataset:
         q = moment_input(omega, generator, self.strictly_proper)
         q.setflags(write=False)
         self.q = q
+        self.units = _checked_units(units, self.columns)
+
+    @property
+    def columns(self) -> list[str]:
+        """The names of the columns: ``t``, ``omega_1..omega_d``, ``z_1..z_m``."""
+        return ["t"] + [f"omega_{i + 1}" for i in range(self.d_omega)] + [f"z_{i + 1}" for i in range(self.n_outputs)]
+
+    def label(self, column: str) -> str:
+        """A column's name with its unit, as an axis shows it: ``"t [s]"``, or ``"z_1"`` without one."""
+        return f"{column} [{self.units[column]}]" if column in self.units else column
 
     @classmethod
     def concatenate(cls, datasets: Sequence["Dataset"], generator: Optional[SignalGenerator] = None,
@@ -185,7 +198,8 @@ class Dataset:
         ------
         ValidationError
             If ``datasets`` is empty or not all Datasets, or they differ in
-            ``d_omega``, the number of outputs or ``strictly_proper`` (named).
+            ``d_omega``, the number of outputs, ``strictly_proper`` or the unit of
+            a column (named).
         """
         if isinstance(datasets, Dataset) or not isinstance(datasets, Sequence) or not datasets \
                 or not all(isinstance(d, Dataset) for d in datasets):
@@ -196,6 +210,12 @@ class Dataset:
                 if getattr(other, name) != getattr(first, name):
                     raise ValidationError(f"datasets: datasets[{k}] has {name} = {getattr(other, name)}, but "
                                           f"datasets[0] has {getattr(first, name)}; expected the same in every one")
+        units: dict[str, str] = {}
+        for k, d in enumerate(datasets):
+            for name, unit in d.units.items():
+                if units.setdefault(name, unit) != unit:
+                    raise ValidationError(f"datasets: datasets[{k}] has {name} in {unit!r}, but an earlier one in "
+                                          f"{units[name]!r}; expected the same unit in every one")
         labels, offset = [], 0
         for d in datasets:
             runs = np.cumsum(np.r_[True, d.experiment[1:] != d.experiment[:-1]]) - 1  # contiguous: 0, 1, ...
@@ -203,8 +223,9 @@ class Dataset:
             offset += int(runs[-1]) + 1
         return cls(np.concatenate([d.t for d in datasets]), np.concatenate([d.omega for d in datasets]),
                    np.concatenate([d.z for d in datasets]),
-                   generator=first.generator if generator is None else generator, strictly_proper=first.strictly_proper, experiment=np.concatenate(labels),
-                   trajectory_rtol=trajectory_rtol)
+                   generator=first.generator if generator is None else generator,
+                   strictly_proper=first.strictly_proper, experiment=np.concatenate(labels),
+                   trajectory_rtol=trajectory_rtol, units=units)
 
     @property
     def n_experiments(self) -> int:
@@ -259,9 +280,10 @@ class Dataset:
     def to_csv(self, path: str | os.PathLike) -> None:
         """Write columns ``t, omega_1..omega_d, z_1..z_m`` with a header row (numbers read back bit for bit).
 
-        A dataset of several experiments gets an ``experiment`` column first.
+        A dataset of several experiments gets an ``experiment`` column first; a
+        column with a unit is headed ``name [unit]``.
         """
-        header = ["t"] + [f"omega_{i + 1}" for i in range(self.d_omega)] + [f"z_{i + 1}" for i in range(self.n_outputs)]
+        header = [self.label(name) for name in self.columns]
         table = np.column_stack((self.t, self.omega, self.z))
         if self.n_experiments > 1:
             write_csv(path, ["experiment", *header], ([int(e), *row] for e, row in zip(self.experiment, table)))
@@ -271,15 +293,24 @@ class Dataset:
     @classmethod
     def from_csv(
         cls, path: str | os.PathLike, generator: Optional[SignalGenerator] = None, strictly_proper: bool = True,
-        trajectory_rtol: Optional[float] = TRAJECTORY_RTOL,
+        trajectory_rtol: Optional[float] = TRAJECTORY_RTOL, delimiter: str = ",", decimal: str = ".",
     ) -> "Dataset":
         """Read measured data written by :meth:`to_csv` (or by hand, same header).
 
         Columns are found by their names, in any order: ``t``, ``omega_1`` to
-        ``omega_d`` and ``z_1`` to ``z_m``, each exactly once and numbered without
-        gaps, and optionally ``experiment`` (an integer per row; each experiment's
-        rows together). A UTF-8 byte-order mark (as Excel writes) is accepted.
+        ``omega_d`` and ``z_1`` to ``z_m`` (or ``y``, or ``y_1`` to ``y_m``), each
+        exactly once and numbered without gaps, and optionally ``experiment`` (an
+        integer per row; each experiment's rows together). A name may carry its
+        unit, ``t [s]`` or ``y (V)``: it is kept in ``units``, for the fit
+        report's axes. A UTF-8 byte-order mark (as Excel writes) is accepted.
         ``generator`` and ``trajectory_rtol`` are as for :class:`Dataset`.
+
+        Parameters
+        ----------
+        delimiter : str
+            The cells' separator: ``","``, or ``";"`` as a European export writes.
+        decimal : {".", ","}
+            The decimal mark; ``","`` for decimal commas (with ``delimiter=";"``).
 
         Raises
         ------
@@ -288,14 +319,20 @@ class Dataset:
             duplicate or unknown column, a cell that is not a finite number (or, in
             ``experiment``, not an integer), a row of the wrong length, times that
             do not strictly increase within an experiment, or data that fail the
-            other :class:`Dataset` checks. A ``;``-delimited file gets a hint.
+            other :class:`Dataset` checks. A ``;``-delimited file read with commas
+            names ``delimiter`` and ``decimal``; a number with a decimal comma
+            names ``decimal``.
         """
-        header, body = read_csv_rows(path, "a header row 't,omega_1,...,z_1,...'")
+        check_csv_format(delimiter, decimal)
+        raw, body = read_csv_rows(path, "a header row 't,omega_1,...,z_1,...'", delimiter)
+        names, units = header_units(raw)
+        header = _output_names(names)
+        units = {canonical: units[name] for name, canonical in zip(names, header) if name in units}
         t_col, omega_cols, z_cols, experiment_col = _csv_columns(path, header)
         number_cols = [j for j in range(len(header)) if j != experiment_col]
         values = np.empty((len(body), len(header)))
-        values[:, number_cols] = csv_numbers(path, header, body, number_cols)
-        experiment = None if experiment_col is None else _csv_integers(path, header, body, experiment_col)
+        values[:, number_cols] = csv_numbers(path, raw, body, number_cols, decimal)
+        experiment = None if experiment_col is None else _csv_integers(path, raw, body, experiment_col)
         lines = [line for line, _ in body]
         if experiment is not None:
             split = _restarted_experiment(experiment)
@@ -310,16 +347,31 @@ class Dataset:
                        "or pass each experiment's file to momentmatch fit" if experiment is None else "")
             raise ValidationError(
                 f"{path}, line {lines[k]}: expected strictly increasing times within an experiment, but "
-                f"t = {values[k, t_col]:.17g} does not exceed t = {values[k - 1, t_col]:.17g} on line "
+                f"t = {float(values[k, t_col])!r} does not exceed t = {float(values[k - 1, t_col])!r} on line "
                 f"{lines[k - 1]}{restart}"
             )
         try:
             return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
-                       strictly_proper=strictly_proper, experiment=experiment, trajectory_rtol=trajectory_rtol)
+                       strictly_proper=strictly_proper, experiment=experiment, trajectory_rtol=trajectory_rtol,
+                       units=units)
         except TrajectoryMismatch as exc:
             raise TrajectoryMismatch(exc.diagnosis, prefix=f"{path}: ") from None
         except ValidationError as exc:
             raise ValidationError(f"{path}: {exc}", field=exc.field) from None
+
+
+def _checked_units(units, columns: list[str]) -> dict[str, str]:
+    """``units`` as a dict of column name to a non-empty unit, every name one of ``columns``."""
+    if units is None:
+        return {}
+    if not isinstance(units, Mapping):
+        raise ValidationError(f"units: expected a mapping of column name to unit, such as {{'t': 's'}}, got {units!r}")
+    for name, unit in units.items():
+        if name not in columns:
+            raise ValidationError(f"units: unknown column {name!r}; expected one of {', '.join(columns)}")
+        if not isinstance(unit, str) or not unit.strip():
+            raise ValidationError(f"units: the unit of {name} must be a non-empty string, got {unit!r}")
+    return {name: units[name].strip() for name in columns if name in units}
 
 
 def _check_rows(t: np.ndarray, omega: np.ndarray, z: np.ndarray) -> None:
@@ -407,14 +459,26 @@ def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Seq
     os.replace(tmp, target)
 
 
-def read_csv_rows(path: str | os.PathLike, expected: str) -> tuple[list[str], list[tuple[int, list[str]]]]:
+def check_csv_format(delimiter: str, decimal: str) -> None:
+    """Raise unless ``delimiter`` is one character and ``decimal`` is ``"."`` or ``","``, the two different."""
+    if not isinstance(delimiter, str) or len(delimiter) != 1 or delimiter in "\r\n\"":
+        raise ValidationError(f"delimiter: expected one character such as ',' or ';', got {delimiter!r}")
+    if decimal not in (".", ","):
+        raise ValidationError(f"decimal: expected '.' or ',', got {decimal!r}")
+    if decimal == delimiter:
+        raise ValidationError(f"decimal: the decimal mark {decimal!r} is also the delimiter; expected another one "
+                              "(decimal commas come with delimiter=';')")
+
+
+def read_csv_rows(path: str | os.PathLike, expected: str,
+                  delimiter: str = ",") -> tuple[list[str], list[tuple[int, list[str]]]]:
     """The stripped header and the non-empty rows, with the line each starts on, of a UTF-8 CSV (a BOM is accepted).
 
     ``expected`` describes the header in the message for an empty file.
     """
     rows = []
     with open(path, newline="", encoding="utf-8-sig") as fh:
-        reader = csv.reader(fh)
+        reader = csv.reader(fh, delimiter=delimiter)
         start = 1
         for row in reader:
             rows.append((start, row))
@@ -424,21 +488,28 @@ def read_csv_rows(path: str | os.PathLike, expected: str) -> tuple[list[str], li
     return [name.strip() for name in rows[0][1]], [(line, row) for line, row in rows[1:] if row]
 
 
-def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], columns) -> np.ndarray:
-    """The cells of ``columns`` (positions in ``header``) as finite floats; errors give the file, line and column."""
+def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], columns, decimal: str = ".") -> np.ndarray:
+    """The cells of ``columns`` (positions in ``header``) as finite floats; errors give the file, line and column.
+
+    ``decimal``: the decimal mark, ``"."`` or ``","`` (a European export's).
+    """
     columns = list(columns)
     values = np.empty((len(body), len(columns)))
     for k, (line, row) in enumerate(body):
         if len(row) != len(header):
             raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
         for i, j in enumerate(columns):
+            cell = row[j] if decimal == "." else row[j].replace(decimal, ".")
             try:
-                values[k, i] = float(row[j])
+                values[k, i] = float(cell)
             except ValueError:
                 values[k, i] = np.nan
             if not np.isfinite(values[k, i]):
+                comma = (f"; if the file's numbers have decimal commas, read it with decimal={','!r}"
+                         if decimal == "." and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]) else "")
                 raise ValidationError(
-                    f"{path}, line {line}, column {header[j]}: expected a finite number, got {row[j].strip()!r}"
+                    f"{path}, line {line}, column {header[j]}: expected a finite number, got {row[j].strip()!r}{comma}",
+                    field="decimal" if comma else None,
                 )
     return values
 
@@ -459,13 +530,50 @@ def _csv_integers(path, header: list[str], body: list[tuple[int, list[str]]], co
 
 _CSV_COLUMN = re.compile(r"(omega|z)_([1-9][0-9]*)")
 
+#: A header cell: a name, and optionally its unit in brackets or parentheses (``t [s]``, ``y (V)``).
+_CSV_HEADER = re.compile(r"\s*(?P<name>[^\[\](){}]*?)\s*(?:\[(?P<bracket>[^\]]*)\]|\((?P<paren>[^)]*)\))?\s*")
+
+#: The measured outputs may be called y (one output) or y_1..y_m, as a lab names them, for z_1..z_m.
+_OUTPUT_ALIAS = re.compile(r"y(?:_([1-9][0-9]*))?")
+
+
+def header_units(header: list[str]) -> tuple[list[str], dict[str, str]]:
+    """The header's names without their units, and the units of the cells that have one."""
+    names, units = [], {}
+    for cell in header:
+        match = _CSV_HEADER.fullmatch(cell)
+        if match is None or not match["name"]:
+            names.append(cell)
+            continue
+        names.append(match["name"])
+        unit = match["bracket"] if match["bracket"] is not None else match["paren"]
+        if unit is not None and unit.strip():
+            units[match["name"]] = unit.strip()
+    return names, units
+
+
+def _output_names(names: list[str]) -> list[str]:
+    """``y`` (alone) or ``y_1..y_m`` as ``z_1..z_m``, where the header has no ``z_*`` column."""
+    if any(_CSV_COLUMN.fullmatch(n) and n.startswith("z_") for n in names):
+        return names
+    aliases = [_OUTPUT_ALIAS.fullmatch(n) for n in names]
+    if sum(1 for m in aliases if m and m[1] is None) == 1 and not any(m and m[1] for m in aliases):
+        return ["z_1" if m else n for n, m in zip(names, aliases)]
+    return [f"z_{m[1]}" if m and m[1] else n for n, m in zip(names, aliases)]
+
 
 def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int], Optional[int]]:
-    """Positions of ``t``, ``omega_1..omega_d``, ``z_1..z_m`` and ``experiment`` (or None) in a CSV header, checked."""
-    if len(header) == 1 and ";" in header[0]:
+    """Positions of ``t``, ``omega_1..omega_d``, ``z_1..z_m`` and ``experiment`` (or None) in a CSV header, checked.
+
+    ``header`` holds the names without their units, ``y`` already read as ``z_1``
+    (:func:`_output_names`).
+    """
+    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
+        mark = ";" if ";" in header[0] else "\t"
         raise ValidationError(
-            f"{path}: the header {header[0]!r} looks ';'-delimited; expected commas, as in "
-            "'t,omega_1,omega_2,z_1' (re-save the file as comma-separated CSV)"
+            f"{path}: the header {header[0]!r} looks {mark!r}-delimited; expected commas, as in "
+            f"'t,omega_1,omega_2,z_1', or read it with delimiter={mark!r} (and decimal={','!r} if its numbers have "
+            "decimal commas)", field="delimiter"
         )
     position: dict[str, int] = {}
     for i, name in enumerate(header):
@@ -474,13 +582,13 @@ def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int], Op
         position[name] = i
     if "t" not in position:
         raise ValidationError(f"{path}: header has no 't' column (got {', '.join(header)}); expected t, "
-                              "omega_1..omega_d, z_1..z_m")
+                              "omega_1..omega_d, z_1..z_m (or y), each with a unit if you like, as in 't [s]'")
     numbered: dict[str, dict[int, int]] = {"omega": {}, "z": {}}
     for name, i in position.items():
         match = _CSV_COLUMN.fullmatch(name)
         if name not in ("t", "experiment") and match is None:
             raise ValidationError(f"{path}: unknown column {name!r}; expected only t, omega_1..omega_d, z_1..z_m "
-                                  "and optionally experiment")
+                                  "(or y) and optionally experiment")
         if match:
             numbered[match[1]][int(match[2])] = i
     for prefix, columns in numbered.items():
@@ -492,24 +600,6 @@ def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int], Op
                                   f"{prefix}_{max(columns)}); expected {prefix}_1..{prefix}_{max(columns)}")
     return (position["t"], [numbered["omega"][k] for k in sorted(numbered["omega"])],
             [numbered["z"][k] for k in sorted(numbered["z"])], position.get("experiment"))
-
-
-#: :func:`collect_data` refuses a generator whose ``|w(t)|`` grows past this many times
-#: ``|w(0)|``: the moment is defined on a neutrally stable orbit (assumption of (2)),
-#: and S2's Lotka-Volterra orbit stays within 1.08 times its ``|w(0)|``.
-GENERATOR_GROWTH_BOUND = 10.0
-
-
-def _check_neutral_stability(generator: SignalGenerator, trajectory: Trajectory) -> None:
-    norms = np.linalg.norm(trajectory.omega, axis=1)
-    start = float(np.linalg.norm(generator.omega0))
-    if norms.size and norms.max() > GENERATOR_GROWTH_BOUND * start:
-        k = int(np.argmax(norms > GENERATOR_GROWTH_BOUND * start))
-        raise SimulationError(
-            f"generator: |w(t)| = {norms[k]:.3g} at t={trajectory.t[k]:.6g}, over {GENERATOR_GROWTH_BOUND:g} times "
-            f"|w(0)| = {start:.3g}; expected a neutrally stable generator, whose orbit neither grows nor decays",
-            float(trajectory.t[k]),
-        )
 
 
 #: Bytes of a value built one sample at a time (the outputs ``h(x, u)``, the inputs
@@ -570,7 +660,11 @@ def collect_data(
     ValidationError
         On a malformed argument; on ``n_samples`` too, before anything is simulated,
         when the trajectory of ``N`` samples would not fit in the memory available
-        (the message gives the GiB needed and the largest ``N`` that fits).
+        (the message gives the GiB needed and the largest ``N`` that fits); on
+        ``generator`` when ``|w(t)|`` leaves ``[|w0| / 10, 10 |w0|]`` over the
+        simulated span (``systems.check_neutrally_stable``).
+    SimulationError
+        When the simulation fails (``momentmatch.simulate``).
 
     Examples
     --------
@@ -596,5 +690,5 @@ def collect_data(
         check_memory("n_samples", n_samples, lambda n: _collected_bytes(n, system, generator),
                      "the trajectory of w, x and y")
     trajectory = simulate(system, generator, np.linspace(t0, t1, n_samples), x0, **solver_options)
-    _check_neutral_stability(generator, trajectory)
+    check_neutrally_stable(generator, trajectory.t, trajectory.omega)
     return Dataset.from_trajectory(trajectory, noise_variance, rng, generator, system.strictly_proper)

@@ -25,6 +25,11 @@ class Method:
         The :class:`~momentmatch.estimators.base.MomentEstimator` subclass.
     fixed : mapping
         Arguments the method fixes (a study may not override them).
+    table_defaults : mapping
+        What a key that a study's ``[methods.<name>]`` table leaves out means, where
+        it differs from the estimator's default: the estimator's defaults may change,
+        and a study's method keys keep their meaning and hash (``m3``/``m4`` without
+        ``tuner`` are the paper's GLIS-r protocol).
     cost : int
         Relative cost, so that a study starts its long tasks first (less idle tail).
     colour : str
@@ -36,6 +41,7 @@ class Method:
     description: str
     estimator: type[MomentEstimator]
     fixed: Mapping[str, Any] = field(default_factory=dict)
+    table_defaults: Mapping[str, Any] = field(default_factory=dict)
     cost: int = 1
     colour: str = "grey"
 
@@ -70,10 +76,15 @@ class Method:
         except (TypeError, ValueError) as exc:
             raise ValidationError(f"methods.{self.name}: {exc}") from exc
 
-    def build(self, params: Mapping[str, Any], seed: int) -> MomentEstimator:
-        """A fresh estimator; ``seed`` is used unless ``params`` sets one."""
+    def build(self, params: Mapping[str, Any], seed: int, from_table: bool = True) -> MomentEstimator:
+        """A fresh estimator; ``seed`` is used unless ``params`` sets one.
+
+        ``from_table``: ``params`` is a method table (a study's, or a fit's
+        ``--config``), whose missing keys mean :attr:`table_defaults`; False takes
+        the estimator's own defaults (``momentmatch fit`` without ``--config``).
+        """
         self.check(params)
-        kwargs = dict(params) | dict(self.fixed)
+        kwargs = (dict(self.table_defaults) if from_table else {}) | dict(params) | dict(self.fixed)
         if "seed" in self.parameters:
             kwargs.setdefault("seed", seed)
         return self.estimator(**kwargs)
@@ -87,10 +98,10 @@ METHODS: dict[str, Method] = {m.name: m for m in (
            PolynomialMoment, {"selection": None, "solver": "backslash"}, cost=1, colour="#e67e22"),
     Method("m2", "M2", "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV", KernelMoment,
            cost=10, colour="#e74c3c"),
-    Method("m3", "M3", "M3: bias-free GeLU network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment, {"activation": "gelu"},
-           cost=100, colour="#1f4e9c"),
-    Method("m4", "M4", "M4: bias-free tanh network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment, {"activation": "tanh"},
-           cost=100, colour="#3f7fd6"),
+    Method("m3", "M3", "M3: bias-free GeLU network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment,
+           {"activation": "gelu"}, {"tuner": "glisr"}, cost=100, colour="#1f4e9c"),
+    Method("m4", "M4", "M4: bias-free tanh network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment,
+           {"activation": "tanh"}, {"tuner": "glisr"}, cost=100, colour="#3f7fd6"),
 )}
 
 

@@ -11,6 +11,8 @@ from __future__ import annotations
 import html
 import os
 import re
+import shutil
+import tempfile
 import tomllib
 import warnings
 from dataclasses import dataclass
@@ -19,8 +21,8 @@ from typing import Any, Mapping, Optional, Sequence
 
 import numpy as np
 
-from . import persist
-from .data import Dataset, csv_numbers, read_csv_rows, write_csv
+from . import interrupts, persist
+from .data import Dataset, check_csv_format, csv_numbers, header_units, read_csv_rows, write_csv
 from .delta import design_delta
 from .trajectory_check import TRAJECTORY_RTOL
 from .errors import ValidationError
@@ -117,7 +119,8 @@ def parse_delta(text: str, generator: SignalGenerator) -> tuple[Any, Optional[st
 def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generator: str, method: str,
             out: str | os.PathLike,
             delta: Optional[str] = None, strictly_proper: bool = True, config: Optional[str | os.PathLike] = None,
-            seed: int = 0, overwrite: bool = False, trajectory_rtol: Optional[float] = TRAJECTORY_RTOL) -> FitOutcome:
+            seed: int = 0, overwrite: bool = False, trajectory_rtol: Optional[float] = TRAJECTORY_RTOL,
+            delimiter: str = ",", decimal: str = ".") -> FitOutcome:
     """Fit ``method`` to a CSV of measured data and save the model in the folder ``out``.
 
     Parameters
@@ -143,10 +146,13 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         ``reduced_model/``, whose model files are deleted when this fit has no
         ``delta`` (the folder too, if that empties it), so that no reduced model of
         an earlier fit is left beside an estimator it was not made of. No other file
-        is deleted.
+        is deleted. The files are written beside ``out`` and moved in at the end, so
+        that a fit stopped by Ctrl-C or SIGTERM leaves ``out`` as it was.
     trajectory_rtol : float or None
         As for :class:`Dataset`: how far omega may miss the generator's flow; None
         skips the check, for an omega measured with noise.
+    delimiter, decimal : str
+        As for :meth:`Dataset.from_csv`: ``";"`` and ``","`` read a European export.
 
     Raises
     ------
@@ -166,27 +172,57 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
     gen = _generator(generator)
     gain, delta_ref = parse_delta(delta, gen) if delta is not None else (None, None)
     paths = [data_path] if isinstance(data_path, (str, os.PathLike)) else list(data_path)
-    parts = [Dataset.from_csv(path, generator=gen, strictly_proper=strictly_proper, trajectory_rtol=trajectory_rtol)
-             for path in paths]
+    parts = [Dataset.from_csv(path, generator=gen, strictly_proper=strictly_proper, trajectory_rtol=trajectory_rtol,
+                              delimiter=delimiter, decimal=decimal) for path in paths]
     # Each file was checked against the generator; their union needs no second check.
     data = parts[0] if len(parts) == 1 else Dataset.concatenate(parts, trajectory_rtol=None)
-    estimator = get_method(method).build(params, seed=seed).fit(data)
-    estimator.save(folder, references={"generator": generator}, overwrite=True)  # out was checked above
-    rom = None
-    if gain is not None:
-        rom = ReducedModel(gen, estimator, gain)
-        references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
-        rom.save(folder / REDUCED_MODEL_DIR, references=references, overwrite=True)
-    else:
-        persist.remove_model(folder / REDUCED_MODEL_DIR)
+    estimator = get_method(method).build(params, seed=seed, from_table=config is not None).fit(data)
+    rom = None if gain is None else ReducedModel(gen, estimator, gain)
+    # Everything is written beside the folder first and moved in at the end, with Ctrl-C and
+    # SIGTERM held back while it moves: a stopped fit leaves no half-written folder.
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial", dir=folder.parent))
+    try:
+        estimator.save(staging, references={"generator": generator})
+        if rom is not None:
+            references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
+            rom.save(staging / REDUCED_MODEL_DIR, references=references)
+        write_fit_report(staging, estimator, data, method, ", ".join(Path(p).name for p in paths), shown_as=folder)
+        with interrupts.stops_deferred():
+            _move_into_place(staging, folder)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)  # this fit's own folder; gone once moved
+    return FitOutcome(estimator, rom, folder / REPORT_FILES[0])
+
+
+def _move_into_place(staging: Path, folder: Path) -> None:
+    """Move a fit's files from ``staging`` into ``folder``: one rename for a new folder, else file by file.
+
+    Into an existing folder (empty, or ``overwrite``), the report's files and the
+    reduced model of an earlier fit go first, so that none of them is left beside
+    an estimator it was not made of; no other file is touched.
+    """
+    if not folder.exists():
+        os.rename(staging, folder)
+        return
     for name in REPORT_FILES:
         (folder / name).unlink(missing_ok=True)
-    return FitOutcome(estimator, rom, write_fit_report(folder, estimator, data, method,
-                                                           ", ".join(Path(p).name for p in paths)))
+    persist.remove_model(folder / REDUCED_MODEL_DIR)
+    for entry in staging.iterdir():
+        if entry.is_dir():  # the reduced model
+            (folder / entry.name).mkdir(exist_ok=True)
+            for item in entry.iterdir():
+                os.replace(item, folder / entry.name / item.name)
+        else:
+            os.replace(entry, folder / entry.name)
 
 
-def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, method: str, source: str) -> Path:
-    """``fit_report.html`` with PNG figures: the data and the moment, the residuals, and the tuning."""
+def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, method: str, source: str,
+                     shown_as: Optional[Path] = None) -> Path:
+    """``fit_report.html`` with PNG figures: the data and the moment, the residuals, and the tuning.
+
+    ``shown_as``: the folder the report names for ``momentmatch.load`` (default ``folder``).
+    """
     plt = pyplot()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # on its own data the moment is not extrapolated; nothing to tell
@@ -197,15 +233,17 @@ def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, me
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(data.t, data.z[:, j], ".", ms=2, color="0.6", label=f"z_{j + 1} (data)")
         ax.plot(data.t, y_hat[:, j], color="#1f4e9c", lw=1.2, label=f"W_hat_{j + 1}")
+        ax.set_ylabel(data.label(f"z_{j + 1}"))
         ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel("t")
+    axes[-1, 0].set_xlabel(data.label("t"))
     fig.tight_layout()
     fig.savefig(folder / "fit_moment.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(9, 2.6))
     ax.plot(data.t, data.z - y_hat, ".", ms=2)
-    ax.set_xlabel("t")
-    ax.set_ylabel("z - W_hat")
+    ax.set_xlabel(data.label("t"))
+    unit = {data.units.get(f"z_{j + 1}") for j in range(data.n_outputs)}
+    ax.set_ylabel("z - W_hat" + (f" [{unit.pop()}]" if len(unit) == 1 and None not in unit else ""))
     fig.tight_layout()
     fig.savefig(folder / "fit_residuals.png", dpi=110)
     plt.close(fig)
@@ -221,11 +259,15 @@ def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, me
     images = "".join(figure_section(name, title) for name, title in figures.items())
     verdict = getattr(estimator, "steady_state_", None)
     steady = f"<li>steady state: {esc(verdict['reason'])}</li>" if verdict else ""
+    if verdict and len(verdict.get("experiments", ())) > 1:
+        each = "".join(f"<li>experiment {e['experiment']} (t from {e['t_start']!r} to {e['t_end']!r}): "
+                       f"{e['verdict']}, {e['pairs']} pairs</li>" for e in verdict["experiments"])
+        steady += f"<li>steady state per experiment:<ul>{each}</ul></li>"
     return write_page(folder / "fit_report.html", f"momentmatch fit: {method} on {source}", f"""<h1>{esc(get_method(method).label)} on {esc(source)}</h1>
 <p>{esc(repr(estimator))}</p>
 <ul><li>samples: {data.n_samples}, d_omega = {data.d_omega}, outputs: {data.n_outputs}</li>
 <li>RMS residual: {rms:.4g}</li>{items}{steady}</ul>
-<p>Load it with <code>momentmatch.load("{esc(str(folder))}")</code>.</p>
+<p>Load it with <code>momentmatch.load("{esc(str(shown_as or folder))}")</code>.</p>
 {images}""")
 
 
@@ -255,15 +297,17 @@ def _trials_figure(plt, path: Path, trials: list) -> None:
 
 
 def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_path: str | os.PathLike,
-                generator: Optional[str] = None, allow_imports: bool = False) -> int:
+                generator: Optional[str] = None, allow_imports: bool = False, delimiter: str = ",",
+                decimal: str = ".") -> int:
     """Evaluate a saved model on the ``omega_1..omega_d`` columns of a CSV; write them back with ``y_hat_*``.
 
     Returns the number of rows written. Numbers are written with ``repr``, so they
-    read back bit for bit.
+    read back bit for bit. ``delimiter`` and ``decimal`` are as for
+    :meth:`Dataset.from_csv`; the file written has commas and decimal points.
     """
     loaded = persist.load(model, generator=_generator(generator) if generator else None, allow_imports=allow_imports)
     d = loaded.generator.d_omega if isinstance(loaded, ReducedModel) else loaded.d_omega_
-    omega = _read_omega(omega_path, d)
+    omega = _read_omega(omega_path, d, delimiter, decimal)
     y_hat = loaded.steady_state_output(omega) if isinstance(loaded, ReducedModel) else loaded.predict(omega)
     header = [f"omega_{i + 1}" for i in range(d)] + [f"y_hat_{i + 1}" for i in range(y_hat.shape[1])]
     write_csv(out_path, header, np.column_stack((omega, y_hat)), field="out")
@@ -274,7 +318,7 @@ def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_pat
 _OMEGA_COLUMN = re.compile(r"omega_[0-9]+")
 
 
-def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
+def _read_omega(path: str | os.PathLike, d: int, delimiter: str = ",", decimal: str = ".") -> np.ndarray:
     """The model's ``omega_1..omega_d`` columns of a CSV.
 
     An ``omega_k`` column the model does not have (``omega_3`` for two states) is
@@ -283,10 +327,12 @@ def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
     ignored.
     """
     wanted = [f"omega_{i + 1}" for i in range(d)]
+    check_csv_format(delimiter, decimal)
     try:
-        header, body = read_csv_rows(path, f"a header row {','.join(wanted)}")
+        raw, body = read_csv_rows(path, f"a header row {','.join(wanted)}", delimiter)
     except FileNotFoundError:
         raise ValidationError(f"omega: no such file {path}") from None
+    header, _ = header_units(raw)  # "omega_1 [-]" is omega_1
     missing = [name for name in wanted if name not in header]
     if missing:
         raise ValidationError(f"{path}: header lacks {', '.join(missing)}; expected columns {', '.join(wanted)}")
@@ -297,4 +343,4 @@ def _read_omega(path: str | os.PathLike, d: int) -> np.ndarray:
                               "columns other than omega_* are ignored")
     if not body:
         raise ValidationError(f"{path}: has a header but no rows")
-    return csv_numbers(path, header, body, [header.index(name) for name in wanted])
+    return csv_numbers(path, raw, body, [header.index(name) for name in wanted], decimal)

@@ -2,14 +2,17 @@
 
 A generator, a ``delta`` or a benchmark that a file or the command line cannot hold
 is named by where it lives. :func:`persist.save <momentmatch.persist.save>` writes
-such names, :func:`~momentmatch.load` and the study's benchmarks import them.
+such names, :func:`~momentmatch.load` and the study's benchmarks import them, from
+the working folder first (as ``python -m`` does), then from ``sys.path``.
 """
 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
-from typing import Any, Optional
+from contextlib import contextmanager
+from typing import Any, Iterator, Optional
 
 from .errors import ValidationError
 
@@ -35,13 +38,36 @@ def check_reference(spec: Any, role: str) -> str:
     return spec
 
 
-def resolve_reference(spec: str, role: str) -> Any:
-    """Import ``"module:attribute"`` (the attribute may be dotted); errors name ``role``."""
-    module_name, attribute = check_reference(spec, role).split(":")
+@contextmanager
+def working_folder_first() -> Iterator[str]:
+    """While the block runs, the working folder comes first on ``sys.path``, as ``python -m`` puts it.
+
+    So that ``momentmatch fit --generator my_plant:generator``, run beside
+    ``my_plant.py``, finds it without ``PYTHONPATH``, as ``python -m`` would; and
+    so does a study's worker, which starts in the same folder (a local worker, a
+    SLURM job). Only for the import: a user's own folder does not shadow the
+    modules that the rest of the process imports. Yields the folder.
+    """
+    folder = os.getcwd()
+    added = not sys.path or os.path.abspath(sys.path[0] or os.curdir) != folder
+    if added:
+        sys.path.insert(0, folder)
     try:
-        target: Any = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise ValidationError(f"{role}: cannot import module {module_name!r} of {spec!r}: {exc}") from exc
+        yield folder
+    finally:
+        if added and sys.path and sys.path[0] == folder:
+            del sys.path[0]
+
+
+def resolve_reference(spec: str, role: str) -> Any:
+    """Import ``"module:attribute"`` (the attribute may be dotted), from the working folder first; errors name ``role``."""
+    module_name, attribute = check_reference(spec, role).split(":")
+    with working_folder_first() as folder:
+        try:
+            target: Any = importlib.import_module(module_name)
+        except ImportError as exc:
+            raise ValidationError(f"{role}: cannot import module {module_name!r} of {spec!r} (looked in the "
+                                  f"working folder {folder} first, then on sys.path): {exc}") from exc
     for part in attribute.split("."):
         if not hasattr(target, part):
             raise ValidationError(f"{role}: {spec!r} does not exist (no attribute {part!r})")

@@ -24,7 +24,8 @@ def test_trained_network_vanishes_at_the_origin(lti_data, activation, L):
 
 @pytest.mark.slow
 def test_m3_recovers_the_lti_moment(lti, lti_data):
-    est = mm.NeuralMoment(layers=(2,), widths=(20,), budget=6, n_initial=4, max_iter=3000, seed=1).fit(lti_data)
+    est = mm.NeuralMoment(tuner="glisr", layers=(2,), widths=(20,), budget=6, n_initial=4, max_iter=3000,
+                          seed=1).fit(lti_data)
     test = mm.simulate(lti.system, lti.generator, np.linspace(50.0, 60.0, 500))
     assert mm.fit_index(test.y, est.predict(test.omega)) >= 0.99
     assert len(est.trials_) == 6
@@ -34,7 +35,8 @@ def test_m3_recovers_the_lti_moment(lti, lti_data):
 
 
 def test_trials_count_per_pair(lti_data):
-    est = mm.NeuralMoment(layers=(2, 3), widths=(20, 30), budget=3, n_initial=2, max_iter=10).fit(lti_data)
+    est = mm.NeuralMoment(tuner="glisr", layers=(2, 3), widths=(20, 30), budget=3, n_initial=2,
+                          max_iter=10).fit(lti_data)
     assert len(est.trials_) == 2 * 2 * 3
     assert {(t["L"], t["n1"]) for t in est.trials_} == {(2, 20), (2, 30), (3, 20), (3, 30)}
     for t in est.trials_:
@@ -42,22 +44,22 @@ def test_trials_count_per_pair(lti_data):
 
 
 def test_same_seed_same_network(lti_data):
-    kwargs = dict(layers=(2,), widths=(20,), budget=3, n_initial=2, max_iter=20, seed=4)
+    kwargs = dict(tuner="glisr", layers=(2,), widths=(20,), budget=3, n_initial=2, max_iter=20, seed=4)
     a, b = mm.NeuralMoment(**kwargs).fit(lti_data), mm.NeuralMoment(**kwargs).fit(lti_data)
     assert a.trials_ == b.trials_
     for wa, wb in zip(a.weights_, b.weights_):
         np.testing.assert_array_equal(wa, wb)
 
 
-def test_defaults_are_the_paper_protocol():
+def test_defaults_are_the_fast_search_over_the_papers_space():
     params = mm.NeuralMoment().get_params()
     expected = dict(activation="gelu", layers=(2, 3, 4, 5), widths=(20, 30, 40), rho_bounds=(0.1, 1.0),
                     lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1), budget=None, n_initial=None, n_trainings=None,
                     n_random=None, max_iter=5000,
-                    batch_size=256, val_fraction=0.2, tuner="glisr", hyperparameters=None, seed=0)
+                    batch_size=256, val_fraction=0.2, tuner="fast", hyperparameters=None, seed=0)
     assert {k: params[k] for k in expected} == expected
     # None is the tuner's own: for GLIS-r, the paper's 100 trainings per pair, 50 of them initial.
-    validated = mm.NeuralMoment()._validated()
+    validated = mm.NeuralMoment(tuner="glisr")._validated()
     assert (validated["budget"], validated["n_initial"]) == (100, 50)
 
 
@@ -68,7 +70,7 @@ def test_defaults_are_the_paper_protocol():
         ({"widths": ()}, "widths: expected a non-empty tuple"),
         ({"rho_bounds": (0.5, 1.5)}, "rho_bounds: expected 0 < low < high <= 1"),
         ({"lambda_bounds": (0.0, 1.0)}, "lambda_bounds: expected 0 < low < high"),
-        ({"budget": 10, "n_initial": 10}, "n_initial: expected fewer than budget=10"),
+        ({"tuner": "glisr", "budget": 10, "n_initial": 10}, "n_initial: expected fewer than budget=10"),
         ({"val_fraction": 1.0}, r"val_fraction: expected a number in \(0, 1\)"),
         ({"tuner": "bayes"}, "tuner: expected one of glisr, fast, got 'bayes'"),
         ({"hyperparameters": {"L": 2}}, "hyperparameters: expected exactly the keys"),

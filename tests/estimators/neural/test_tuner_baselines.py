@@ -40,7 +40,7 @@ def test_the_per_pair_baseline_draws_the_paper_schedule_at_random(lti_data):
     opt = B.RandomSearch([0.1, 1e-6, 1e-5], [1.0, 1e-1, 1e-1], [False, True, True], 4, 2, derive_seed(3, 0))
     expected = np.vstack([opt.ask(), opt.ask(), opt.ask()])
     np.testing.assert_array_equal([[t["rho"], t["lam"], t["eps"]] for t in est.trials_], expected)
-    glisr = mm.NeuralMoment(**kwargs).fit(lti_data)
+    glisr = mm.NeuralMoment(tuner="glisr", **kwargs).fit(lti_data)
     assert est.trials_[:2] == glisr.trials_[:2]  # the same Latin hypercube, then random draws
 
 

@@ -51,10 +51,11 @@ class NeuralMoment(MomentEstimator):
     Training (Section 5.1): RMSProp at learning rate ``eps`` on
     ``MSE_train + lambda sum_l ||Xi_l||_F^2`` (13), mini-batches reshuffled each
     epoch, validation MSE every epoch, best-validation weights returned (15).
-    Tuning (Section 5.2): one GLIS-r run over (rho, lambda, eps) per (L, n1) pair,
-    each with ``budget`` trainings of which ``n_initial`` form a Latin hypercube;
-    the best training of all is kept (footnote 5). ``tuner="fast"`` goes beyond
-    the paper: one TPE search over all five hyperparameters, ``n_trainings`` in
+    Tuning (Section 5.2), with ``tuner="glisr"``: one GLIS-r run over (rho,
+    lambda, eps) per (L, n1) pair, each with ``budget`` trainings of which
+    ``n_initial`` form a Latin hypercube; the best training of all is kept
+    (footnote 5). The default, ``tuner="fast"``, goes beyond the paper, at a
+    small part of its cost: one TPE search over all five hyperparameters, ``n_trainings`` in
     all of which the first ``n_random`` are drawn at random, with poor trainings
     stopped early by successive halving (``multifidelity``); by default it
     validates and keeps a moving average of each training's weights
@@ -92,9 +93,12 @@ class NeuralMoment(MomentEstimator):
         K_max and the mini-batch size.
     val_fraction : float
         Share of the data held out for validation, drawn from ``seed``.
-    tuner : {"glisr", "fast"}
-        GLIS-r per pair (the paper's protocol), or the fast multi-fidelity TPE
-        search.
+    tuner : {"fast", "glisr"}
+        The fast multi-fidelity TPE search (default), or GLIS-r per pair (the
+        paper's protocol). On the 51-run study the fast search is level with M2
+        and beats the paper's protocol at a thirty-eighth of its CPU time
+        (docs/reproduction.md). A study's ``m3``/``m4`` table without ``tuner``
+        means ``"glisr"``, as it did before the default changed.
     ensemble : int, optional
         Configurations averaged: the ``ensemble`` finalists (the trainings of
         lowest validation MSE, or of lowest mean validation MSE on the screening
@@ -232,7 +236,7 @@ class NeuralMoment(MomentEstimator):
         max_iter: int = 5000,
         batch_size: int = 256,
         val_fraction: float = 0.2,
-        tuner: str = "glisr",
+        tuner: str = "fast",
         ensemble: Optional[int] = None,
         splits: Optional[int] = None,
         candidates: Optional[int] = None,
@@ -379,10 +383,10 @@ class NeuralMoment(MomentEstimator):
                                   f"{screen_splits + 1}" + ("" if screen_given else " (or screen_splits smaller)"))
         return candidates, screen_splits
 
-    def _min_samples(self, d_q: int, params: dict) -> int:
+    def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
         # At least two samples in each of the training and validation sets.
         fraction = params["val_fraction"]
-        return max(4, math.ceil(2 / min(fraction, 1 - fraction)))
+        return max(4, math.ceil(2 / min(fraction, 1 - fraction))), f"val_fraction={fraction!r}"
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
         # JAX is slow to import: only training a network needs it.
