@@ -112,16 +112,15 @@ def test_the_reduced_model_integrates_through_the_package_s_ode_paths(monkeypatc
 
 
 def _held(t, u, rom, xi0):
-    """The linear hold by DOP853 restarted at every sample, rtol 1e-13: slow, and independent of the package's schemes."""
-    from scipy.integrate import solve_ivp
+    """The linear hold by DOP853 restarted at every sample, rtol 1e-13: bench/sampled_input.py's reference."""
+    import importlib.util
+    from pathlib import Path
 
-    xi = [np.asarray(xi0, dtype=float)]
-    for k in range(t.size - 1):
-        slope = (u[k + 1] - u[k]) / (t[k + 1] - t[k])
-        sol = solve_ivp(lambda tau, x: rom.vector_field(x, u[k] + slope * (tau - t[k])), (t[k], t[k + 1]), xi[-1],
-                        method="DOP853", rtol=1e-13, atol=1e-15)
-        xi.append(sol.y[:, -1])
-    return np.array(xi)
+    spec = importlib.util.spec_from_file_location("sampled_input", Path(__file__).parents[1] / "bench" /
+                                                  "sampled_input.py")
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    return bench.reference(rom, t, u, xi0)
 
 
 def test_a_sampled_input_is_held_linear_between_samples_by_default():

@@ -101,7 +101,7 @@ class Dataset:
         How far a sample may miss the generator's flow from the sample before it,
         as a share of the step's length (default ``TRAJECTORY_RTOL``). None
         turns the check off, for an omega that is measured with noise.
-    units : mapping of str to str, optional
+    units : mapping, optional
         The unit of a column, by its name: ``{"t": "s", "z_1": "V"}``. Only shown:
         the fit report's axes, and :meth:`to_csv`'s header (``t [s]``).
 

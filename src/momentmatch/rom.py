@@ -198,6 +198,8 @@ class ReducedModel:
         self.moment = moment
         self.delta = delta_fn
         self._predict = predict
+        # A constant gain, shaped once: the right-hand side is evaluated thousands of times.
+        self._gain = delta_fn.value.reshape(generator.d_omega, -1) if isinstance(delta_fn, ConstantDelta) else None
 
     def steady_state_output(self, omega) -> np.ndarray:
         """``W_hat(w)``, shape ``(n, d_y)``: the output on the invariant manifold ``xi = w``.
@@ -220,7 +222,8 @@ class ReducedModel:
 
     def vector_field(self, xi: np.ndarray, u: np.ndarray) -> np.ndarray:
         """Right-hand side of (8), for a state ``xi`` of shape ``(d_omega,)`` that a solver gives (not checked again)."""
-        gain = np.asarray(self.delta(xi), dtype=float).reshape(self.generator.d_omega, -1)
+        gain = self._gain if self._gain is not None else \
+            np.asarray(self.delta(xi), dtype=float).reshape(self.generator.d_omega, -1)
         return self.generator.s(xi) + gain @ (np.atleast_1d(u) - np.atleast_1d(np.asarray(self.generator.l(xi),
                                                                                          dtype=float)))
 

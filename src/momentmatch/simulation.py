@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Optional
 
@@ -270,14 +271,15 @@ def integrate_on_grid(
             trial = z + h * (_DP_STAGES[6] @ stages[:6])
             stages[6] = field(k, tau + h, trial)
             evaluations += 6
-            scale = atol + rtol * np.maximum(np.abs(z), np.abs(trial))
-            error = float(np.sqrt(np.mean((h * (_DP_ERROR @ stages) / scale) ** 2)))
-            if not np.isfinite(error):
+            scaled = h * (_DP_ERROR @ stages) / (atol + rtol * np.maximum(np.abs(z), np.abs(trial)))
+            error = math.sqrt(float(scaled @ scaled) / scaled.size)  # the RMS norm, as scipy's
+            if not math.isfinite(error):
                 raise SimulationError(f"the state became non-finite at t={tau + h:.6g}", tau + h)
             if error <= 1.0:
                 tau = end if h == end - tau else tau + h
                 z, derivative = trial, stages[6].copy()
-                norm = float(np.linalg.norm(z[bounded]))
+                part = z[bounded]
+                norm = math.sqrt(float(part @ part))
                 if not norm <= state_bound:
                     raise SimulationError(f"the state norm {norm:.3g} passed the bound {state_bound:.3g} at "
                                           f"t={tau:.6g}", tau)
