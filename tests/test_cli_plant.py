@@ -63,7 +63,7 @@ def _read(path):
 @pytest.mark.parametrize("method, config, figures", [
     ("m1", "[methods.m1]\n", ["fit_moment.png", "fit_residuals.png"]),  # an empty table: the defaults
     ("m2", "[methods.m2]\nn_repeats = 1\n", ["fit_cv.png"]),
-    ("m3", "[methods.m3]\nbudget = 3\nn_initial = 2\nmax_iter = 20\n", ["fit_trials.png"]),
+    ("m3", "[methods.m3]\nlayers = [2]\nwidths = [8]\nbudget = 3\nn_initial = 2\nmax_iter = 20\n", ["fit_trials.png"]),
 ])
 def test_fit_then_predict_equals_the_library(plant, capsys, method, config, figures):
     module, tmp = plant

@@ -13,8 +13,11 @@ from momentmatch import persist
 ESTIMATORS = {
     "m1": lambda: mm.PolynomialMoment(),
     "m2": lambda: mm.KernelMoment(n_repeats=1),
-    "m3": lambda: mm.NeuralMoment(activation="gelu", tuner="glisr", budget=3, n_initial=2, max_iter=20),
-    "m4": lambda: mm.NeuralMoment(activation="tanh", tuner="glisr", budget=3, n_initial=2, max_iter=20),
+    # One (L, n1) pair or two: each pair compiles its own trainer, and a round trip needs no more.
+    "m3": lambda: mm.NeuralMoment(activation="gelu", tuner="glisr", layers=(2, 3), widths=(8,), budget=3, n_initial=2,
+                                  max_iter=20),
+    "m4": lambda: mm.NeuralMoment(activation="tanh", tuner="glisr", layers=(2,), widths=(8,), budget=3, n_initial=2,
+                                  max_iter=20),
     "m3-ensemble": lambda: mm.NeuralMoment(tuner="fast", n_trainings=6, n_random=3, ensemble=3, max_iter=20),
     "m4-ensemble": lambda: mm.NeuralMoment(activation="tanh", tuner="fast", n_trainings=6, n_random=3, ensemble=2,
                                            splits=2, max_iter=20),
