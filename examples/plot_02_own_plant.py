@@ -28,7 +28,7 @@ plant = mm.NonlinearSystem.from_control(duffing)
 # Construction checks that the origin is an equilibrium of both.
 S = np.array([[0.0, 0.7], [-0.7, 0.0]])
 gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
-data = mm.collect_data(plant, gen, (40.0, 49.0), 400, noise_variance=1e-4, rng=0)
+data = mm.collect_data(plant, gen, (40.0, 58.0), 800, noise_variance=1e-4, rng=0)  # two periods of 8.98 s
 # Measured instead: data = mm.Dataset.from_csv("lab.csv", generator=gen)
 
 # %%

@@ -171,6 +171,10 @@ def test_the_readmes_command_runs_beside_the_users_module(plant, monkeypatch):
                  "--out", "model"]) == 0
     assert (lab / "model" / "reduced_model" / "model.json").exists()
     assert str(lab) not in sys.path  # only for the import: the user's folder shadows nothing afterwards
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (lab / "model").stat().st_mode & 0o777 == 0o777 & ~umask  # as mkdir makes it, not mkdtemp's 0700
+    assert [p.name for p in lab.iterdir() if p.name.endswith(".partial")] == []
 
 
 def test_sigterm_stops_a_fit_and_leaves_no_folder_behind(tmp_path, monkeypatch):
@@ -209,6 +213,11 @@ def test_a_european_export_with_units_reads_with_two_flags(plant, capsys):
                                                         f"{repr(float(data.t[0])).replace('.', ',')!r}; if the file's "
                                                         "numbers have decimal commas, read it with --decimal ','")
     assert main(fit + ["--delimiter", ";", "--decimal", ","]) == 0
+    (tmp / "points.csv").write_text(lines[0].replace("t [s]", "experiment [-];t [s]") + "\n0;" + lines[1] + "\n0;"
+                                    + lines[2].replace(",", ".", 1) + "\n")
+    _one_line_error(capsys, ["fit", str(tmp / "points.csv"), "--generator", "my_plant:generator", "--method", "m1",
+                             "--out", str(tmp / "p"), "--delimiter", ";", "--decimal", ","],
+                    "with --decimal ',' a point is no decimal mark")
     np.testing.assert_array_equal(mm.load(tmp / "m").coef_, mm.PolynomialMoment().fit(data).coef_)
 
 

@@ -120,7 +120,8 @@ def test_a_transient_second_experiment_is_not_called_steady():
     assert [w.category for w in caught] == [mm.SteadyStateUnknownWarning]
     message = str(caught[0].message)
     assert message.startswith(f"PolynomialMoment.fit: cannot tell whether experiment 1 (t from 0.0 to "
-                              f"{float(early.t[-1])!r}) is at steady state: no generator state is visited twice")
+                              f"{float(early.t[-1])!r}) is at steady state: fewer than 20 of its samples lie on a "
+                              "generator state that another pass visits too")
     assert message.endswith(f"; experiment 0 (t from 60.0 to {float(steady.t[-1])!r}) is at steady state")
 
 
@@ -150,6 +151,14 @@ def test_experiments_on_the_same_clock_are_compared_with_each_other():
     assert [e.verdict for e in check.experiments] == ["transient", "transient"]
     calm = steady_state(*_arrays(mm.Dataset.concatenate([run(settled_x0, 1e-6), run(settled_x0, 1e-6)])))
     assert [e.verdict for e in calm.experiments] == ["steady", "steady"] and calm.pairs >= 300
+
+
+def test_a_log_rounded_to_a_step_is_not_a_transient():
+    """Most second differences of a dense rounded log are 0: its noise is the rounding's, q / sqrt(12)."""
+    data = mm.collect_data(DUFFING, tone(1.0), (60.0, 60.0 + 3 * PERIOD), 6000)
+    rounded = mm.Dataset(data.t, data.omega, np.round(0.2 * data.z, 2))  # a 0.01 step on an output of spread 0.14
+    check = steady_state(*_arrays(rounded))
+    assert check.verdict == "steady" and check.noise_ratio < 2.0
 
 
 def test_s2_from_25_s_is_a_transient():

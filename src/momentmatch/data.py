@@ -327,7 +327,8 @@ class Dataset:
         raw, body = read_csv_rows(path, "a header row 't,omega_1,...,z_1,...'", delimiter)
         names, units = header_units(raw)
         header = _output_names(names)
-        units = {canonical: units[name] for name, canonical in zip(names, header) if name in units}
+        units = {canonical: units[name] for name, canonical in zip(names, header)
+                 if name in units and canonical != "experiment"}  # labels have no unit
         t_col, omega_cols, z_cols, experiment_col = _csv_columns(path, header)
         number_cols = [j for j in range(len(header)) if j != experiment_col]
         values = np.empty((len(body), len(header)))
@@ -470,6 +471,16 @@ def check_csv_format(delimiter: str, decimal: str) -> None:
                               "(decimal commas come with delimiter=';')")
 
 
+def check_delimited(path, header: list[str], example: str) -> None:
+    """Raise, naming ``delimiter`` and ``decimal``, when a header of one cell looks ';'- or tab-delimited."""
+    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
+        mark = ";" if ";" in header[0] else "\t"
+        raise ValidationError(
+            f"{path}: the header {header[0]!r} looks {mark!r}-delimited; expected commas, as in {example}, or read "
+            f"it with delimiter={mark!r} (and decimal={','!r} if its numbers have decimal commas)", field="delimiter"
+        )
+
+
 def read_csv_rows(path: str | os.PathLike, expected: str,
                   delimiter: str = ",") -> tuple[list[str], list[tuple[int, list[str]]]]:
     """The stripped header and the non-empty rows, with the line each starts on, of a UTF-8 CSV (a BOM is accepted).
@@ -501,12 +512,15 @@ def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], colu
         for i, j in enumerate(columns):
             cell = row[j] if decimal == "." else row[j].replace(decimal, ".")
             try:
-                values[k, i] = float(cell)
+                # With decimal commas a point can only be a thousands separator, which float would misread.
+                values[k, i] = float(cell) if decimal == "." or "." not in row[j] else np.nan
             except ValueError:
                 values[k, i] = np.nan
             if not np.isfinite(values[k, i]):
                 comma = (f"; if the file's numbers have decimal commas, read it with decimal={','!r}"
-                         if decimal == "." and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]) else "")
+                         if decimal == "." and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]) else
+                         f"; with decimal={','!r} a point is no decimal mark (a thousands separator?), and is not read"
+                         if decimal == "," and "." in row[j] else "")
                 raise ValidationError(
                     f"{path}, line {line}, column {header[j]}: expected a finite number, got {row[j].strip()!r}{comma}",
                     field="decimal" if comma else None,
@@ -568,13 +582,7 @@ def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int], Op
     ``header`` holds the names without their units, ``y`` already read as ``z_1``
     (:func:`_output_names`).
     """
-    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
-        mark = ";" if ";" in header[0] else "\t"
-        raise ValidationError(
-            f"{path}: the header {header[0]!r} looks {mark!r}-delimited; expected commas, as in "
-            f"'t,omega_1,omega_2,z_1', or read it with delimiter={mark!r} (and decimal={','!r} if its numbers have "
-            "decimal commas)", field="delimiter"
-        )
+    check_delimited(path, header, "'t,omega_1,omega_2,z_1'")
     position: dict[str, int] = {}
     for i, name in enumerate(header):
         if name in position:

@@ -44,6 +44,11 @@ def _raise_terminated(_signum, _frame) -> None:
     raise Terminated()
 
 
+def _restore(signum: int, handler) -> None:
+    """Put a saved handler back; one installed from C (``getsignal`` gives None) cannot be, so the default is."""
+    signal.signal(signum, signal.SIG_DFL if handler is None else handler)
+
+
 @contextmanager
 def terminate_as_interrupt() -> Iterator[None]:
     """While the block runs, SIGTERM raises :class:`Terminated` in the main thread.
@@ -80,7 +85,9 @@ def stops_ignored() -> Iterator[None]:
     An ignored signal is the one disposition a spawned process inherits, so worker
     processes started in the block never see a stop that reaches the whole process
     group: the client alone handles it, and closes the cluster. Closing, a second
-    stop would leave SLURM jobs running. Only in the main thread.
+    stop would leave SLURM jobs running. A stop in the block is lost: noting it, as
+    :func:`stops_deferred` does, would leave the workers to the default, which ends
+    them. Only in the main thread.
     """
     if not _main_thread():
         yield
@@ -90,7 +97,7 @@ def stops_ignored() -> Iterator[None]:
         yield
     finally:
         for s, handler in saved.items():
-            signal.signal(s, handler)
+            _restore(s, handler)
 
 
 def ignore_stops() -> None:
@@ -120,7 +127,7 @@ def stops_deferred() -> Iterator[None]:
         yield
     finally:
         for s, handler in saved.items():
-            signal.signal(s, handler)
+            _restore(s, handler)
         if caught:
             handler = saved[caught[0]]
             if callable(handler):

@@ -22,7 +22,8 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from . import interrupts, persist
-from .data import Dataset, check_csv_format, csv_numbers, header_units, read_csv_rows, write_csv
+from .data import (Dataset, check_csv_format, check_delimited, csv_numbers, header_units, read_csv_rows,
+                   write_csv)
 from .delta import design_delta
 from .trajectory_check import TRAJECTORY_RTOL
 from .errors import ValidationError
@@ -146,8 +147,9 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         ``reduced_model/``, whose model files are deleted when this fit has no
         ``delta`` (the folder too, if that empties it), so that no reduced model of
         an earlier fit is left beside an estimator it was not made of. No other file
-        is deleted. The files are written beside ``out`` and moved in at the end, so
-        that a fit stopped by Ctrl-C or SIGTERM leaves ``out`` as it was.
+        is deleted. The files are written in a hidden folder (in ``out``, or beside a
+        new one) and moved in at the end, so that a fit stopped by Ctrl-C or SIGTERM
+        leaves ``out`` as it was.
     trajectory_rtol : float or None
         As for :class:`Dataset`: how far omega may miss the generator's flow; None
         skips the check, for an omega measured with noise.
@@ -176,13 +178,10 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
                               delimiter=delimiter, decimal=decimal) for path in paths]
     # Each file was checked against the generator; their union needs no second check.
     data = parts[0] if len(parts) == 1 else Dataset.concatenate(parts, trajectory_rtol=None)
-    estimator = get_method(method).build(params, seed=seed, from_table=config is not None).fit(data)
-    rom = None if gain is None else ReducedModel(gen, estimator, gain)
-    # Everything is written beside the folder first and moved in at the end, with Ctrl-C and
-    # SIGTERM held back while it moves: a stopped fit leaves no half-written folder.
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", suffix=".partial", dir=folder.parent))
+    staging = _staging_folder(folder)  # before the fit: a folder that cannot be written is said at once
     try:
+        estimator = get_method(method).build(params, seed=seed, from_table=config is not None).fit(data)
+        rom = None if gain is None else ReducedModel(gen, estimator, gain)
         estimator.save(staging, references={"generator": generator})
         if rom is not None:
             references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
@@ -195,6 +194,24 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
     return FitOutcome(estimator, rom, folder / REPORT_FILES[0])
 
 
+def _staging_folder(folder: Path) -> Path:
+    """A new hidden folder for a fit's files: inside ``folder`` if it exists, else beside it (same filesystem).
+
+    Everything is written there first and moved in at the end, with Ctrl-C and
+    SIGTERM held back while it moves: a stopped fit leaves no half-written folder.
+    Its permissions are the user's umask's, as ``mkdir`` gives, not ``mkdtemp``'s
+    0700: a new ``folder`` is this folder renamed.
+    """
+    if not folder.exists():
+        folder.parent.mkdir(parents=True, exist_ok=True)
+    inside = folder.exists()
+    staging = Path(tempfile.mkdtemp(prefix=".fit.", suffix=".partial", dir=folder if inside else folder.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(staging, 0o777 & ~umask)
+    return staging
+
+
 def _move_into_place(staging: Path, folder: Path) -> None:
     """Move a fit's files from ``staging`` into ``folder``: one rename for a new folder, else file by file.
 
@@ -202,7 +219,7 @@ def _move_into_place(staging: Path, folder: Path) -> None:
     reduced model of an earlier fit go first, so that none of them is left beside
     an estimator it was not made of; no other file is touched.
     """
-    if not folder.exists():
+    if staging.parent != folder:  # a new folder: one rename
         os.rename(staging, folder)
         return
     for name in REPORT_FILES:
@@ -332,6 +349,7 @@ def _read_omega(path: str | os.PathLike, d: int, delimiter: str = ",", decimal: 
         raw, body = read_csv_rows(path, f"a header row {','.join(wanted)}", delimiter)
     except FileNotFoundError:
         raise ValidationError(f"omega: no such file {path}") from None
+    check_delimited(path, raw, f"'{','.join(wanted)}'")
     header, _ = header_units(raw)  # "omega_1 [-]" is omega_1
     missing = [name for name in wanted if name not in header]
     if missing:

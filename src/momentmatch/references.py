@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib
 import os
 import sys
+import threading
 from contextlib import contextmanager
 from typing import Any, Iterator, Optional
 
@@ -38,6 +39,10 @@ def check_reference(spec: Any, role: str) -> str:
     return spec
 
 
+#: Held while the working folder is on sys.path for an import (re-entrant: an import may resolve a reference).
+_SYS_PATH = threading.RLock()
+
+
 @contextmanager
 def working_folder_first() -> Iterator[str]:
     """While the block runs, the working folder comes first on ``sys.path``, as ``python -m`` puts it.
@@ -48,15 +53,16 @@ def working_folder_first() -> Iterator[str]:
     SLURM job). Only for the import: a user's own folder does not shadow the
     modules that the rest of the process imports. Yields the folder.
     """
-    folder = os.getcwd()
-    added = not sys.path or os.path.abspath(sys.path[0] or os.curdir) != folder
-    if added:
-        sys.path.insert(0, folder)
-    try:
-        yield folder
-    finally:
-        if added and sys.path and sys.path[0] == folder:
-            del sys.path[0]
+    with _SYS_PATH:  # threads that import at once (a worker's) must not remove each other's entry
+        folder = os.getcwd()
+        added = not sys.path or os.path.abspath(sys.path[0] or os.curdir) != folder
+        if added:
+            sys.path.insert(0, folder)
+        try:
+            yield folder
+        finally:
+            if added and sys.path and sys.path[0] == folder:
+                del sys.path[0]
 
 
 def resolve_reference(spec: str, role: str) -> Any:

@@ -117,6 +117,10 @@ class SampledInput:
         return out
 
 
+#: Matrix exponentials computed in one batch, so that a long log's temporaries stay small.
+_EXPM_BATCH = 4096
+
+
 def first_order_hold(A: np.ndarray, B: np.ndarray, t: np.ndarray, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
     """``x`` at ``t`` of ``x' = A x + B u`` with ``u`` linear between its samples: exact, up to rounding.
 
@@ -124,13 +128,15 @@ def first_order_hold(A: np.ndarray, B: np.ndarray, t: np.ndarray, u: np.ndarray,
     ``s' = 0`` appended to the state, the step is one matrix exponential, whose
     first block row is ``[Phi, Gamma_0, Gamma_1]``: ``x_{k+1} = Phi x_k + Gamma_0
     u_k + Gamma_1 s_k``, the first-order hold of ``scipy.signal.lsim``, here on an
-    uneven grid (one exponential per step, computed as one batch).
+    uneven grid (one exponential per distinct step, in batches).
     """
     d, m = B.shape
     h = np.diff(t)
     augmented = np.zeros((d + 2 * m, d + 2 * m))
     augmented[:d, :d], augmented[:d, d:d + m], augmented[d:d + m, d + m:] = A, B, np.eye(m)
-    blocks = expm(augmented[None] * h[:, None, None])[:, :d]
+    steps, which = np.unique(h, return_inverse=True)  # an even grid has a few distinct steps, not one per sample
+    blocks = np.concatenate([expm(augmented[None] * steps[i:i + _EXPM_BATCH, None, None])[:, :d]
+                             for i in range(0, steps.size, _EXPM_BATCH)])[which]
     transition, hold, ramp = blocks[:, :, :d], blocks[:, :, d:d + m], blocks[:, :, d + m:]
     drive = np.einsum("kij,kj->ki", hold, u[:-1]) + np.einsum("kij,kj->ki", ramp, np.diff(u, axis=0) / h[:, None])
     x = np.empty((t.size, d))

@@ -199,13 +199,22 @@ def noise_level(z: np.ndarray, experiment: np.ndarray) -> np.ndarray:
 
     For white noise ``z_{k+1} - 2 z_k + z_{k-1}`` has variance ``6 sigma^2``; a smooth
     signal adds little when the sampling is dense, and only makes the estimate larger.
+    Where the MAD is 0 (a log rounded to a step ``q``), the rounding's ``q / sqrt(12)``,
+    with ``q`` the smallest change between samples.
     """
     inside = (experiment[2:] == experiment[1:-1]) & (experiment[1:-1] == experiment[:-2])
     second = (z[2:] - 2.0 * z[1:-1] + z[:-2])[inside]
     if second.shape[0] == 0:
         return np.zeros(z.shape[1])
     mad = np.median(np.abs(second - np.median(second, axis=0)), axis=0)
-    return 1.4826 * mad / np.sqrt(6.0)
+    sigma = 1.4826 * mad / np.sqrt(6.0)
+    # A log rounded to a step q (a densely sampled one, say) has most second differences 0
+    # and a MAD of 0; its rounding alone is noise of q / sqrt(12).
+    steps = np.abs(np.diff(z, axis=0))[experiment[1:] == experiment[:-1]]
+    for j in np.flatnonzero(sigma == 0):
+        positive = steps[:, j][steps[:, j] > 0]
+        sigma[j] = float(positive.min()) / np.sqrt(12.0) if positive.size else 0.0
+    return sigma
 
 
 def _blocks(a, b, experiment) -> np.ndarray:
@@ -252,9 +261,10 @@ def _scan(chi: np.ndarray) -> tuple[float, int]:
     """The prefix scan over time-ordered blocks: (corrected p-value, the prefix's length).
 
     A transient decays, so the earliest blocks carry most of it: each prefix of
-    all the blocks, half of them, a quarter... down to FIRST_PREFIX is tested
-    against the chi-square distribution that noise alone gives, and the smallest
-    p-value is corrected for the number of prefixes tried (Bonferroni).
+    all the blocks, half of them, a quarter... down to FIRST_PREFIX is tested, per
+    output, against the chi-square distribution that noise alone gives, and the
+    smallest p-value is corrected for the number of prefixes and outputs tried
+    (Bonferroni).
     """
     n = len(chi)
     lengths = [n]
@@ -266,7 +276,7 @@ def _scan(chi: np.ndarray) -> tuple[float, int]:
         p = float(np.min(chi2.sf(totals[m - 1], df=m)))  # the most telling output
         if p < best[0]:
             best = (p, m)
-    return min(1.0, best[0] * len(lengths)), best[1]
+    return min(1.0, best[0] * len(lengths) * chi.shape[1]), best[1]
 
 
 def _sizes(chi: np.ndarray, mean: np.ndarray, spread: np.ndarray) -> tuple[float, float]:
@@ -294,9 +304,10 @@ def _experiment_verdict(label, t_span, blocks: _Blocks, pairs: int, spread) -> E
     return ExperimentSteadyState(label, *t_span, "transient", pairs, ratio, relative, p, first)
 
 
-_UNKNOWN = ("no generator state is visited twice (less than one pass of the orbit, and no other experiment through "
-            "the same states), so a transient looks like part of the moment; a longer window, or a second experiment "
-            "through the same states, makes it testable")
+_UNKNOWN = (f"fewer than {MIN_PAIRS} of its samples lie on a generator state that another pass visits too (less "
+            "than about one pass of the orbit, and no other experiment through the same states), so a transient looks "
+            "like part of the moment; a longer window, or a second experiment through the same states, makes it "
+            "testable")
 
 
 def _size(e: ExperimentSteadyState, sigma: np.ndarray) -> str:
@@ -325,7 +336,8 @@ def _reason(verdict: str, experiments: list[ExperimentSteadyState], sigma: np.nd
         return f"{cannot}{steady}"
     worst = max(by["transient"], key=lambda e: e.noise_ratio)
     where = f" in {names['transient']}" if several else ""
-    seen = f"; the earliest such sample is at t={worst.first_time!r}" if np.isfinite(worst.first_time) else ""
+    seen = (f"; the earliest such sample is at t={worst.first_time!r}{f' of experiment {worst.experiment}' if several else ''}"
+            if np.isfinite(worst.first_time) else "")
     return (f"the data still hold a transient{where}: {_size(worst, sigma)}{seen}; start the data window later, "
             f"when the transient has decayed{'; ' + cannot if by['unknown'] else ''}")
 

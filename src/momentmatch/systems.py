@@ -192,13 +192,22 @@ def linear_parts(generator: "SignalGenerator") -> Optional[tuple[Array, Array]]:
     (True, array([[1., 0.]]))
     """
     d, m = generator.d_omega, generator.n_inputs
-    S = np.column_stack([generator.s(e) for e in np.eye(d)]).reshape(d, d)
-    L = np.column_stack([np.atleast_1d(generator.l(e)) for e in np.eye(d)]).reshape(m, d)
     scale = max(1.0, float(np.linalg.norm(generator.omega0)))
-    for w in np.random.default_rng(0).standard_normal((3, d)) * scale:
-        if not (np.allclose(generator.s(w), S @ w, rtol=1e-9, atol=1e-12 * scale)
-                and np.allclose(np.atleast_1d(generator.l(w)), L @ w, rtol=1e-9, atol=1e-12 * scale)):
+    # The probes may lie outside the domain of a nonlinear s (a logarithm, a square root):
+    # whatever fails or overflows there is simply not linear.
+    with np.errstate(all="ignore"):
+        try:
+            S = np.column_stack([np.asarray(generator.s(e), dtype=float) for e in np.eye(d)]).reshape(d, d)
+            L = np.column_stack([np.atleast_1d(np.asarray(generator.l(e), dtype=float))
+                                 for e in np.eye(d)]).reshape(m, d)
+            for w in np.random.default_rng(0).standard_normal((3, d)) * scale:
+                if not (np.allclose(generator.s(w), S @ w, rtol=1e-9, atol=1e-12 * scale)
+                        and np.allclose(np.atleast_1d(generator.l(w)), L @ w, rtol=1e-9, atol=1e-12 * scale)):
+                    return None
+        except Exception:  # noqa: BLE001 - a user's s or l, evaluated where it need not be defined
             return None
+    if not (np.all(np.isfinite(S)) and np.all(np.isfinite(L))):
+        return None
     return S, L
 
 
@@ -249,6 +258,9 @@ def check_neutrally_stable(generator: "SignalGenerator", t: Optional[Array] = No
     outside = np.flatnonzero(~((norms >= start / NEUTRAL_FACTOR) & (norms <= NEUTRAL_FACTOR * start)))
     if outside.size:
         k = int(outside[0])
+        if not np.isfinite(norms[k]):
+            raise ValidationError(f"generator: |w(t)| is not finite at t={float(t[k])!r}; expected a neutrally stable "
+                                  "generator, whose orbit neither grows nor decays")
         where = "over" if norms[k] > start else "under"
         bound = f"{NEUTRAL_FACTOR:g} times" if norms[k] > start else f"1/{NEUTRAL_FACTOR:g} of"
         raise ValidationError(

@@ -37,15 +37,14 @@ def test_the_warning_gives_the_share_and_can_be_silenced(lti, lti_data):
         est.predict(outside)
 
 
-def test_data_are_thinned_to_at_most_max_points():
-    t = np.linspace(0.0, 2.0 * np.pi, 5 * MAX_POINTS + 3, endpoint=False)
+def test_data_are_thinned_to_at_most_max_points_without_aliasing():
+    """Symmetric data tie in the first column: every other sorted row would lie on one half of the circle."""
+    t = np.linspace(0.0, 2.0 * np.pi, 2 * MAX_POINTS, endpoint=False)
     q = np.column_stack((np.cos(t), np.sin(t)))
     points, spacings = data_region(q)
-    assert MAX_POINTS / 2 < len(points) <= MAX_POINTS
-    assert np.all(np.isin(points, q).all(axis=1))  # kept points are data points
-    # Every 5th of the sorted points: about 5 steps of the circle's even sampling apart.
-    step = 2.0 * np.sin(np.pi / len(q))
-    assert 2.0 * step < np.median(spacings) < 10.0 * step
+    assert len(points) == MAX_POINTS and np.all(np.isin(points, q).all(axis=1))  # kept points are data points
+    assert abs(int(np.sum(points[:, 1] > 0)) - MAX_POINTS // 2) < 0.05 * MAX_POINTS  # both halves
+    assert np.all(distances(points, spacings, q) <= 3.0)  # every sample is covered
 
 
 def test_any_order_of_the_rows_gives_the_same_coverage():
@@ -61,7 +60,7 @@ def test_any_order_of_the_rows_gives_the_same_coverage():
                                    rtol=1e-12, atol=1e-12)
 
 
-@pytest.mark.parametrize("passes, offset", [(2, 1e-6), (12, 1e-7), (40, 0.0)])
+@pytest.mark.parametrize("passes, offset", [(2, 1e-6), (12, 1e-7), (40, 0.0), (30, 1e-8)])
 def test_passes_that_lie_on_each_other_do_not_shrink_the_spacing(passes, offset):
     """A nearest-neighbour spacing would be tiny where passes' samples nearly meet (docs/design.md)."""
     t = np.linspace(0.0, 2.0 * np.pi, 200, endpoint=False)

@@ -16,7 +16,8 @@ on top of each other. A nearest-neighbour spacing then shrinks to nothing. Sorte
 the distances to the neighbours of a point on a curve rise in steps: a small step
 within a bunch of passes' samples at one state, and one sample gap to the next
 bunch. The largest step is that gap, however many passes lie on each other (up to
-:data:`NEIGHBOURS` of them). S1 as printed is the case in point of an
+:data:`NEIGHBOURS` of them within a gap; any number within :data:`SAME_STATE`, which
+count as one state). S1 as printed is the case in point of an
 extrapolation: its test window lies on an arc of the generator's orbit that the
 data window never visits.
 """
@@ -28,14 +29,18 @@ from scipy.spatial import cKDTree
 
 from ..errors import ExtrapolationWarning, warn
 
-#: Most data points kept (every k-th state, in sorted order, beyond that): 2000 x d_q floats.
+#: Most data points kept (a seeded random choice among the sorted states beyond that): 2000 x d_q floats.
 MAX_POINTS = 2000
 
-#: The neighbours whose sorted distances give a point's spacing: their largest step.
+#: The neighbours whose sorted distances give a point's spacing: their largest step. More
+#: would take the jump to another experiment's orbit for a step where an experiment has
+#: few samples.
 NEIGHBOURS = 16
 
-#: Scaled inputs closer than this are one state (passes that coincide up to rounding).
-SAME_STATE = 1e-9
+#: Scaled inputs (of unit standard deviation) closer than this are one state: passes that
+#: coincide up to rounding or an integrator's drift, however many. The data's own gaps
+#: are far wider (2000 kept points along an orbit of unit size are 1e-3 apart).
+SAME_STATE = 1e-5
 
 #: A query farther than this many spacings from every data point is extrapolated.
 EXTRAPOLATION_DISTANCE = 3.0
@@ -49,16 +54,19 @@ def data_region(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
     The rows are sorted, and those within :data:`SAME_STATE` of each other (in cells
     of that size) count once, by the first of them: so neither the order of the rows
-    nor repeated samples change what is kept. Beyond ``MAX_POINTS`` every k-th of
-    the sorted states is kept. A point's spacing is the largest step between the
-    sorted distances to its :data:`NEIGHBOURS` nearest other kept points, the
-    first step being the distance to the nearest (module docstring).
+    nor repeated samples change what is kept. Beyond ``MAX_POINTS``, a random choice
+    of the sorted states from a fixed seed is kept (every k-th would alias: with
+    symmetric data, ties in the first column put every other sorted row on one
+    branch). A point's spacing is the largest step between the sorted distances to
+    its :data:`NEIGHBOURS` nearest other kept points, the first step being the
+    distance to the nearest (module docstring).
     """
     q = np.asarray(q, dtype=float)
     rows = q[np.lexsort(q.T[::-1])]  # lexicographic: the first column first
     _, first = np.unique(np.floor(rows / SAME_STATE), axis=0, return_index=True)
     points = rows[np.sort(first)]
-    points = points[::-(-len(points) // MAX_POINTS)]
+    if len(points) > MAX_POINTS:
+        points = points[np.sort(np.random.default_rng(0).choice(len(points), MAX_POINTS, replace=False))]
     if len(points) < 2:  # a constant input: no spacing of its own, so a typical scale
         return points, np.full(len(points), max(float(np.sqrt(np.mean(points**2))), 1.0))
     k = min(NEIGHBOURS, len(points) - 1)
