@@ -15,7 +15,7 @@ from typing import Optional, Sequence
 from . import __version__, benchmarks, interrupts, progress, runtime
 from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, TrajectoryMismatch, ValidationError,
                      reworded)
-from .interrupts import Terminated, exit_status
+from .interrupts import Terminated, exit_status, stop_name
 from .methods import METHODS
 from .persist import listed
 from .study.cluster import SlurmSettings
@@ -302,8 +302,8 @@ def _reproduce(args: argparse.Namespace) -> int:
             progress[0].__exit__(None, None, None)
     if interrupted is not None:
         if not (out / DB_NAME).exists():  # stopped before any task finished: the new folder is gone again
-            print(f"momentmatch: {'terminated' if isinstance(interrupted, Terminated) else 'interrupted'} before any "
-                  "task finished; nothing was stored", file=sys.stderr)
+            print(f"momentmatch: {stop_name(interrupted)} before any task finished; nothing was stored",
+                  file=sys.stderr)
             return exit_status(interrupted)
         with ResultStore.open_existing(out) as store:
             rows = store.rows()
@@ -317,7 +317,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     for r in [r for r in rows if r.status == "failed"][:10]:
         console.print(f"[red]failed[/] {r.benchmark} {r.method} run {r.run}: {r.error}")
     if interrupted is not None:
-        what = "terminated (SIGTERM)" if isinstance(interrupted, Terminated) else "interrupted"
+        what = stop_name(interrupted) + (" (SIGTERM)" if isinstance(interrupted, Terminated) else "")
         console.print(f"[yellow]{what}[/]: finished tasks are stored; run the same command again to resume")
         return exit_status(interrupted)
     console.print(f"wrote {out / 'fits.csv'} and {result.report}")
@@ -411,12 +411,18 @@ _FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--confi
               "omega": "--omega", "methods": "--method", "delimiter": "--delimiter", "decimal": "--decimal"}
 
 
-def _csv_format_error(exc: ValidationError) -> _FlagError:
-    """A CSV file read with the wrong separator or decimal mark: the message names the flags, not the parameters."""
-    text = str(exc)
-    for name in ("delimiter", "decimal"):
-        text = re.sub(rf"\b{name}=('[^']*')", rf"--{name} \1", text)
-    return _FlagError(text)
+def _fit_flags_error(exc: ValidationError) -> _FlagError:
+    """A library error of `fit` or `predict` in the flags' words.
+
+    A CSV file read with the wrong separator or decimal mark names the file first,
+    and its hint names the parameters (``delimiter=';'``): those become the flags.
+    """
+    if exc.field in ("delimiter", "decimal") and not str(exc).startswith(f"{exc.field}: "):
+        text = str(exc)
+        for name in ("delimiter", "decimal"):
+            text = re.sub(rf"\b{name}=('[^']*')", rf"--{name} \1", text)
+        return _FlagError(text)
+    return _as_flags(exc, _FIT_FLAGS)
 
 
 def _fit(args: argparse.Namespace) -> int:
@@ -438,9 +444,7 @@ def _fit(args: argparse.Namespace) -> int:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc
     except ValidationError as exc:
-        if exc.field in ("delimiter", "decimal") and not str(exc).startswith(f"{exc.field}: "):
-            raise _csv_format_error(exc) from exc  # about a file's format: it names the file
-        raise _as_flags(exc, _FIT_FLAGS) from exc
+        raise _fit_flags_error(exc) from exc
     print(f"wrote {args.out} ({type(outcome.estimator).__name__})"
           + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")
           + f"; report {outcome.report}")
@@ -470,9 +474,7 @@ def _predict(args: argparse.Namespace) -> int:
     except ObjectNeeded as exc:
         raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:
-        if exc.field in ("delimiter", "decimal") and not str(exc).startswith(f"{exc.field}: "):
-            raise _csv_format_error(exc) from exc
-        raise _as_flags(exc, _FIT_FLAGS) from exc
+        raise _fit_flags_error(exc) from exc
     print(f"wrote {rows} rows to {args.out}")
     return 0
 
@@ -491,7 +493,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         with interrupts.terminate_as_interrupt():  # SIGTERM stops a command as Ctrl-C does
             return commands[args.command](args) if args.command in commands else _list()
     except KeyboardInterrupt as stop:  # before a study runs, or a fit: nothing to store, no traceback
-        print(f"momentmatch: {'terminated' if isinstance(stop, Terminated) else 'interrupted'}", file=sys.stderr)
+        print(f"momentmatch: {stop_name(stop)}", file=sys.stderr)
         return exit_status(stop)
     except MomentMatchError as exc:
         print(f"momentmatch: error: {exc}", file=sys.stderr)

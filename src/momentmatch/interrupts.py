@@ -31,6 +31,11 @@ class Terminated(KeyboardInterrupt):
     """
 
 
+def stop_name(stop: KeyboardInterrupt) -> str:
+    """How messages name a stop: ``"terminated"`` for SIGTERM, ``"interrupted"`` for Ctrl-C."""
+    return "terminated" if isinstance(stop, Terminated) else "interrupted"
+
+
 def exit_status(stop: KeyboardInterrupt) -> int:
     """The status a shell gives a process stopped by that signal: 143 for SIGTERM, 130 for Ctrl-C."""
     return 128 + (signal.SIGTERM if isinstance(stop, Terminated) else signal.SIGINT)

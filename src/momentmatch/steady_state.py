@@ -112,7 +112,8 @@ class SteadyState:
     pairs : int
         Samples paired with another pass through the same state.
     noise_ratio, relative_size, p_value, first_time : float
-        Those of the experiment that decides the verdict (see :class:`ExperimentSteadyState`).
+        Those of the experiment that decides the verdict (:attr:`deciding`; see
+        :class:`ExperimentSteadyState`).
     reason : str
         The verdict in words, naming each experiment that is transient or cannot be judged.
     experiments : tuple of ExperimentSteadyState
@@ -121,19 +122,39 @@ class SteadyState:
 
     verdict: str
     pairs: int
-    noise_ratio: float
-    relative_size: float
-    p_value: float
-    first_time: float
     reason: str
-    experiments: tuple[ExperimentSteadyState, ...] = ()
+    experiments: tuple[ExperimentSteadyState, ...]
+
+    @property
+    def deciding(self) -> ExperimentSteadyState:
+        """The experiment that decides: of those whose verdict is the data's, the one of the largest noise ratio."""
+        candidates = [e for e in self.experiments if e.verdict == self.verdict] or list(self.experiments)
+        return max(candidates, key=lambda e: np.nan_to_num(e.noise_ratio, nan=-1.0))
+
+    @property
+    def noise_ratio(self) -> float:
+        return self.deciding.noise_ratio
+
+    @property
+    def relative_size(self) -> float:
+        return self.deciding.relative_size
+
+    @property
+    def p_value(self) -> float:
+        return self.deciding.p_value
+
+    @property
+    def first_time(self) -> float:
+        return self.deciding.first_time
 
     def to_dict(self) -> dict:
         """Plain JSON-ready values, as an estimator keeps them in ``steady_state_``."""
         def plain(values: dict) -> dict:
             return {k: (float(v) if isinstance(v, (float, np.floating)) else v) for k, v in values.items()}
 
-        out = plain({k: v for k, v in asdict(self).items() if k != "experiments"})
+        out = plain({"verdict": self.verdict, "pairs": self.pairs, "noise_ratio": self.noise_ratio,
+                     "relative_size": self.relative_size, "p_value": self.p_value, "first_time": self.first_time,
+                     "reason": self.reason})
         out["experiments"] = [plain(asdict(e)) for e in self.experiments]
         return out
 
@@ -305,9 +326,9 @@ def _experiment_verdict(label, t_span, blocks: _Blocks, pairs: int, spread) -> E
 
 
 _UNKNOWN = (f"fewer than {MIN_PAIRS} of its samples lie on a generator state that another pass visits too (less "
-            "than about one pass of the orbit, and no other experiment through the same states), so a transient looks "
-            "like part of the moment; a longer window, or a second experiment through the same states, makes it "
-            "testable")
+            "than about one pass of a periodic orbit, or the passes of a quasi-periodic one never meet, and no other "
+            "experiment runs through the same states), so a transient looks like part of the moment; a longer window, "
+            "or a second experiment through the same states, makes it testable")
 
 
 def _size(e: ExperimentSteadyState, sigma: np.ndarray) -> str:
@@ -373,7 +394,4 @@ def steady_state(t: np.ndarray, omega: np.ndarray, z: np.ndarray, experiment: np
     ]
     verdicts = {e.verdict for e in experiments}
     verdict = "transient" if "transient" in verdicts else "unknown" if "unknown" in verdicts else "steady"
-    deciding = [e for e in experiments if e.verdict == verdict] or experiments
-    worst = max(deciding, key=lambda e: (np.nan_to_num(e.noise_ratio, nan=-1.0)))
-    return SteadyState(verdict, int(len(a)), worst.noise_ratio, worst.relative_size, worst.p_value, worst.first_time,
-                       _reason(verdict, experiments, sigma), tuple(experiments))
+    return SteadyState(verdict, int(len(a)), _reason(verdict, experiments, sigma), tuple(experiments))

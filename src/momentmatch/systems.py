@@ -181,6 +181,9 @@ class NonlinearSystem:
 def linear_parts(generator: "SignalGenerator") -> Optional[tuple[Array, Array]]:
     """``(S, L)`` when ``s(w) = S w`` and ``l(w) = L w``, else None (tested at random states, from seed 0).
 
+    Probed once, when the generator is made (:func:`check_neutrally_stable` needs it
+    then), and kept: the reduced model's simulation and ``design_delta`` ask again.
+
     Examples
     --------
     >>> import numpy as np
@@ -191,6 +194,12 @@ def linear_parts(generator: "SignalGenerator") -> Optional[tuple[Array, Array]]:
     >>> bool(np.array_equal(S_found, S)), L_found
     (True, array([[1., 0.]]))
     """
+    if "_linear" in vars(generator):
+        return generator._linear  # type: ignore[attr-defined]
+    return _probe_linear(generator)
+
+
+def _probe_linear(generator: "SignalGenerator") -> Optional[tuple[Array, Array]]:
     d, m = generator.d_omega, generator.n_inputs
     scale = max(1.0, float(np.linalg.norm(generator.omega0)))
     # The probes may lie outside the domain of a nonlinear s (a logarithm, a square root):
@@ -341,6 +350,7 @@ class SignalGenerator:
         _check_vanishes("l(0)", u0)
         call_checked("s", self.s, (omega0,), (d,), "at omega0")
         object.__setattr__(self, "_n_inputs", u0.size)
+        object.__setattr__(self, "_linear", _probe_linear(self))
         check_neutrally_stable(self)
 
     @property

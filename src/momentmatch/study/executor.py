@@ -95,9 +95,9 @@ def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str
     the cluster (SLURM: cancels its jobs) and re-raises it. Returns the most worker
     threads the cluster had.
     """
-    from .workers import CONNECTION_NOISE, shutdown_noise_dropped
+    from .workers import CONNECTION_NOISE, noise_dropped
 
-    with shutdown_noise_dropped(CONNECTION_NOISE):
+    with noise_dropped(CONNECTION_NOISE):
         return _run_on_dask(tasks, on_result, scheduler, workers, on_start, cluster)
 
 
@@ -105,7 +105,7 @@ def _run_on_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional
                  on_start: Callable[[object], None] | None, cluster) -> int:
     from distributed import Client, LocalCluster, as_completed
 
-    from .workers import RuntimeSetup, shutdown_noise_dropped
+    from .workers import RuntimeSetup, noise_dropped
 
     owned, keeper, client = None, nullcontext(), None
     interrupted = False
@@ -164,7 +164,7 @@ def _run_on_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional
                 interrupted = True
                 raise
     finally:
-        with shutdown_noise_dropped() if interrupted else nullcontext(), interrupts.stops_ignored():
+        with noise_dropped() if interrupted else nullcontext(), interrupts.stops_ignored():
             if client is not None:
                 if cluster is not None and owned is None:  # the user's cluster: leave it as it was
                     client.unregister_worker_plugin(RuntimeSetup.name)

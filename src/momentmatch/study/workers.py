@@ -38,7 +38,7 @@ class _DropShutdownNoise(logging.Filter):
 
 
 @contextmanager
-def shutdown_noise_dropped(noise: dict[str, str] = SHUTDOWN_NOISE) -> Iterator[None]:
+def noise_dropped(noise: dict[str, str] = SHUTDOWN_NOISE) -> Iterator[None]:
     """Drop ``noise`` (logger name to message prefix; :data:`SHUTDOWN_NOISE`) from this process's loggers in the block."""
     filters = [(logging.getLogger(name), _DropShutdownNoise(prefix)) for name, prefix in noise.items()]
     for logger, noise in filters:
