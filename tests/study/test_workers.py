@@ -20,8 +20,22 @@ def test_every_worker_is_set_up_for_one_thread():
             Client(cluster) as client:
         client.register_plugin(RuntimeSetup())
         (state,) = client.run(_worker_state).values()
+        (kept,) = client.run(_heartbeat_noise_kept).values()
     threads, blas, pools = state
     assert (threads, blas) == (1, 1) and pools <= {1}
+    assert kept == (False, True)  # the heartbeat's traceback is dropped, other errors are not
+
+
+def _heartbeat_noise_kept():
+    import logging
+
+    logger = logging.getLogger("distributed.worker")
+
+    def passes(message):
+        return all(f.filter(logging.LogRecord(logger.name, logging.ERROR, __file__, 0, message, None, None))
+                   for f in logger.filters)
+
+    return passes("Failed to communicate with scheduler during heartbeat."), passes("Compute failed for key x")
 
 
 def _ignores_interrupts():

@@ -27,6 +27,11 @@ SHUTDOWN_NOISE = {
 #: restarts. Dask re-runs the task and the study counts it; the traceback is noise.
 CONNECTION_NOISE = {"distributed.batched": "Batched Comm Closed"}
 
+#: ... and what a worker logs, with a traceback, when a heartbeat finds its connection to
+#: the scheduler closed (on a loaded machine): it connects again by itself, or dies and its
+#: task runs elsewhere.
+WORKER_CONNECTION_NOISE = {"distributed.worker": "Failed to communicate with scheduler during heartbeat"}
+
 
 class _DropShutdownNoise(logging.Filter):
     def __init__(self, prefix: str):
@@ -84,4 +89,5 @@ class RuntimeSetup(WorkerPlugin):
             interrupts.ignore_stops()  # also in a worker that a nanny restarted
         # A worker logs its cancelled tasks only while it closes (distributed's own comment).
         logger, prefix = "distributed.worker.state_machine", SHUTDOWN_NOISE["distributed.worker.state_machine"]
-        logging.getLogger(logger).addFilter(_DropShutdownNoise(prefix))
+        for name, text in {logger: prefix, **WORKER_CONNECTION_NOISE}.items():
+            logging.getLogger(name).addFilter(_DropShutdownNoise(text))
