@@ -35,12 +35,12 @@ def test_a_linear_generator_of_two_tones_is_pole_placement():
     delta = mm.design_delta(gen, radius=1e-2)
     period = 2 * np.pi  # the slower tone's
     rate = -np.log(1e-2) / period
-    poles = -rate * (1.0 + 0.1 * np.arange(4))
+    poles = np.linalg.eigvals(S) - rate  # several tones: S's own eigenvalues, shifted by -rate
     expected = place_poles(S.T, L.T, poles).gain_matrix.T[:, 0]
     np.testing.assert_allclose(delta.value, expected, rtol=1e-10)
-    np.testing.assert_allclose(np.sort(np.linalg.eigvals(S - delta.value[:, None] @ L).real), np.sort(poles),
-                               rtol=1e-8)
-    assert delta.floquet_radius == pytest.approx(np.exp(poles.max() * period), rel=1e-8)
+    placed = np.linalg.eigvals(S - delta.value[:, None] @ L)
+    np.testing.assert_allclose(placed[np.argsort(placed.imag)], poles[np.argsort(poles.imag)], rtol=1e-8)
+    assert delta.floquet_radius == pytest.approx(np.exp(poles.real.max() * period), rel=1e-8)
 
 
 def test_generators_no_delta_can_serve_are_refused():

@@ -2,9 +2,11 @@ import re
 
 import numpy as np
 import pytest
+from scipy import sparse
 from scipy.linalg import expm
 
 import momentmatch as mm
+from momentmatch import simulation as simulation_module
 
 
 @pytest.mark.parametrize("method", ["LSODA", "BDF", "Radau", "DOP853"])
@@ -132,3 +134,61 @@ def test_arguments_in_the_wrong_order_are_named(lti):
 def test_unknown_method(lti):
     with pytest.raises(mm.ValidationError, match="method: expected one of"):
         mm.simulate(lti.system, lti.generator, [0.0, 1.0], method="Euler")
+
+
+def _ladder(n):
+    """A 60-state RL ladder with a sparse Jacobian, and the pattern of it."""
+    from momentmatch.benchmarks import ladder
+
+    return ladder.ladder_f, ladder.ladder_jac, (ladder.ladder_matrix(n) != 0)
+
+
+def test_a_sparse_jacobian_reaches_bdf_and_radau_sparse(monkeypatch):
+    """scipy's implicit solvers take a sparse Jacobian: it must get there as one, and agree with LSODA."""
+    from momentmatch.benchmarks.ladder import harmonic_generator
+
+    n = 60
+    f, jac, pattern = _ladder(n)
+    seen = []
+
+    def recording_jac(x, u):
+        out = jac(x, u)
+        seen.append(type(out))
+        return out
+
+    plant = mm.NonlinearSystem(f, lambda x, u: x[:1], n, jac=recording_jac)
+    gen = harmonic_generator()
+    t = np.linspace(0.0, 20.0, 201)
+    reference = mm.simulate(plant, gen, t, method="LSODA")
+    handed = []
+    original = simulation_module.solve_ivp
+
+    def spy(*args, **kwargs):
+        if "jac" in kwargs:
+            handed.append(kwargs["jac"](0.0, np.concatenate((gen.omega0, np.zeros(n)))))
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(simulation_module, "solve_ivp", spy)
+    for method in ("BDF", "Radau"):
+        handed.clear()
+        traj = mm.simulate(plant, gen, t, method=method, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(traj.y, reference.y, atol=1e-7)
+        jacobian = handed[0]
+        assert sparse.issparse(jacobian) and jacobian.shape == (n + 2, n + 2)
+        assert jacobian.nnz <= 3 * n + 2 * (n + 2)  # O(nnz): the plant's band and the generator's columns
+    # The pattern alone: BDF's grouped finite differences.
+    by_pattern = mm.NonlinearSystem(f, lambda x, u: x[:1], n, jac_sparsity=pattern)
+    traj = mm.simulate(by_pattern, gen, t, method="BDF", rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(traj.y, reference.y, atol=1e-7)
+
+
+@pytest.mark.parametrize("jac, jac_sparsity, message", [
+    (lambda x, u: sparse.eye(3), None, r"jac: expected a result of shape \(4, 4\) at the origin, got a sparse matrix "
+                                       r"of shape \(3, 3\)"),
+    (lambda x, u: sparse.diags([np.full(4, np.nan)], [0]), None, "jac: returned a sparse matrix with non-finite"),
+    (None, np.ones((4, 3)), r"jac_sparsity: expected shape \(4, 4\), got shape \(4, 3\)"),
+    (None, sparse.eye(5), r"jac_sparsity: expected shape \(4, 4\), got a sparse matrix of shape \(5, 5\)"),
+])
+def test_a_bad_sparse_jacobian_or_pattern_is_refused(jac, jac_sparsity, message):
+    with pytest.raises(mm.ValidationError, match=message):
+        mm.NonlinearSystem(lambda x, u: -x, lambda x, u: x[:1], 4, jac=jac, jac_sparsity=jac_sparsity)

@@ -282,9 +282,10 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
     -------
     ConstantDelta
         With ``floquet_radius`` set: the target, or where the gain bound does not
-        reach it, the least radius found within it. For a linear generator the eigenvalues of
-        ``S - delta L`` are placed at ``-a (1 + k/10)``, ``k = 0..d-1``, with
-        ``exp(-a T) = radius`` for the period ``T`` of the slowest tone.
+        reach it, the least radius found within it. For a linear generator of one tone the
+        eigenvalues of ``S - delta L`` are placed at ``-a (1 + k/10)``, ``k = 0..d-1``, with
+        ``exp(-a T) = radius`` for the period ``T`` of the slowest tone; for several
+        tones, at the eigenvalues of ``S`` shifted by ``-a``.
 
     Raises
     ------
@@ -362,7 +363,13 @@ def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: flo
                               "observable), so the error xi - omega of the reduced model (8) has directions no "
                               "delta reaches")
     rate = -math.log(radius) / slowest_period(S)
-    poles = -rate * (1.0 + 0.1 * np.arange(d))
+    if d <= 2:
+        poles = -rate * (1.0 + 0.1 * np.arange(d))
+    else:
+        # Several tones: real poles need a gain that grows fast with their number (442 for
+        # five tones where this needs 90); shifting S's own eigenvalues keeps each tone's
+        # frequency, so the gain stays moderate and the reduced model is no stiffer.
+        poles = np.linalg.eigvals(S) - rate
     gain = place_poles(S.T, L.T, poles).gain_matrix.T  # S - gain L has the poles
     if np.linalg.norm(gain) > max_gain:
         raise ValidationError(f"max_gain: placing the poles of S - delta L at {poles.round(4).tolist()} needs "

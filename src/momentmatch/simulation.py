@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from typing import Callable, Optional
 
 import numpy as np
+from scipy import sparse
 from scipy.integrate import solve_ivp
 
 from ._checks import as_float_array, positive_float, strictly_increasing
@@ -89,8 +90,14 @@ class Trajectory:
         return Trajectory(self.t[index], self.omega[index], self.x[index], self.u[index], self.y[index])
 
 
-def _interconnection(system: NonlinearSystem, generator: SignalGenerator):
-    """Right-hand side and, when ``system.jac`` is given, Jacobian of (3) in z = (w, x)."""
+def _interconnection(system: NonlinearSystem, generator: SignalGenerator, method: str = "LSODA"):
+    """Right-hand side of (3) in z = (w, x), and what the solver ``method`` gets of its Jacobian.
+
+    Returns ``(rhs, options)``: ``options`` holds ``jac`` or ``jac_sparsity`` for
+    :func:`scipy.integrate.solve_ivp`, empty for an explicit method or a plant
+    that gives neither. A sparse ``system.jac`` makes a sparse Jacobian of (3),
+    for BDF and Radau (LSODA takes dense ones only, so it gets it densified).
+    """
     d = generator.d_omega
     s, l, f = generator.s, generator.l, system.f
 
@@ -98,25 +105,41 @@ def _interconnection(system: NonlinearSystem, generator: SignalGenerator):
         w, x = z[:d], z[d:]
         return np.concatenate((s(w), f(x, np.atleast_1d(l(w)))))
 
+    if method not in IMPLICIT_METHODS:
+        return rhs, {}
     if system.jac is None:
-        return rhs, None
+        if system.jac_sparsity is None or method == "LSODA":
+            return rhs, {}
+        # w' = s(w) does not depend on x; every row may depend on w.
+        w_columns = sparse.csc_matrix(np.ones((d + system.n_states, d)))
+        x_columns = sparse.vstack((sparse.csc_matrix((d, system.n_states)), system.jac_sparsity))
+        return rhs, {"jac_sparsity": sparse.hstack((w_columns, x_columns), format="csc")}
     jac_x = system.jac
 
-    def jac(t: float, z: np.ndarray) -> np.ndarray:
-        w, x = z[:d], z[d:]
-        out = np.zeros((z.size, z.size))
-        out[d:, d:] = jac_x(x, np.atleast_1d(l(w)))
+    def w_columns(t: float, z: np.ndarray) -> np.ndarray:
         # The w-columns couple through the user's s and l, for which no Jacobian is
         # asked; there are only d_omega of them, so central differences are cheap.
+        out = np.empty((z.size, d))
         for j in range(d):
-            step = _FD_STEP * max(1.0, abs(w[j]))
+            step = _FD_STEP * max(1.0, abs(z[j]))
             zp, zm = z.copy(), z.copy()
             zp[j] += step
             zm[j] -= step
             out[:, j] = (rhs(t, zp) - rhs(t, zm)) / (2 * step)
         return out
 
-    return rhs, jac
+    def jac(t: float, z: np.ndarray):
+        w, x = z[:d], z[d:]
+        block = jac_x(x, np.atleast_1d(l(w)))
+        if sparse.issparse(block) and method != "LSODA":
+            x_columns = sparse.vstack((sparse.csc_matrix((d, x.size)), block))
+            return sparse.hstack((sparse.csc_matrix(w_columns(t, z)), x_columns), format="csc")
+        out = np.zeros((z.size, z.size))
+        out[d:, d:] = block.toarray() if sparse.issparse(block) else block
+        out[:, :d] = w_columns(t, z)
+        return out
+
+    return rhs, {"jac": jac}
 
 
 def integrate(
@@ -130,6 +153,7 @@ def integrate(
     atol: float = DEFAULT_ATOL,
     max_step: float = np.inf,
     jac: Optional[Callable[[float, np.ndarray], np.ndarray]] = None,
+    jac_sparsity=None,
     state_bound: float = np.inf,
     bounded: slice = slice(None),
     max_evaluations: int = MAX_EVALUATIONS,
@@ -151,7 +175,11 @@ def integrate(
     t_span, z0, t_eval
         As for :func:`scipy.integrate.solve_ivp`.
     jac : callable, optional
-        Jacobian of ``field``, used by the implicit methods only.
+        Jacobian of ``field`` (dense, or sparse for BDF and Radau), used by the
+        implicit methods only.
+    jac_sparsity : sparse matrix, optional
+        Pattern of the Jacobian for BDF's and Radau's finite differences, when
+        ``jac`` is not given.
     bounded : slice
         The components of the state whose norm is bounded (all by default).
 
@@ -165,6 +193,8 @@ def integrate(
         With the time reached and the reason.
     """
     options = {"jac": jac} if (jac is not None and method in IMPLICIT_METHODS) else {}
+    if jac is None and jac_sparsity is not None and method in ("BDF", "Radau"):
+        options["jac_sparsity"] = jac_sparsity
     # With t_eval, solve_ivp reports only sample times; the latest time the vector
     # field was evaluated at is where the solver actually got to.
     reached = [float(t_span[0])]
@@ -321,7 +351,8 @@ def simulate(
     method : str
         A :func:`scipy.integrate.solve_ivp` method. ``"LSODA"`` (default) switches
         between Adams and BDF by itself; ``"Radau"`` and ``"BDF"`` are implicit.
-        The implicit methods use ``system.jac`` when it is given.
+        The implicit methods use ``system.jac`` when it is given (a sparse one
+        stays sparse in BDF and Radau), and BDF and Radau ``system.jac_sparsity``.
     rtol, atol : float
         Solver tolerances, by default 1e-9 and 1e-11.
     max_step : float
@@ -386,14 +417,14 @@ def simulate(
     if x0.shape != (system.n_states,):
         raise ValidationError(f"x0: expected shape ({system.n_states},), got {x0.shape}")
 
-    field, jac = _interconnection(system, generator)
+    field, options = _interconnection(system, generator, method)
     z0 = np.concatenate((generator.omega0, x0))
     if state_bound is None:
         state_bound = STATE_BOUND_FACTOR * max(1.0, float(np.linalg.norm(z0)))
     else:
         state_bound = positive_float("state_bound", state_bound, allow_inf=True)
     sol = integrate(field, (0.0, float(t[-1])), z0, t, method=method, rtol=rtol, atol=atol, max_step=max_step,
-                    jac=jac, state_bound=state_bound, max_evaluations=max_evaluations)
+                    state_bound=state_bound, max_evaluations=max_evaluations, **options)
     z = sol.y.T
     d = generator.d_omega
     omega, x = z[:, :d], z[:, d:]

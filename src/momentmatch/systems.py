@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Optional
+from typing import Any, Callable, Optional
 
 import numpy as np
+from scipy import sparse
 from scipy.integrate import solve_ivp
 
 from ._checks import as_float_array, call_checked, one_line, positive_float, positive_int
@@ -41,6 +42,38 @@ def _check_vanishes(name: str, value: Array) -> None:
         )
 
 
+def _check_jacobian(jac: Callable, x0: Array, u0: Array, n: int) -> None:
+    """Call ``jac`` at the origin: a finite dense or ``scipy.sparse`` matrix of shape ``(n, n)``."""
+    try:
+        value = jac(x0, u0)
+    except Exception as exc:  # a user callback: report which one failed and why
+        raise ValidationError(f"jac: calling it at the origin raised {type(exc).__name__}: {one_line(exc)}") from exc
+    if not sparse.issparse(value):
+        call_checked("jac", lambda: value, (), (n, n))
+        return
+    if value.shape != (n, n):
+        raise ValidationError(f"jac: expected a result of shape {(n, n)} at the origin, got a sparse matrix of "
+                              f"shape {value.shape}")
+    if not np.all(np.isfinite(value.data)):
+        raise ValidationError("jac: returned a sparse matrix with non-finite entries at the origin")
+
+
+def _sparsity_pattern(pattern: Any, n: int) -> sparse.csc_matrix:
+    """``jac_sparsity`` as a 0/1 CSC matrix of shape ``(n, n)``."""
+    if sparse.issparse(pattern):
+        if pattern.shape != (n, n):
+            raise ValidationError(f"jac_sparsity: expected shape {(n, n)}, got a sparse matrix of shape {pattern.shape}")
+        return (sparse.csc_matrix(pattern) != 0).astype(float)
+    try:
+        dense = np.asarray(pattern, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ValidationError(f"jac_sparsity: expected an (n_states, n_states) pattern, got {type(pattern).__name__}"
+                              ) from exc
+    if dense.shape != (n, n):
+        raise ValidationError(f"jac_sparsity: expected shape {(n, n)}, got shape {dense.shape}")
+    return sparse.csc_matrix((dense != 0).astype(float))
+
+
 @dataclass(frozen=True, eq=False)
 class NonlinearSystem:
     """The nonlinear system (1): ``x' = f(x, u)``, ``y = h(x, u)``.
@@ -57,8 +90,16 @@ class NonlinearSystem:
     strictly_proper : bool
         True when ``h`` does not depend on ``u``; this selects ``q(w)`` in (10).
     jac : callable, optional
-        ``jac(x, u) -> df/dx`` of shape ``(n_states, n_states)``. Used by the
-        implicit solvers; stiff systems such as the RC ladder need it.
+        ``jac(x, u) -> df/dx`` of shape ``(n_states, n_states)``: a numpy array,
+        or a ``scipy.sparse`` matrix for a large plant. Used by the implicit
+        solvers; stiff systems such as the RC ladder need it. A sparse one reaches
+        BDF and Radau as it is, so their memory stays O(nnz); LSODA, which only
+        takes dense Jacobians, gets it densified.
+    jac_sparsity : array_like or scipy.sparse matrix, optional
+        The pattern of ``df/dx`` (nonzero where an entry may be nonzero), shape
+        ``(n_states, n_states)``, for a plant without ``jac``: BDF and Radau then
+        estimate the Jacobian by finite differences over groups of columns, as
+        :func:`scipy.integrate.solve_ivp` documents. Ignored when ``jac`` is given.
 
     Raises
     ------
@@ -87,6 +128,7 @@ class NonlinearSystem:
     n_outputs: int = 1
     strictly_proper: bool = True
     jac: Optional[Callable[[Array, Array], Array]] = None
+    jac_sparsity: Optional[Any] = None
 
     def __post_init__(self) -> None:
         for field_name in ("n_states", "n_inputs", "n_outputs"):
@@ -101,7 +143,9 @@ class NonlinearSystem:
         h0 = call_checked("h", self.h, (x0, u0), (self.n_outputs,))
         _check_vanishes("h(0, 0)", h0)
         if self.jac is not None:
-            call_checked("jac", self.jac, (x0, u0), (self.n_states, self.n_states))
+            _check_jacobian(self.jac, x0, u0, self.n_states)
+        if self.jac_sparsity is not None:
+            object.__setattr__(self, "jac_sparsity", _sparsity_pattern(self.jac_sparsity, self.n_states))
         if self.strictly_proper:
             h_u = call_checked("h", self.h, (x0, np.ones(self.n_inputs)), (self.n_outputs,), "at x=0, u=1")
             if np.max(np.abs(h_u - h0)) > ORIGIN_TOLERANCE:

@@ -5,6 +5,7 @@ import pytest
 
 import momentmatch as mm
 from momentmatch.estimators.kernel import DEFAULT_SIGMAS, low_rank_factor, monte_carlo_folds, vanishing_gaussian_kernel
+from momentmatch.estimators import kernel as kernel_module
 
 
 def test_m2_fits_the_lti_moment_on_noise_free_data(lti, lti_data):
@@ -171,3 +172,63 @@ def test_best_params_are_the_chosen_sigma_and_gamma_as_floats(lti_data):
     assert all(type(v) is float for v in est.best_params_.values())
     with pytest.raises(mm.NotFittedError):
         mm.KernelMoment().best_params_
+
+
+def test_the_kernel_does_not_overflow_where_a_dot_b_is_far_below_minus_sigma_squared():
+    """10-D scaled data at sigma = 0.1: -a.b / sigma^2 reaches thousands, where expm1 overflowed and inf * 0 gave NaN."""
+    rng = np.random.default_rng(0)
+    a = 3.0 * rng.standard_normal((40, 10))
+    b = np.vstack((-a[:20] + 0.01 * rng.standard_normal((20, 10)), np.zeros((1, 10)), a[20:]))
+    sigma = 0.1
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no overflow warning: nothing overflows
+        K = vanishing_gaussian_kernel(a, b, sigma)
+    assert np.all(np.isfinite(K)) and np.all(K[:, 20] == 0.0)  # k(a, 0) = 0 exactly
+    inner = a @ b.T
+    assert (inner / sigma**2 < -709).any()
+    # The definition k0(a, b) - k0(a, 0) k0(0, b) / k0(0, 0), in long double, where it does not cancel.
+    la, lb = a.astype(np.longdouble), b.astype(np.longdouble)
+    sq = ((la[:, None, :] - lb[None, :, :]) ** 2).sum(axis=2)
+    direct = np.exp(-sq / (2 * sigma**2)) - np.exp(-((la**2).sum(1)[:, None] + (lb**2).sum(1)[None, :]) / (2 * sigma**2))
+    far = inner / sigma**2 < -1.0
+    np.testing.assert_allclose(K[far], direct[far].astype(float), rtol=1e-10, atol=1e-300)
+
+
+def test_defaults_fit_ten_dimensional_data(monkeypatch):
+    """scikit-learn's regression dataset (200 x 10): today's main raised numpy's LinAlgError inside eigh."""
+    sklearn_checks = pytest.importorskip("sklearn.utils.estimator_checks")
+    X, y = sklearn_checks._regression_dataset()
+    est = mm.KernelMoment().fit(X, y)
+    pred = est.predict(X)
+    assert np.all(np.isfinite(pred)) and np.mean((pred - y) ** 2) < np.var(y)
+    assert est.predict(np.zeros((1, 10)))[0] == 0.0
+
+
+def test_a_failing_eigensolver_is_a_clear_error_that_names_the_data(monkeypatch, lti_data):
+    def broken(_matrix):
+        raise np.linalg.LinAlgError("Eigenvalues did not converge")
+
+    monkeypatch.setattr(np.linalg, "eigh", broken)
+    with pytest.raises(mm.ValidationError, match=r"dataset: KernelMoment could not cross-validate these \d+ samples: "
+                                                 "the eigenvalue solver failed"):
+        mm.KernelMoment(n_repeats=1).fit(lti_data)
+
+
+def test_costly_narrow_sigmas_are_skipped_once_the_cv_curve_has_turned(monkeypatch):
+    """On a 4-D quasi-periodic orbit the narrow sigmas reach full rank; skipping them keeps the choice."""
+    from dataclasses import replace
+
+    bench = replace(mm.benchmarks.get("duffing-two-tone"), n_samples=600)
+    data = bench.sample_run(0).data
+    screened = mm.KernelMoment(n_repeats=1).fit(data)
+    skipped = screened.cv_results_["skipped"]
+    assert skipped[0] and not skipped[-1]
+    assert np.all(np.isnan(screened.cv_results_["mean_mse"][skipped]))
+    assert np.all(screened.cv_results_["rank"][~skipped] <= data.n_samples)
+    monkeypatch.setattr(kernel_module, "SCREEN_RANK", data.n_samples)  # every sigma scored
+    full = mm.KernelMoment(n_repeats=1).fit(data)
+    assert not full.cv_results_["skipped"].any()
+    assert full.best_params_ == screened.best_params_
+    np.testing.assert_array_equal(full.predict(data.omega), screened.predict(data.omega))
+    best = np.nanmin(full.cv_results_["mean_mse"][skipped])
+    assert best > np.nanmin(full.cv_results_["mean_mse"])  # what was skipped would not have won

@@ -33,12 +33,27 @@ def test_too_few_samples_names_the_estimator_and_the_parameter(lti):
     """By class and parameter, not by the estimator's whole repr (hundreds of characters for NeuralMoment)."""
     data = mm.collect_data(lti.system, lti.generator, (30.0, 31.0), 15)
     with pytest.raises(mm.ValidationError) as info:
-        mm.PolynomialMoment(5).fit(data)
+        mm.PolynomialMoment(5, selection=None).fit(data)
     assert str(info.value) == ("dataset: has 15 samples, but PolynomialMoment with degree=5 (20 monomials of d_q = 2) "
                                "needs at least 20")
     with pytest.raises(mm.ValidationError) as info:
+        mm.PolynomialMoment(5).fit(mm.Dataset(np.arange(1.0), np.ones((1, 2)), np.ones(1)))
+    assert str(info.value) == ("dataset: has 1 samples, but PolynomialMoment with degree=1 (2 monomials of d_q = 2) "
+                               "needs at least 2")
+    with pytest.raises(mm.ValidationError) as info:
         mm.NeuralMoment().fit(mm.Dataset(np.arange(3.0), np.ones((3, 2)), np.ones(3)))
     assert str(info.value) == "dataset: has 3 samples, but NeuralMoment with val_fraction=0.2 needs at least 10"
+
+
+def test_bic_lowers_the_degree_cap_to_what_the_data_support(lti):
+    """15 samples support the 14 monomials up to degree 4, not the 20 of degree 5: BIC chooses among 1 to 4."""
+    data = mm.collect_data(lti.system, lti.generator, (30.0, 31.0), 15)
+    with pytest.warns(mm.MomentMatchWarning, match="15 samples support degree 4 at most .degree 5 has 20 monomials"):
+        est = mm.PolynomialMoment(5).fit(data)
+    assert est.exponents_.sum(axis=1).max() == 4 and est.degree_ <= 4
+    assert est.predict(np.zeros((1, 2)), check_extrapolation=False)[0, 0] == 0.0
+    # The LTI moment is linear: the capped BIC fit still finds C Pi.
+    np.testing.assert_allclose(est.user_coef_[:2, 0], lti.moment_matrix[0], rtol=1e-6)
 
 
 @pytest.mark.parametrize(

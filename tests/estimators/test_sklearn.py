@@ -18,12 +18,10 @@ import momentmatch as mm  # noqa: E402
 
 M3 = dict(L=2, n1=8, rho=1.0, lam=1e-6, eps=1e-2)
 
-#: M1 at degree 1: the default degree 5 needs as many samples as monomials of degree
-#: 1..5 (C(d + 5, 5) - 1: 251 for 5 features), more than the checks' 10 to 56 samples,
-#: and fit refuses fewer (tests/estimators/test_polynomial.py). Degree 1 runs the same
-#: code: the graded Gram-Schmidt and the BIC choice of the degree.
+#: M1 with its defaults: degree 5 with BIC lowers its cap to the degrees the checks'
+#: 10 to 56 samples support (tests/estimators/test_polynomial.py).
 ESTIMATORS = [
-    mm.PolynomialMoment(degree=1),
+    mm.PolynomialMoment(),
     mm.KernelMoment(sigmas=[0.5, 2.0], gammas=[1e-6, 1e-3], n_folds=3, n_repeats=1),
     mm.NeuralMoment(hyperparameters=M3, max_iter=100),
 ]
@@ -39,6 +37,7 @@ EXPECTED_FAILED = {
 
 @pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # the checks' data are random points
 @pytest.mark.filterwarnings("ignore::momentmatch.GridBoundaryWarning")  # a 2 x 2 grid
+@pytest.mark.filterwarnings("ignore:PolynomialMoment. .* samples support degree")  # the checks' few samples
 @parametrize_with_checks(ESTIMATORS, expected_failed_checks=lambda estimator: EXPECTED_FAILED)
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)

@@ -7,7 +7,7 @@ USER = "user_benchmark:lti"
 
 
 def test_presets():
-    assert preset_names() == ["fast", "paper", "quick"]
+    assert preset_names() == ["fast", "paper", "quick", "suite"]
     quick, paper, fast = load_preset("quick"), load_preset("paper"), load_preset("fast")
     assert quick.runs == 5 and paper.runs == fast.runs == 51 and fast.benchmarks == paper.benchmarks
     assert fast.methods["m2"] == paper.methods["m2"]
@@ -28,7 +28,8 @@ def test_presets():
 #: a change of a library default must not change what a preset means, nor its hash.
 PRESET_HASHES = {"quick": "de36306f76def8f49a9ab247c0b8d9725c4af3a876c6fe7da521941077f716f4",
                  "paper": "93b6b16000d3be72ed5946b0ba25150f792b075af08a33c1310ea6ed9237f8ed",
-                 "fast": "fda3f22ab5056dafe93e8c6490008dbd99c64f6612fa7eb02d5066cbda872a7b"}
+                 "fast": "fda3f22ab5056dafe93e8c6490008dbd99c64f6612fa7eb02d5066cbda872a7b",
+                 "suite": "05b5c1944b4ae71007c572b069f97444d6b811ccc09de5567483877248e6ef72"}
 
 
 @pytest.mark.parametrize("name", sorted(PRESET_HASHES))
@@ -43,7 +44,7 @@ def test_the_presets_keep_their_hash_and_meaning_when_a_default_changes(name):
         tuner = table.get("tuner", "glisr")  # a table without tuner is the paper's GLIS-r protocol
         expected = mm.NeuralMoment(**{"tuner": tuner, **table, "activation": "gelu" if key == "m3" else "tanh",
                                       "seed": 7})
-        assert built.get_params() == expected.get_params() and built.tuner == ("fast" if name == "fast" else "glisr")
+        assert built.get_params() == expected.get_params() and built.tuner == ("fast" if name in ("fast", "suite") else "glisr")
     # Outside a table (momentmatch fit --method m3 without --config) the estimator's own default counts.
     assert get_method("m3").build({}, seed=7, from_table=False).tuner == "fast" == mm.NeuralMoment().tuner
 

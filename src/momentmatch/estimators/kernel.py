@@ -58,17 +58,34 @@ LOW_RANK_PATH_MATRICES = 2
 #: at the grid's own log spacing there, at most this many times (then it warns).
 MAX_EXTENSIONS = 3
 
+#: A sigma whose factor has more columns than this is costly to cross-validate
+#: (an eigendecomposition of that size per fold). Sigmas are scored from the widest
+#: down; once the mean MSE has turned upward, a costly sigma, and every narrower one,
+#: is skipped (docs/design.md, "M2 at higher generator dimension"). The paper's
+#: benchmarks stay below it (ranks 12 to 301), so there every sigma is scored.
+SCREEN_RANK = 400
+
 #: Smallest gamma an extension reaches (the rounding floor of ``DEFAULT_GAMMAS``).
 GAMMA_FLOOR = 1e-12
 
 SOLVERS = ("auto", "exact", "low-rank")
 
 
+#: Largest ``-a.b / sigma^2`` at which the ``expm1`` form is evaluated: beyond it
+#: ``expm1`` overflows (at 709.8), while the difference form has no cancellation there.
+_EXPM1_LIMIT = 700.0
+
+
 def vanishing_gaussian_kernel(a: np.ndarray, b: np.ndarray, sigma: float) -> np.ndarray:
     """Kernel matrix ``k(a_i, b_j)`` of the Gaussian kernel conditioned on the origin.
 
     Written as ``-exp(-|a-b|^2 / 2 sigma^2) * expm1(-a.b / sigma^2)``: no cancellation,
-    and ``k(0, b) = 0`` exactly because ``a.b`` is then exactly 0.
+    and ``k(0, b) = 0`` exactly because ``a.b`` is then exactly 0. Where
+    ``-a.b / sigma^2`` passes ``_EXPM1_LIMIT`` (high-dimensional data at a small
+    sigma), ``expm1`` would overflow and meet an underflowed Gaussian as ``inf * 0``;
+    there the same kernel is evaluated as the difference
+    ``exp(-|a-b|^2 / 2 sigma^2) - exp(-(|a|^2 + |b|^2) / 2 sigma^2)``, whose terms
+    are far apart, so nothing cancels.
 
     Parameters
     ----------
@@ -82,9 +99,19 @@ def vanishing_gaussian_kernel(a: np.ndarray, b: np.ndarray, sigma: float) -> np.
     ndarray, shape (n, m)
     """
     inner = a @ b.T
-    sq_dist = np.sum(a * a, axis=1)[:, None] + np.sum(b * b, axis=1)[None, :] - 2.0 * inner
+    sq_a, sq_b = np.sum(a * a, axis=1)[:, None], np.sum(b * b, axis=1)[None, :]
+    sq_dist = sq_a + sq_b - 2.0 * inner
     np.maximum(sq_dist, 0.0, out=sq_dist)
-    return -np.exp(sq_dist / (-2.0 * sigma**2)) * np.expm1(inner / (-(sigma**2)))
+    exponent = inner / -(sigma**2)
+    far = exponent > _EXPM1_LIMIT
+    if not far.any():
+        return -np.exp(sq_dist / (-2.0 * sigma**2)) * np.expm1(exponent)
+    np.minimum(exponent, _EXPM1_LIMIT, out=exponent)
+    out = -np.exp(sq_dist / (-2.0 * sigma**2)) * np.expm1(exponent)
+    rows, cols = np.nonzero(far)
+    out[rows, cols] = (np.exp(sq_dist[rows, cols] / (-2.0 * sigma**2))
+                       - np.exp((sq_a[rows, 0] + sq_b[0, cols]) / (-2.0 * sigma**2)))
+    return out
 
 
 def low_rank_factor(kernel_matrix: np.ndarray) -> np.ndarray:
@@ -384,7 +411,7 @@ class KernelMoment(MomentEstimator):
             n = q.shape[0]
             gram = vanishing_gaussian_kernel(q, q, sigma)
             gram[np.diag_indices(n)] += n * gamma
-            self.coef_ = cho_solve(cho_factor(gram, lower=True), z)
+            self.coef_ = _solve_regularized(gram, z, n, sigma, gamma)
             self.centers_ = q
         self.solver_ = "low-rank" if low_rank else "exact"
         self.sigma_, self.gamma_ = sigma, gamma
@@ -398,7 +425,7 @@ class KernelMoment(MomentEstimator):
                  f"rank_tol={params['rank_tol']:g}; pass a larger max_rank= for a closer fit", MomentMatchWarning)
         gram = factor.T @ factor
         gram[np.diag_indices(rank)] += n * gamma
-        beta = cho_solve(cho_factor(gram, lower=True), factor.T @ z) if rank else np.zeros((0, z.shape[1]))
+        beta = _solve_regularized(gram, factor.T @ z, n, sigma, gamma) if rank else np.zeros((0, z.shape[1]))
         self.coef_ = solve_triangular(factor[pivots], beta, trans="T", lower=True)
         self.centers_ = q[pivots]
 
@@ -431,17 +458,42 @@ class KernelMoment(MomentEstimator):
             steps["done"] += 1
             report(Step("KernelMoment", "folds", steps["done"], steps["total"], steps["best"]), params["verbose"])
 
+        skipped: set[float] = set()
+
+        def unscored(rank: int) -> tuple[np.ndarray, np.ndarray, int]:
+            steps["done"] += len(folds)
+            return (np.full((gammas.size, len(folds)), np.nan), np.full((reserve.size, len(folds)), np.nan), rank)
+
+        def best_of(sigma: float) -> float:
+            mse, extra, _ = scores[sigma]
+            return float(on_gamma_grid(mse, extra).mean(axis=1).min())
+
         pending = list(sigmas)
         while True:
             steps["total"] += len(pending) * len(folds)
-            for sigma in pending:
-                scores[float(sigma)] = self._score_sigma(q, z, float(sigma), gammas, reserve, folds, factorize, tick)
+            # Widest first: the factor's rank, and a sigma's cost, grow as sigma shrinks.
+            for sigma in sorted(map(float, pending), reverse=True):
+                if skipped and sigma < max(skipped):  # narrower than a skipped sigma: costlier still
+                    scores[sigma] = unscored(-1)
+                    skipped.add(sigma)
+                    continue
+                factor = factorize(q, sigma)
+                scored = [s for s in scores if s not in skipped]
+                wider = [s for s in scored if s > sigma]
+                if (factor.shape[1] > SCREEN_RANK and wider
+                        and best_of(min(wider)) > min(best_of(s) for s in scored)):
+                    # The curve has turned at a wider sigma, and this one is costly: skip it.
+                    scores[sigma] = unscored(factor.shape[1])
+                    skipped.add(sigma)
+                    continue
+                scores[sigma] = self._score_sigma(q, z, factor, gammas, reserve, folds, tick)
+                del factor
             (s_lo, s_hi), (g_lo, g_hi) = added["sigma"], added["gamma"]
             sigma_grid = np.concatenate((sigma_ext[0][:s_lo][::-1], sigmas, sigma_ext[1][:s_hi]))
             gamma_grid = np.concatenate((gamma_ext[0][:g_lo][::-1], gammas, gamma_ext[1][:g_hi]))
             fold_mse = np.stack([on_gamma_grid(*scores[float(sigma)][:2]) for sigma in sigma_grid])
             mean_mse = fold_mse.mean(axis=2)
-            best = np.unravel_index(int(np.argmin(mean_mse)), mean_mse.shape)
+            best = np.unravel_index(int(np.nanargmin(mean_mse)), mean_mse.shape)
             pending, grew = [], False
             for name, grid, k, ext in (("sigma", sigma_grid, best[0], sigma_ext),
                                        ("gamma", gamma_grid, best[1], gamma_ext)):
@@ -461,25 +513,23 @@ class KernelMoment(MomentEstimator):
             "rank": np.array([scores[float(sigma)][2] for sigma in sigma_grid]),
             "best_index": (int(best[0]), int(best[1])),
             "extensions": {name: list(sides) for name, sides in added.items()},
+            "skipped": np.array([float(sigma) in skipped for sigma in sigma_grid]),
         }
 
     @staticmethod
-    def _score_sigma(q: np.ndarray, z: np.ndarray, sigma: float, gammas: np.ndarray, reserve: np.ndarray,
-                     folds: list[np.ndarray], factorize, tick) -> tuple[np.ndarray, np.ndarray, int]:
-        """Fold MSE of one sigma on ``gammas`` and on the extension gammas ``reserve``, and the rank of its factor.
+    def _score_sigma(q: np.ndarray, z: np.ndarray, factor: np.ndarray, gammas: np.ndarray, reserve: np.ndarray,
+                     folds: list[np.ndarray], tick) -> tuple[np.ndarray, np.ndarray, int]:
+        """Fold MSE of one sigma's ``factor`` on ``gammas`` and on the extension gammas ``reserve``, and its rank.
 
         ``tick(mse, extra, fold)`` is called after each fold, with the arrays filled so far.
-
-        The factor is let go on return, before the next sigma's (``EXACT_PATH_MATRICES``).
         """
         n = q.shape[0]
-        factor = factorize(q, sigma)
         gram_all, proj_all = factor.T @ factor, factor.T @ z
         mse, extra = np.empty((gammas.size, len(folds))), np.empty((reserve.size, len(folds)))
         for f, val in enumerate(folds):
             f_val = factor[val]
             # Training-set quantities by removing the held-out rows: O(|V| r^2).
-            eigval, eigvec = np.linalg.eigh(gram_all - f_val.T @ f_val)
+            eigval, eigvec = _eigh(gram_all - f_val.T @ f_val, n)
             np.maximum(eigval, 0.0, out=eigval)
             a = f_val @ eigvec
             b = eigvec.T @ (proj_all - f_val.T @ z[val])
@@ -498,6 +548,26 @@ class KernelMoment(MomentEstimator):
             rows = slice(start, start + _PREDICT_CHUNK)
             out[rows] = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_) @ self.coef_
         return out
+
+
+def _eigh(matrix: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``numpy.linalg.eigh``, its LinAlgError turned into a ValidationError that names the data."""
+    try:
+        return np.linalg.eigh(matrix)
+    except np.linalg.LinAlgError as exc:
+        raise ValidationError(f"dataset: KernelMoment could not cross-validate these {n} samples: the eigenvalue "
+                              f"solver failed on a fold's kernel matrix ({exc}); check the data for non-finite "
+                              "or extreme values, or pass sigmas= without the narrowest widths") from None
+
+
+def _solve_regularized(gram: np.ndarray, rhs: np.ndarray, n: int, sigma: float, gamma: float) -> np.ndarray:
+    """``gram^-1 rhs`` by Cholesky, its LinAlgError turned into a ValidationError that names the data."""
+    try:
+        return cho_solve(cho_factor(gram, lower=True), rhs)
+    except np.linalg.LinAlgError as exc:
+        raise ValidationError(f"dataset: KernelMoment could not fit these {n} samples at sigma={sigma:.3g}, "
+                              f"gamma={gamma:.3g}: the regularized kernel matrix is not positive definite in "
+                              f"floating point ({exc}); pass larger gammas=") from None
 
 
 def _warn_on_edges(cv: dict) -> None:

@@ -8,7 +8,7 @@ import numpy as np
 from scipy.linalg import qr, solve_triangular
 
 from .._checks import nonnegative_float, positive_int
-from ..errors import ValidationError
+from ..errors import MomentMatchWarning, ValidationError, warn
 from .base import MomentEstimator
 
 
@@ -23,6 +23,20 @@ def monomial_exponents(d_q: int, degree: int) -> np.ndarray:
         for combo in combinations_with_replacement(range(d_q), k):
             rows.append(np.bincount(combo, minlength=d_q))
     return np.array(rows, dtype=int)
+
+
+def supported_degree(n_samples: int, d_q: int, degree: int) -> int:
+    """The highest degree up to ``degree`` whose monomials (degree 1 to it) number at most ``n_samples``.
+
+    Examples
+    --------
+    >>> from momentmatch.estimators.polynomial import supported_degree
+    >>> supported_degree(1500, 2, 5), supported_degree(56, 5, 5)     # 20 monomials; 55 up to degree 3
+    (5, 3)
+    """
+    while degree > 1 and len(monomial_exponents(d_q, degree)) > n_samples:
+        degree -= 1
+    return degree
 
 
 def polynomial_features(q: np.ndarray, exponents: np.ndarray) -> np.ndarray:
@@ -97,7 +111,9 @@ class PolynomialMoment(MomentEstimator):
     directions (on an LTI plant, degree 5 erred 50 times more than degree 1). So by
     default (``selection="bic"``) the monomials are orthonormalized on the data in
     order of degree, those dependent on lower ones are dropped, and the degree
-    ``d <= degree`` is the one of least BIC ``n log(RSS_d / n) + k_d log n``;
+    ``d <= degree`` is the one of least BIC ``n log(RSS_d / n) + k_d log n``, among the
+    degrees whose monomials number at most the samples (a warning says when that
+    lowers ``degree``);
     ``Theta`` is then the least-squares solution on the kept monomials up to ``d``
     (docs/design.md, "M1 on a generator's orbit").
 
@@ -177,11 +193,21 @@ class PolynomialMoment(MomentEstimator):
                 "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver}
 
     def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
-        terms = len(monomial_exponents(d_q, params["degree"]))
-        return terms, f"degree={params['degree']} ({terms} monomials of d_q = {d_q})"
+        # With BIC the data need only support degree 1; _fit lowers the cap to what they support.
+        degree = params["degree"] if params["selection"] is None else 1
+        terms = len(monomial_exponents(d_q, degree))
+        return terms, f"degree={degree} ({terms} monomials of d_q = {d_q})"
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
-        self.exponents_ = monomial_exponents(q.shape[1], params["degree"])
+        degree = params["degree"]
+        if params["selection"] is not None:
+            degree = supported_degree(q.shape[0], q.shape[1], degree)
+            if degree < params["degree"]:
+                terms = len(monomial_exponents(q.shape[1], params["degree"]))
+                warn(f"PolynomialMoment: {q.shape[0]} samples support degree {degree} at most (degree "
+                     f"{params['degree']} has {terms} monomials of d_q = {q.shape[1]}); BIC chose among degrees "
+                     f"1 to {degree}", MomentMatchWarning)
+        self.exponents_ = monomial_exponents(q.shape[1], degree)
         phi = polynomial_features(q, self.exponents_)
         self.coef_ = np.zeros((phi.shape[1], z.shape[1]))
         if params["selection"] is None:

@@ -90,9 +90,11 @@ def test_sample_x0_is_seeded_with_the_right_variance():
 
 
 def test_unknown_benchmark():
-    with pytest.raises(mm.ValidationError, match="benchmark: unknown name 's3'; expected one of s1, s1-periodic, s2"):
+    with pytest.raises(mm.ValidationError, match="benchmark: unknown name 's3'; expected one of s1, s1-periodic, s2, "
+                                                 "rl-ladder-100"):
         mm.benchmarks.get("s3")
-    assert mm.benchmarks.names() == ["s1", "s1-periodic", "s2"]
+    assert mm.benchmarks.names() == ["s1", "s1-periodic", "s2", "rl-ladder-100", "rl-ladder-1000", "rl-ladder-vdp",
+                                     "toda-100", "duffing-two-tone", "ladder-five-tone"]
 
 
 @pytest.mark.parametrize("name", ["s2", "s1-periodic"])

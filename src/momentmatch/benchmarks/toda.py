@@ -1,0 +1,111 @@
+"""The tethered Toda lattice (Chaturantabut, Beattie & Gugercin 2016, Section 3.4; pyMOR's ph_nonlinear demo).
+
+With ``n`` particles the state is ``x = (q, p)``, 2 n states, and
+
+    H(q, p) = 1/2 sum p_i^2 + sum_{i<n} exp(q_i - q_{i+1}) + exp(q_n) - q_1 - n,
+    q' = p,    p' = -grad_q H(q) - gamma p + e_1 u,    y = p_1,
+
+so that ``dH/dt = -gamma |p|^2 + p_1 u`` (a port-Hamiltonian system). The potential
+is written with ``expm1`` so that the origin is an equilibrium to the last bit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import sparse
+
+from ..delta import design_delta
+from ..systems import NonlinearSystem, SignalGenerator
+from .base import N_TEST, Benchmark
+
+#: Damping, as in pyMOR's demo.
+GAMMA = 0.1
+
+#: The harmonic generator: w' = FREQUENCY (w2, -w1) from (AMPLITUDE, 0), u = w1.
+FREQUENCY = 1.0
+AMPLITUDE = 0.5
+
+
+def grad_potential(q: np.ndarray) -> np.ndarray:
+    """``grad_q`` of ``sum_{i<n} exp(q_i - q_{i+1}) + exp(q_n) - q_1``, exact 0 at q = 0."""
+    spring = np.expm1(q[:-1] - q[1:])  # exp(q_i - q_{i+1}) - 1
+    grad = np.empty_like(q)
+    grad[0] = spring[0] if q.size > 1 else 0.0
+    grad[1:-1] = spring[1:] - spring[:-1]
+    grad[-1] = np.expm1(q[-1]) - (spring[-1] if q.size > 1 else 0.0)
+    return grad
+
+
+def hamiltonian(x: np.ndarray) -> float:
+    """``H(q, p)``, as ``1/2 |p|^2 + sum_{i<n} (expm1(d_i) - d_i) + expm1(q_n) - q_n``, ``d_i = q_i - q_{i+1}``."""
+    n = x.size // 2
+    q, p = x[:n], x[n:]
+    d = q[:-1] - q[1:]
+    return float(0.5 * p @ p + np.sum(np.expm1(d) - d) + np.expm1(q[-1]) - q[-1])
+
+
+def toda_system(n: int) -> NonlinearSystem:
+    """The lattice of ``n`` particles (``2 n`` states), with its sparse Jacobian."""
+
+    def f(x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        q, p = x[:n], x[n:]
+        dp = -grad_potential(q) - GAMMA * p
+        dp[0] += u[0]
+        return np.concatenate((p, dp))
+
+    def jac(x: np.ndarray, _u: np.ndarray) -> sparse.csc_matrix:
+        q = x[:n]
+        spring = np.exp(q[:-1] - q[1:])
+        main = np.zeros(n)
+        main[:-1] += spring
+        main[1:] += spring
+        main[-1] += np.exp(q[-1])
+        hessian = sparse.diags([-spring, main, -spring], [-1, 0, 1])
+        return sparse.bmat([[None, sparse.identity(n)], [-hessian, -GAMMA * sparse.identity(n)]], format="csc")
+
+    return NonlinearSystem(f, lambda x, _u: x[n:n + 1].copy(), 2 * n, jac=jac)
+
+
+def slowest_decay_rate(n: int) -> float:
+    """The slowest mode's decay rate of the linearization, from the smallest eigenvalue of its stiffness.
+
+    The stiffness ``Q = tridiag(-1, 2, -1)`` with ``Q_11 = 1`` has smallest eigenvalue
+    ``lambda = 4 sin^2(pi / (2 (2 n + 1)))``, about ``(pi / (2 n + 1))^2``; its mode obeys
+    ``s^2 + gamma s + lambda = 0`` and decays at ``(gamma - sqrt(gamma^2 - 4 lambda)) / 2``
+    when overdamped (``lambda < gamma^2 / 4``), about ``lambda / gamma``, else at ``gamma / 2``.
+    """
+    lam = 4.0 * math.sin(math.pi / (2.0 * (2 * n + 1))) ** 2
+    disc = GAMMA**2 - 4.0 * lam
+    return (GAMMA - math.sqrt(disc)) / 2.0 if disc > 0 else GAMMA / 2.0
+
+
+def harmonic_generator() -> SignalGenerator:
+    S = np.array([[0.0, FREQUENCY], [-FREQUENCY, 0.0]])
+    return SignalGenerator(lambda w: S @ w, lambda w: w[:1].copy(), np.array([AMPLITUDE, 0.0]))
+
+
+def toda_benchmark(n: int) -> Benchmark:
+    """``toda-<n>``: the tethered Toda lattice of ``n`` particles under a harmonic input (module docstring)."""
+    generator = harmonic_generator()
+    start = DATA_START[n]
+    period = 2.0 * math.pi / FREQUENCY
+    return Benchmark(
+        name=f"toda-{n}",
+        description=f"Tethered Toda lattice, {n} particles ({2 * n} states), harmonic input",
+        system=toda_system(n),
+        generator=generator,
+        delta=design_delta(generator),
+        noise_variance=NOISE_VARIANCE[n],
+        x0_variance=0.01,
+        data_window=(start, start + 8.0 * period),
+        n_samples=1500,
+        test_times=np.linspace(start + 8.0 * period, start + 10.0 * period, N_TEST),
+        solver={"method": "LSODA"},
+        steady_data=True,
+    )
+
+
+DATA_START = {100: 1000.0}
+NOISE_VARIANCE = {100: 1.4e-2}
