@@ -137,16 +137,19 @@ def test_unknown_method(lti):
 
 
 def _ladder(n):
-    """A 60-state RL ladder with a sparse Jacobian, and the pattern of it."""
-    from momentmatch.benchmarks import ladder
+    """An n-state RL ladder x' = T x - x^2/2 - x^3/3 + e_1 u, its sparse Jacobian, and the pattern of it."""
+    T = sparse.diags([np.ones(n - 1), np.full(n, -2.2), np.ones(n - 1)], [-1, 0, 1], format="csr")
 
-    return ladder.ladder_f, ladder.ladder_jac, (ladder.ladder_matrix(n) != 0)
+    def f(x, u):
+        dx = T @ x - x * x / 2 - x**3 / 3
+        dx[0] += u[0]
+        return dx
+
+    return f, lambda x, u: (T - sparse.diags(x + x * x)).tocsc(), T != 0
 
 
 def test_a_sparse_jacobian_reaches_bdf_and_radau_sparse(monkeypatch):
     """scipy's implicit solvers take a sparse Jacobian: it must get there as one, and agree with LSODA."""
-    from momentmatch.benchmarks.ladder import harmonic_generator
-
     n = 60
     f, jac, pattern = _ladder(n)
     seen = []
@@ -157,7 +160,8 @@ def test_a_sparse_jacobian_reaches_bdf_and_radau_sparse(monkeypatch):
         return out
 
     plant = mm.NonlinearSystem(f, lambda x, u: x[:1], n, jac=recording_jac)
-    gen = harmonic_generator()
+    S = np.array([[0.0, 2.0], [-2.0, 0.0]])
+    gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[1:], [0.2, 0.2])
     t = np.linspace(0.0, 20.0, 201)
     reference = mm.simulate(plant, gen, t, method="LSODA")
     handed = []
