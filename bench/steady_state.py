@@ -16,7 +16,12 @@
 4. Two experiments of a Duffing oscillator at 0.7 rad/s: a steady one at amplitude
    1, and one at amplitude 1.5 recorded from t = 0 for 0.9 of a period, through
    states no other pass visits: the second cannot be judged ("unknown").
-5. The cost of the trajectory check of omega (Dataset with a generator) and of the
+5. With --suite, the suite's benchmarks (docs/suite.md), runs 0 to 20 of the suite
+   preset: on each one's own window (steady: a warning is a false alarm), and on
+   windows of the same length from t = 0 and from one time constant of its slowest
+   mode (a transient: a "steady" is a miss, though a transient below the noise
+   does no harm).
+6. The cost of the trajectory check of omega (Dataset with a generator) and of the
    steady-state test against an M2 fit at N = 1500 on s2, and of the coverage's
    data region at N = 1500 and 10^5; medians of --repeats.
 """
@@ -75,10 +80,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=51)
     parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--suite", action="store_true", help="only the suite's benchmarks, 21 runs each")
     args = parser.parse_args()
     mm.runtime.configure(blas_threads=1)
     print("| data | fits | transient (warned) | steady | unknown | noise ratio min / median / max | note |")
     print("| --- | ---: | ---: | ---: | ---: | --- | --- |")
+    if args.suite:
+        _suite()
+        return
     for name in ("s2", "s1-periodic"):
         bench = mm.benchmarks.get(name)
         verdicts = [_verdict(bench.sample_run(run_seed(0, name, run)).data) for run in range(args.runs)]
@@ -129,6 +138,26 @@ def main() -> None:
         polynomial = _median_seconds(lambda: mm.PolynomialMoment().fit(q, q[:, 0] + q[:, 0] ** 3), args.repeats)
         print(f"coverage data region, N = {n}: {1e3 * region:.1f} ms; an M1 fit (which includes it) "
               f"{1e3 * polynomial:.1f} ms", flush=True)
+
+
+#: The slowest time constant of each suite benchmark's linearization, in s (their docstrings).
+SUITE_TIME_CONSTANTS = {"rl-ladder-100": 5.0, "rl-ladder-1000": 5.0, "rl-ladder-vdp": 5.0, "toda-100": 399.1,
+                        "duffing-two-tone": 6.67, "ladder-five-tone": 5.0}
+
+
+def _suite(runs: int = 21) -> None:
+    from momentmatch.benchmarks import SUITE
+
+    for name in SUITE:
+        bench = mm.benchmarks.get(name)
+        t0, t1 = bench.data_window
+        tau = SUITE_TIME_CONSTANTS[name]
+        for start in (t0, 0.0, tau):
+            moved = dataclasses.replace(bench, data_window=(start, start + t1 - t0))
+            verdicts = [_verdict(moved.sample_run(run_seed(0, name, run)).data) for run in range(runs)]
+            kind = "its window" if start == t0 else "transient window"
+            _row(f"{name}, {kind} [{start:g}, {start + t1 - t0:g}]", verdicts,
+                 "; ".join(sorted({v.reason for v in verdicts if v.verdict == "unknown"}))[:160])
 
 
 if __name__ == "__main__":

@@ -79,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     rep.add_argument("--out", type=Path, default=None, help="output folder (default: results/NAME)")
     rep.add_argument("--runs", type=int, default=None, help="number of Monte Carlo runs per benchmark")
     rep.add_argument("--benchmarks", type=_names, default=None,
-                     help="comma-separated benchmark names (s1,s1-periodic,s2 or module:attribute)")
+                     help="comma-separated benchmark names (`momentmatch list` shows them: s1, s2, rl-ladder-1000, ...) or module:attribute")
     rep.add_argument("--methods", type=_names, default=None,
                      help=f"comma-separated method names among {', '.join(METHODS)}")
     rep.add_argument("--seed", type=int, default=None, help="study seed (each run's seed derives from it)")

@@ -46,9 +46,13 @@ def test_the_ladder_is_the_sources_tridiagonal_plant():
 
 def test_the_van_der_pol_generator_starts_on_its_limit_cycle():
     gen = ladder.vdp_generator()
+    np.testing.assert_allclose(ladder.vdp_limit_cycle_point(), gen.omega0, rtol=1e-12)  # the kept values, again
     assert gen.omega0[0] == 0.0 and gen.omega0[1] > 0
     period = gen.period()
-    assert period == pytest.approx(6.3077, abs=1e-4)
+    assert period == pytest.approx(ladder.VDP_PERIOD, rel=1e-12) and period == pytest.approx(6.3077, abs=1e-4)
+    designed = mm.design_delta(gen)
+    np.testing.assert_allclose(designed.value, ladder.VDP_DELTA, rtol=1e-8)
+    assert designed.floquet_radius == pytest.approx(ladder.VDP_FLOQUET_RADIUS, rel=1e-8)
     f = lambda _t, w: [w[1], -w[0] + 0.25 * (1 - w[0] ** 2) * w[1]]  # noqa: E731 - the source's equations
     back = solve_ivp(f, (0, period), gen.omega0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
     np.testing.assert_allclose(back.y[:, -1], gen.omega0, atol=1e-8)  # a closed orbit, not a spiral

@@ -19,7 +19,7 @@ import numpy as np
 from scipy import sparse
 from scipy.integrate import solve_ivp
 
-from ..delta import design_delta
+from ..delta import ConstantDelta, design_delta
 from ..systems import NonlinearSystem, SignalGenerator
 from .base import N_TEST, Benchmark
 
@@ -33,6 +33,9 @@ HARMONIC_OMEGA0 = (0.2, 0.2)
 #: The source's Van der Pol generator: w1' = alpha w2, w2' = alpha (-w1 + mu (1 - w1^2) w2), u = w2.
 VDP_ALPHA = 1.0
 VDP_MU = 0.25
+
+#: The limit cycle's period, in s (``vdp_generator().period()``, checked by the tests).
+VDP_PERIOD = 6.307688315602746
 
 #: Angular frequencies of the five-tone generator: sqrt(1), sqrt(2), sqrt(3), sqrt(5), sqrt(7).
 #: No ratio of two lies within 1e-3 of p/q for integers p, q <= 10 (tests/test_benchmarks.py).
@@ -124,9 +127,19 @@ def vdp_limit_cycle_point() -> np.ndarray:
     return point
 
 
+#: :func:`vdp_limit_cycle_point`'s result, kept so that building the benchmark (and
+#: ``momentmatch list``) does not integrate; tests/benchmarks/test_suite.py computes it again.
+VDP_OMEGA0 = [0.0, 2.0110561218043106]
+
+#: ``design_delta(vdp_generator())`` (a Nelder-Mead search of a second or two) and its
+#: Floquet radius, kept for the same reason and checked by the same tests.
+VDP_DELTA = [0.22212018227403313, 1.2092309649071744]
+VDP_FLOQUET_RADIUS = 0.009999107368837228
+
+
 def vdp_generator() -> SignalGenerator:
-    """The source's Van der Pol generator, started on its limit cycle (:func:`vdp_limit_cycle_point`)."""
-    return SignalGenerator(_vdp, lambda w: w[1:2].copy(), vdp_limit_cycle_point())
+    """The source's Van der Pol generator, started on its limit cycle (``VDP_OMEGA0``)."""
+    return SignalGenerator(_vdp, lambda w: w[1:2].copy(), np.array(VDP_OMEGA0))
 
 
 def five_tone_generator() -> SignalGenerator:
@@ -140,13 +153,13 @@ def five_tone_generator() -> SignalGenerator:
 
 
 def _ladder_benchmark(name: str, description: str, n: int, generator: SignalGenerator, data_window, n_samples: int,
-                      noise_variance: float, x0_variance: float, max_gain: float = 10.0) -> Benchmark:
+                      noise_variance: float, x0_variance: float, max_gain: float = 10.0, delta=None) -> Benchmark:
     return Benchmark(
         name=name,
         description=description,
         system=ladder_system(n),
         generator=generator,
-        delta=design_delta(generator, max_gain=max_gain),
+        delta=design_delta(generator, max_gain=max_gain) if delta is None else delta,
         noise_variance=noise_variance,
         x0_variance=x0_variance,
         data_window=data_window,
@@ -188,7 +201,8 @@ def rl_ladder_vdp_benchmark() -> Benchmark:
     generator = vdp_generator()
     return _ladder_benchmark(
         "rl-ladder-vdp", "RL ladder of Doebeli et al., 100 states, Van der Pol generator", 100, generator,
-        (SETTLING, SETTLING + 3.0 * generator.period()), 1500, VDP_NOISE, 0.01)
+        (SETTLING, SETTLING + 3.0 * VDP_PERIOD), 1500, VDP_NOISE, 0.01,
+        delta=ConstantDelta(VDP_DELTA, floquet_radius=VDP_FLOQUET_RADIUS))
 
 
 def ladder_five_tone_benchmark() -> Benchmark:

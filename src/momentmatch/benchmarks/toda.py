@@ -102,7 +102,10 @@ def toda_benchmark(n: int) -> Benchmark:
         data_window=(start, start + 8.0 * period),
         n_samples=1500,
         test_times=np.linspace(start + 8.0 * period, start + 10.0 * period, N_TEST),
-        solver={"method": "LSODA"},
+        # Not stiff (eigenvalues of the linearization within 0.05 of the imaginary axis, up
+        # to 2 rad/s): DOP853 takes fewer steps than LSODA's Adams at rtol 1e-9 and agrees
+        # with it to 3e-9 (bench/large_plants.py).
+        solver={"method": "DOP853"},
         steady_data=True,
     )
 

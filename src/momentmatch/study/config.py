@@ -134,14 +134,14 @@ def preset_names() -> list[str]:
     --------
     >>> from momentmatch.study import preset_names
     >>> preset_names()
-    ['fast', 'paper', 'quick']
+    ['fast', 'paper', 'quick', 'suite']
     """
     files = resources.files("momentmatch.study").joinpath("presets").iterdir()
     return sorted(f.name.removesuffix(".toml") for f in files if f.name.endswith(".toml"))
 
 
 def load_preset(name: str) -> StudyConfig:
-    """The shipped preset ``name`` (``"quick"``, ``"paper"`` or ``"fast"``).
+    """The shipped preset ``name`` (``"quick"``, ``"paper"``, ``"fast"`` or ``"suite"``).
 
     Examples
     --------
