@@ -215,3 +215,19 @@ def test_momentmatch_fit_prints_each_warning_on_one_line(tmp_path):
     assert two.stderr.count("\n") == 1
     report = (tmp_path / "exp1" / "fit_report.html").read_text()
     assert "steady state per experiment:" in report and "experiment 1 (t from 10.0 to 14.0): transient" in report
+
+
+def test_a_quasi_periodic_steady_state_is_unknown_not_a_transient():
+    """Two incommensurate tones: the passes run beside each other, a third of a step apart, never through one state.
+
+    On main the output's change across that gap read as a transient (16 times the noise,
+    noise-free; 5.5 times at noise variance 1e-4). Under the benchmark's own noise the
+    gap is hidden, and the test may judge.
+    """
+    bench = mm.benchmarks.get("duffing-two-tone")
+    for window, variance in (((66.7, 266.7), 1e-4), ((1000.0, 1200.0), 0.0)):
+        data = mm.collect_data(bench.system, bench.generator, window, 3000, variance, rng=0)
+        verdict = steady_state(data.t, data.omega, data.z, data.experiment)
+        assert verdict.verdict == "unknown" and "the passes of a quasi-periodic one never meet" in verdict.reason
+    data = bench.sample_run(0).data
+    assert steady_state(data.t, data.omega, data.z, data.experiment).verdict == "steady"

@@ -29,6 +29,16 @@ from scipy.stats import chi2
 #: on the same state (then the partner's pass runs through it).
 PAIR_DISTANCE = 0.5
 
+#: ... and the partner's segment must run through the state itself: within SAME_STATE
+#: median steps of it (a periodic orbit's passes run through the same states, at offsets of
+#: a few thousandths of a step, the chord's sag), or near enough that the offset times the
+#: output's slope along the segment stays below OFFSET_NOISE times the noise. A
+#: quasi-periodic orbit's passes run beside each other (a third of a step apart on the
+#: two-tone Duffing benchmark), and the output changes across that gap: read as a
+#: difference between passes, it looked like a transient on steady, lightly noisy data.
+SAME_STATE = 0.05
+OFFSET_NOISE = 0.1
+
 #: ... and, in one experiment, this far apart along the path in between, in median
 #: steps, to be on another pass.
 OTHER_PASS_PATH = 20.0
@@ -326,7 +336,8 @@ def _experiment_verdict(label, t_span, blocks: _Blocks, pairs: int, spread) -> E
 
 
 _UNKNOWN = (f"fewer than {MIN_PAIRS} of its samples lie on a generator state that another pass visits too (less "
-            "than about one pass of a periodic orbit, or the passes of a quasi-periodic one never meet, and no other "
+            "than about one pass of a periodic orbit, or the passes of a quasi-periodic one never meet: they run beside "
+            "each other, where the output differs by more than the noise hides; and no other "
             "experiment runs through the same states), so a transient looks like part of the moment; a longer window, "
             "or a second experiment through the same states, makes it testable")
 
@@ -378,7 +389,10 @@ def steady_state(t: np.ndarray, omega: np.ndarray, z: np.ndarray, experiment: np
     else:
         a, b = _partners(u, t, experiment, path, step)
         value, distance, c, p = _interpolated(u, z, experiment, a, b)
-        on_pass = distance <= PAIR_DISTANCE * step
+        slope = np.abs(z[c] - z[b]) / np.maximum(np.linalg.norm(u[c] - u[b], axis=1), np.finfo(float).tiny)[:, None]
+        offset = np.minimum(distance, step)[:, None]  # finite: only offsets below PAIR_DISTANCE steps count
+        hidden = np.all(offset * slope <= OFFSET_NOISE * sigma[None, :], axis=1)
+        on_pass = (distance <= PAIR_DISTANCE * step) & ((distance <= SAME_STATE * step) | hidden)
         a, b, c, p, difference = a[on_pass], b[on_pass], c[on_pass], p[on_pass], z[a[on_pass]] - value[on_pass]
     spread = z.std(axis=0)
     if len(a):

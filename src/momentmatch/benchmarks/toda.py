@@ -87,7 +87,22 @@ def harmonic_generator() -> SignalGenerator:
 
 
 def toda_benchmark(n: int) -> Benchmark:
-    """``toda-<n>``: the tethered Toda lattice of ``n`` particles under a harmonic input (module docstring)."""
+    """``toda-<n>``: the tethered Toda lattice of ``n`` particles under a harmonic input (module docstring).
+
+    - Generator: ``w' = (w2, -w1)`` from (0.5, 0), ``u = w1``: 1 rad/s, below the
+      lattice's band edge of 2 rad/s. At amplitude 0.5 the output is clearly
+      nonlinear: M1 of degree 1 scores a Fit of 0.85 on the noise-free test window.
+    - Slow modes: the stiffness ``Q`` of the linearization has smallest eigenvalue
+      about ``(pi / (2 n + 1))^2``; at n = 100 that mode is overdamped and decays with
+      time constant 399 s (:func:`slowest_decay_rate`). The input at the free end
+      excites it weakly at ``p_1``: measured (``bench/toda_decay.py``), ``|y - y_ss|``
+      from x0 ~ N(0, 0.01 I) is 7e-5 at 200 s and 1e-5 at 1000 s, a ten-thousandth of
+      the noise's standard deviation. So the data start at 1000 s.
+    - Data: N = 1500 on [1000, 1000 + 16 pi] s (8 periods); test: 10^4 points on the
+      2 periods after it.
+    - Noise variance 1.4e-2, the steady output's variance over 8.6 (S2's ratio);
+      x0 ~ N(0, 0.01 I); delta by pole placement (:func:`~momentmatch.design_delta`).
+    """
     generator = harmonic_generator()
     start = DATA_START[n]
     period = 2.0 * math.pi / FREQUENCY
