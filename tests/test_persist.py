@@ -96,11 +96,16 @@ def test_module_level_functions_are_references_imported_only_when_allowed(s2_dat
     rom = mm.ReducedModel(b.generator, _fit("m1", s2_data), b.delta)
     rom.save(tmp_path / "rom")
     assert json.loads((tmp_path / "rom" / persist.METADATA_FILE).read_text())["must_pass"] == []
-    with pytest.raises(mm.ValidationError, match="momentmatch.benchmarks:_s2.*allow_imports=True"):
+    with pytest.raises(mm.ValidationError, match="momentmatch.benchmarks.paper:_s2.*allow_imports=True"):
         mm.load(tmp_path / "rom")
     back = mm.load(tmp_path / "rom", allow_imports=True)
     assert back.generator.s is b.generator.s and back.delta is b.delta
     assert np.array_equal(back.steady_state_output(s2_data.omega), rom.steady_state_output(s2_data.omega))
+    # A model saved before benchmarks became a package names the functions where they were.
+    from momentmatch.references import resolve_reference
+
+    assert resolve_reference("momentmatch.benchmarks:_s2", "generator") is b.generator.s
+    assert resolve_reference("momentmatch.benchmarks:_delta2", "delta") is b.delta
 
 
 def test_a_strictly_proper_estimator_needs_no_generator(s2_data, tmp_path):

@@ -54,7 +54,7 @@ def test_the_record_keeps_the_share_of_test_states_outside_the_data(bench, share
 
 
 def test_a_failing_method_is_a_row_with_its_message():
-    record = run_task(_task("m1", {"degree": 60})).record
+    record = run_task(_task("m1", {"degree": 60, "selection": None})).record
     assert record.status == "failed" and record.fit is None and "needs at least 1890" in record.error
     assert record.tuner == ""  # M1 has none
 

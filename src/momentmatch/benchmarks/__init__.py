@@ -23,6 +23,9 @@ from .base import N_TEST, Benchmark, SampledRun
 from .duffing import duffing_two_tone_benchmark
 from .ladder import (ladder_five_tone_benchmark, rl_ladder_benchmark, rl_ladder_vdp_benchmark)
 from .paper import rc_ladder_f, rc_ladder_jac, s1_benchmark, s1_periodic_benchmark, s2_benchmark
+# A model saved before this module became a package names its generator's and delta's
+# functions as momentmatch.benchmarks:_s2 and so on: they resolve here too.
+from .paper import _delta1, _delta2, _l1, _l2, _s1, _s2  # noqa: F401
 from .toda import toda_benchmark
 
 __all__ = ["Benchmark", "N_TEST", "SampledRun", "get", "names", "rc_ladder_f", "rc_ladder_jac"]

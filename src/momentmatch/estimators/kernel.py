@@ -485,9 +485,9 @@ class KernelMoment(MomentEstimator):
                     # The curve has turned at a wider sigma, and this one is costly: skip it.
                     scores[sigma] = unscored(factor.shape[1])
                     skipped.add(sigma)
-                    continue
-                scores[sigma] = self._score_sigma(q, z, factor, gammas, reserve, folds, tick)
-                del factor
+                else:
+                    scores[sigma] = self._score_sigma(q, z, factor, gammas, reserve, folds, tick)
+                del factor  # before the next sigma's kernel (EXACT_PATH_MATRICES)
             (s_lo, s_hi), (g_lo, g_hi) = added["sigma"], added["gamma"]
             sigma_grid = np.concatenate((sigma_ext[0][:s_lo][::-1], sigmas, sigma_ext[1][:s_hi]))
             gamma_grid = np.concatenate((gamma_ext[0][:g_lo][::-1], gammas, gamma_ext[1][:g_hi]))
