@@ -45,6 +45,9 @@ nitpick_ignore_regex = [
 nitpick_ignore_regex.append((r"py:.*", "|".join(BUILTIN_TYPES)))
 # Internal: the task a TaskResult ran; its benchmark, method, run and seed are in the record.
 nitpick_ignore = [("py:class", "momentmatch.study.runner.Task")]
+# The benchmark factories' signatures say "-> Benchmark", defined in momentmatch.benchmarks.base and
+# documented as momentmatch.Benchmark: the annotation is not linked (numpy's aliases do not reach signatures).
+nitpick_ignore.append(("py:class", "momentmatch.benchmarks.base.Benchmark"))
 
 # The examples run at every build, in one process, each ending in a figure.
 sphinx_gallery_conf = {

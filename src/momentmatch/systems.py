@@ -95,8 +95,8 @@ class NonlinearSystem:
         solvers; stiff systems such as the RC ladder need it. A sparse one reaches
         BDF and Radau as it is, so their memory stays O(nnz); LSODA, which only
         takes dense Jacobians, gets it densified.
-    jac_sparsity : array_like or scipy.sparse matrix, optional
-        The pattern of ``df/dx`` (nonzero where an entry may be nonzero), shape
+    jac_sparsity : array_like, optional
+        The pattern of ``df/dx``, dense or ``scipy.sparse`` (nonzero where an entry may be nonzero), shape
         ``(n_states, n_states)``, for a plant without ``jac``: BDF and Radau then
         estimate the Jacobian by finite differences over groups of columns, as
         :func:`scipy.integrate.solve_ivp` documents. Ignored when ``jac`` is given.

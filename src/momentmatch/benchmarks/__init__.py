@@ -28,7 +28,11 @@ from .paper import rc_ladder_f, rc_ladder_jac, s1_benchmark, s1_periodic_benchma
 from .paper import _delta1, _delta2, _l1, _l2, _s1, _s2  # noqa: F401
 from .toda import toda_benchmark
 
-__all__ = ["Benchmark", "N_TEST", "SampledRun", "get", "names", "rc_ladder_f", "rc_ladder_jac"]
+# What the API page of this module shows: the registry, and each benchmark's factory
+# with its source, equations, windows and noise (Benchmark and SampledRun have their own pages).
+__all__ = ["get", "names", "s1_benchmark", "s1_periodic_benchmark", "s2_benchmark", "rl_ladder_benchmark",
+           "rl_ladder_vdp_benchmark", "ladder_five_tone_benchmark", "toda_benchmark", "duffing_two_tone_benchmark",
+           "rc_ladder_f", "rc_ladder_jac"]
 
 _FACTORIES: dict[str, Callable[[], Benchmark]] = {
     "s1": s1_benchmark,
@@ -78,7 +82,7 @@ def get(name: str) -> Benchmark:
     """The registered benchmark ``name`` (``"s2"``, ``"rl-ladder-1000"``, ... : :func:`names`).
 
     A name of the form ``"module:attribute"`` imports a user's own
-    :class:`Benchmark` (the module must be importable by every worker).
+    :class:`~momentmatch.Benchmark` (the module must be importable by every worker).
 
     Raises
     ------

@@ -192,7 +192,7 @@ def rl_ladder_vdp_benchmark() -> Benchmark:
     """``rl-ladder-vdp``: the 100-state RL ladder driven by the source's Van der Pol generator.
 
     - Generator: ``w1' = w2``, ``w2' = -w1 + 0.25 (1 - w1^2) w2``, ``u = w2``, started
-      on its limit cycle (period 6.3077 s; :func:`vdp_limit_cycle_point`).
+      on its limit cycle (period 6.3077 s; ``ladder.vdp_limit_cycle_point``).
     - Data: N = 1500 on [50, 50 + 3 T] s; test: 10^4 points on [75, 150] s.
     - Noise variance as ``rl-ladder-100``'s share of the output's variance (S2's
       ratio); x0 ~ N(0, 0.01 I); delta: :func:`~momentmatch.design_delta`'s, by

@@ -94,7 +94,7 @@ def toda_benchmark(n: int) -> Benchmark:
       nonlinear: M1 of degree 1 scores a Fit of 0.85 on the noise-free test window.
     - Slow modes: the stiffness ``Q`` of the linearization has smallest eigenvalue
       about ``(pi / (2 n + 1))^2``; at n = 100 that mode is overdamped and decays with
-      time constant 399 s (:func:`slowest_decay_rate`). The input at the free end
+      time constant 399 s (``toda.slowest_decay_rate``). The input at the free end
       excites it weakly at ``p_1``: measured (``bench/toda_decay.py``), ``|y - y_ss|``
       from x0 ~ N(0, 0.01 I) is 7e-5 at 200 s and 1e-5 at 1000 s, a ten-thousandth of
       the noise's standard deviation. So the data start at 1000 s.
