@@ -6,10 +6,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from committed import page_tables, read_study
 
-from momentmatch.study.claims import claims_markdown
 from momentmatch.study.records import read_fits_csv
-from momentmatch.study.report import fit_table_markdown, provenance_path
+from momentmatch.study.report import provenance_path
 from momentmatch.study.runner import Task, run_task
 from momentmatch.study.summary import format_fit, summarize
 
@@ -20,8 +20,7 @@ PAGE = ROOT / "docs" / "reproduction.md"
 
 @pytest.fixture(scope="module")
 def study():
-    config = json.loads(provenance_path(FITS).read_text())["config"]
-    return config, [record for _, record in read_fits_csv(FITS)]
+    return read_study(FITS)
 
 
 def test_every_task_of_the_study_is_done_or_failed_with_its_error(study):
@@ -31,11 +30,8 @@ def test_every_task_of_the_study_is_done_or_failed_with_its_error(study):
 
 
 def test_the_page_shows_the_fit_table_and_the_claims_of_fits_csv(study):
-    config, rows = study
-    benchmarks, methods = config["benchmarks"], list(config["methods"])
     page = PAGE.read_text()
-    assert fit_table_markdown(summarize(rows, benchmarks, methods)) in page
-    assert claims_markdown(rows, benchmarks, methods) in page
+    assert all(table in page for table in page_tables(*study))
 
 
 def test_the_readme_line_has_the_medians_of_s2_and_s1_periodic(study):
@@ -70,8 +66,7 @@ def test_the_protocol_table_is_that_of_both_studies_records(study):
 
 
 def test_every_interval_the_prose_quotes_is_one_of_the_claims_tables(study):
-    config, rows = study
-    claims = claims_markdown(rows, config["benchmarks"], list(config["methods"]))
+    claims = page_tables(*study)[1]
     prose = [line for line in PAGE.read_text().splitlines() if not line.startswith("|")]
     quoted = re.findall(r"[+-]\d\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]", "\n".join(prose))
     assert len(quoted) >= 6

@@ -1,13 +1,14 @@
 """docs/suite.md against the committed suite study: its tables are those of suite/fits.csv, and a run recomputes."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
+from committed import page_tables, read_study
 
-from momentmatch.study.claims import claims_markdown
 from momentmatch.study.records import read_fits_csv
-from momentmatch.study.report import fit_table_markdown, provenance_path
+from momentmatch.study.report import provenance_path
 from momentmatch.study.runner import Task, run_task
 from momentmatch.study.summary import format_fit, summarize
 
@@ -18,8 +19,7 @@ PAGE = ROOT / "docs" / "suite.md"
 
 @pytest.fixture(scope="module")
 def study():
-    config = json.loads(provenance_path(FITS).read_text())["config"]
-    return config, [record for _, record in read_fits_csv(FITS)]
+    return read_study(FITS)
 
 
 def test_the_records_are_the_suite_presets(study):
@@ -31,11 +31,16 @@ def test_the_records_are_the_suite_presets(study):
 
 
 def test_the_page_shows_the_fit_table_and_the_claims_of_fits_csv(study):
-    config, rows = study
-    benchmarks, methods = config["benchmarks"], list(config["methods"])
     page = PAGE.read_text()
-    assert fit_table_markdown(summarize(rows, benchmarks, methods)) in page
-    assert claims_markdown(rows, benchmarks, methods) in page
+    assert all(table in page for table in page_tables(*study))
+
+
+def test_every_interval_the_prose_quotes_is_one_of_the_claims_tables(study):
+    claims = page_tables(*study)[1]
+    prose = "\n".join(line for line in PAGE.read_text().splitlines() if not line.startswith("|"))
+    quoted = re.findall(r"[+-]\d\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]", prose)
+    assert len(quoted) >= 2
+    assert all(interval in claims for interval in quoted), quoted
 
 
 def test_a_run_on_record_recomputes_to_the_bit(study):

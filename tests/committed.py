@@ -1,0 +1,22 @@
+"""The committed studies behind the docs: a fits.csv with its provenance, read as the pages' tests need it."""
+
+import json
+from pathlib import Path
+
+from momentmatch.study.claims import claims_markdown
+from momentmatch.study.records import read_fits_csv
+from momentmatch.study.report import fit_table_markdown, provenance_path
+from momentmatch.study.summary import summarize
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def read_study(fits: Path) -> tuple[dict, list]:
+    """The study's configuration (from the provenance beside ``fits``) and its records."""
+    return json.loads(provenance_path(fits).read_text())["config"], [record for _, record in read_fits_csv(fits)]
+
+
+def page_tables(config: dict, rows: list) -> tuple[str, str]:
+    """The Fit table and the claims' tables of a study, as its page must show them."""
+    benchmarks, methods = config["benchmarks"], list(config["methods"])
+    return fit_table_markdown(summarize(rows, benchmarks, methods)), claims_markdown(rows, benchmarks, methods)
