@@ -28,7 +28,6 @@ import time
 import numpy as np
 
 PLANTS = ("rl-ladder-1000", "toda-100")
-ONLY = None
 VARIANTS = ("default", "lsoda", "bdf-dense", "bdf-sparse")
 
 
@@ -47,11 +46,10 @@ def _child(name: str, variant: str) -> None:
         options = {"method": "BDF"}
     x0 = bench.sample_x0(np.random.default_rng(0))
     start = time.perf_counter()
-    data = mm.collect_data(plant, bench.generator, bench.data_window, bench.n_samples, bench.noise_variance, x0=x0,
+    mm.collect_data(plant, bench.generator, bench.data_window, bench.n_samples, bench.noise_variance, x0=x0,
                            rng=1, **options)
     seconds = time.perf_counter() - start
-    print(json.dumps({"seconds": seconds, "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-                      "y_last": float(data.z[-1, 0] - 0.0)}))
+    print(json.dumps({"seconds": seconds, "rss_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024}))
 
 
 def _run(name: str, variant: str, cap: float) -> dict | None:
