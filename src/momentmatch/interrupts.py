@@ -7,6 +7,12 @@ turns SIGINT into ``KeyboardInterrupt``, which unwinds the stack and lets every
 at once. :func:`terminate_as_interrupt` makes SIGTERM raise :class:`Terminated`, a
 ``KeyboardInterrupt``, so that every path that handles Ctrl-C handles it too, and
 the exit status tells them apart (130 and 143, as a shell reports them).
+
+A handler's exception can be caught inside a library and turned into another
+error: numpy, comparing structured arrays, reports any failure as a
+``TypeError``. So the handlers also note which stop arrived, and
+:func:`terminate_as_interrupt` and :func:`raise_if_stopped` give the stop back in
+place of that error: a stop never reads as a failed computation.
 """
 
 from __future__ import annotations
@@ -45,8 +51,41 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
-def _raise_terminated(_signum, _frame) -> None:
-    raise Terminated()
+#: The stops that arrived while :func:`terminate_as_interrupt` was in place, first first.
+_arrived: list[KeyboardInterrupt] = []
+
+
+def _raise_stop(signum, _frame) -> None:
+    stop = Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+    _arrived.append(stop)
+    raise stop
+
+
+def raise_if_stopped(exc: BaseException) -> None:
+    """Raise the stop that arrived, from ``exc``, if one did: ``exc`` may be a library's rewording of it.
+
+    For a handler of ``Exception`` that would otherwise record the error and go on
+    (a study's failed method) while a Ctrl-C or a SIGTERM is what happened.
+
+    Examples
+    --------
+    >>> import os, signal
+    >>> from momentmatch.interrupts import Terminated, raise_if_stopped, terminate_as_interrupt
+    >>> try:
+    ...     with terminate_as_interrupt():
+    ...         try:
+    ...             try:
+    ...                 os.kill(os.getpid(), signal.SIGTERM)
+    ...             except Terminated:
+    ...                 raise TypeError("as numpy rewords it")
+    ...         except TypeError as exc:
+    ...             raise_if_stopped(exc)
+    ... except Terminated:
+    ...     print("stopped, not failed")
+    stopped, not failed
+    """
+    if _arrived:
+        raise _arrived[0] from exc
 
 
 def _restore(signum: int, handler) -> None:
@@ -60,7 +99,11 @@ def terminate_as_interrupt() -> Iterator[None]:
 
     Only where SIGTERM has its default disposition (a handler of the caller's own
     is kept), and only in the main thread, the one Python delivers signals to. The
-    previous disposition comes back on exit.
+    previous disposition comes back on exit. Ctrl-C keeps raising
+    ``KeyboardInterrupt``; where its handler is Python's default, it is replaced by
+    one that also notes the stop. An error other than a stop that leaves the block
+    after a stop arrived is that stop, reworded by a library: the stop is raised
+    in its place.
 
     Examples
     --------
@@ -76,11 +119,21 @@ def terminate_as_interrupt() -> Iterator[None]:
     if not _main_thread() or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
         yield
         return
-    signal.signal(signal.SIGTERM, _raise_terminated)
+    ctrl_c = signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    _arrived.clear()
+    signal.signal(signal.SIGTERM, _raise_stop)
+    if ctrl_c:
+        signal.signal(signal.SIGINT, _raise_stop)
     try:
         yield
+    except Exception as exc:
+        raise_if_stopped(exc)
+        raise
     finally:
         signal.signal(signal.SIGTERM, signal.SIG_DFL)
+        if ctrl_c:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+        _arrived.clear()
 
 
 @contextmanager

@@ -11,6 +11,7 @@ from scipy.integrate import solve_ivp
 
 from ._checks import as_float_array, call_checked, one_line, positive_float, positive_int
 from .errors import SimulationError, ValidationError
+from .interrupts import raise_if_stopped
 
 #: Largest magnitude accepted for f(0,0), h(0,0), s(0) and l(0); the origin must be
 #: an equilibrium, so anything above rounding level is a modelling error.
@@ -257,7 +258,8 @@ def _probe_linear(generator: "SignalGenerator") -> Optional[tuple[Array, Array]]
                 if not (np.allclose(generator.s(w), S @ w, rtol=1e-9, atol=1e-12 * scale)
                         and np.allclose(np.atleast_1d(generator.l(w)), L @ w, rtol=1e-9, atol=1e-12 * scale)):
                     return None
-        except Exception:  # noqa: BLE001 - a user's s or l, evaluated where it need not be defined
+        except Exception as exc:  # noqa: BLE001 - a user's s or l, evaluated where it need not be defined
+            raise_if_stopped(exc)
             return None
     if not (np.all(np.isfinite(S)) and np.all(np.isfinite(L))):
         return None

@@ -1,10 +1,14 @@
+import signal
+
 import numpy as np
 import pytest
 
 import momentmatch as mm
 from momentmatch.study.config import load_preset
 from momentmatch.methods import METHODS, Method
+from momentmatch.interrupts import Terminated, terminate_as_interrupt
 from momentmatch.study.runner import Task, plan, run_seed, run_task
+from stops import reworded_stop
 
 
 def test_run_seeds_are_deterministic_and_distinct():
@@ -74,6 +78,18 @@ def test_non_finite_prediction_is_never_stored(monkeypatch):
     record = run_task(_task("m1")).record
     assert record.status == "failed" and record.fit is None
     assert "ValidationError: y_hat: expected finite values" in record.error
+
+
+def test_a_stop_during_a_fit_is_never_recorded_as_the_methods_failure(monkeypatch):
+    """A SIGTERM that numpy rewords as a TypeError still stops the study; no failed record is made."""
+    class Stopped(mm.PolynomialMoment):
+        def fit(self, data):
+            reworded_stop(signal.SIGTERM)
+
+    monkeypatch.setitem(METHODS, "m1", Method("m1", "M1", "stopped mid-fit", Stopped))
+    with pytest.raises(Terminated):
+        with terminate_as_interrupt():
+            run_task(_task("m1"))
 
 
 def test_a_failed_simulation_fails_the_task(monkeypatch):

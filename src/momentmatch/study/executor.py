@@ -151,6 +151,7 @@ def _run_on_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional
                     try:
                         result = future.result()
                     except Exception as exc:  # e.g. KilledWorker once Dask's retries are spent
+                        interrupts.raise_if_stopped(exc)
                         result = _lost(pending[future], exc)
                     on_result(counted(result))
                     del pending[future]

@@ -18,7 +18,7 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
-from .. import benchmarks
+from .. import benchmarks, interrupts
 from ..delta import design_delta, floquet_radius
 from ..errors import MomentMatchError, SteadyStateUnknownWarning
 from ..estimators.coverage import EXTRAPOLATION_DISTANCE
@@ -106,7 +106,8 @@ def floquet_radii(benchmark: str) -> tuple[Optional[float], Optional[float]]:
                    lambda: design_delta(bench.generator).floquet_radius):
         try:
             radii.append(radius())
-        except Exception:  # noqa: BLE001 - a user's generator or delta: any failure means "no radius"
+        except Exception as exc:  # noqa: BLE001 - a user's generator or delta: any failure means "no radius"
+            interrupts.raise_if_stopped(exc)
             radii.append(None)
     return radii[0], radii[1]
 
@@ -164,7 +165,8 @@ def run_task(task: Task) -> TaskResult:
             record.fit = fit_index(test.y, y_hat)
             record.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
             record.floquet_radius, record.designed_floquet_radius = radii
-        except Exception as exc:  # a study never stops for one method's failure
+        except Exception as exc:  # a study never stops for one method's failure, but does for a stop
+            interrupts.raise_if_stopped(exc)
             record.error = _describe(exc)
             record.fit = None
             return finish(out)
