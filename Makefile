@@ -9,14 +9,15 @@ $(VENV)/bin/python:
 	$(PYTHON) -m venv $(VENV)
 	$(PIP) install --upgrade pip
 
-# The main job: the quick Monte Carlo study into results/quick.
+# The main job: the quick Monte Carlo study into results/quick (every method, on Dask: all the extras).
 run: $(VENV)/bin/python
-	$(PIP) install -e .
+	$(PIP) install -e ".[all]"
 	$(VENV)/bin/momentmatch reproduce --preset quick --out results/quick
 
+# One pytest-xdist worker per core; the SLURM tests share one worker, as they share one queue.
 test: $(VENV)/bin/python
 	$(PIP) install -e ".[test]"
-	$(VENV)/bin/python -m pytest
+	$(VENV)/bin/python -m pytest -n auto --dist loadgroup
 
 # The documentation site into docs/_build/html: warnings are errors, and every cross-reference must resolve.
 docs: $(VENV)/bin/python

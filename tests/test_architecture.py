@@ -19,7 +19,7 @@ REPO = PACKAGE.parents[1]
 
 #: The package's parts from the bottom up: a module may import its own part and those below.
 # "": the package's __init__, the public API.
-LAYERS = ["errors", "_checks", "interrupts", "progress", "seeds", "references", "runtime", "pages", "systems", "simulation",
+LAYERS = ["errors", "extras", "_checks", "interrupts", "progress", "seeds", "references", "runtime", "pages", "systems", "simulation",
           "trajectory_check", "data", "steady_state", "metrics", "persist", "optim", "estimators", "delta", "rom",
           "methods", "benchmarks", "plant", "study", "", "cli", "__main__"]
 

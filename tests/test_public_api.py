@@ -130,7 +130,7 @@ CALLS = {
 #: Public names that take no input of their own: exceptions, warnings, results, and the
 #: modules (runtime.configure changes the process; tests/test_runtime.py covers it).
 NOT_CALLED = {"Attractivity", "Benchmark", "DivergenceError", "ExtrapolationWarning", "GridBoundaryWarning",
-              "MomentMatchError", "StudyNotFound", "MomentMatchWarning", "SteadyStateWarning",
+              "MissingExtraError", "MomentMatchError", "StudyNotFound", "MomentMatchWarning", "SteadyStateWarning",
               "SteadyStateUnknownWarning",
               "NotFittedError", "ReducedTrajectory", "SampledRun", "SimulationError", "Trajectory",
               "ValidationError", "benchmarks", "runtime", "MomentEstimator"}

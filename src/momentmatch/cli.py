@@ -13,8 +13,8 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from . import __version__, benchmarks, interrupts, progress, runtime
-from .errors import (FolderNotEmpty, MomentMatchError, ObjectNeeded, StudyNotFound, TrajectoryMismatch, ValidationError,
-                     reworded)
+from .errors import (FolderNotEmpty, MissingExtraError, MomentMatchError, ObjectNeeded, StudyNotFound,
+                     TrajectoryMismatch, ValidationError, reworded)
 from .interrupts import Terminated, exit_status, stop_name
 from .methods import METHODS
 from .persist import listed
@@ -295,7 +295,7 @@ def _reproduce(args: argparse.Namespace) -> int:
         raise _FlagError(str(StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="--out",
                                                 remedy="--new starts over, keeping the old database as a backup")))
     except MomentMatchError as exc:
-        raise _as_flags(exc, {"scheduler": "--scheduler", "out": "--out", "folder": "--out", "cluster": "--cluster",
+        raise _as_flags(exc, {"scheduler": "--scheduler", "workers": "--workers", "out": "--out", "folder": "--out", "cluster": "--cluster",
                               "import_records": "--import-records", "records": "--import-records"}) from exc
     finally:
         if progress:
@@ -411,7 +411,7 @@ _FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--confi
               "omega": "--omega", "methods": "--method", "delimiter": "--delimiter", "decimal": "--decimal"}
 
 
-def _fit_flags_error(exc: ValidationError) -> _FlagError:
+def _fit_flags_error(exc: MomentMatchError) -> _FlagError:
     """A library error of `fit` or `predict` in the flags' words.
 
     A CSV file read with the wrong separator or decimal mark names the file first,
@@ -443,7 +443,7 @@ def _fit(args: argparse.Namespace) -> int:
     except FolderNotEmpty as exc:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc
-    except ValidationError as exc:
+    except (ValidationError, MissingExtraError) as exc:
         raise _fit_flags_error(exc) from exc
     print(f"wrote {args.out} ({type(outcome.estimator).__name__})"
           + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")

@@ -192,6 +192,32 @@ class NotFittedError(ValidationError, AttributeError):
     """
 
 
+class MissingExtraError(MomentMatchError, ImportError):
+    """A part of the package was used whose optional dependencies are not installed.
+
+    Also an :class:`ImportError`, which is what it stands for. The message gives
+    the install line; :attr:`extra` names the extra.
+
+    Parameters
+    ----------
+    message : str
+        ``"who: modules not installed; ... pip install 'momentmatch[extra]'"``.
+    extra : str
+        The extra of pyproject.toml that installs them (:data:`momentmatch.extras.EXTRAS`).
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> exc = mm.MissingExtraError("NeuralMoment.fit: jax not installed", extra="neural")
+    >>> isinstance(exc, ImportError), exc.field, exc.extra
+    (True, 'NeuralMoment.fit', 'neural')
+    """
+
+    def __init__(self, message: str, extra: str):
+        super().__init__(message)
+        self.extra = extra
+
+
 def not_fitted_error(message: str) -> NotFittedError:
     """A :class:`NotFittedError`; also scikit-learn's ``NotFittedError`` once scikit-learn is imported.
 

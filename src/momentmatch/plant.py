@@ -27,6 +27,7 @@ from .data import (Dataset, check_csv_format, check_delimited, csv_numbers, head
 from .delta import design_delta
 from .trajectory_check import TRAJECTORY_RTOL
 from .errors import ValidationError
+from .extras import require_extra
 from .estimators import MomentEstimator
 from .methods import get_method
 from .pages import figure_section, pyplot, write_page
@@ -163,6 +164,7 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         :class:`~momentmatch.errors.FolderNotEmpty` on ``out`` before anything is
         fitted when it holds files and ``overwrite`` is False.
     """
+    require_extra(get_method(method).estimator.install_extra, "methods")  # before the data are read
     folder = Path(os.fspath(out))
     if folder.exists() and not folder.is_dir():
         raise ValidationError(f"out: {folder} is a file; expected a folder for the model")

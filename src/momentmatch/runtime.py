@@ -18,6 +18,7 @@ from typing import Iterator, Optional, Union
 
 from ._checks import positive_int
 from .errors import ValidationError
+from .extras import installed
 
 #: XLA CPU flags for one computation per core: the trainer runs one compiled call per
 #: core itself, and XLA's intra-op threads only slow these small products down.
@@ -131,7 +132,7 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
     if "xla_cpu_multi_thread_eigen" not in flags:  # a user's own choice wins
         flags = f"{flags} {SINGLE_THREAD_XLA_FLAGS}".strip()
         os.environ["XLA_FLAGS"] = flags
-    if folder is not None or "jax" in sys.modules:
+    if (folder is not None or "jax" in sys.modules) and installed("jax"):  # without JAX, nothing to set
         import jax
 
         if jax_cache is None and CACHE_VARIABLE not in os.environ and jax.config.jax_compilation_cache_dir:

@@ -114,7 +114,9 @@ def test_a_failed_start_says_so_in_one_line_and_leaves_no_folder(tiny, tmp_path,
     assert main([*tiny, "--cluster", "slurm"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("momentmatch: error: --cluster:"), err
-    assert "sbatch not found" in err[0] or "dask-jobqueue is not installed" in err[0]
+    assert "sbatch not found" in err[0] or "dask_jobqueue not installed" in err[0]
+    assert missing == "sbatch" or err[0].endswith(
+        "the slurm extra installs it (for a study on SLURM): pip install 'momentmatch[slurm]'")
     assert not (tmp_path / "out").exists()  # no study.sqlite of a study that never ran
 
 

@@ -11,7 +11,7 @@ as ``GridSearchCV`` applies; scikit-learn itself stays optional.
 from __future__ import annotations
 
 import inspect
-from typing import Any
+from typing import Any, ClassVar, Optional
 
 import numpy as np
 from scipy.sparse import issparse
@@ -66,6 +66,9 @@ class MomentEstimator:
 
     Attributes
     ----------
+    install_extra : str or None
+        The extra of the package that fitting needs (``momentmatch.extras``):
+        a class attribute, None where the core install suffices.
     input_scale_ : ndarray, shape (d_q,)
         The scale of each input: a fit divides ``q(w)`` by it, and never shifts it,
         so the origin stays the origin and ``W_hat(0) = 0`` holds exactly. Learned
@@ -92,6 +95,8 @@ class MomentEstimator:
     >>> bool(est.score(data.omega, data.z) > 0.99)             # R^2, as scikit-learn's regressors
     True
     """
+
+    install_extra: ClassVar[Optional[str]] = None
 
     def __init_subclass__(cls, **kwargs):
         super().__init_subclass__(**kwargs)

@@ -28,6 +28,7 @@ from typing import Any, Mapping, Optional
 from .. import runtime
 from .._checks import positive_int
 from ..errors import MomentMatchError, MomentMatchWarning, ValidationError
+from ..extras import require_extra
 
 #: ``HH:MM:SS`` or ``D-HH:MM:SS`` (hours below 24 after a day count), as SLURM's ``--time`` takes them.
 _WALLTIME = re.compile(r"(?:\d+-(?:[01]?\d|2[0-3])|\d+):[0-5]\d:[0-5]\d")
@@ -223,11 +224,9 @@ def _import_slurm_cluster():
     """
     main = threading.current_thread() is threading.main_thread()
     saved = signal.getsignal(signal.SIGINT) if main else None
+    require_extra("slurm", "cluster")
     try:
         from dask_jobqueue import SLURMCluster
-    except ImportError:
-        raise MomentMatchError("cluster: dask-jobqueue is not installed: pip install 'momentmatch[slurm]'",
-                               field="cluster") from None
     finally:
         if main and saved is not None:
             signal.signal(signal.SIGINT, saved)

@@ -23,6 +23,8 @@ from typing import Callable, Mapping, Optional
 from .. import interrupts, runtime
 from .._checks import positive_int
 from ..errors import ValidationError
+from ..extras import require_extra
+from ..methods import get_method
 from .cluster import SlurmSettings
 from .config import StudyConfig, load_config, load_preset, preset_names
 from .executor import run_dask, run_serial
@@ -179,6 +181,25 @@ def resolve_cluster(cluster, config: StudyConfig, workers: Optional[int], schedu
     raise ValidationError(f"cluster: expected SlurmSettings, a [cluster] table or a distributed cluster, got {cluster!r}")
 
 
+def check_extras(config: StudyConfig, workers: Optional[int], scheduler: Optional[str], cluster) -> None:
+    """Refuse, before anything is stored, a study whose methods or workers need an extra that is not installed.
+
+    A method's estimator names its extra (``install_extra``); every way to run
+    but one worker (``workers=1``) needs Dask, and SLURM dask-jobqueue too. A
+    user's own cluster object comes with ``distributed``.
+    """
+    for key in config.methods:
+        extra = get_method(key).estimator.install_extra
+        if extra is not None:
+            require_extra(extra, f"methods.{key}")
+    if isinstance(cluster, SlurmSettings):
+        require_extra("slurm", "cluster")
+    elif cluster is None and scheduler is not None:
+        require_extra("study", "scheduler")
+    elif cluster is None and workers != 1:
+        require_extra("study", "workers")
+
+
 def write_outputs(out: Path, store: ResultStore, recompute: bool = True) -> Path:
     """``fits.csv`` and its provenance, the report and its figures from the store; returns the report's ``index.html``.
 
@@ -302,6 +323,7 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
         raise ValidationError(f"new: expected True or False, got {new!r}")
     config = resolve_config(config)
     cluster = resolve_cluster(cluster, config, workers, scheduler)
+    check_extras(config, workers, scheduler, cluster)
     if not isinstance(out, (str, os.PathLike)) or not os.fspath(out):
         raise ValidationError(f"out: expected a folder path, got {out!r}")
     out = Path(os.fspath(out))

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..._checks import positive_int
 from ...errors import MomentMatchError, MomentMatchWarning, ValidationError, warn
+from ...extras import require_extra
 from ...optim import GLISr, check_budget
 from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
@@ -220,6 +221,7 @@ class NeuralMoment(MomentEstimator):
     #: optimizer, as the random baselines of bench/tuner_quality.py do.
     _make_tuner = GLISr
     _make_sampler = None
+    install_extra = "neural"
 
     def __init__(
         self,
@@ -389,7 +391,8 @@ class NeuralMoment(MomentEstimator):
         return max(4, math.ceil(2 / min(fraction, 1 - fraction))), f"val_fraction={fraction!r}"
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
-        # JAX is slow to import: only training a network needs it.
+        # JAX is slow to import, and optional: only training a network needs it.
+        require_extra(self.install_extra, f"{type(self).__name__}.fit")
         from .trainer import BatchedTrainer
 
         train, val = validation_split(q.shape[0], params["val_fraction"], params["seed"])
