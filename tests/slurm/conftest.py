@@ -15,6 +15,9 @@ from pathlib import Path
 import pytest
 
 HERE = Path(__file__).resolve().parent
+#: Run by name as .ci/run's own step (two to three minutes of SLURM's shortest wall time); a path given on
+#: the command line is collected even so.
+collect_ignore = ["test_walltime.py"]
 COMMANDS = ("munged", "slurmctld", "slurmd", "sbatch", "squeue", "scancel", "sinfo")
 
 

@@ -1,4 +1,4 @@
-"""Studies on a real SLURM: the same records as a local run, jobs cancelled or out of wall time, Ctrl-C, bad input."""
+"""Studies on a real SLURM: the same records as a local run, jobs cancelled, Ctrl-C, bad input (wall time: test_walltime.py)."""
 
 import os
 import signal
@@ -14,7 +14,7 @@ from momentmatch.study import SlurmSettings, StudyConfig, run_study
 
 from .conftest import queued, wait_until
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("slurm")]  # one worker: one SLURM, one queue
 BIN = Path(sys.executable).parent
 METHODS = {"m1": {}, "m2": {"n_repeats": 2}}
 
@@ -80,15 +80,6 @@ def test_a_cancelled_job_loses_no_result_and_is_replaced(empty_queue, local, tmp
     record = next(r for r in result.records if (r.benchmark, r.method, r.run) == (benchmark, method, int(run)))
     assert record.attempts == 2
     assert sum(r.attempts for r in result.records) == 21
-
-
-def test_a_job_out_of_wall_time_is_handled_like_a_cancelled_one(empty_queue, tmp_path):
-    # SLURM's shortest wall time is a minute, enforced within 30 s after it: the study needs about 2 minutes.
-    config = StudyConfig(name="walltime", runs=84, seed=4, benchmarks=("s2",), methods={"m2": {}})
-    result = run_study(config, tmp_path / "out", cluster=slurm(walltime="00:01:00"))
-    assert all(r.status == "done" for r in result.records) and len(result.records) == 84
-    assert result.session.wall_seconds > 60  # so the first jobs ran out of time
-    assert max(r.attempts for r in result.records) == 2  # the tasks they were running ran again
 
 
 @pytest.mark.parametrize("stop, status, said", [(signal.SIGINT, 130, "interrupted"),
