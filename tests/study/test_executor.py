@@ -18,11 +18,12 @@ from momentmatch.study.store import ResultStore
 pytestmark = pytest.mark.slow
 BIN = Path(sys.executable).parent
 TESTS = Path(__file__).parents[1]
-USER = "user_benchmark:lti"
+#: A study to stop: the paper's S2, whose M2 tasks take seconds, or the user's small LTI benchmark,
+#: whose tasks take a fraction of one (a study of many of them stops long before its end).
 CONFIG = """name = "kill"
 runs = {runs}
 seed = 5
-benchmarks = ["s2"]
+benchmarks = ["{benchmark}"]
 [methods.m1]
 degree = 5
 [methods.m2]
@@ -76,7 +77,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
     from distributed import Client
 
     config = tmp_path / "kill.toml"
-    config.write_text(CONFIG.format(runs=4, repeats=5))
+    config.write_text(CONFIG.format(benchmark="s2", runs=2, repeats=5))  # a task runs long enough to be killed
     scheduler_file = tmp_path / "scheduler.json"
     procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
                                "--no-dashboard", "--scheduler-file", str(scheduler_file)],
@@ -108,7 +109,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
         client.wait_for_workers(2, timeout=60)
         assert victim not in client.scheduler_info()["workers"]
         fits = _fits(out)
-        assert len(fits) == 8 and all(status == "done" for status, _ in fits.values())
+        assert len(fits) == 4 and all(status == "done" for status, _ in fits.values())
         with ResultStore(out) as store:
             attempts = {f"{r.benchmark}-{r.method}-{r.run}-{r.seed}": r.attempts for r in store.rows()}
         assert attempts.pop(key) == 2 and set(attempts.values()) == {1}  # the killed task ran twice
@@ -125,7 +126,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
 
 def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
     config = tmp_path / "kill.toml"
-    config.write_text(CONFIG.format(runs=4, repeats=2))
+    config.write_text(CONFIG.format(benchmark="user_benchmark:lti", runs=10, repeats=2))
     clean = tmp_path / "clean"
     subprocess.run(_reproduce(config, clean, "--workers", "2"), env=_env(), check=True, capture_output=True)
 
@@ -138,7 +139,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
         os.killpg(study.pid, signal.SIGKILL)  # the client and its local cluster, at once
         study.wait()
     partial = _fits(out)
-    assert 2 <= sum(status == "done" for status, _ in partial.values()) < 8
+    assert 2 <= sum(status == "done" for status, _ in partial.values()) < 20
     resumed = subprocess.run(_reproduce(config, out, "--workers", "2"), env=_env(), capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert "already done" in resumed.stdout
@@ -171,7 +172,7 @@ def test_sigterm_to_the_process_group_stops_as_ctrl_c_does(tmp_path):
 
 def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     config = tmp_path / "kill.toml"
-    config.write_text(CONFIG.format(runs=6, repeats=5))
+    config.write_text(CONFIG.format(benchmark="user_benchmark:lti", runs=100, repeats=5))
     out = tmp_path / "out"
     study = subprocess.Popen(interruptible(_reproduce(config, out, "--workers", "2")), env=_env(),
                              start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -183,5 +184,5 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_finished(tmp_path):
     assert "Traceback" not in output and "distributed" not in output and "WARNING" not in output, output
     fits = _fits(out)
     done = [key for key, (status, fit) in fits.items() if status == "done"]
-    assert 1 <= len(done) < 12 and all(fits[k][1] is not None for k in done)
+    assert 1 <= len(done) < 200 and all(fits[k][1] is not None for k in done)
     assert (out / "report" / "index.html").exists()
