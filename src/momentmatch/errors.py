@@ -196,14 +196,19 @@ class MissingExtraError(MomentMatchError, ImportError):
     """A part of the package was used whose optional dependencies are not installed.
 
     Also an :class:`ImportError`, which is what it stands for. The message gives
-    the install line; :attr:`extra` names the extra.
+    the install line.
 
     Parameters
     ----------
     message : str
         ``"who: modules not installed; ... pip install 'momentmatch[extra]'"``.
     extra : str
-        The extra of pyproject.toml that installs them (:data:`momentmatch.extras.EXTRAS`).
+        The extra of pyproject.toml that installs them (``momentmatch.extras.EXTRAS``).
+
+    Attributes
+    ----------
+    extra : str
+        That extra's name, e.g. ``"neural"``.
 
     Examples
     --------
