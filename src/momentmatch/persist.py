@@ -36,9 +36,11 @@ from .errors import FolderNotEmpty, ObjectNeeded, ValidationError
 from .references import check_reference, reference_of, resolve_reference
 from .systems import SignalGenerator
 
-#: Written into every ``model.json``; a file of another major version is refused.
+#: Written into every ``model.json``. The minor version goes up whenever a model's
+#: learned attributes change, and :data:`MIGRATIONS` upgrades each older one; a newer
+#: minor version adds to them, and is read as it is; another major version is refused.
 FORMAT = "momentmatch-model"
-FORMAT_VERSION = "1.0"
+FORMAT_VERSION = "1.1"
 METADATA_FILE = "model.json"
 ARRAYS_FILE = "arrays.npz"
 
@@ -183,6 +185,55 @@ def _decode(node: Any, arrays: Mapping[str, np.ndarray], given: Mapping[str, Any
         source = _decode(node["source"], arrays, given, allow_imports)
         return _resolve_slot({**node, "source": source}, given, allow_imports)
     return {k: _decode(v, arrays, given, allow_imports) for k, v in node.items()}
+
+
+# --- older formats ------------------------------------------------------------------
+
+def _number(node: Any) -> float:
+    return float(node["__float__"]) if isinstance(node, dict) else float(node)
+
+
+def _from_1_0(class_name: str, state: dict) -> dict:
+    """1.0 -> 1.1: the learned attributes that models of 0.1 and early 0.2 lack, as those versions trained them.
+
+    Today's models have them all, and pass unchanged. An estimator saved before
+    ``fit(X, y)`` existed was fitted on a Dataset (``y_ndim_`` 2); M1 before
+    ``rank_`` did not record it (None); M3/M4 before ``members_`` are their one
+    network, before ``ema_decay_`` trained without averaging, and before
+    ``candidates_`` were chosen by validation MSE alone, the first of the least.
+    """
+    if class_name == "ReducedModel":
+        return {**state, "moment": _from_1_0(state["moment_class"], state["moment"])}
+    learned = dict(state.get("learned") or {})
+    if not learned:
+        return state
+    learned.setdefault("y_ndim_", 2)
+    if class_name == "PolynomialMoment":
+        learned.setdefault("rank_", None)
+    if class_name == "NeuralMoment":
+        if "members_" not in learned:
+            learned.update(members_=[learned["weights_"]], ensemble_=1, splits_=1)
+        learned.setdefault("ema_decay_", 0.0)
+        if "candidates_" not in learned:
+            best = min(learned["trials_"], key=lambda trial: _number(trial["val_mse"]))
+            learned.update(candidates_=learned["ensemble_"], screen_splits_=0, n_iter_=int(best["iterations"]))
+    return {**state, "learned": learned}
+
+
+#: Each older format version: the next one, and the step that upgrades a state to it
+#: (the class's name, the state as ``model.json`` holds it), as the study store migrates
+#: its schema. ``load`` applies them in turn, and the estimators know only the current one.
+MIGRATIONS: dict[str, tuple[str, Callable[[str, dict], dict]]] = {
+    "1.0": ("1.1", _from_1_0),
+}
+
+
+def upgraded(class_name: str, state: dict, version: str) -> dict:
+    """``state``, saved at format ``version``, in the current format (:data:`MIGRATIONS`, step by step)."""
+    while version in MIGRATIONS:
+        version, step = MIGRATIONS[version]
+        state = step(class_name, state)
+    return state
 
 
 def _digest(metadata: Mapping[str, Any]) -> str:
@@ -398,5 +449,6 @@ def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
     except (ValueError, OSError, zipfile.BadZipFile) as exc:
         raise ValidationError(f"{arrays_path}: cannot be read ({exc})") from None
     cls = class_named(metadata.get("class"))
-    state = _decode(metadata["state"], arrays, {"generator": generator, "delta": delta}, allow_imports)
+    saved = upgraded(metadata["class"], metadata["state"], metadata["format_version"])
+    state = _decode(saved, arrays, {"generator": generator, "delta": delta}, allow_imports)
     return cls.from_state(state)

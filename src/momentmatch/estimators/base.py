@@ -261,8 +261,7 @@ class MomentEstimator:
         if check_extrapolation:
             warn_if_extrapolated(distances(self.data_points_, self.data_spacings_, q), f"{type(self).__name__}.predict")
         out = self._predict(q)
-        # An estimator saved before fit(X, y) existed has no y_ndim_: it was fitted on a Dataset.
-        return out[:, 0] if getattr(self, "y_ndim_", 2) == 1 else out
+        return out[:, 0] if self.y_ndim_ == 1 else out
 
     def score(self, X, y) -> float:
         """Coefficient of determination ``R^2`` of :meth:`predict` on ``X`` against ``y``.

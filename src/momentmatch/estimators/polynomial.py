@@ -150,7 +150,7 @@ class PolynomialMoment(MomentEstimator):
         The monomials the fit uses.
     rank_ : int or None
         The rank of the feature matrix the solver found (with ``selection="bic"``,
-        the monomials kept); None for a model saved before it was recorded.
+        the monomials kept); None where the model's file did not record it.
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
@@ -252,14 +252,6 @@ class PolynomialMoment(MomentEstimator):
         """
         self.check_fitted()
         return self.coef_ / np.prod(self.input_scale_[None, :] ** self.exponents_, axis=1)[:, None]
-
-    @classmethod
-    def from_state(cls, state: dict) -> "PolynomialMoment":
-        """As :meth:`MomentEstimator.from_state`; a model saved before ``rank_`` existed has it None."""
-        est = super().from_state(state)
-        if "coef_" in state["learned"] and "rank_" not in state["learned"]:
-            est.rank_ = None
-        return est
 
     def _best_params(self) -> dict:
         return {"degree": int(self.degree_), "terms": self.exponents_[self.used_].tolist()}

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from momentmatch import persist
 from momentmatch.estimators.neural import estimator as E
 from momentmatch.estimators.neural import trainer as T
 from momentmatch.estimators.neural.bagging import validation_split
@@ -126,6 +127,6 @@ def test_a_model_saved_before_the_average_existed_loads_as_trained_without_it(lt
     state = est.to_state()
     del state["learned"]["ema_decay_"]
     state["params"].pop("ema_decay")
-    old = mm.NeuralMoment.from_state(state)
+    old = mm.NeuralMoment.from_state(persist.upgraded("NeuralMoment", state, "1.0"))  # a 1.0 file
     assert old.ema_decay_ == 0.0 and old.best_params_["ema_decay"] == 0.0
     assert np.array_equal(old.predict(lti_data.omega), est.predict(lti_data.omega))

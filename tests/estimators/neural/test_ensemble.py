@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from momentmatch import persist
 from momentmatch.estimators.neural import estimator as E
 from momentmatch.estimators.neural.network import forward
 
@@ -210,6 +211,6 @@ def test_a_model_saved_before_ensembles_loads_as_its_one_network(fits, lti_data)
     state = one.to_state()
     for key in ("members_", "ensemble_", "splits_"):
         del state["learned"][key]
-    back = mm.NeuralMoment.from_state(state)
+    back = mm.NeuralMoment.from_state(persist.upgraded("NeuralMoment", state, "1.0"))  # a 1.0 file
     assert back.best_params_ == one.best_params_ and len(back.members_) == 1
     assert np.array_equal(back.predict(lti_data.omega), one.predict(lti_data.omega))

@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from momentmatch import persist
 from momentmatch.estimators.neural import bagging
 from momentmatch.estimators.neural import estimator as E
 from momentmatch.estimators.neural.network import forward
@@ -142,7 +143,7 @@ def test_a_model_saved_before_screening_loads_as_chosen_by_the_search(screened, 
     state = screened.to_state()
     for key in ("candidates_", "screen_splits_", "n_iter_"):
         del state["learned"][key]
-    old = mm.NeuralMoment.from_state(state)
+    old = mm.NeuralMoment.from_state(persist.upgraded("NeuralMoment", state, "1.0"))  # a 1.0 file
     assert (old.candidates_, old.screen_splits_) == (1, 0)
     assert old.n_iter_ == min(screened.trials_, key=lambda t: t["val_mse"])["iterations"]
     assert np.array_equal(old.predict(lti_data.omega), screened.predict(lti_data.omega))

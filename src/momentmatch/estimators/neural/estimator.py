@@ -488,25 +488,6 @@ class NeuralMoment(MomentEstimator):
                    for weights in self.members_]
         return outputs[0] if len(outputs) == 1 else np.mean(outputs, axis=0)
 
-    @classmethod
-    def from_state(cls, state: dict) -> "NeuralMoment":
-        """As :meth:`MomentEstimator.from_state`, for models saved by earlier versions too.
-
-        A model saved before ``members_`` existed is its one network; one saved
-        before ``ema_decay_`` trained without averaging.
-        """
-        est = super().from_state(state)
-        if "weights_" in state["learned"] and "members_" not in state["learned"]:
-            est.members_, est.ensemble_, est.splits_ = [est.weights_], 1, 1
-        learned = state["learned"]
-        if "weights_" in learned and "ema_decay_" not in learned:
-            est.ema_decay_ = 0.0
-        if "weights_" in learned and "candidates_" not in learned:
-            # Chosen by the search's validation MSE alone: the first of the least.
-            est.candidates_, est.screen_splits_ = est.ensemble_, 0
-            est.n_iter_ = int(min(est.trials_, key=lambda trial: trial["val_mse"])["iterations"])
-        return est
-
 
 class _Reporting:
     """The trainer, telling a :class:`~momentmatch.progress.Reporter` of each training it returns."""

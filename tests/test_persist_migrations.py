@@ -1,0 +1,90 @@
+"""Models saved by earlier versions load, through persist.MIGRATIONS, and predict what they predicted then.
+
+The fixtures in tests/saved_models/ were written by tests/saved_models/make_fixtures.py
+with the code of each earlier version: 0.1.0, 0.2.0, and the commit before each
+learned attribute that older files lack (its docstring says how).
+"""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch import persist
+
+FIXTURES = Path(__file__).parent / "saved_models"
+#: Folder -> the commit whose code wrote it, and why that one.
+VERSIONS = {
+    "before-y_ndim": "679668b, before fit(X, y) recorded y_ndim_",
+    "0.1.0": "0f5de45, the last commit of 0.1.0",
+    "0.2.0": "36917d9, the release of 0.2.0",
+    "before-members": "b9ae79e, before the neural ensemble (members_)",
+    "before-ema_decay": "7f87235, before weight averaging (ema_decay_)",
+    "before-rank": "2bd4c86, before M1 recorded rank_ in every fit",
+    "before-candidates": "134092f, before the fast tuner's screening (candidates_)",
+}
+MODELS = ("m1", "m2", "m3", "rom")
+S = np.array([[0.0, 0.7], [-0.7, 0.0]])
+GENERATOR = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
+
+
+def test_every_fixture_folder_is_listed():
+    assert sorted(p.name for p in FIXTURES.iterdir() if p.is_dir()) == sorted(VERSIONS)
+
+
+@pytest.mark.parametrize("version", sorted(VERSIONS))
+@pytest.mark.parametrize("model", MODELS)
+def test_a_model_of_an_earlier_version_loads_and_predicts_as_it_did(version, model, tmp_path):
+    folder = FIXTURES / version / model
+    assert json.loads((folder / "model.json").read_text())["format_version"] == "1.0"
+    expected = np.load(FIXTURES / version / "predictions.npz")
+    loaded = mm.load(folder, generator=GENERATOR)
+    omega = expected["omega"]
+    got = loaded.steady_state_output(omega) if model == "rom" else loaded.predict(omega)
+    np.testing.assert_array_equal(got, expected[model])
+
+    again = loaded.save(tmp_path / "again", references={"generator": "tests:GENERATOR"} if model == "rom" else None)
+    assert json.loads((again / "model.json").read_text())["format_version"] == persist.FORMAT_VERSION
+    reloaded = mm.load(again, generator=GENERATOR)
+    np.testing.assert_array_equal(reloaded.steady_state_output(omega) if model == "rom" else reloaded.predict(omega),
+                                  expected[model])
+
+
+@pytest.mark.parametrize("model", MODELS)
+def test_the_first_step_changes_nothing_in_a_model_saved_today(model, tmp_path):
+    """The 1.0 step fills in only what an older file lacks: today's files have it all."""
+    old = mm.load(FIXTURES / "before-candidates" / model, generator=GENERATOR)
+    saved = old.save(tmp_path / "today", references={"generator": "tests:GENERATOR"} if model == "rom" else None)
+    metadata = json.loads((saved / "model.json").read_text())
+    step = persist.MIGRATIONS["1.0"][1]
+    assert step(metadata["class"], metadata["state"]) == metadata["state"]
+
+
+def test_the_versions_chain_to_the_current_one():
+    version, seen = "1.0", []
+    while version in persist.MIGRATIONS:
+        seen.append(version)
+        version = persist.MIGRATIONS[version][0]
+    assert version == persist.FORMAT_VERSION and seen == sorted(persist.MIGRATIONS)
+
+
+@pytest.mark.parametrize("version", sorted(VERSIONS))
+def test_what_an_older_file_lacks_is_what_that_version_trained(version):
+    """Each attribute the 1.0 step adds, as that version's fit behaved."""
+    for model in ("m1", "m3"):
+        learned = json.loads((FIXTURES / version / model / "model.json").read_text())["state"]["learned"]
+        est = mm.load(FIXTURES / version / model)
+        if "y_ndim_" not in learned:
+            assert est.y_ndim_ == 2  # fitted on a Dataset: predict returns (n, d_y)
+        if model == "m1" and "rank_" not in learned:
+            assert est.rank_ is None
+        if model == "m3" and "members_" not in learned:
+            assert len(est.members_) == 1 and est.ensemble_ == est.splits_ == 1
+            assert all(np.array_equal(a, b) for a, b in zip(est.members_[0], est.weights_))
+        if model == "m3" and "ema_decay_" not in learned:
+            assert est.ema_decay_ == 0.0
+        if model == "m3" and "candidates_" not in learned:
+            best = min(est.trials_, key=lambda trial: trial["val_mse"])
+            assert (est.candidates_, est.screen_splits_, est.n_iter_) == (est.ensemble_, 0, best["iterations"])
