@@ -17,8 +17,11 @@ BLOCKED = {blocked!r}
 
 
 class NotInstalled:
+    tried = []
+
     def find_spec(self, name, path=None, target=None):
         if name.split(".")[0] in BLOCKED:
+            self.tried.append(name)
             raise ModuleNotFoundError(f"No module named {{name!r}}", name=name)
         return None
 
@@ -33,7 +36,7 @@ import os
 import numpy as np
 import momentmatch as mm
 from momentmatch.cli import main
-from momentmatch.study import StudyConfig, run_study
+from momentmatch.study import SlurmSettings, StudyConfig, run_study
 
 S = np.array([[0.0, 0.7], [-0.7, 0.0]])
 generator = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
@@ -55,6 +58,8 @@ with open("my_plant.py", "w") as fh:
 assert main(["fit", "lab.csv", "--generator", "my_plant:generator", "--method", "m1", "--out", "model"]) == 0
 np.savetxt("omega.csv", data.omega[:5], delimiter=",", header="omega_1,omega_2", comments="")
 assert main(["predict", "model", "--omega", "omega.csv", "--out", "y.csv"]) == 0
+# Only runtime.configure (the CLI's) looks for JAX, finds it missing and sets nothing; no path tries an import.
+assert set(NotInstalled.tried) == {"jax"}, NotInstalled.tried
 
 for name, call in [("NeuralMoment.fit", lambda: mm.NeuralMoment().fit(data)),
                    ("methods.m3", lambda: run_study(
@@ -62,7 +67,8 @@ for name, call in [("NeuralMoment.fit", lambda: mm.NeuralMoment().fit(data)),
                        "study-m3", workers=1)),
                    ("workers", lambda: run_study(
                        StudyConfig(name="t", runs=1, seed=0, benchmarks=("s2",), methods={"m1": {}}),
-                       "study-2", workers=2))]:
+                       "study-2", workers=2)),
+                   ("cluster", lambda: SlurmSettings(jobs=2, memory="1GB"))]:
     try:
         call()
     except ImportError as exc:
@@ -70,8 +76,6 @@ for name, call in [("NeuralMoment.fit", lambda: mm.NeuralMoment().fit(data)),
         print("refused:", exc)
 assert not os.path.exists("study-m3") and not os.path.exists("study-2")
 assert main(["fit", "lab.csv", "--generator", "my_plant:generator", "--method", "m3", "--out", "m3"]) == 2
-blocked = [m for m in sys.modules if m.split(".")[0] in BLOCKED]
-assert blocked == [], blocked
 """
 
 
@@ -94,6 +98,8 @@ def test_the_core_install_fits_simulates_saves_and_serves_m1_and_m2(tmp_path):
         f"refused: methods.m3: {neural}",
         "refused: workers: dask, distributed not installed; the study extra installs them (for a study on several "
         "workers or a Dask scheduler; one worker needs none): pip install 'momentmatch[study]'",
+        "refused: cluster: dask, distributed, dask_jobqueue not installed; the slurm extra installs them (for a "
+        "study on SLURM): pip install 'momentmatch[slurm]'",
     ]
     assert f"momentmatch: error: --method: {neural}" in done.stderr.splitlines()
     assert "Traceback" not in done.stderr

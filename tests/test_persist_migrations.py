@@ -6,6 +6,7 @@ learned attribute that older files lack (its docstring says how).
 """
 
 import json
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 
 import momentmatch as mm
 from momentmatch import persist
+from saved_models import make_fixtures
 
 FIXTURES = Path(__file__).parent / "saved_models"
 #: Folder -> the commit whose code wrote it, and why that one.
@@ -52,11 +54,26 @@ def test_a_model_of_an_earlier_version_loads_and_predicts_as_it_did(version, mod
                                   expected[model])
 
 
+@pytest.fixture(scope="module")
+def fitted_today():
+    """The fixtures' models, fitted and saved by today's code."""
+    data = mm.collect_data(mm.NonlinearSystem(make_fixtures.duffing, make_fixtures.output, 2), make_fixtures.generator,
+                           (40.0, 49.0), 300, noise_variance=1e-4, rng=1)
+    models = {"m1": mm.PolynomialMoment(degree=3), "m2": mm.KernelMoment(n_repeats=1),
+              "m3": mm.NeuralMoment("gelu", **make_fixtures.NEURAL)}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", mm.SteadyStateUnknownWarning)  # 9 s of a 9-s orbit: cannot tell
+        for model in models.values():
+            model.fit(data)
+    models["rom"] = mm.ReducedModel(make_fixtures.generator, models["m1"], np.array([1.0, 0.0]))
+    return models
+
+
 @pytest.mark.parametrize("model", MODELS)
-def test_the_first_step_changes_nothing_in_a_model_saved_today(model, tmp_path):
+def test_the_first_step_changes_nothing_in_a_model_saved_today(model, fitted_today, tmp_path):
     """The 1.0 step fills in only what an older file lacks: today's files have it all."""
-    old = mm.load(FIXTURES / "before-candidates" / model, generator=GENERATOR)
-    saved = old.save(tmp_path / "today", references={"generator": "tests:GENERATOR"} if model == "rom" else None)
+    saved = fitted_today[model].save(tmp_path / "today",
+                                     references={"generator": "make_fixtures:generator"} if model == "rom" else None)
     metadata = json.loads((saved / "model.json").read_text())
     step = persist.MIGRATIONS["1.0"][1]
     assert step(metadata["class"], metadata["state"]) == metadata["state"]
@@ -70,11 +87,22 @@ def test_the_versions_chain_to_the_current_one():
     assert version == persist.FORMAT_VERSION and seen == sorted(persist.MIGRATIONS)
 
 
+def _learned(version: str, model: str) -> dict:
+    return json.loads((FIXTURES / version / model / "model.json").read_text())["state"]["learned"]
+
+
+def test_each_attribute_the_first_step_adds_is_missing_from_some_fixture():
+    added = {"m1": ("y_ndim_", "rank_"), "m3": ("y_ndim_", "members_", "ema_decay_", "candidates_")}
+    lacking = {key for version in VERSIONS for model, keys in added.items() for key in keys
+               if key not in _learned(version, model)}
+    assert lacking == {"y_ndim_", "rank_", "members_", "ema_decay_", "candidates_"}
+
+
 @pytest.mark.parametrize("version", sorted(VERSIONS))
 def test_what_an_older_file_lacks_is_what_that_version_trained(version):
     """Each attribute the 1.0 step adds, as that version's fit behaved."""
     for model in ("m1", "m3"):
-        learned = json.loads((FIXTURES / version / model / "model.json").read_text())["state"]["learned"]
+        learned = _learned(version, model)
         est = mm.load(FIXTURES / version / model)
         if "y_ndim_" not in learned:
             assert est.y_ndim_ == 2  # fitted on a Dataset: predict returns (n, d_y)
@@ -88,3 +116,16 @@ def test_what_an_older_file_lacks_is_what_that_version_trained(version):
         if model == "m3" and "candidates_" not in learned:
             best = min(est.trials_, key=lambda trial: trial["val_mse"])
             assert (est.candidates_, est.screen_splits_, est.n_iter_) == (est.ensemble_, 0, best["iterations"])
+
+
+class RenamedM1(mm.PolynomialMoment):
+    """A user's subclass: registered under its own name, its 1.0 files upgraded as its base's."""
+
+
+def test_a_subclass_file_is_upgraded_as_its_base_class():
+    est = mm.load(FIXTURES / "before-y_ndim" / "m1")
+    state = est.to_state()
+    for key in ("y_ndim_", "rank_"):
+        del state["learned"][key]
+    upgraded = persist.upgraded("RenamedM1", state, "1.0")
+    assert upgraded["learned"]["y_ndim_"] == 2 and upgraded["learned"]["rank_"] is None

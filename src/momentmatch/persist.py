@@ -202,15 +202,16 @@ def _from_1_0(class_name: str, state: dict) -> dict:
     network, before ``ema_decay_`` trained without averaging, and before
     ``candidates_`` were chosen by validation MSE alone, the first of the least.
     """
-    if class_name == "ReducedModel":
+    kinds = {cls.__name__ for cls in class_named(class_name).__mro__}  # a subclass's file as its base's
+    if "ReducedModel" in kinds:
         return {**state, "moment": _from_1_0(state["moment_class"], state["moment"])}
     learned = dict(state.get("learned") or {})
     if not learned:
         return state
     learned.setdefault("y_ndim_", 2)
-    if class_name == "PolynomialMoment":
+    if "PolynomialMoment" in kinds:
         learned.setdefault("rank_", None)
-    if class_name == "NeuralMoment":
+    if "NeuralMoment" in kinds:
         if "members_" not in learned:
             learned.update(members_=[learned["weights_"]], ensemble_=1, splits_=1)
         learned.setdefault("ema_decay_", 0.0)

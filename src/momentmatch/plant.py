@@ -163,6 +163,9 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         On a malformed argument or file; a
         :class:`~momentmatch.errors.FolderNotEmpty` on ``out`` before anything is
         fitted when it holds files and ``overwrite`` is False.
+    MissingExtraError
+        Before the data are read, for a method whose extra is not installed (M3, M4
+        without ``momentmatch[neural]``).
     """
     require_extra(get_method(method).estimator.install_extra, "methods")  # before the data are read
     folder = Path(os.fspath(out))

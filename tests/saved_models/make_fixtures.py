@@ -45,8 +45,11 @@ def output(x, u):
     return x[:1]
 
 
+#: Module-level, so that the reduced model's reference ``make_fixtures:generator`` resolves.
+generator = mm.SignalGenerator(s, l, np.array([1.0, 0.0]))
+
+
 def main(out: Path) -> None:
-    generator = mm.SignalGenerator(s, l, np.array([1.0, 0.0]))
     system = mm.NonlinearSystem(duffing, output, 2)
     data = mm.collect_data(system, generator, (40.0, 49.0), 300, noise_variance=1e-4, rng=1)
     accepted = inspect.signature(mm.NeuralMoment).parameters

@@ -1,9 +1,13 @@
 """run_study: a study driven from Python, interrupted and resumed, with no command line."""
 
+import signal
+
 import numpy as np
 import pytest
+from stops import reworded_stop
 
 import momentmatch as mm
+from momentmatch.interrupts import Terminated, terminate_as_interrupt
 from momentmatch.study import StudyConfig, run_study
 from momentmatch.study.store import ResultStore, StudyMismatchError
 
@@ -12,6 +16,33 @@ USER = "user_benchmark:lti"
 
 def _config(runs=3):
     return StudyConfig(name="small", runs=runs, seed=1, benchmarks=(USER,), methods={"m1": {"degree": 3}})
+
+
+def test_a_stop_reworded_in_a_simulation_stops_the_study_and_keeps_what_finished(tmp_path, monkeypatch):
+    """SIGTERM in the second task's simulation, turned into a SimulationError there: the study stops as by Ctrl-C.
+
+    Inside a caller's own block (the command line's), where run_study's is nested and does nothing.
+    """
+    sample_run, calls = mm.Benchmark.sample_run, []
+
+    def stopped_in_the_second(self, seed):
+        calls.append(seed)
+        if len(calls) < 2:
+            return sample_run(self, seed)
+        try:
+            reworded_stop(signal.SIGTERM)
+        except TypeError as exc:
+            raise mm.SimulationError(f"solver failed: {exc}", 0.0) from exc
+
+    monkeypatch.setattr(mm.Benchmark, "sample_run", stopped_in_the_second)
+    out = tmp_path / "study"
+    with pytest.raises(Terminated):
+        with terminate_as_interrupt():
+            run_study(_config(), out, workers=1)
+    with ResultStore.open_existing(out) as store:
+        counts = store.counts()
+    assert (counts["done"], counts["failed"], counts["running"], counts["pending"]) == (1, 0, 0, 2)
+    assert (out / "fits.csv").is_file() and (out / "report" / "index.html").is_file()
 
 
 def test_a_study_from_python_is_interrupted_and_resumed(tmp_path):

@@ -127,6 +127,7 @@ class SlurmSettings:
             raise ValidationError(f"cluster.start_timeout: expected a positive number of seconds, got {timeout!r}")
 
     def _check_memory(self, processes: int) -> None:
+        require_extra("slurm", "cluster")  # dask's parser: the settings are of use with the extra only
         from dask.utils import parse_bytes
 
         text = self.memory.strip() if isinstance(self.memory, str) else None

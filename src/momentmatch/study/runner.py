@@ -130,7 +130,8 @@ def run_task(task: Task) -> TaskResult:
     """Simulate the task's run, fit its method, and score the reduced model (8) by (17)."""
     try:
         radii = floquet_radii(task.benchmark)
-    except MomentMatchError:  # an unknown benchmark: the simulation below reports it
+    except MomentMatchError as exc:  # an unknown benchmark: the simulation below reports it
+        interrupts.raise_if_stopped(exc)
         radii = (None, None)
     start_wall, start_cpu = time.perf_counter(), time.process_time()
     record = task.record(status="failed", worker=_worker_name())
@@ -145,6 +146,7 @@ def run_task(task: Task) -> TaskResult:
         bench = benchmarks.get(task.benchmark)
         data, test, _ = bench.sample_run(task.seed)
     except MomentMatchError as exc:
+        interrupts.raise_if_stopped(exc)
         record.error = f"simulation: {_describe(exc)}"
         return finish(TaskResult(task, record))
 
