@@ -103,7 +103,7 @@ def terminate_as_interrupt() -> Iterator[None]:
     ``KeyboardInterrupt``; where its handler is Python's default, it is replaced by
     one that also notes the stop. An error other than a stop that leaves the block
     after a stop arrived is that stop, reworded by a library: the stop is raised
-    in its place.
+    in its place, also by a block nested in another.
 
     Examples
     --------
@@ -117,7 +117,11 @@ def terminate_as_interrupt() -> Iterator[None]:
     stopped as by Ctrl-C
     """
     if not _main_thread() or signal.getsignal(signal.SIGTERM) is not signal.SIG_DFL:
-        yield
+        try:
+            yield
+        except Exception as exc:  # nested in a block of its own, which noted the stop: still given back here
+            raise_if_stopped(exc)
+            raise
         return
     ctrl_c = signal.getsignal(signal.SIGINT) is signal.default_int_handler
     _arrived.clear()

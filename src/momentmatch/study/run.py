@@ -400,18 +400,14 @@ def _run(store: ResultStore, todo, workers: Optional[int], scheduler: Optional[s
 
     interrupted = False
     try:
-        try:
-            with interrupts.terminate_as_interrupt():  # SIGTERM (a scheduler's time limit, kill) as Ctrl-C
-                if scheduler is None and cluster is None and workers == 1:
-                    on_start(None)
-                    run_serial(todo, stored)
-                else:
-                    peak = run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start,
-                                    cluster=cluster)
-                    timing["workers"] = max(timing["workers"], peak)  # SLURM workers may join after the start
-        except Exception as exc:  # a stop that a library reworded, where an outer block noted it
-            interrupts.raise_if_stopped(exc)
-            raise
+        with interrupts.terminate_as_interrupt():  # SIGTERM (a scheduler's time limit, kill) as Ctrl-C
+            if scheduler is None and cluster is None and workers == 1:
+                on_start(None)
+                run_serial(todo, stored)
+            else:
+                peak = run_dask(todo, stored, scheduler=scheduler, workers=workers, on_start=on_start,
+                                cluster=cluster)
+                timing["workers"] = max(timing["workers"], peak)  # SLURM workers may join after the start
     except KeyboardInterrupt:
         interrupted = True
         raise
