@@ -61,6 +61,14 @@ def _wait(predicate, timeout, what):
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
 
+def _scheduler_address(scheduler_file: Path) -> str | None:
+    """The scheduler's address once its file is whole: the scheduler creates the file before it writes it."""
+    try:
+        return json.loads(scheduler_file.read_text())["address"]
+    except (FileNotFoundError, json.JSONDecodeError, KeyError):
+        return None
+
+
 def _fits(out: Path) -> dict:
     with ResultStore(out) as store:
         rows = store.rows()
@@ -83,8 +91,8 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
                                "--no-dashboard", "--scheduler-file", str(scheduler_file)],
                               env=_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        _wait(scheduler_file.exists, 30, "the scheduler")
-        address = json.loads(scheduler_file.read_text())["address"]
+        _wait(lambda: _scheduler_address(scheduler_file), 30, "the scheduler")
+        address = _scheduler_address(scheduler_file)
         for _ in range(2):
             procs.append(subprocess.Popen([str(BIN / "dask"), "worker", address, "--nthreads", "1", "--nworkers", "1",
                                            "--no-dashboard", "--host", "127.0.0.1"],
