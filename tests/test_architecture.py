@@ -20,8 +20,8 @@ REPO = PACKAGE.parents[1]
 #: The package's parts from the bottom up: a module may import its own part and those below.
 # "": the package's __init__, the public API.
 LAYERS = ["errors", "extras", "_checks", "interrupts", "progress", "seeds", "references", "runtime", "pages", "systems", "simulation",
-          "trajectory_check", "data", "steady_state", "metrics", "persist", "optim", "estimators", "delta", "rom",
-          "methods", "benchmarks", "plant", "study", "", "cli", "__main__"]
+          "trajectory_check", "csv_io", "data", "collect", "steady_state", "metrics", "persist", "optim", "estimators", "delta", "rom",
+          "methods", "benchmarks", "fit_predict", "study", "", "cli", "__main__"]
 
 
 def module_names(root: Path) -> dict[str, Path]:

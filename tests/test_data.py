@@ -5,32 +5,11 @@ import momentmatch as mm
 from closed_forms import make_lti
 
 
-def test_collect_data_shapes_and_q(lti):
-    data = mm.collect_data(lti.system, lti.generator, (1.0, 2.0), n_samples=50)
-    assert data.t.shape == (50,) and data.omega.shape == (50, 2) and data.z.shape == (50, 1)
-    np.testing.assert_array_equal(data.q, data.omega)  # strictly proper: q = w (10)
-    np.testing.assert_allclose(data.t[[0, -1]], [1.0, 2.0])
-
-
 def test_q_for_a_system_that_is_not_strictly_proper():
     case = make_lti(strictly_proper=False)
     data = mm.collect_data(case.system, case.generator, (1.0, 2.0), n_samples=20)
     assert data.q.shape == (20, 3)
     np.testing.assert_allclose(data.q[:, 2], data.omega[:, 0])  # (w, l(w)) with l(w) = w1
-
-
-def test_same_seed_same_dataset(lti):
-    a = mm.collect_data(lti.system, lti.generator, (30, 35), 100, noise_variance=0.1, rng=5)
-    b = mm.collect_data(lti.system, lti.generator, (30, 35), 100, noise_variance=0.1, rng=np.random.default_rng(5))
-    c = mm.collect_data(lti.system, lti.generator, (30, 35), 100, noise_variance=0.1, rng=6)
-    np.testing.assert_array_equal(a.z, b.z)
-    assert not np.array_equal(a.z, c.z)
-
-
-def test_noise_has_the_requested_variance(lti):
-    clean = mm.collect_data(lti.system, lti.generator, (30, 130), 4000)
-    noisy = mm.collect_data(lti.system, lti.generator, (30, 130), 4000, noise_variance=0.04, rng=1)
-    assert np.var(noisy.z - clean.z) == pytest.approx(0.04, rel=0.06)
 
 
 def test_csv_round_trip(tmp_path, lti):
@@ -118,23 +97,6 @@ def test_dataset_does_not_freeze_the_callers_arrays():
     t = np.array([0.0, 1.0])
     mm.Dataset(t, [[1, 0], [0, 1]], [1, 2])
     t[0] = -1.0  # still writable
-
-
-@pytest.mark.parametrize(
-    "kwargs, message",
-    [
-        ({"window": (2.0, 1.0)}, "window: expected finite 0 <= t0 < t1"),
-        ({"window": "ab"}, "window: expected two numbers"),
-        ({"n_samples": 1}, "n_samples: expected an integer >= 2"),
-        ({"noise_variance": -1.0}, "noise_variance: expected a finite number >= 0"),
-        ({"noise_variance": 0.1}, "rng: noise_variance > 0 needs an explicit seed"),
-        ({"noise_variance": 0.1, "rng": "x"}, "rng: expected a numpy.random.Generator"),
-    ],
-)
-def test_collect_data_validation(lti, kwargs, message):
-    args = {"window": (0.0, 1.0), "n_samples": 10} | kwargs
-    with pytest.raises(mm.ValidationError, match=message):
-        mm.collect_data(lti.system, lti.generator, **args)
 
 
 def test_complex_values_are_refused_not_truncated():

@@ -88,9 +88,9 @@ def test_collect_data_says_how_many_samples_fit(lti):
 
 def test_the_memory_check_measures_the_path_and_finds_the_largest_n(lti, monkeypatch):
     from momentmatch import _checks
-    from momentmatch.data import _collected_bytes
+    from momentmatch.collect import collected_bytes
 
-    budget = _collected_bytes(5000, lti.system, lti.generator)
+    budget = collected_bytes(5000, lti.system, lti.generator)
     monkeypatch.setattr(_checks, "available_memory", lambda: budget)
     with pytest.raises(mm.ValidationError, match="at most N = 5000 samples fit$"):
         mm.collect_data(lti.system, lti.generator, (0.0, 1.0), n_samples=5001)
@@ -142,7 +142,7 @@ def test_the_kernel_path_holds_no_more_matrices_than_it_counts():
     ('[methods.m2]\nsigmas = ["1"]\n', "methods.m2.sigmas: expected an array of numbers, got strings"),
 ])
 def test_a_fit_config_error_names_the_dotted_path(tmp_path, table, message):
-    from momentmatch.plant import load_fit_config
+    from momentmatch.fit_predict import load_fit_config
 
     (tmp_path / "fit.toml").write_text(table)
     with pytest.raises(mm.ValidationError) as info:

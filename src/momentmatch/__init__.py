@@ -8,7 +8,8 @@ Neural Networks suitable for data-driven moment matching?".
 
 from . import benchmarks, runtime
 from .benchmarks import Benchmark, SampledRun
-from .data import Dataset, collect_data, moment_input
+from .collect import collect_data
+from .data import Dataset, moment_input
 from .delta import ConstantDelta, design_delta, floquet_radius
 from .errors import (
     DivergenceError,

@@ -426,7 +426,7 @@ def _fit_flags_error(exc: MomentMatchError) -> _FlagError:
 
 
 def _fit(args: argparse.Namespace) -> int:
-    from .plant import REDUCED_MODEL_DIR, fit_csv
+    from .fit_predict import REDUCED_MODEL_DIR, fit_csv
 
     from rich.console import Console
 
@@ -466,7 +466,7 @@ def _object_advice(exc: ObjectNeeded) -> str:
 
 
 def _predict(args: argparse.Namespace) -> int:
-    from .plant import predict_csv
+    from .fit_predict import predict_csv
 
     try:
         rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports,

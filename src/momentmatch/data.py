@@ -1,22 +1,18 @@
-"""Steady-state data (9): the Dataset, its collection by simulation, and CSV I/O."""
+"""Steady-state data (9): the Dataset and its checks, and the regressor q(w) of (10)."""
 
 from __future__ import annotations
 
-import csv
 import os
-import re
-import sys
-from pathlib import Path
-from typing import Iterable, Mapping, Optional, Sequence
+from typing import Mapping, Optional, Sequence
 
 import numpy as np
 
-from ._checks import (as_float_array, as_rng, check_memory, nonnegative_float, number_pair, positive_float,
-                      positive_int)
+from ._checks import as_float_array, as_rng, nonnegative_float, positive_float
+from .csv_io import CsvTable, check_csv_format, header_units, measured_columns, output_names, write_csv
 from .errors import TrajectoryMismatch, ValidationError
-from .simulation import Trajectory, simulate
+from .simulation import Trajectory
+from .systems import SignalGenerator
 from .trajectory_check import TRAJECTORY_RTOL, check_trajectory
-from .systems import NonlinearSystem, SignalGenerator, check_neutrally_stable
 
 
 def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strictly_proper: bool) -> np.ndarray:
@@ -324,32 +320,32 @@ class Dataset:
             names ``decimal``.
         """
         check_csv_format(delimiter, decimal)
-        raw, body = read_csv_rows(path, "a header row 't,omega_1,...,z_1,...'", delimiter)
-        names, units = header_units(raw)
-        header = _output_names(names)
+        table = CsvTable(path, "a header row 't,omega_1,...,z_1,...'", delimiter)
+        names, units = header_units(table.header)
+        header = output_names(names)
         units = {canonical: units[name] for name, canonical in zip(names, header)
                  if name in units and canonical != "experiment"}  # labels have no unit
-        t_col, omega_cols, z_cols, experiment_col = _csv_columns(path, header)
+        t_col, omega_cols, z_cols, experiment_col = measured_columns(path, header)
         number_cols = [j for j in range(len(header)) if j != experiment_col]
-        values = np.empty((len(body), len(header)))
-        values[:, number_cols] = csv_numbers(path, raw, body, number_cols, decimal)
-        experiment = None if experiment_col is None else _csv_integers(path, raw, body, experiment_col)
-        lines = [line for line, _ in body]
+        numbers, labels = table.read(number_cols, [] if experiment_col is None else [experiment_col], decimal)
+        values = np.empty((numbers.shape[0], len(header)))
+        values[:, number_cols] = numbers
+        experiment = None if experiment_col is None else labels[:, 0]
         if experiment is not None:
             split = _restarted_experiment(experiment)
             if split is not None:
                 label, first, again = split
-                raise ValidationError(f"{path}, line {lines[again]}: experiment {label} starts again (it ran from line "
-                                      f"{lines[first]}); expected each experiment's rows together")
-        labels = np.zeros(len(body), dtype=np.int64) if experiment is None else experiment
-        k = _first_time_not_increasing(values[:, t_col], labels)
+                raise ValidationError(f"{path}, line {table.line(again)}: experiment {label} starts again (it ran "
+                                      f"from line {table.line(first)}); expected each experiment's rows together")
+        k = _first_time_not_increasing(values[:, t_col], np.zeros(len(values), dtype=np.int64)
+                                       if experiment is None else experiment)
         if k is not None:
             restart = ("; if a second experiment starts here, add an 'experiment' column (an integer per row), "
                        "or pass each experiment's file to momentmatch fit" if experiment is None else "")
             raise ValidationError(
-                f"{path}, line {lines[k]}: expected strictly increasing times within an experiment, but "
+                f"{path}, line {table.line(k)}: expected strictly increasing times within an experiment, but "
                 f"t = {float(values[k, t_col])!r} does not exceed t = {float(values[k - 1, t_col])!r} on line "
-                f"{lines[k - 1]}{restart}"
+                f"{table.line(k - 1)}{restart}"
             )
         try:
             return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
@@ -434,269 +430,3 @@ def _check_times(t: np.ndarray, experiment: np.ndarray) -> None:
                     "an 'experiment' column in the CSV file, or Dataset.concatenate([first, second])")
         raise ValidationError(f"t: expected strictly increasing times within an experiment, but t[{k}]={float(t[k])!r} "
                               f"does not exceed t[{k - 1}]={float(t[k - 1])!r}{hint}")
-
-
-def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Sequence], field: str = "path") -> None:
-    """Write a CSV file with a header row: floats by ``repr`` (they read back bit for bit), the rest by ``str``.
-
-    The file appears whole or not at all (written beside it, then renamed), so a
-    reader never sees half of it.
-
-    Raises
-    ------
-    ValidationError
-        On ``field`` when the file's folder does not exist.
-    """
-    target = Path(os.fspath(path))
-    if not target.parent.is_dir():
-        raise ValidationError(f"{field}: the folder {target.parent} of {target} does not exist; create it or name "
-                              "another file")
-    tmp = target.with_name(f"{target.name}.tmp")
-    with open(tmp, "w", newline="") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(header)
-        writer.writerows([repr(float(v)) if isinstance(v, (float, np.floating)) else str(v) for v in row]
-                         for row in rows)
-    os.replace(tmp, target)
-
-
-def check_csv_format(delimiter: str, decimal: str) -> None:
-    """Raise unless ``delimiter`` is one character and ``decimal`` is ``"."`` or ``","``, the two different."""
-    if not isinstance(delimiter, str) or len(delimiter) != 1 or delimiter in "\r\n\"":
-        raise ValidationError(f"delimiter: expected one character such as ',' or ';', got {delimiter!r}")
-    if decimal not in (".", ","):
-        raise ValidationError(f"decimal: expected '.' or ',', got {decimal!r}")
-    if decimal == delimiter:
-        raise ValidationError(f"decimal: the decimal mark {decimal!r} is also the delimiter; expected another one "
-                              "(decimal commas come with delimiter=';')")
-
-
-def check_delimited(path, header: list[str], example: str) -> None:
-    """Raise, naming ``delimiter`` and ``decimal``, when a header of one cell looks ';'- or tab-delimited."""
-    if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
-        mark = ";" if ";" in header[0] else "\t"
-        raise ValidationError(
-            f"{path}: the header {header[0]!r} looks {mark!r}-delimited; expected commas, as in {example}, or read "
-            f"it with delimiter={mark!r} (and decimal={','!r} if its numbers have decimal commas)", field="delimiter"
-        )
-
-
-def read_csv_rows(path: str | os.PathLike, expected: str,
-                  delimiter: str = ",") -> tuple[list[str], list[tuple[int, list[str]]]]:
-    """The stripped header and the non-empty rows, with the line each starts on, of a UTF-8 CSV (a BOM is accepted).
-
-    ``expected`` describes the header in the message for an empty file.
-    """
-    rows = []
-    with open(path, newline="", encoding="utf-8-sig") as fh:
-        reader = csv.reader(fh, delimiter=delimiter)
-        start = 1
-        for row in reader:
-            rows.append((start, row))
-            start = reader.line_num + 1  # a quoted cell may span lines: the next row starts after this one's last
-    if not rows:
-        raise ValidationError(f"{path}: expected {expected}, the file is empty")
-    return [name.strip() for name in rows[0][1]], [(line, row) for line, row in rows[1:] if row]
-
-
-def csv_numbers(path, header: list[str], body: list[tuple[int, list[str]]], columns, decimal: str = ".") -> np.ndarray:
-    """The cells of ``columns`` (positions in ``header``) as finite floats; errors give the file, line and column.
-
-    ``decimal``: the decimal mark, ``"."`` or ``","`` (a European export's).
-    """
-    columns = list(columns)
-    values = np.empty((len(body), len(columns)))
-    for k, (line, row) in enumerate(body):
-        if len(row) != len(header):
-            raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
-        for i, j in enumerate(columns):
-            cell = row[j] if decimal == "." else row[j].replace(decimal, ".")
-            try:
-                # With decimal commas a point can only be a thousands separator, which float would misread.
-                values[k, i] = float(cell) if decimal == "." or "." not in row[j] else np.nan
-            except ValueError:
-                values[k, i] = np.nan
-            if not np.isfinite(values[k, i]):
-                comma = (f"; if the file's numbers have decimal commas, read it with decimal={','!r}"
-                         if decimal == "." and re.fullmatch(r"\s*[-+]?\d+,\d*([eE][-+]?\d+)?\s*", row[j]) else
-                         f"; with decimal={','!r} a point is no decimal mark (a thousands separator?), and is not read"
-                         if decimal == "," and "." in row[j] else "")
-                raise ValidationError(
-                    f"{path}, line {line}, column {header[j]}: expected a finite number, got {row[j].strip()!r}{comma}",
-                    field="decimal" if comma else None,
-                )
-    return values
-
-
-def _csv_integers(path, header: list[str], body: list[tuple[int, list[str]]], column: int) -> np.ndarray:
-    """The cells of one column as integers; errors give the file, line and column."""
-    out = np.empty(len(body), dtype=np.int64)
-    for k, (line, row) in enumerate(body):
-        if len(row) != len(header):
-            raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
-        try:
-            out[k] = int(row[column].strip())
-        except ValueError:
-            raise ValidationError(f"{path}, line {line}, column {header[column]}: expected an integer, got "
-                                  f"{row[column].strip()!r}") from None
-    return out
-
-
-_CSV_COLUMN = re.compile(r"(omega|z)_([1-9][0-9]*)")
-
-#: A header cell: a name, and optionally its unit in brackets or parentheses (``t [s]``, ``y (V)``).
-_CSV_HEADER = re.compile(r"\s*(?P<name>[^\[\](){}]*?)\s*(?:\[(?P<bracket>[^\]]*)\]|\((?P<paren>[^)]*)\))?\s*")
-
-#: The measured outputs may be called y (one output) or y_1..y_m, as a lab names them, for z_1..z_m.
-_OUTPUT_ALIAS = re.compile(r"y(?:_([1-9][0-9]*))?")
-
-
-def header_units(header: list[str]) -> tuple[list[str], dict[str, str]]:
-    """The header's names without their units, and the units of the cells that have one."""
-    names, units = [], {}
-    for cell in header:
-        match = _CSV_HEADER.fullmatch(cell)
-        if match is None or not match["name"]:
-            names.append(cell)
-            continue
-        names.append(match["name"])
-        unit = match["bracket"] if match["bracket"] is not None else match["paren"]
-        if unit is not None and unit.strip():
-            units[match["name"]] = unit.strip()
-    return names, units
-
-
-def _output_names(names: list[str]) -> list[str]:
-    """``y`` (alone) or ``y_1..y_m`` as ``z_1..z_m``, where the header has no ``z_*`` column."""
-    if any(_CSV_COLUMN.fullmatch(n) and n.startswith("z_") for n in names):
-        return names
-    aliases = [_OUTPUT_ALIAS.fullmatch(n) for n in names]
-    if sum(1 for m in aliases if m and m[1] is None) == 1 and not any(m and m[1] for m in aliases):
-        return ["z_1" if m else n for n, m in zip(names, aliases)]
-    return [f"z_{m[1]}" if m and m[1] else n for n, m in zip(names, aliases)]
-
-
-def _csv_columns(path, header: list[str]) -> tuple[int, list[int], list[int], Optional[int]]:
-    """Positions of ``t``, ``omega_1..omega_d``, ``z_1..z_m`` and ``experiment`` (or None) in a CSV header, checked.
-
-    ``header`` holds the names without their units, ``y`` already read as ``z_1``
-    (:func:`_output_names`).
-    """
-    check_delimited(path, header, "'t,omega_1,omega_2,z_1'")
-    position: dict[str, int] = {}
-    for i, name in enumerate(header):
-        if name in position:
-            raise ValidationError(f"{path}: column {name!r} appears twice (columns {position[name] + 1} and {i + 1})")
-        position[name] = i
-    if "t" not in position:
-        raise ValidationError(f"{path}: header has no 't' column (got {', '.join(header)}); expected t, "
-                              "omega_1..omega_d, z_1..z_m (or y), each with a unit if you like, as in 't [s]'")
-    numbered: dict[str, dict[int, int]] = {"omega": {}, "z": {}}
-    for name, i in position.items():
-        match = _CSV_COLUMN.fullmatch(name)
-        if name not in ("t", "experiment") and match is None:
-            raise ValidationError(f"{path}: unknown column {name!r}; expected only t, omega_1..omega_d, z_1..z_m "
-                                  "(or y) and optionally experiment")
-        if match:
-            numbered[match[1]][int(match[2])] = i
-    for prefix, columns in numbered.items():
-        if not columns:
-            raise ValidationError(f"{path}: header has no {prefix}_1 column (got {', '.join(header)})")
-        missing = [k for k in range(1, max(columns) + 1) if k not in columns]
-        if missing:
-            raise ValidationError(f"{path}: column {prefix}_{missing[0]} is missing (the header has "
-                                  f"{prefix}_{max(columns)}); expected {prefix}_1..{prefix}_{max(columns)}")
-    return (position["t"], [numbered["omega"][k] for k in sorted(numbered["omega"])],
-            [numbered["z"][k] for k in sorted(numbered["z"])], position.get("experiment"))
-
-
-#: Bytes of a value built one sample at a time (the outputs ``h(x, u)``, the inputs
-#: ``l(w)``): an empty ndarray object and its list entry; its numbers come on top.
-_PER_SAMPLE_OBJECT_BYTES = sys.getsizeof(np.empty(0)) + 8
-
-
-def _collected_bytes(n: int, system: NonlinearSystem, generator: SignalGenerator) -> int:
-    """Bytes that :func:`collect_data` holds for ``n`` samples, counted as if all were alive at once.
-
-    The path: the sample times (``linspace``, the checked copy, the solver's
-    ``t_eval`` and ``sol.t``); the solver's ``(w, x)`` twice (its pieces and
-    ``sol.y``); the inputs (a checked copy of ``w``, a list of per-sample arrays,
-    the array ``u``); the outputs (a list of per-sample arrays, the array ``y``); the
-    :class:`Dataset` (copies of ``t`` and ``w``; the noise, ``z = y + e`` and its
-    checked copy). Float64 throughout.
-    """
-    d, n_x, m, p = generator.d_omega, system.n_states, system.n_inputs, system.n_outputs
-    floats = 4 + 2 * (d + n_x) + (d + 2 * m) + 2 * p + (1 + d + 3 * p)
-    return n * (8 * floats + 2 * _PER_SAMPLE_OBJECT_BYTES)
-
-
-def collect_data(
-    system: NonlinearSystem,
-    generator: SignalGenerator,
-    window: tuple[float, float],
-    n_samples: int = 1500,
-    noise_variance: float = 0.0,
-    x0=None,
-    rng=None,
-    **solver_options,
-) -> Dataset:
-    """Simulate (3) and sample ``n_samples`` uniform noisy measurements in ``window``.
-
-    Parameters
-    ----------
-    system, generator
-        The interconnection (3).
-    window : (float, float)
-        Time window ``[t0, t1]``, ``0 <= t0 < t1``.
-    n_samples : int
-        Number N of samples, at least 2.
-    noise_variance : float
-        Variance of the additive noise ``e`` (``z = y + e``).
-    x0 : array_like, optional
-        Initial system state; zero by default.
-    rng : numpy.random.Generator or int, optional
-        Source of the noise; required when ``noise_variance > 0``.
-    **solver_options
-        Passed to :func:`momentmatch.simulate` (``method``, ``rtol``, ``atol``).
-
-    Returns
-    -------
-    Dataset
-
-    Raises
-    ------
-    ValidationError
-        On a malformed argument; on ``n_samples`` too, before anything is simulated,
-        when the trajectory of ``N`` samples would not fit in the memory available
-        (the message gives the GiB needed and the largest ``N`` that fits); on
-        ``generator`` when ``|w(t)|`` leaves ``[|w0| / 10, 10 |w0|]`` over the
-        simulated span (``systems.check_neutrally_stable``).
-    SimulationError
-        When the simulation fails (``momentmatch.simulate``).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> import momentmatch as mm
-    >>> S = np.array([[0.0, 1.0], [-1.0, 0.0]])
-    >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
-    >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
-    >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-4, rng=0)
-    >>> data.n_samples, data.d_omega, data.n_outputs
-    (200, 2, 1)
-    >>> float(data.t[0]), float(data.t[-1])
-    (20.0, 40.0)
-    """
-    t0, t1 = number_pair("window", window, "(t0, t1)")
-    if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1):
-        raise ValidationError(f"window: expected finite 0 <= t0 < t1, got ({t0}, {t1})")
-    n_samples = positive_int("n_samples", n_samples, minimum=2)
-    noise_variance = nonnegative_float("noise_variance", noise_variance)
-    if noise_variance > 0 and rng is None:
-        raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
-    if isinstance(system, NonlinearSystem) and isinstance(generator, SignalGenerator):  # else simulate says so
-        check_memory("n_samples", n_samples, lambda n: _collected_bytes(n, system, generator),
-                     "the trajectory of w, x and y")
-    trajectory = simulate(system, generator, np.linspace(t0, t1, n_samples), x0, **solver_options)
-    check_neutrally_stable(generator, trajectory.t, trajectory.omega)
-    return Dataset.from_trajectory(trajectory, noise_variance, rng, generator, system.strictly_proper)

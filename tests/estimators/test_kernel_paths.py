@@ -123,7 +123,7 @@ def test_a_capped_rank_warns(s2_data):
 
 
 def test_the_cli_config_takes_the_solver(tmp_path):
-    from momentmatch.plant import load_fit_config
+    from momentmatch.fit_predict import load_fit_config
 
     path = tmp_path / "fit.toml"
     path.write_text('[methods.m2]\nsolver = "low-rank"\nrank_tol = 1e-10\nverbose = 1\n')

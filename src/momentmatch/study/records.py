@@ -14,7 +14,7 @@ import os
 from dataclasses import dataclass, field, fields
 from typing import Any, Optional
 
-from ..data import read_csv_rows
+from ..csv_io import read_csv_rows
 from ..errors import ValidationError
 
 #: Life cycle of a record: planned -> running -> done or failed (a failed one is retried).

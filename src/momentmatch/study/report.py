@@ -18,7 +18,7 @@ import shutil
 from pathlib import Path
 from typing import Sequence
 
-from ..data import write_csv
+from ..csv_io import write_csv
 from ..errors import ValidationError
 from ..pages import figure_section, write_page
 from .claims import claims_markdown

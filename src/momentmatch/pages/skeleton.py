@@ -1,9 +1,7 @@
-"""Pages for a person to read: the one matplotlib set-up, the one HTML page skeleton, and its check.
+"""The one matplotlib (Agg) set-up, the one HTML page skeleton, and the check that a page renders.
 
-The study's report (``momentmatch reproduce`` / ``report``) and the fit report of a
-user's own plant (``momentmatch fit``) draw their figures and write their pages here,
-so both look alike and neither needs a display. The tests and ``make docs`` open
-pages in headless Chromium with :func:`rendered_dom`, to check that they render.
+The tests and ``make docs`` open pages in headless Chromium with
+:func:`rendered_dom`, to check that they render.
 """
 
 from __future__ import annotations

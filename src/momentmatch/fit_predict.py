@@ -1,4 +1,4 @@
-"""A user's own plant: fit measured data, save the model, predict; what ``momentmatch fit``/``predict`` run.
+"""What ``momentmatch fit`` and ``predict`` run: measured CSV files in, a saved model and its report out.
 
 ``momentmatch fit`` reads a :meth:`Dataset.to_csv` file, fits one method, saves
 the estimator (and, given ``delta``, the reduced model (8)) with
@@ -8,13 +8,11 @@ the estimator (and, given ``delta``, the reduced model (8)) with
 
 from __future__ import annotations
 
-import html
 import os
 import re
 import shutil
 import tempfile
 import tomllib
-import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Optional, Sequence
@@ -22,26 +20,21 @@ from typing import Any, Mapping, Optional, Sequence
 import numpy as np
 
 from . import interrupts, persist
-from .data import (Dataset, check_csv_format, check_delimited, csv_numbers, header_units, read_csv_rows,
-                   write_csv)
+from .csv_io import CsvTable, check_csv_format, check_delimited, header_units, write_csv
+from .data import Dataset
 from .delta import design_delta
-from .trajectory_check import TRAJECTORY_RTOL
 from .errors import ValidationError
-from .extras import require_extra
 from .estimators import MomentEstimator
+from .extras import require_extra
 from .methods import get_method
-from .pages import figure_section, pyplot, write_page
+from .pages import REPORT_FILES, write_fit_report
 from .references import resolve_reference
 from .rom import ReducedModel
 from .systems import SignalGenerator
+from .trajectory_check import TRAJECTORY_RTOL
 
 #: Subfolder of the output folder that holds the reduced model, when ``delta`` is given.
 REDUCED_MODEL_DIR = "reduced_model"
-
-#: The files of ``fit_report.html`` and its figures; a fit with ``overwrite`` replaces
-#: them all, so that no figure of an earlier fit is left beside the new report.
-REPORT_FILES = ("fit_report.html", "fit_moment.png", "fit_residuals.png", "fit_cv.png", "fit_trials.png")
-
 
 @dataclass
 class FitOutcome:
@@ -191,7 +184,8 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         if rom is not None:
             references = {"generator": generator} | ({"delta": delta_ref} if delta_ref else {})
             rom.save(staging / REDUCED_MODEL_DIR, references=references)
-        write_fit_report(staging, estimator, data, method, ", ".join(Path(p).name for p in paths), shown_as=folder)
+        write_fit_report(staging, estimator, data, method, get_method(method).label,
+                         ", ".join(Path(p).name for p in paths), shown_as=folder)
         with interrupts.stops_deferred():
             _move_into_place(staging, folder)
     finally:
@@ -239,85 +233,6 @@ def _move_into_place(staging: Path, folder: Path) -> None:
             os.replace(entry, folder / entry.name)
 
 
-def write_fit_report(folder: Path, estimator: MomentEstimator, data: Dataset, method: str, source: str,
-                     shown_as: Optional[Path] = None) -> Path:
-    """``fit_report.html`` with PNG figures: the data and the moment, the residuals, and the tuning.
-
-    ``shown_as``: the folder the report names for ``momentmatch.load`` (default ``folder``).
-    """
-    plt = pyplot()
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # on its own data the moment is not extrapolated; nothing to tell
-        y_hat = estimator.predict(data.omega)
-    figures = {"fit_moment.png": "The data z and the estimated moment along them",
-               "fit_residuals.png": "Residuals z - W_hat(w)"}
-    fig, axes = plt.subplots(data.n_outputs, 1, figsize=(9, 2.6 * data.n_outputs), squeeze=False)
-    for j, ax in enumerate(axes[:, 0]):
-        ax.plot(data.t, data.z[:, j], ".", ms=2, color="0.6", label=f"z_{j + 1} (data)")
-        ax.plot(data.t, y_hat[:, j], color="#1f4e9c", lw=1.2, label=f"W_hat_{j + 1}")
-        ax.set_ylabel(data.label(f"z_{j + 1}"))
-        ax.legend(loc="upper right", fontsize=8)
-    axes[-1, 0].set_xlabel(data.label("t"))
-    fig.tight_layout()
-    fig.savefig(folder / "fit_moment.png", dpi=110)
-    plt.close(fig)
-    fig, ax = plt.subplots(figsize=(9, 2.6))
-    ax.plot(data.t, data.z - y_hat, ".", ms=2)
-    ax.set_xlabel(data.label("t"))
-    unit = {data.units.get(f"z_{j + 1}") for j in range(data.n_outputs)}
-    ax.set_ylabel("z - W_hat" + (f" [{unit.pop()}]" if len(unit) == 1 and None not in unit else ""))
-    fig.tight_layout()
-    fig.savefig(folder / "fit_residuals.png", dpi=110)
-    plt.close(fig)
-    if getattr(estimator, "cv_results_", None):  # empty when the grid has one point: nothing to plot
-        figures["fit_cv.png"] = "Cross-validation error over (sigma, gamma)"
-        _cv_figure(plt, folder / "fit_cv.png", estimator.cv_results_)
-    if hasattr(estimator, "trials_"):
-        figures["fit_trials.png"] = "Validation MSE of the trials, and the best so far"
-        _trials_figure(plt, folder / "fit_trials.png", estimator.trials_)
-    rms = float(np.sqrt(np.mean((data.z - y_hat) ** 2)))
-    esc = html.escape
-    items = "".join(f"<li>{esc(k)}: {esc(str(v))}</li>" for k, v in estimator.best_params_.items())
-    images = "".join(figure_section(name, title) for name, title in figures.items())
-    verdict = getattr(estimator, "steady_state_", None)
-    steady = f"<li>steady state: {esc(verdict['reason'])}</li>" if verdict else ""
-    if verdict and len(verdict.get("experiments", ())) > 1:
-        each = "".join(f"<li>experiment {e['experiment']} (t from {e['t_start']!r} to {e['t_end']!r}): "
-                       f"{e['verdict']}, {e['pairs']} pairs</li>" for e in verdict["experiments"])
-        steady += f"<li>steady state per experiment:<ul>{each}</ul></li>"
-    return write_page(folder / "fit_report.html", f"momentmatch fit: {method} on {source}", f"""<h1>{esc(get_method(method).label)} on {esc(source)}</h1>
-<p>{esc(repr(estimator))}</p>
-<ul><li>samples: {data.n_samples}, d_omega = {data.d_omega}, outputs: {data.n_outputs}</li>
-<li>RMS residual: {rms:.4g}</li>{items}{steady}</ul>
-<p>Load it with <code>momentmatch.load("{esc(str(shown_as or folder))}")</code>.</p>
-{images}""")
-
-
-def _cv_figure(plt, path: Path, cv: Mapping[str, Any]) -> None:
-    sigmas, gammas, grid = (np.asarray(cv[k], dtype=float) for k in ("sigma", "gamma", "mean_mse"))
-    fig, ax = plt.subplots(figsize=(7, 4))
-    image = ax.pcolormesh(np.log10(gammas), np.log10(sigmas), np.log10(grid), shading="nearest")
-    fig.colorbar(image, ax=ax, label="log10 CV mean MSE")
-    ax.set_xlabel("log10 gamma")
-    ax.set_ylabel("log10 sigma")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def _trials_figure(plt, path: Path, trials: list) -> None:
-    mse = np.array([t["val_mse"] for t in trials], dtype=float)
-    fig, ax = plt.subplots(figsize=(7, 3.2))
-    ax.semilogy(np.arange(1, mse.size + 1), mse, ".", label="trial")
-    ax.semilogy(np.arange(1, mse.size + 1), np.fmin.accumulate(mse), "-", label="best so far")
-    ax.set_xlabel("trial")
-    ax.set_ylabel("validation MSE")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
 def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_path: str | os.PathLike,
                 generator: Optional[str] = None, allow_imports: bool = False, delimiter: str = ",",
                 decimal: str = ".") -> int:
@@ -351,11 +266,11 @@ def _read_omega(path: str | os.PathLike, d: int, delimiter: str = ",", decimal: 
     wanted = [f"omega_{i + 1}" for i in range(d)]
     check_csv_format(delimiter, decimal)
     try:
-        raw, body = read_csv_rows(path, f"a header row {','.join(wanted)}", delimiter)
+        table = CsvTable(path, f"a header row {','.join(wanted)}", delimiter)
     except FileNotFoundError:
         raise ValidationError(f"omega: no such file {path}") from None
-    check_delimited(path, raw, f"'{','.join(wanted)}'")
-    header, _ = header_units(raw)  # "omega_1 [-]" is omega_1
+    check_delimited(path, table.header, f"'{','.join(wanted)}'")
+    header, _ = header_units(table.header)  # "omega_1 [-]" is omega_1
     missing = [name for name in wanted if name not in header]
     if missing:
         raise ValidationError(f"{path}: header lacks {', '.join(missing)}; expected columns {', '.join(wanted)}")
@@ -364,6 +279,7 @@ def _read_omega(path: str | os.PathLike, d: int, delimiter: str = ",", decimal: 
         raise ValidationError(f"{path}: column{'s' if len(extra) > 1 else ''} {', '.join(extra)} of a state the "
                               f"model does not have; expected the model's {', '.join(wanted)} (d_omega = {d}); "
                               "columns other than omega_* are ignored")
-    if not body:
+    omega, _ = table.read([header.index(name) for name in wanted], decimal=decimal)
+    if not len(omega):
         raise ValidationError(f"{path}: has a header but no rows")
-    return csv_numbers(path, raw, body, [header.index(name) for name in wanted], decimal)
+    return omega
