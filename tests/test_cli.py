@@ -136,7 +136,7 @@ def test_an_unreachable_scheduler_leaves_no_task_running(study_file, capsys, mon
     from momentmatch.errors import MomentMatchError
 
     def unreachable(*args, **kwargs):
-        raise MomentMatchError("scheduler: cannot connect to tcp://127.0.0.1:1: refused")
+        raise MomentMatchError("scheduler", "cannot connect to tcp://127.0.0.1:1: refused")
 
     monkeypatch.setattr(study_run, "run_dask", unreachable)
     out = study_file

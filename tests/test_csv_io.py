@@ -74,7 +74,7 @@ def test_a_bad_cell_is_named_by_its_line_and_column(tmp_path, text, decimal, mes
     with pytest.raises(mm.ValidationError) as info:
         table.read([0, 1], decimal=decimal)
     assert message in str(info.value)
-    assert info.value.field == ("decimal" if "decimal=" in message else None)
+    assert info.value.settings == ({"decimal": ","} if "decimal=" in message else {})
 
 
 @pytest.mark.parametrize("cell", ["1.0", "1e0", "x", "99999999999999999999"])

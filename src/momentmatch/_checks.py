@@ -24,23 +24,23 @@ def as_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.nda
         number of dimensions, or holds NaN or infinite entries.
     """
     if np.iscomplexobj(value):
-        raise ValidationError(f"{name}: expected real numbers, got complex values")
+        raise ValidationError(name, "expected real numbers, got complex values")
     found = _not_numbers(value)
     if found is not None:
         kind, example = found
         what = repr(value) if example is value else f"{kind} (such as {example!r})"
-        raise ValidationError(f"{name}: expected an array of numbers, got {what}")
+        raise ValidationError(name, f"expected an array of numbers, got {what}")
     try:
         arr = np.array(value, dtype=float)  # a copy: callers may freeze it
     except (TypeError, ValueError) as exc:
-        raise ValidationError(f"{name}: expected an array of numbers, got {_describe(value)}") from exc
+        raise ValidationError(name, f"expected an array of numbers, got {_describe(value)}") from exc
     allowed = (ndim,) if isinstance(ndim, int) else ndim
     if arr.ndim not in allowed:
         want = " or ".join(f"{d}-D" for d in allowed)
-        raise ValidationError(f"{name}: expected a {want} array, got shape {arr.shape}")
+        raise ValidationError(name, f"expected a {want} array, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         bad = int(np.size(arr) - np.count_nonzero(np.isfinite(arr)))
-        raise ValidationError(f"{name}: expected finite values, found {bad} NaN or infinite entries")
+        raise ValidationError(name, f"expected finite values, found {bad} NaN or infinite entries")
     return arr
 
 
@@ -81,7 +81,7 @@ def number_pair(name: str, value: Any, what: str) -> tuple[float, float]:
     except (TypeError, ValueError):
         first = second = None
     if not (is_real_number(first) and is_real_number(second)):
-        raise ValidationError(f"{name}: expected two numbers {what}, got {value!r}")
+        raise ValidationError(name, f"expected two numbers {what}, got {value!r}")
     return float(first), float(second)
 
 
@@ -101,7 +101,7 @@ def strictly_increasing(name: str, t: np.ndarray) -> None:
         if np.any(steps <= 0):
             i = int(np.argmax(steps <= 0))
             raise ValidationError(
-                f"{name}: expected strictly increasing times, but {name}[{i + 1}]={float(t[i + 1])!r} "
+                name, f"expected strictly increasing times, but {name}[{i + 1}]={float(t[i + 1])!r} "
                 f"does not exceed {name}[{i}]={float(t[i])!r}"
             )
 
@@ -109,26 +109,26 @@ def strictly_increasing(name: str, t: np.ndarray) -> None:
 def positive_int(name: str, value: Any, minimum: int = 1) -> int:
     """Return ``value`` as an int, raising unless it is an integer >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ValidationError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+        raise ValidationError(name, f"expected an integer >= {minimum}, got {value!r}")
     if value < minimum:
-        raise ValidationError(f"{name}: expected an integer >= {minimum}, got {value}")
+        raise ValidationError(name, f"expected an integer >= {minimum}, got {value}")
     return int(value)
 
 
 def positive_float(name: str, value: Any, allow_inf: bool = False) -> float:
     """Return ``value`` as a float, raising unless it is a real number > 0 (finite unless ``allow_inf``)."""
     if not is_real_number(value) or not value > 0 or (not allow_inf and not np.isfinite(value)):
-        raise ValidationError(f"{name}: expected a positive {'' if allow_inf else 'finite '}number, got {value!r}")
+        raise ValidationError(name, f"expected a positive {'' if allow_inf else 'finite '}number, got {value!r}")
     return float(value)
 
 
 def nonnegative_float(name: str, value: Any) -> float:
     """Return ``value`` as a float, raising unless it is a real number (not a string or bool), finite and >= 0."""
     if not is_real_number(value):
-        raise ValidationError(f"{name}: expected a non-negative number, got {value!r}")
+        raise ValidationError(name, f"expected a non-negative number, got {value!r}")
     out = float(value)
     if not np.isfinite(out) or out < 0:
-        raise ValidationError(f"{name}: expected a finite number >= 0, got {value!r}")
+        raise ValidationError(name, f"expected a finite number >= 0, got {value!r}")
     return out
 
 
@@ -177,7 +177,7 @@ def check_memory(name: str, n: int, needed: Callable[[int], int], what: str) -> 
         middle = (fits + too_many) // 2
         fits, too_many = (middle, too_many) if needed(middle) <= available else (fits, middle)
     raise ValidationError(
-        f"{name}: {what} at N = {n} samples needs {needed(n) / 2**30:.3g} GiB, more than the "
+        name, f"{what} at N = {n} samples needs {needed(n) / 2**30:.3g} GiB, more than the "
         f"{available / 2**30:.3g} GiB of memory available; at most N = {fits} samples fit"
     )
 
@@ -189,7 +189,7 @@ def as_rng(name: str, rng: Any) -> np.random.Generator:
     if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool) and rng >= 0:
         return np.random.default_rng(int(rng))
     raise ValidationError(
-        f"{name}: expected a numpy.random.Generator or a non-negative integer seed, got {rng!r}"
+        name, f"expected a numpy.random.Generator or a non-negative integer seed, got {rng!r}"
     )
 
 
@@ -205,9 +205,9 @@ def call_checked(
     try:
         out = np.asarray(func(*args), dtype=float)
     except Exception as exc:  # a user callback: report which one failed and why
-        raise ValidationError(f"{name}: calling it {where} raised {type(exc).__name__}: {one_line(exc)}") from exc
+        raise ValidationError(name, f"calling it {where} raised {type(exc).__name__}: {one_line(exc)}") from exc
     if out.shape != shape:
-        raise ValidationError(f"{name}: expected a result of shape {shape} {where}, got shape {out.shape}")
+        raise ValidationError(name, f"expected a result of shape {shape} {where}, got shape {out.shape}")
     if not np.all(np.isfinite(out)):
-        raise ValidationError(f"{name}: returned non-finite values {out} {where}")
+        raise ValidationError(name, f"returned non-finite values {out} {where}")
     return out

@@ -13,8 +13,7 @@ from pathlib import Path
 from typing import Optional, Sequence
 
 from . import __version__, benchmarks, interrupts, progress, runtime
-from .errors import (FolderNotEmpty, MissingExtraError, MomentMatchError, ObjectNeeded, StudyNotFound,
-                     TrajectoryMismatch, ValidationError, reworded)
+from .errors import FolderNotEmpty, MissingExtraError, MomentMatchError, ObjectNeeded, StudyNotFound, ValidationError
 from .interrupts import Terminated, exit_status, stop_name
 from .methods import METHODS
 from .persist import listed
@@ -23,7 +22,7 @@ from .study.config import StudyConfig, load_config, load_preset, preset_names
 from .study.report import export_csv, print_table, provenance_path, write_report
 from .study.run import StudyPlan, run_study
 from .study.runner import TaskResult
-from .study.store import DB_NAME, ResultStore, StudyMismatchError
+from .study.store import DB_NAME, ResultStore
 from .study.summary import summarize
 from .trajectory_check import TRAJECTORY_RTOL
 
@@ -35,14 +34,43 @@ class _FlagError(MomentMatchError):
     """A library error re-worded for the command line: it names the flag."""
 
 
-def _as_flags(exc: MomentMatchError, flags: dict[str, str], hint: str = "") -> _FlagError:
-    """Name the command-line flag instead of the library parameter at fault (``exc.field``).
+#: The keys of a study's [cluster] table that a flag of `reproduce` sets.
+_CLUSTER_FLAGS = {"jobs": "--jobs", **{k: f"--slurm-{k}" for k in ("partition", "walltime", "memory", "account",
+                                                                   "cores", "processes")}}
 
-    Library messages start with the parameter's name (``"scheduler: cannot connect"``);
-    only this module knows which flag set it.
-    """
-    text = reworded(exc, flags[exc.field]) if exc.field in flags and str(exc).startswith(f"{exc.field}: ") else str(exc)
-    return _FlagError(f"{text}{hint}")
+#: The one table from a library error's location (``exc.loc``) to what sets it on the command line, per
+#: command. A location not listed keeps its name (a key of a TOML file), and so does every location of an
+#: error found in a file (``exc.source``): it is the file's.
+_FLAGS: dict[str, dict[tuple, str]] = {
+    "reproduce": {("runs",): "--runs", ("seed",): "--seed", ("benchmarks",): "--benchmarks",
+                  ("methods",): "--methods", ("path",): "--config", ("scheduler",): "--scheduler",
+                  ("workers",): "--workers", ("out",): "--out", ("folder",): "--out", ("cluster",): "--cluster",
+                  ("import_records",): "--import-records", ("records",): "--import-records",
+                  **{("cluster", key): flag for key, flag in _CLUSTER_FLAGS.items()}},
+    "status": {("folder",): "DIR"},
+    "report": {("folder",): "DIR"},
+    "export": {("folder",): "DIR", ("path",): "--csv"},
+    "fit": {("generator",): "--generator", ("delta",): "--delta", ("config",): "--config", ("out",): "--out",
+            ("methods",): "--method", ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
+    "predict": {("generator",): "--generator", ("out",): "--out", ("path",): "MODEL", ("omega",): "--omega",
+                ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
+}
+
+#: The flag of each setting that an error's advice names (``exc.settings``).
+_SETTING_FLAGS = {"delimiter": "--delimiter", "decimal": "--decimal", "trajectory_rtol": "--trajectory-rtol",
+                  "new": "--new"}
+
+
+def _flag_spelling(name: str, value) -> str:
+    """A setting as the command line writes it: ``--decimal ','``, ``--trajectory-rtol none``, ``--new``."""
+    flag = _SETTING_FLAGS[name]
+    return flag if value is True else f"{flag} {'none' if value is None else repr(value)}"
+
+
+def _as_flags(exc: MomentMatchError, command: str, hint: str = "") -> _FlagError:
+    """``exc`` in the words of ``command``'s flags: its location by :data:`_FLAGS`, its settings as flags."""
+    flag = None if exc.source else _FLAGS[command].get(exc.loc)
+    return _FlagError(exc.message(flag, spelling=_flag_spelling) + hint)
 
 
 def _names(text: str) -> list[str]:
@@ -206,14 +234,6 @@ class _Progress:
         self.bar.update(self.task, advance=1, failed=self.failed)
 
 
-#: Study fields that a flag of `reproduce` overrides.
-_OVERRIDE_FLAGS = {"runs": "--runs", "seed": "--seed", "benchmarks": "--benchmarks",
-                   "methods": "--methods"}
-#: The keys of a study's [cluster] table that a flag of `reproduce` sets.
-_CLUSTER_FLAGS = {"jobs": "--jobs", **{k: f"--slurm-{k}" for k in ("partition", "walltime", "memory", "account",
-                                                                   "cores", "processes")}}
-
-
 def _cluster(args: argparse.Namespace, config: StudyConfig) -> Optional[SlurmSettings]:
     """The SLURM settings of the study file's [cluster] table and the flags; None to run as --workers says."""
     given = {key: getattr(args, flag[2:].replace("-", "_")) for key, flag in _CLUSTER_FLAGS.items()}
@@ -234,28 +254,27 @@ def _cluster(args: argparse.Namespace, config: StudyConfig) -> Optional[SlurmSet
     try:
         return SlurmSettings.from_table(table)
     except ValidationError as exc:
-        key = (exc.field or "").removeprefix("cluster.")
-        raise _as_flags(exc, {exc.field: _CLUSTER_FLAGS[key]} if key in _CLUSTER_FLAGS else {}) from exc
+        raise _as_flags(exc, "reproduce") from exc
 
 
 def _study_config(args: argparse.Namespace) -> StudyConfig:
     try:
         base = load_config(args.config) if args.config else load_preset(args.preset or "quick")
     except ValidationError as exc:
-        raise _as_flags(exc, {"path": "--config"}) from exc
+        raise _as_flags(exc, "reproduce") from exc
     try:
         return base.with_overrides(runs=args.runs, benchmarks=args.benchmarks, methods=args.methods, seed=args.seed)
     except ValidationError as exc:
-        raise _as_flags(exc, _OVERRIDE_FLAGS) from exc
+        raise _as_flags(exc, "reproduce") from exc
 
 
-def _open_study(folder: Path) -> ResultStore:
+def _open_study(folder: Path, command: str) -> ResultStore:
     try:
         return ResultStore.open_existing(folder)
     except StudyNotFound as exc:
-        raise _as_flags(exc, {"folder": "DIR"}, hint="; run `momentmatch reproduce` first") from exc
+        raise _as_flags(exc, command, hint="; run `momentmatch reproduce` first") from exc
     except ValidationError as exc:
-        raise _as_flags(exc, {"folder": "DIR"}) from exc
+        raise _as_flags(exc, command) from exc
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -291,12 +310,8 @@ def _reproduce(args: argparse.Namespace) -> int:
                            cluster=cluster)
     except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (interrupts.Terminated)
         interrupted = stop
-    except StudyMismatchError as exc:
-        raise _FlagError(str(StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="--out",
-                                                remedy="--new starts over, keeping the old database as a backup")))
     except MomentMatchError as exc:
-        raise _as_flags(exc, {"scheduler": "--scheduler", "workers": "--workers", "out": "--out", "folder": "--out", "cluster": "--cluster",
-                              "import_records": "--import-records", "records": "--import-records"}) from exc
+        raise _as_flags(exc, "reproduce") from exc
     finally:
         if progress:
             progress[0].__exit__(None, None, None)
@@ -325,7 +340,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _status(args: argparse.Namespace) -> int:
-    with _open_study(args.dir) as store:
+    with _open_study(args.dir, "status") as store:
         counts = store.counts()
         config = store.config() or {}
         config_hash = store.meta("config_hash")
@@ -339,11 +354,11 @@ def _status(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    with _open_study(args.dir) as store:
+    with _open_study(args.dir, "export") as store:
         try:
             export_csv(args.csv, store)
         except ValidationError as exc:
-            raise _as_flags(exc, {"path": "--csv"}) from exc
+            raise _as_flags(exc, "export") from exc
         rows = store.counts()["total"]
     print(f"wrote {rows} rows to {args.csv}, and {provenance_path(args.csv)}")
     return 0
@@ -352,7 +367,7 @@ def _export(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     if args.recompute:
         runtime.configure()  # the trainer's threads and compilation cache, as a study's workers have them
-    with _open_study(args.dir) as store:
+    with _open_study(args.dir, "report") as store:
         out = write_report(args.dir, store, recompute=args.recompute)
     print(f"wrote {out / 'index.html'}")
     return 0
@@ -406,25 +421,6 @@ class _FitProgress:
                   flush=True)
 
 
-#: Library parameters that a flag of `fit` or `predict` sets.
-_FIT_FLAGS = {"generator": "--generator", "delta": "--delta", "config": "--config", "out": "--out", "path": "MODEL",
-              "omega": "--omega", "methods": "--method", "delimiter": "--delimiter", "decimal": "--decimal"}
-
-
-def _fit_flags_error(exc: MomentMatchError) -> _FlagError:
-    """A library error of `fit` or `predict` in the flags' words.
-
-    A CSV file read with the wrong separator or decimal mark names the file first,
-    and its hint names the parameters (``delimiter=';'``): those become the flags.
-    """
-    if exc.field in ("delimiter", "decimal") and not str(exc).startswith(f"{exc.field}: "):
-        text = str(exc)
-        for name in ("delimiter", "decimal"):
-            text = re.sub(rf"\b{name}=('[^']*')", rf"--{name} \1", text)
-        return _FlagError(text)
-    return _as_flags(exc, _FIT_FLAGS)
-
-
 def _fit(args: argparse.Namespace) -> int:
     from .fit_predict import REDUCED_MODEL_DIR, fit_csv
 
@@ -437,14 +433,11 @@ def _fit(args: argparse.Namespace) -> int:
                               strictly_proper=not args.not_strictly_proper, config=args.config, seed=args.seed,
                               overwrite=args.force, trajectory_rtol=args.trajectory_rtol, delimiter=args.delimiter,
                               decimal=args.decimal)
-    except TrajectoryMismatch as exc:
-        raise _FlagError(f"{exc.prefix}{exc.diagnosis}; if omega is measured with noise, --trajectory-rtol none "
-                         "skips this check") from exc
     except FolderNotEmpty as exc:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc
     except (ValidationError, MissingExtraError) as exc:
-        raise _fit_flags_error(exc) from exc
+        raise _as_flags(exc, "fit") from exc
     print(f"wrote {args.out} ({type(outcome.estimator).__name__})"
           + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")
           + f"; report {outcome.report}")
@@ -454,14 +447,15 @@ def _fit(args: argparse.Namespace) -> int:
 def _object_advice(exc: ObjectNeeded) -> str:
     """What `predict` says for a model that needs an object it was not given: its flags, not load()'s keywords."""
     refs = " and ".join(repr(ref) for ref in exc.references)
-    if exc.field == "generator":
+    role = exc.loc[0]
+    if role == "generator":
         if refs:
             return f"--generator: the model refers to {refs}; pass --generator MODULE:ATTR, or --allow-imports to import it"
         return (f"--generator: the model was saved with a {exc.saved_type} made of lambdas or local functions, which "
                 "a file cannot hold; pass --generator MODULE:ATTR of a SignalGenerator defined in a module")
     if refs:  # delta: the command line has no flag that passes one
-        return f"MODEL: its {exc.field} refers to {refs}; pass --allow-imports to import it"
-    return (f"MODEL: its {exc.field} was saved as a {exc.saved_type} made of lambdas or local functions, which a file "
+        return f"MODEL: its {role} refers to {refs}; pass --allow-imports to import it"
+    return (f"MODEL: its {role} was saved as a {exc.saved_type} made of lambdas or local functions, which a file "
             "cannot hold and the command line cannot pass; save the model with a module-level function instead")
 
 
@@ -474,7 +468,7 @@ def _predict(args: argparse.Namespace) -> int:
     except ObjectNeeded as exc:
         raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:
-        raise _fit_flags_error(exc) from exc
+        raise _as_flags(exc, "predict") from exc
     print(f"wrote {rows} rows to {args.out}")
     return 0
 

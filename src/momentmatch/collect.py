@@ -85,11 +85,11 @@ def collect_data(
     """
     t0, t1 = number_pair("window", window, "(t0, t1)")
     if not (np.isfinite(t0) and np.isfinite(t1) and 0 <= t0 < t1):
-        raise ValidationError(f"window: expected finite 0 <= t0 < t1, got ({t0}, {t1})")
+        raise ValidationError("window", f"expected finite 0 <= t0 < t1, got ({t0}, {t1})")
     n_samples = positive_int("n_samples", n_samples, minimum=2)
     noise_variance = nonnegative_float("noise_variance", noise_variance)
     if noise_variance > 0 and rng is None:
-        raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
+        raise ValidationError("rng", "noise_variance > 0 needs an explicit seed or numpy.random.Generator")
     if isinstance(system, NonlinearSystem) and isinstance(generator, SignalGenerator):  # else simulate says so
         check_memory("n_samples", n_samples, lambda n: collected_bytes(n, system, generator),
                      "the trajectory of w, x and y")

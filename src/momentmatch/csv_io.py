@@ -43,7 +43,7 @@ def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Seq
     """
     target = Path(os.fspath(path))
     if not target.parent.is_dir():
-        raise ValidationError(f"{field}: the folder {target.parent} of {target} does not exist; create it or name "
+        raise ValidationError(field, f"the folder {target.parent} of {target} does not exist; create it or name "
                               "another file")
     tmp = target.with_name(f"{target.name}.tmp")
     with open(tmp, "w", newline="") as fh:
@@ -57,11 +57,11 @@ def write_csv(path: str | os.PathLike, header: Sequence[str], rows: Iterable[Seq
 def check_csv_format(delimiter: str, decimal: str) -> None:
     """Raise unless ``delimiter`` is one character and ``decimal`` is ``"."`` or ``","``, the two different."""
     if not isinstance(delimiter, str) or len(delimiter) != 1 or delimiter in "\r\n\"":
-        raise ValidationError(f"delimiter: expected one character such as ',' or ';', got {delimiter!r}")
+        raise ValidationError("delimiter", f"expected one character such as ',' or ';', got {delimiter!r}")
     if decimal not in (".", ","):
-        raise ValidationError(f"decimal: expected '.' or ',', got {decimal!r}")
+        raise ValidationError("decimal", f"expected '.' or ',', got {decimal!r}")
     if decimal == delimiter:
-        raise ValidationError(f"decimal: the decimal mark {decimal!r} is also the delimiter; expected another one "
+        raise ValidationError("decimal", f"the decimal mark {decimal!r} is also the delimiter; expected another one "
                               "(decimal commas come with delimiter=';')")
 
 
@@ -69,10 +69,9 @@ def check_delimited(path, header: list[str], example: str) -> None:
     """Raise, naming ``delimiter`` and ``decimal``, when a header of one cell looks ';'- or tab-delimited."""
     if len(header) == 1 and (";" in header[0] or "\t" in header[0]):
         mark = ";" if ";" in header[0] else "\t"
-        raise ValidationError(
-            f"{path}: the header {header[0]!r} looks {mark!r}-delimited; expected commas, as in {example}, or read "
-            f"it with delimiter={mark!r} (and decimal={','!r} if its numbers have decimal commas)", field="delimiter"
-        )
+        raise ValidationError(f"the header {header[0]!r} looks {mark!r}-delimited; expected commas, as in {example}",
+                              source=str(path), settings={"delimiter": mark, "decimal": ","},
+                              advice=", or read it with {delimiter} (and {decimal} if its numbers have decimal commas)")
 
 
 def header_units(header: list[str]) -> tuple[list[str], dict[str, str]]:
@@ -235,12 +234,12 @@ def _number(path, line: int, column: str, cell: str, decimal: str) -> float:
         value = np.nan
     if np.isfinite(value):
         return value
-    comma = (f"; if the file's numbers have decimal commas, read it with decimal={','!r}"
-             if decimal == "." and _DECIMAL_COMMA_NUMBER.fullmatch(cell) else
-             f"; with decimal={','!r} a point is no decimal mark (a thousands separator?), and is not read"
-             if decimal == "," and "." in cell else "")
-    raise ValidationError(f"{path}, line {line}, column {column}: expected a finite number, got {cell.strip()!r}{comma}",
-                          field="decimal" if comma else None)
+    advice = ("; if the file's numbers have decimal commas, read it with {decimal}"
+              if decimal == "." and _DECIMAL_COMMA_NUMBER.fullmatch(cell) else
+              "; with {decimal} a point is no decimal mark (a thousands separator?), and is not read"
+              if decimal == "," and "." in cell else None)
+    raise ValidationError(f"expected a finite number, got {cell.strip()!r}", source=f"{path}, line {line}, column {column}",
+                          advice=advice, settings={"decimal": ","} if advice else None)
 
 
 def read_csv_rows(path: str | os.PathLike, expected: str,

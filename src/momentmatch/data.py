@@ -9,7 +9,7 @@ import numpy as np
 
 from ._checks import as_float_array, as_rng, nonnegative_float, positive_float
 from .csv_io import CsvTable, check_csv_format, header_units, measured_columns, output_names, write_csv
-from .errors import TrajectoryMismatch, ValidationError
+from .errors import ValidationError
 from .simulation import Trajectory
 from .systems import SignalGenerator
 from .trajectory_check import TRAJECTORY_RTOL, check_trajectory
@@ -45,16 +45,16 @@ def moment_input(omega: np.ndarray, generator: Optional[SignalGenerator], strict
            [0., 1., 0.]])
     """
     if not isinstance(strictly_proper, (bool, np.bool_)):
-        raise ValidationError(f"strictly_proper: expected True or False, got {strictly_proper!r}")
+        raise ValidationError("strictly_proper", f"expected True or False, got {strictly_proper!r}")
     omega = as_float_array("omega", omega, (1, 2))
     omega = omega if omega.ndim == 2 else omega[None, :]
     if strictly_proper:
         return omega
     if not isinstance(generator, SignalGenerator):
-        raise ValidationError("generator: a SignalGenerator is needed to build q(w) = (w, l(w)) for a system that "
+        raise ValidationError("generator", "a SignalGenerator is needed to build q(w) = (w, l(w)) for a system that "
                               f"is not strictly proper, got {type(generator).__name__}")
     if omega.shape[1] != generator.d_omega:
-        raise ValidationError(f"omega: expected {generator.d_omega} columns (the generator's d_omega), "
+        raise ValidationError("omega", f"expected {generator.d_omega} columns (the generator's d_omega), "
                               f"got shape {omega.shape}")
     return checked_moment_input(omega, generator, strictly_proper)
 
@@ -135,7 +135,7 @@ class Dataset:
         omega = as_float_array("omega", omega, (1, 2))
         z = as_float_array("z", z, (1, 2))
         if t.size == 0:
-            raise ValidationError("t: expected at least one sample, got none")
+            raise ValidationError("t", "expected at least one sample, got none")
         if omega.ndim == 1:
             omega = omega[:, None]
         if z.ndim == 1:
@@ -147,10 +147,10 @@ class Dataset:
             trajectory_rtol = positive_float("trajectory_rtol", trajectory_rtol)
         if generator is not None:
             if not isinstance(generator, SignalGenerator):
-                raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+                raise ValidationError("generator", f"expected a SignalGenerator, got {type(generator).__name__}")
             if omega.shape[1] != generator.d_omega:
                 raise ValidationError(
-                    f"omega: expected {generator.d_omega} columns (the generator's d_omega), got {omega.shape[1]}"
+                    "omega", f"expected {generator.d_omega} columns (the generator's d_omega), got {omega.shape[1]}"
                 )
             if trajectory_rtol is not None:
                 check_trajectory(generator, t, omega, experiment, trajectory_rtol)
@@ -158,7 +158,7 @@ class Dataset:
             arr.setflags(write=False)
         self.t, self.omega, self.z, self.experiment = t, omega, z, experiment
         if not isinstance(strictly_proper, (bool, np.bool_)):
-            raise ValidationError(f"strictly_proper: expected True or False, got {strictly_proper!r}")
+            raise ValidationError("strictly_proper", f"expected True or False, got {strictly_proper!r}")
         self.generator = generator
         self.strictly_proper = bool(strictly_proper)
         q = moment_input(omega, generator, self.strictly_proper)
@@ -199,18 +199,18 @@ class Dataset:
         """
         if isinstance(datasets, Dataset) or not isinstance(datasets, Sequence) or not datasets \
                 or not all(isinstance(d, Dataset) for d in datasets):
-            raise ValidationError(f"datasets: expected a non-empty list of momentmatch.Dataset, got {datasets!r}")
+            raise ValidationError("datasets", f"expected a non-empty list of momentmatch.Dataset, got {datasets!r}")
         first = datasets[0]
         for k, other in enumerate(datasets[1:], start=1):
             for name in ("d_omega", "n_outputs", "strictly_proper"):
                 if getattr(other, name) != getattr(first, name):
-                    raise ValidationError(f"datasets: datasets[{k}] has {name} = {getattr(other, name)}, but "
+                    raise ValidationError("datasets", f"datasets[{k}] has {name} = {getattr(other, name)}, but "
                                           f"datasets[0] has {getattr(first, name)}; expected the same in every one")
         units: dict[str, str] = {}
         for k, d in enumerate(datasets):
             for name, unit in d.units.items():
                 if units.setdefault(name, unit) != unit:
-                    raise ValidationError(f"datasets: datasets[{k}] has {name} in {unit!r}, but an earlier one in "
+                    raise ValidationError("datasets", f"datasets[{k}] has {name} in {unit!r}, but an earlier one in "
                                           f"{units[name]!r}; expected the same unit in every one")
         labels, offset = [], 0
         for d in datasets:
@@ -264,12 +264,12 @@ class Dataset:
         ``rng`` (a Generator or seed) is required when ``noise_variance > 0``.
         """
         if not isinstance(trajectory, Trajectory):
-            raise ValidationError(f"trajectory: expected a momentmatch.Trajectory, got {type(trajectory).__name__}")
+            raise ValidationError("trajectory", f"expected a momentmatch.Trajectory, got {type(trajectory).__name__}")
         noise_variance = nonnegative_float("noise_variance", noise_variance)
         z = trajectory.y
         if noise_variance > 0:
             if rng is None:
-                raise ValidationError("rng: noise_variance > 0 needs an explicit seed or numpy.random.Generator")
+                raise ValidationError("rng", "noise_variance > 0 needs an explicit seed or numpy.random.Generator")
             z = z + np.sqrt(noise_variance) * as_rng("rng", rng).standard_normal(z.shape)
         return cls(trajectory.t, trajectory.omega, z, generator=generator, strictly_proper=strictly_proper)
 
@@ -351,10 +351,8 @@ class Dataset:
             return cls(values[:, t_col], values[:, omega_cols], values[:, z_cols], generator=generator,
                        strictly_proper=strictly_proper, experiment=experiment, trajectory_rtol=trajectory_rtol,
                        units=units)
-        except TrajectoryMismatch as exc:
-            raise TrajectoryMismatch(exc.diagnosis, prefix=f"{path}: ") from None
         except ValidationError as exc:
-            raise ValidationError(f"{path}: {exc}", field=exc.field) from None
+            raise exc.within(str(path)) from None
 
 
 def _checked_units(units, columns: list[str]) -> dict[str, str]:
@@ -362,12 +360,12 @@ def _checked_units(units, columns: list[str]) -> dict[str, str]:
     if units is None:
         return {}
     if not isinstance(units, Mapping):
-        raise ValidationError(f"units: expected a mapping of column name to unit, such as {{'t': 's'}}, got {units!r}")
+        raise ValidationError("units", f"expected a mapping of column name to unit, such as {{'t': 's'}}, got {units!r}")
     for name, unit in units.items():
         if name not in columns:
-            raise ValidationError(f"units: unknown column {name!r}; expected one of {', '.join(columns)}")
+            raise ValidationError("units", f"unknown column {name!r}; expected one of {', '.join(columns)}")
         if not isinstance(unit, str) or not unit.strip():
-            raise ValidationError(f"units: the unit of {name} must be a non-empty string, got {unit!r}")
+            raise ValidationError("units", f"the unit of {name} must be a non-empty string, got {unit!r}")
     return {name: units[name].strip() for name in columns if name in units}
 
 
@@ -381,7 +379,7 @@ def _check_rows(t: np.ndarray, omega: np.ndarray, z: np.ndarray) -> None:
         if others[0] == others[1]:
             what = "entries" if name == "t" else "rows"
             rest = " and ".join(key for key in counts if key != name)
-            raise ValidationError(f"{name}: expected {others[0]} {what} (one per row of {rest}), got {n}")
+            raise ValidationError(name, f"expected {others[0]} {what} (one per row of {rest}), got {n}")
     raise ValidationError(f"t, omega, z: expected one row per sample in each, got {counts['t']}, {counts['omega']} "
                           f"and {counts['z']}")
 
@@ -392,13 +390,13 @@ def _experiment_labels(experiment, n: int) -> np.ndarray:
         return np.zeros(n, dtype=np.int64)
     labels = np.array(experiment)
     if labels.dtype.kind not in "iu":
-        raise ValidationError(f"experiment: expected integers, one per sample, got an array of {labels.dtype}")
+        raise ValidationError("experiment", f"expected integers, one per sample, got an array of {labels.dtype}")
     if labels.shape != (n,):
-        raise ValidationError(f"experiment: expected shape ({n},), one label per sample, got shape {labels.shape}")
+        raise ValidationError("experiment", f"expected shape ({n},), one label per sample, got shape {labels.shape}")
     split = _restarted_experiment(labels)
     if split is not None:
         label, _, again = split
-        raise ValidationError(f"experiment: experiment {label} is split in two (its samples start again at row "
+        raise ValidationError("experiment", f"experiment {label} is split in two (its samples start again at row "
                               f"{again} after other experiments); expected each experiment's samples together")
     return labels.astype(np.int64)
 
@@ -428,5 +426,5 @@ def _check_times(t: np.ndarray, experiment: np.ndarray) -> None:
         if t[k] < t[k - 1] and np.unique(experiment).size == 1:
             hint = ("; if a second experiment starts there, give each its own label: Dataset(..., experiment=...), "
                     "an 'experiment' column in the CSV file, or Dataset.concatenate([first, second])")
-        raise ValidationError(f"t: expected strictly increasing times within an experiment, but t[{k}]={float(t[k])!r} "
+        raise ValidationError("t", f"expected strictly increasing times within an experiment, but t[{k}]={float(t[k])!r} "
                               f"does not exceed t[{k - 1}]={float(t[k - 1])!r}{hint}")

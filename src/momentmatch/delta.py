@@ -90,14 +90,14 @@ def as_delta(delta, generator: SignalGenerator) -> Callable[[np.ndarray], np.nda
     try:
         value = np.asarray(delta_fn(generator.omega0), dtype=float)
     except Exception as exc:  # a user callback: say which one failed
-        raise ValidationError(f"delta: calling it at omega0 raised {type(exc).__name__}: {exc}") from exc
+        raise ValidationError("delta", f"calling it at omega0 raised {type(exc).__name__}: {exc}") from exc
     shapes = ((d,), (d, m)) if m == 1 else ((d, m),)
     if value.shape not in shapes:
         expected = " or ".join(str(shape) for shape in shapes)
-        raise ValidationError(f"delta: expected shape {expected} at omega0 (d_omega = {d}, n_inputs = {m}), got "
+        raise ValidationError("delta", f"expected shape {expected} at omega0 (d_omega = {d}, n_inputs = {m}), got "
                               f"{value.shape}")
     if not np.all(np.isfinite(value)):
-        raise ValidationError(f"delta: returned non-finite values {value} at omega0")
+        raise ValidationError("delta", f"returned non-finite values {value} at omega0")
     return delta_fn
 
 
@@ -129,7 +129,7 @@ def _orbit(generator: SignalGenerator, steps: int = STEPS_PER_PERIOD) -> _Orbit:
         period = generator.period()
     except ValidationError as exc:
         raise ValidationError(
-            f"generator: its orbit from omega0 is not periodic ({exc}); the Floquet radius and design_delta need a "
+            "generator", f"its orbit from omega0 is not periodic ({exc}); the Floquet radius and design_delta need a "
             "periodic orbit (or a linear generator and a constant delta)"
         ) from None
     h = period / steps
@@ -218,7 +218,7 @@ def floquet_radius(generator: SignalGenerator, delta) -> float:
     True
     """
     if not isinstance(generator, SignalGenerator):
-        raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+        raise ValidationError("generator", f"expected a SignalGenerator, got {type(generator).__name__}")
     delta = as_delta(delta, generator)
     d, m = generator.d_omega, generator.n_inputs
     linear = linear_parts(generator)
@@ -257,7 +257,7 @@ def _check_observable(pairs: list[tuple[np.ndarray, np.ndarray]], h: float) -> N
     eig = np.linalg.eigvalsh(gramian)
     if eig[0] <= 1e-10 * max(eig[-1], np.finfo(float).tiny):
         raise ValidationError(
-            "generator: its state is not observable through l along the orbit (the observability Gramian is "
+            "generator", "its state is not observable through l along the orbit (the observability Gramian is "
             "singular), so the error xi - omega of the reduced model (8) has directions no delta reaches"
         )
 
@@ -308,10 +308,10 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
     True
     """
     if not isinstance(generator, SignalGenerator):
-        raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+        raise ValidationError("generator", f"expected a SignalGenerator, got {type(generator).__name__}")
     radius = positive_float("radius", radius)
     if radius >= 1.0:
-        raise ValidationError(f"radius: expected a target below 1 (attractive), got {radius!r}")
+        raise ValidationError("radius", f"expected a target below 1 (attractive), got {radius!r}")
     max_gain = positive_float("max_gain", max_gain)
     positive_int("seed", seed, minimum=0)
     d, m = generator.d_omega, generator.n_inputs
@@ -349,7 +349,7 @@ def design_delta(generator: SignalGenerator, *, radius: float = DEFAULT_RADIUS,
         gain *= max_gain / np.linalg.norm(gain)
     achieved = _radius(orbit, np.broadcast_to(gain, (len(orbit.omega), d, m)))
     if achieved >= 1.0:
-        raise ValidationError(f"max_gain: no delta with |delta| <= {max_gain:g} makes the reduced model attractive "
+        raise ValidationError("max_gain", f"no delta with |delta| <= {max_gain:g} makes the reduced model attractive "
                               f"(best Floquet radius {achieved:.3g}); allow a larger gain")
     return ConstantDelta(gain[:, 0] if m == 1 else gain, floquet_radius=achieved)
 
@@ -359,7 +359,7 @@ def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: flo
     d, m = generator.d_omega, generator.n_inputs
     observability = np.vstack([L @ np.linalg.matrix_power(S, k) for k in range(d)])
     if np.linalg.matrix_rank(observability) < d:
-        raise ValidationError("generator: its state is not observable through l (the pair (S, L) is not "
+        raise ValidationError("generator", "its state is not observable through l (the pair (S, L) is not "
                               "observable), so the error xi - omega of the reduced model (8) has directions no "
                               "delta reaches")
     rate = -math.log(radius) / slowest_period(S)
@@ -372,7 +372,7 @@ def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: flo
         poles = np.linalg.eigvals(S) - rate
     gain = place_poles(S.T, L.T, poles).gain_matrix.T  # S - gain L has the poles
     if np.linalg.norm(gain) > max_gain:
-        raise ValidationError(f"max_gain: placing the poles of S - delta L at {poles.round(4).tolist()} needs "
+        raise ValidationError("max_gain", f"placing the poles of S - delta L at {poles.round(4).tolist()} needs "
                               f"|delta| = {np.linalg.norm(gain):.3g} > {max_gain:g}; allow a larger gain or a "
                               "larger radius")
     return ConstantDelta(gain[:, 0] if m == 1 else gain, floquet_radius=_linear_radius(S, L, gain))

@@ -6,80 +6,133 @@ input raises :class:`ValidationError`, which is also a :class:`ValueError`.
 
 from __future__ import annotations
 
+import copy
 import functools
 import inspect
 import os
-import re
 import sys
 import warnings
 
 #: The package's folder: frames of files below it are the library's, the others the user's.
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__)) + os.sep
 
-#: A message's leading field name: ``"methods.m2.n_folds: expected ..."`` -> ``"methods.m2.n_folds"``.
-_FIELD = re.compile(r"([A-Za-z_][\w.\[\]'-]*): ")
+#: A location's parts: a parameter, key or column by name, an entry by its index.
+Loc = tuple  # of str and int
+
+
+def dotted(loc: Loc) -> str | None:
+    """A location as one name: ``("methods", "m2", "n_folds")`` -> ``"methods.m2.n_folds"``, ``("omega", 3)`` -> ``"omega[3]"``.
+
+    None for the empty location.
+    """
+    text = ""
+    for part in loc:
+        text += f"[{part}]" if isinstance(part, int) else (f".{part}" if text else part)
+    return text or None
+
+
+def python_spelling(name: str, value) -> str:
+    """A setting as Python code writes it: ``decimal=','``, ``trajectory_rtol=None``."""
+    return f"{name}={value!r}"
 
 
 class MomentMatchError(Exception):
     """Base class of all momentmatch errors.
 
+    Its message is composed from its parts, ``"source: loc: problem; advice"``,
+    each where given: a caller that needs one of them (the command line, a
+    configuration file's reader) reads the attribute, and never parses the text.
+
     Parameters
     ----------
-    message : str
-        ``"field: what was wrong; what was expected"`` where a field is at fault.
-    field : str, optional
-        The parameter, key or column at fault (a dotted path for a configuration
-        key). By default the name that starts the message, if it starts with one.
+    loc : str, int or tuple of them, optional
+        Where the error is: the parameter, key or column at fault, as a path,
+        ``("methods", "m2", "n_folds")`` or ``("omega", 3)``, as pydantic's
+        ``loc``; a str or an int alone is a path of one. Given one argument only,
+        it is the problem, with no location.
+    problem : str
+        What was wrong, and what was expected.
+    source : str, optional
+        What the error was found in, ahead of the location: a file, a line.
+    advice : str, optional
+        How to set it right, the message's end with its own leading punctuation,
+        and ``{name}`` where a parameter of ``settings`` goes:
+        ``"; read it with {decimal}"``.
+    settings : mapping, optional
+        The parameters that ``advice`` names, and the value each would take. The
+        message spells them as Python does (``decimal=','``); the command line
+        spells them as its flags (:meth:`message`).
 
     Attributes
     ----------
+    loc : tuple of str and int
+    problem, source, advice, settings
+        As given.
     field : str or None
-        What a caller (the command line) needs to say which of its own names was
-        at fault, without parsing the message.
+        ``loc`` as one dotted name (:func:`dotted`), kept from 0.2 for one minor
+        version; read ``loc``.
 
     Examples
     --------
     >>> import momentmatch as mm
+    >>> exc = mm.ValidationError("n_folds", "expected an integer >= 2, got 1").at("methods", "m2")
+    >>> exc.loc, str(exc)
+    (('methods', 'm2', 'n_folds'), 'methods.m2.n_folds: expected an integer >= 2, got 1')
     >>> try:
     ...     mm.benchmarks.get("s3")
     ... except mm.MomentMatchError as exc:                    # every error of the package
-    ...     print(type(exc).__name__)
-    ValidationError
+    ...     print(type(exc).__name__, exc.loc)
+    ValidationError ('benchmark',)
     """
 
-    def __init__(self, message: str = "", *, field: str | None = None):
-        super().__init__(message)
-        if field is None and isinstance(message, str):
-            match = _FIELD.match(message)
-            field = match[1] if match else None
-        self.field = field
+    def __init__(self, *args, source: str | None = None, advice: str | None = None, settings=None):
+        if len(args) > 2:
+            raise TypeError(f"{type(self).__name__} takes (problem) or (loc, problem), got {len(args)} arguments")
+        loc, problem = args if len(args) == 2 else ((), args[0] if args else "")
+        self.loc: Loc = (loc,) if isinstance(loc, (str, int)) else tuple(loc)
+        self.problem, self.source, self.advice = problem, source, advice
+        self.settings = dict(settings or {})
+        super().__init__(self.message())
 
-    def __reduce__(self):  # keeps .field across pickling (Dask sends errors between processes)
-        return (_rebuild, (type(self), str(self), self.field, dict(vars(self))))
+    @property
+    def field(self) -> str | None:
+        return dotted(self.loc)
+
+    def message(self, loc_name: str | None = None, spelling=python_spelling) -> str:
+        """The message, with ``loc_name`` for the location (a flag) and settings spelled by ``spelling``."""
+        parts = (self.source, loc_name or dotted(self.loc), self.problem)
+        text = ": ".join(part for part in parts if part)
+        if self.advice:
+            text += self.advice.format(**{name: spelling(name, value) for name, value in self.settings.items()})
+        return text
+
+    def at(self, *prefix) -> "MomentMatchError":
+        """This error one level down: its location with ``prefix`` in front, ``("methods", "m2")`` + ``loc``."""
+        return self._replaced(loc=tuple(prefix) + self.loc)
+
+    def within(self, source: str) -> "MomentMatchError":
+        """This error as found in ``source`` (a file): ``source`` leads its message."""
+        return self._replaced(source=source if self.source is None else f"{source}: {self.source}")
+
+    def _replaced(self, **parts) -> "MomentMatchError":
+        error = copy.copy(self)
+        vars(error).update(parts)
+        error.args = (error.message(),)
+        return error
+
+    def __reduce__(self):  # keeps the parts across pickling (Dask sends errors between processes)
+        return (_rebuild, (type(self), self.args, dict(vars(self))))
 
 
-def reworded(exc: MomentMatchError, field: str) -> str:
-    """``exc``'s message, its leading field name replaced by ``field`` (a dotted path, a flag).
-
-    A message that starts with no field name is prefixed with ``field``. Relies on
-    :attr:`MomentMatchError.field` and the message's prefix only, never on the
-    wording that follows.
-    """
-    text = str(exc)
-    if exc.field and text.startswith(f"{exc.field}: "):
-        text = text[len(exc.field) + 2:]
-    return f"{field}: {text}"
-
-
-def _rebuild(cls: type, message: str, field: str | None, attributes: dict) -> "MomentMatchError":
+def _rebuild(cls: type, args: tuple, attributes: dict) -> "MomentMatchError":
     error = cls.__new__(cls)
-    MomentMatchError.__init__(error, message, field=field)
+    error.args = args
     vars(error).update(attributes)
     return error
 
 
 class ValidationError(MomentMatchError, ValueError):
-    """Invalid user input; the message names the field (``field``) and what was expected.
+    """Invalid user input; the message names where it is (``loc``) and what was expected.
 
     Examples
     --------
@@ -87,8 +140,8 @@ class ValidationError(MomentMatchError, ValueError):
     >>> try:
     ...     mm.fit_index([1.0, 2.0], [1.0])
     ... except mm.ValidationError as exc:                     # also a ValueError
-    ...     print(isinstance(exc, ValueError), exc.field)
-    True y_hat
+    ...     print(isinstance(exc, ValueError), exc.loc)
+    True ('y_hat',)
     """
 
 
@@ -104,12 +157,12 @@ class StudyNotFound(ValidationError):
     ...     try:
     ...         ResultStore.open_existing(empty)          # what momentmatch status and report open
     ...     except mm.StudyNotFound as exc:
-    ...         print(exc.field, exc.folder == empty)
-    folder True
+    ...         print(exc.loc, exc.folder == empty)
+    ('folder',) True
     """
 
-    def __init__(self, message: str, folder: str):
-        super().__init__(message, field="folder")
+    def __init__(self, problem: str, folder: str):
+        super().__init__("folder", problem)
         self.folder = folder
 
 
@@ -125,8 +178,8 @@ class FolderNotEmpty(ValidationError):
         own advice without parsing the message.
     """
 
-    def __init__(self, message: str, folder: str, entries: list[str], field: str):
-        super().__init__(message, field=field)
+    def __init__(self, loc, problem: str, folder: str, entries: list[str]):
+        super().__init__(loc, problem)
         self.folder = folder
         self.entries = entries
 
@@ -136,7 +189,7 @@ class ObjectNeeded(ValidationError):
 
     Attributes
     ----------
-    field : {"generator", "delta"}
+    loc : ("generator",) or ("delta",)
         The role of the object: the keyword of ``load`` that supplies it.
     references : tuple of str
         The ``module:attribute`` references the file names for it (importing them
@@ -148,8 +201,8 @@ class ObjectNeeded(ValidationError):
     A caller other than Python (the command line) words its own advice from these.
     """
 
-    def __init__(self, message: str, role: str, references: tuple[str, ...] = (), saved_type: str | None = None):
-        super().__init__(message, field=role)
+    def __init__(self, role: str, problem: str, references: tuple[str, ...] = (), saved_type: str | None = None):
+        super().__init__(role, problem)
         self.references = tuple(references)
         self.saved_type = saved_type
 
@@ -157,20 +210,20 @@ class ObjectNeeded(ValidationError):
 class TrajectoryMismatch(ValidationError):
     """omega does not follow the generator given (:mod:`momentmatch.trajectory_check`).
 
-    Attributes
+    Its location is ``omega``; its advice names ``trajectory_rtol``, which turns
+    the check off, and the command line spells it as its flag.
+
+    Parameters
     ----------
     diagnosis : str
-        The mismatch and its likely cause, without advice on turning the check
-        off, which each caller words its own way (``trajectory_rtol=None`` in
-        Python, a flag on the command line).
+        The mismatch and its likely cause.
     """
 
-    #: How to turn the check off, in Python.
-    ADVICE = "; if omega is measured with noise, trajectory_rtol=None skips this check"
+    #: How to turn the check off, ``{trajectory_rtol}`` spelled by the caller.
+    ADVICE = "; if omega is measured with noise, {trajectory_rtol} skips this check"
 
-    def __init__(self, diagnosis: str, prefix: str = ""):
-        super().__init__(f"{prefix}{diagnosis}{self.ADVICE}", field="omega")
-        self.diagnosis, self.prefix = diagnosis, prefix
+    def __init__(self, diagnosis: str):
+        super().__init__("omega", diagnosis, advice=self.ADVICE, settings={"trajectory_rtol": None})
 
 
 class NotFittedError(ValidationError, AttributeError):
@@ -213,13 +266,13 @@ class MissingExtraError(MomentMatchError, ImportError):
     Examples
     --------
     >>> import momentmatch as mm
-    >>> exc = mm.MissingExtraError("NeuralMoment.fit: jax not installed", extra="neural")
-    >>> isinstance(exc, ImportError), exc.field, exc.extra
-    (True, 'NeuralMoment.fit', 'neural')
+    >>> exc = mm.MissingExtraError("NeuralMoment.fit", "jax not installed", extra="neural")
+    >>> isinstance(exc, ImportError), exc.loc, exc.extra
+    (True, ('NeuralMoment.fit',), 'neural')
     """
 
-    def __init__(self, message: str, extra: str):
-        super().__init__(message)
+    def __init__(self, loc, problem: str, extra: str):
+        super().__init__(loc, problem)
         self.extra = extra
 
 
@@ -261,8 +314,8 @@ class SimulationError(MomentMatchError, RuntimeError):
     True
     """
 
-    def __init__(self, message: str, t_reached: float | None = None):
-        super().__init__(message, field="solver")
+    def __init__(self, problem: str, t_reached: float | None = None):
+        super().__init__(problem)
         self.t_reached = t_reached
 
 

@@ -44,9 +44,9 @@ def require_extra(extra: Optional[str], what: str) -> None:
     ----------
     extra : str or None
         A key of :data:`EXTRAS`; None, the core install, needs nothing.
-    what : str
-        Who needs it, as the message's first words: ``"NeuralMoment.fit"``,
-        ``"methods.m3"``.
+    what : str or tuple
+        Who needs it, the error's location: ``"NeuralMoment.fit"``,
+        ``("methods", "m3")``.
 
     Examples
     --------
@@ -57,5 +57,5 @@ def require_extra(extra: Optional[str], what: str) -> None:
     if missing:
         them = "it" if len(missing) == 1 else "them"
         raise MissingExtraError(
-            f"{what}: {', '.join(missing)} not installed; the {extra} extra installs {them} ({EXTRAS[extra][0]}): "
+            what, f"{', '.join(missing)} not installed; the {extra} extra installs {them} ({EXTRAS[extra][0]}): "
             f"pip install 'momentmatch[{extra}]'", extra=extra)

@@ -60,34 +60,34 @@ def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
         with open(path, "rb") as fh:
             table = tomllib.load(fh)
     except FileNotFoundError:
-        raise ValidationError(f"config: no such file {path}") from None
+        raise ValidationError("config", f"no such file {path}") from None
     except tomllib.TOMLDecodeError as exc:
-        raise ValidationError(f"config: {path} is not valid TOML: {exc}") from None
+        raise ValidationError("config", f"{path} is not valid TOML: {exc}") from None
     unknown = set(table) - {"methods"}
     if unknown:
-        raise ValidationError(f"config: {path} has unknown key(s) {sorted(unknown)}; expected [methods.{method}]")
+        raise ValidationError("config", f"{path} has unknown key(s) {sorted(unknown)}; expected [methods.{method}]")
     methods = table.get("methods", {})
     if not isinstance(methods, Mapping):
-        raise ValidationError(f"config: methods in {path} must be a table of [methods.<name>] tables")
+        raise ValidationError("config", f"methods in {path} must be a table of [methods.<name>] tables")
     if method not in methods:
         has = ", ".join(f"[methods.{name}]" for name in methods)
-        raise ValidationError(f"config: {path} has no [methods.{method}] table; "
+        raise ValidationError("config", f"{path} has no [methods.{method}] table; "
                               f"{f'it has {has}' if has else 'it has no [methods.*] table'}; add [methods.{method}] "
                               "(an empty table keeps the defaults)")
     params = methods[method]
     if not isinstance(params, Mapping):
-        raise ValidationError(f"config: methods.{method} in {path} must be a table of parameters")
+        raise ValidationError("config", f"methods.{method} in {path} must be a table of parameters")
     try:
         get_method(method).validate(params)
-    except ValidationError as exc:  # the file, then the key's dotted path, which stays the error's field
-        raise ValidationError(f"{path}: {exc}", field=exc.field) from exc
+    except ValidationError as exc:  # the file, then the key's path, which stays the error's location
+        raise exc.within(str(path)) from exc
     return dict(params)
 
 
 def _generator(spec: str) -> SignalGenerator:
     generator = resolve_reference(spec, "generator")
     if not isinstance(generator, SignalGenerator):
-        raise ValidationError(f"generator: {spec!r} is a {type(generator).__name__}, expected a SignalGenerator")
+        raise ValidationError("generator", f"{spec!r} is a {type(generator).__name__}, expected a SignalGenerator")
     return generator
 
 
@@ -102,12 +102,12 @@ def parse_delta(text: str, generator: SignalGenerator) -> tuple[Any, Optional[st
     if ":" in text:
         value = resolve_reference(text, "delta")
         if not callable(value) and not isinstance(value, (list, tuple, np.ndarray)):
-            raise ValidationError(f"delta: {text!r} is a {type(value).__name__}, expected a function or an array")
+            raise ValidationError("delta", f"{text!r} is a {type(value).__name__}, expected a function or an array")
         return value, text if callable(value) else None
     try:
         return np.array([float(v) for v in text.split(",")]), None
     except ValueError:
-        raise ValidationError(f"delta: expected comma-separated numbers, module:attribute or design, got {text!r}") \
+        raise ValidationError("delta", f"expected comma-separated numbers, module:attribute or design, got {text!r}") \
             from None
 
 
@@ -163,9 +163,9 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
     require_extra(get_method(method).estimator.install_extra, "methods")  # before the data are read
     folder = Path(os.fspath(out))
     if folder.exists() and not folder.is_dir():
-        raise ValidationError(f"out: {folder} is a file; expected a folder for the model")
+        raise ValidationError("out", f"{folder} is a file; expected a folder for the model")
     if not isinstance(overwrite, bool):
-        raise ValidationError(f"overwrite: expected True or False, got {overwrite!r}")
+        raise ValidationError("overwrite", f"expected True or False, got {overwrite!r}")
     if not overwrite:
         persist.check_empty(folder, "out")
     params = load_fit_config(config, method) if config else {}
@@ -268,7 +268,7 @@ def _read_omega(path: str | os.PathLike, d: int, delimiter: str = ",", decimal: 
     try:
         table = CsvTable(path, f"a header row {','.join(wanted)}", delimiter)
     except FileNotFoundError:
-        raise ValidationError(f"omega: no such file {path}") from None
+        raise ValidationError("omega", f"no such file {path}") from None
     check_delimited(path, table.header, f"'{','.join(wanted)}'")
     header, _ = header_units(table.header)  # "omega_1 [-]" is omega_1
     missing = [name for name in wanted if name not in header]

@@ -6,7 +6,7 @@ import inspect
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
-from .errors import ValidationError, reworded
+from .errors import ValidationError
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
 
 
@@ -54,10 +54,10 @@ class Method:
         """Raise unless every key of ``params`` is an argument of the estimator that is not fixed."""
         for key in params:
             if key in self.fixed:
-                raise ValidationError(f"methods.{self.name}.{key}: fixed to {self.fixed[key]!r} by the method {self.name}")
+                raise ValidationError(("methods", self.name, key), f"fixed to {self.fixed[key]!r} by the method {self.name}")
             if key not in self.parameters:
                 raise ValidationError(
-                    f"methods.{self.name}.{key}: not a parameter of {self.estimator.__name__}; "
+                    ("methods", self.name, key), f"not a parameter of {self.estimator.__name__}; "
                     f"expected one of {', '.join(sorted(self.parameters))}"
                 )
 
@@ -71,10 +71,9 @@ class Method:
         try:  # values of the wrong type or out of range, named by the estimator
             self.build(params, seed=0).check_params()
         except ValidationError as exc:
-            path = f"methods.{self.name}.{exc.field}" if exc.field else f"methods.{self.name}"
-            raise ValidationError(reworded(exc, path)) from exc
+            raise exc.at("methods", self.name) from exc
         except (TypeError, ValueError) as exc:
-            raise ValidationError(f"methods.{self.name}: {exc}") from exc
+            raise ValidationError(("methods", self.name), f"{exc}") from exc
 
     def build(self, params: Mapping[str, Any], seed: int, from_table: bool = True) -> MomentEstimator:
         """A fresh estimator; ``seed`` is used unless ``params`` sets one.
@@ -114,7 +113,7 @@ def get_method(name: str) -> Method:
         If there is none of that name.
     """
     if name not in METHODS:
-        raise ValidationError(f"methods: unknown method {name!r}; expected one of {', '.join(METHODS)}")
+        raise ValidationError("methods", f"unknown method {name!r}; expected one of {', '.join(METHODS)}")
     return METHODS[name]
 
 

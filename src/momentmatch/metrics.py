@@ -46,10 +46,10 @@ def fit_index(y, y_hat) -> float:
     if y_hat.ndim == 1:
         y_hat = y_hat[:, None]
     if y.shape != y_hat.shape:
-        raise ValidationError(f"y_hat: expected the shape of y {y.shape}, got {y_hat.shape}")
+        raise ValidationError("y_hat", f"expected the shape of y {y.shape}, got {y_hat.shape}")
     if y.shape[0] == 0:
-        raise ValidationError("y: expected at least one sample, got none")
+        raise ValidationError("y", "expected at least one sample, got none")
     spread = np.sum(np.linalg.norm(y - y.mean(axis=0), axis=1))
     if spread == 0:
-        raise ValidationError("y: is constant, so the Fit index (17) is undefined")
+        raise ValidationError("y", "is constant, so the Fit index (17) is undefined")
     return float(1.0 - np.sum(np.linalg.norm(y - y_hat, axis=1)) / spread)

@@ -59,7 +59,7 @@ def register(cls: type) -> type:
 def class_named(name: str) -> type:
     """The registered class ``name``."""
     if name not in _REGISTRY:
-        raise ValidationError(f"class: {name!r} is not a model class; expected one of {', '.join(_REGISTRY)}")
+        raise ValidationError("class", f"{name!r} is not a model class; expected one of {', '.join(_REGISTRY)}")
     return _REGISTRY[name]
 
 
@@ -106,16 +106,16 @@ def _resolve_slot(node: dict, given: Mapping[str, Any], allow_imports: bool) -> 
         return None
     if "unreferenceable" in source:
         raise ObjectNeeded(
-            f"{role}: the model was saved with a {source['unreferenceable']} made of lambdas or local functions, "
+            role, f"the model was saved with a {source['unreferenceable']} made of lambdas or local functions, "
             f"which a file cannot hold; pass it again: load(path, {role}=...)",
-            role, saved_type=source["unreferenceable"],
+            saved_type=source["unreferenceable"],
         )
     refs = [source["reference"]] if "reference" in source else [source["generator"]["s"], source["generator"]["l"]]
     if not allow_imports:
         raise ObjectNeeded(
-            f"{role}: the model refers to {' and '.join(repr(r) for r in refs)}; pass load(path, {role}=...), "
+            role, f"the model refers to {' and '.join(repr(r) for r in refs)}; pass load(path, {role}=...), "
             "or allow_imports=True to import it",
-            role, references=tuple(refs),
+            references=tuple(refs),
         )
     if "reference" in source:
         return resolve_reference(source["reference"], role)
@@ -273,9 +273,9 @@ def check_empty(folder: Path, field: str) -> None:
     entries = sorted(entry.name for entry in folder.iterdir()) if folder.is_dir() else []
     if entries:
         raise FolderNotEmpty(
-            f"{field}: {folder} exists and is not empty (it holds {listed(entries)}); pass overwrite=True to "
+            field, f"{folder} exists and is not empty (it holds {listed(entries)}); pass overwrite=True to "
             "replace the model's files in it (no other file is deleted), or name a new folder",
-            folder=str(folder), entries=entries, field=field,
+            folder=str(folder), entries=entries,
         )
 
 
@@ -326,21 +326,21 @@ def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, 
         is False.
     """
     if type(model).__name__ not in _REGISTRY:
-        raise ValidationError(f"model: cannot save a {type(model).__name__}; expected one of {', '.join(_REGISTRY)}")
+        raise ValidationError("model", f"cannot save a {type(model).__name__}; expected one of {', '.join(_REGISTRY)}")
     if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
-        raise ValidationError(f"path: expected a folder path, got {path!r}")
+        raise ValidationError("path", f"expected a folder path, got {path!r}")
     if references is not None and not isinstance(references, Mapping):
-        raise ValidationError(f"references: expected a mapping of role to 'module:attribute', got {references!r}")
+        raise ValidationError("references", f"expected a mapping of role to 'module:attribute', got {references!r}")
     references = dict(references or {})
     for role, spec in references.items():
         if role not in ROLES:
-            raise ValidationError(f"references: unknown role {role!r}; expected one of {', '.join(ROLES)}")
+            raise ValidationError("references", f"unknown role {role!r}; expected one of {', '.join(ROLES)}")
         check_reference(spec, f"references: {role}")
     if not isinstance(overwrite, bool):
-        raise ValidationError(f"overwrite: expected True or False, got {overwrite!r}")
+        raise ValidationError("overwrite", f"expected True or False, got {overwrite!r}")
     folder = Path(os.fspath(path))
     if folder.exists() and not folder.is_dir():
-        raise ValidationError(f"path: {folder} is a file; expected a folder to save the model in")
+        raise ValidationError("path", f"{folder} is a file; expected a folder to save the model in")
     if not overwrite:
         check_empty(folder, "path")
     encoder = _Encoder(references)
@@ -366,7 +366,7 @@ def read_metadata(path: str | os.PathLike) -> dict:
     folder = Path(os.fspath(path))
     if not (folder / METADATA_FILE).is_file():
         what = "does not exist" if not folder.exists() else f"holds no {METADATA_FILE}"
-        raise ValidationError(f"path: {folder} {what}; expected a folder written by save()")
+        raise ValidationError("path", f"{folder} {what}; expected a folder written by save()")
     try:
         metadata = json.loads((folder / METADATA_FILE).read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
@@ -434,11 +434,11 @@ def load(path: str | os.PathLike, generator: Optional[SignalGenerator] = None,
     >>> folder.cleanup()
     """
     if not isinstance(allow_imports, bool):
-        raise ValidationError(f"allow_imports: expected True or False, got {allow_imports!r}")
+        raise ValidationError("allow_imports", f"expected True or False, got {allow_imports!r}")
     if generator is not None and not isinstance(generator, SignalGenerator):
-        raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+        raise ValidationError("generator", f"expected a SignalGenerator, got {type(generator).__name__}")
     if not isinstance(path, (str, os.PathLike)) or not os.fspath(path):
-        raise ValidationError(f"path: expected a folder path, got {path!r}")
+        raise ValidationError("path", f"expected a folder path, got {path!r}")
     folder = Path(os.fspath(path))
     metadata = read_metadata(folder)
     arrays_path = folder / ARRAYS_FILE

@@ -35,7 +35,7 @@ def reference_of(obj: Any) -> Optional[str]:
 def check_reference(spec: Any, role: str) -> str:
     """Raise unless ``spec`` has the form ``"module:attribute"``; the message names ``role``."""
     if not isinstance(spec, str) or spec.count(":") != 1 or not all(spec.split(":")):
-        raise ValidationError(f"{role}: expected a reference 'module:attribute', got {spec!r}")
+        raise ValidationError(role, f"expected a reference 'module:attribute', got {spec!r}")
     return spec
 
 
@@ -72,10 +72,10 @@ def resolve_reference(spec: str, role: str) -> Any:
         try:
             target: Any = importlib.import_module(module_name)
         except ImportError as exc:
-            raise ValidationError(f"{role}: cannot import module {module_name!r} of {spec!r} (looked in the "
+            raise ValidationError(role, f"cannot import module {module_name!r} of {spec!r} (looked in the "
                                   f"working folder {folder} first, then on sys.path): {exc}") from exc
     for part in attribute.split("."):
         if not hasattr(target, part):
-            raise ValidationError(f"{role}: {spec!r} does not exist (no attribute {part!r})")
+            raise ValidationError(role, f"{spec!r} does not exist (no attribute {part!r})")
         target = getattr(target, part)
     return target

@@ -188,17 +188,17 @@ class ReducedModel:
 
     def __init__(self, generator: SignalGenerator, moment, delta):
         if not isinstance(generator, SignalGenerator):
-            raise ValidationError(f"generator: expected a SignalGenerator, got {type(generator).__name__}")
+            raise ValidationError("generator", f"expected a SignalGenerator, got {type(generator).__name__}")
         if isinstance(moment, MomentEstimator):
             moment.check_fitted()
             if moment.d_omega_ != generator.d_omega:
                 raise ValidationError(
-                    f"moment: fitted on data with d_omega = {moment.d_omega_}, but the generator has "
+                    "moment", f"fitted on data with d_omega = {moment.d_omega_}, but the generator has "
                     f"d_omega = {generator.d_omega}"
                 )
         predict = getattr(moment, "predict", moment)
         if not callable(predict):
-            raise ValidationError("moment: expected a fitted estimator or a callable W_hat(omega)")
+            raise ValidationError("moment", "expected a fitted estimator or a callable W_hat(omega)")
         delta_fn = as_delta(delta, generator)
         self.generator = generator
         self.moment = moment
@@ -285,15 +285,15 @@ class ReducedModel:
         """
         check_solver_method(method)
         if not isinstance(interpolation, str) or interpolation not in INTERPOLATIONS:
-            raise ValidationError(f"interpolation: expected one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
+            raise ValidationError("interpolation", f"expected one of {', '.join(INTERPOLATIONS)}, got {interpolation!r}")
         t = as_float_array("t", t, 1)
         if t.size < 2:
-            raise ValidationError("t: expected at least two sample times")
+            raise ValidationError("t", "expected at least two sample times")
         strictly_increasing("t", t)
         d, m = self.generator.d_omega, self.generator.n_inputs
         xi0 = as_float_array("xi0", xi0, 1)
         if xi0.shape != (d,):
-            raise ValidationError(f"xi0: expected shape ({d},), got {xi0.shape}")
+            raise ValidationError("xi0", f"expected shape ({d},), got {xi0.shape}")
         positive_float("rtol", rtol)
         positive_float("atol", atol)
         if callable(u):
@@ -302,7 +302,7 @@ class ReducedModel:
             samples = as_float_array("u", u, (1, 2))
             if samples.shape not in ((t.size, m),) + (((t.size,),) if m == 1 else ()):
                 raise ValidationError(
-                    f"u: expected a callable or samples of shape ({t.size}, {m}), got shape {samples.shape}"
+                    "u", f"expected a callable or samples of shape ({t.size}, {m}), got shape {samples.shape}"
                 )
             samples = samples.reshape(t.size, m)
             if interpolation == "linear":
@@ -387,7 +387,7 @@ class ReducedModel:
     def to_state(self) -> dict:
         """The moment's state, the generator and ``delta``, for ``momentmatch.persist.save``."""
         if not isinstance(self.moment, MomentEstimator):
-            raise ValidationError("moment: only a reduced model of a fitted estimator can be saved, "
+            raise ValidationError("moment", "only a reduced model of a fitted estimator can be saved, "
                                   f"not of a {type(self.moment).__name__}")
         delta = self.delta.value if isinstance(self.delta, ConstantDelta) else persist.ObjectSlot("delta", self.delta)
         return {"moment_class": type(self.moment).__name__, "moment": self.moment.to_state(),
@@ -419,11 +419,11 @@ class ReducedModel:
         extrapolation: call :meth:`MomentEstimator.coverage` on the states.
         """
         if not isinstance(name, str) or not name:
-            raise ValidationError(f"name: expected a non-empty string, got {name!r}")
+            raise ValidationError("name", f"expected a non-empty string, got {name!r}")
         try:
             import control
         except ImportError as exc:
-            raise ValidationError("to_control: needs python-control: pip install 'momentmatch[control]'") from exc
+            raise ValidationError("to_control", "needs python-control: pip install 'momentmatch[control]'") from exc
         d, m = self.generator.d_omega, self.generator.n_inputs
         n_out = self._output(self.generator.omega0).shape[1]
 

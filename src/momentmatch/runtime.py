@@ -69,7 +69,7 @@ def _env_threads() -> Optional[int]:
     try:
         return positive_int(THREADS_VARIABLE, int(text))
     except ValueError as exc:
-        raise ValidationError(f"{THREADS_VARIABLE}: expected a positive integer, got {text!r}") from exc
+        raise ValidationError(THREADS_VARIABLE, f"expected a positive integer, got {text!r}") from exc
 
 
 def _cache_folder(jax_cache: Union[str, os.PathLike, bool, None]) -> Optional[str]:
@@ -83,7 +83,7 @@ def _cache_folder(jax_cache: Union[str, os.PathLike, bool, None]) -> Optional[st
         return None
     if isinstance(jax_cache, (str, os.PathLike)):
         return os.fspath(jax_cache) or None
-    raise ValidationError(f"jax_cache: expected a folder, True, False or None, got {jax_cache!r}")
+    raise ValidationError("jax_cache", f"expected a folder, True, False or None, got {jax_cache!r}")
 
 
 def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, bool, None] = None,

@@ -46,7 +46,7 @@ class _Stop(Exception):
 def check_solver_method(method: str) -> None:
     """Raise unless ``method`` is a :func:`scipy.integrate.solve_ivp` method."""
     if method not in METHODS:
-        raise ValidationError(f"method: expected one of {', '.join(METHODS)}, got {method!r}")
+        raise ValidationError("method", f"expected one of {', '.join(METHODS)}, got {method!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -402,20 +402,20 @@ def simulate(
     positive_float("atol", atol)
     positive_float("max_step", max_step, allow_inf=True)
     if isinstance(max_evaluations, bool) or not isinstance(max_evaluations, (int, np.integer)) or max_evaluations < 1:
-        raise ValidationError(f"max_evaluations: expected an integer >= 1, got {max_evaluations!r}")
+        raise ValidationError("max_evaluations", f"expected an integer >= 1, got {max_evaluations!r}")
     t = as_float_array("t", t, 1)
     if t.size == 0:
-        raise ValidationError("t: expected at least one sample time, got an empty array")
+        raise ValidationError("t", "expected at least one sample time, got an empty array")
     strictly_increasing("t", t)
     if t[0] < 0:
-        raise ValidationError(f"t: expected times >= 0 (the generator starts at t=0), got t[0]={t[0]}")
+        raise ValidationError("t", f"expected times >= 0 (the generator starts at t=0), got t[0]={t[0]}")
     if generator.n_inputs != system.n_inputs:
         raise ValidationError(
-            f"generator: l(w) has {generator.n_inputs} inputs but the system expects n_inputs={system.n_inputs}"
+            "generator", f"l(w) has {generator.n_inputs} inputs but the system expects n_inputs={system.n_inputs}"
         )
     x0 = np.zeros(system.n_states) if x0 is None else as_float_array("x0", x0, 1)
     if x0.shape != (system.n_states,):
-        raise ValidationError(f"x0: expected shape ({system.n_states},), got {x0.shape}")
+        raise ValidationError("x0", f"expected shape ({system.n_states},), got {x0.shape}")
 
     field, options = _interconnection(system, generator, method)
     z0 = np.concatenate((generator.omega0, x0))

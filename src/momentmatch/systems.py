@@ -39,7 +39,7 @@ Array = np.ndarray
 def _check_vanishes(name: str, value: Array) -> None:
     if np.max(np.abs(value), initial=0.0) > ORIGIN_TOLERANCE:
         raise ValidationError(
-            f"{name}: expected 0 at the origin (the origin must be an equilibrium), got {value}"
+            name, f"expected 0 at the origin (the origin must be an equilibrium), got {value}"
         )
 
 
@@ -48,30 +48,30 @@ def _check_jacobian(jac: Callable, x0: Array, u0: Array, n: int) -> None:
     try:
         value = jac(x0, u0)
     except Exception as exc:  # a user callback: report which one failed and why
-        raise ValidationError(f"jac: calling it at the origin raised {type(exc).__name__}: {one_line(exc)}") from exc
+        raise ValidationError("jac", f"calling it at the origin raised {type(exc).__name__}: {one_line(exc)}") from exc
     if not sparse.issparse(value):
         call_checked("jac", lambda: value, (), (n, n))
         return
     if value.shape != (n, n):
-        raise ValidationError(f"jac: expected a result of shape {(n, n)} at the origin, got a sparse matrix of "
+        raise ValidationError("jac", f"expected a result of shape {(n, n)} at the origin, got a sparse matrix of "
                               f"shape {value.shape}")
     if not np.all(np.isfinite(value.data)):
-        raise ValidationError("jac: returned a sparse matrix with non-finite entries at the origin")
+        raise ValidationError("jac", "returned a sparse matrix with non-finite entries at the origin")
 
 
 def _sparsity_pattern(pattern: Any, n: int) -> sparse.csc_matrix:
     """``jac_sparsity`` as a 0/1 CSC matrix of shape ``(n, n)``."""
     if sparse.issparse(pattern):
         if pattern.shape != (n, n):
-            raise ValidationError(f"jac_sparsity: expected shape {(n, n)}, got a sparse matrix of shape {pattern.shape}")
+            raise ValidationError("jac_sparsity", f"expected shape {(n, n)}, got a sparse matrix of shape {pattern.shape}")
         return (sparse.csc_matrix(pattern) != 0).astype(float)
     try:
         dense = np.asarray(pattern, dtype=float)
     except (TypeError, ValueError) as exc:
-        raise ValidationError(f"jac_sparsity: expected an (n_states, n_states) pattern, got {type(pattern).__name__}"
+        raise ValidationError("jac_sparsity", f"expected an (n_states, n_states) pattern, got {type(pattern).__name__}"
                               ) from exc
     if dense.shape != (n, n):
-        raise ValidationError(f"jac_sparsity: expected shape {(n, n)}, got shape {dense.shape}")
+        raise ValidationError("jac_sparsity", f"expected shape {(n, n)}, got shape {dense.shape}")
     return sparse.csc_matrix((dense != 0).astype(float))
 
 
@@ -136,9 +136,9 @@ class NonlinearSystem:
             object.__setattr__(self, field_name, positive_int(field_name, getattr(self, field_name)))
         for field_name in ("f", "h"):
             if not callable(getattr(self, field_name)):
-                raise ValidationError(f"{field_name}: expected a callable {field_name}(x, u)")
+                raise ValidationError(field_name, f"expected a callable {field_name}(x, u)")
         if self.jac is not None and not callable(self.jac):
-            raise ValidationError("jac: expected a callable jac(x, u) -> df/dx, or None")
+            raise ValidationError("jac", "expected a callable jac(x, u) -> df/dx, or None")
         x0, u0 = np.zeros(self.n_states), np.zeros(self.n_inputs)
         _check_vanishes("f(0, 0)", call_checked("f", self.f, (x0, u0), (self.n_states,)))
         h0 = call_checked("h", self.h, (x0, u0), (self.n_outputs,))
@@ -151,7 +151,7 @@ class NonlinearSystem:
             h_u = call_checked("h", self.h, (x0, np.ones(self.n_inputs)), (self.n_outputs,), "at x=0, u=1")
             if np.max(np.abs(h_u - h0)) > ORIGIN_TOLERANCE:
                 raise ValidationError(
-                    "strictly_proper: h depends on u (h(0, 1) != h(0, 0)); "
+                    "strictly_proper", "h depends on u (h(0, 1) != h(0, 0)); "
                     "pass strictly_proper=False so that q(w) = (w, l(w)) as in (10)"
                 )
 
@@ -184,15 +184,15 @@ class NonlinearSystem:
         try:
             import control
         except ImportError as exc:
-            raise ValidationError("sys: from_control needs python-control: pip install 'momentmatch[control]'") from exc
+            raise ValidationError("sys", "from_control needs python-control: pip install 'momentmatch[control]'") from exc
         if params is not None and not isinstance(params, dict):
-            raise ValidationError(f"params: expected a dict of parameters or None, got {params!r}")
+            raise ValidationError("params", f"expected a dict of parameters or None, got {params!r}")
         if strictly_proper is not None and not isinstance(strictly_proper, bool):
-            raise ValidationError(f"strictly_proper: expected True, False or None, got {strictly_proper!r}")
+            raise ValidationError("strictly_proper", f"expected True, False or None, got {strictly_proper!r}")
         if not isinstance(sys, (control.StateSpace, control.NonlinearIOSystem)):
-            raise ValidationError(f"sys: expected a control.NonlinearIOSystem or StateSpace, got {type(sys).__name__}")
+            raise ValidationError("sys", f"expected a control.NonlinearIOSystem or StateSpace, got {type(sys).__name__}")
         if sys.isdtime(strict=True):
-            raise ValidationError(f"sys: is a discrete-time system (dt = {sys.dt}); expected a continuous-time one")
+            raise ValidationError("sys", f"is a discrete-time system (dt = {sys.dt}); expected a continuous-time one")
         if isinstance(sys, control.StateSpace):
             A, B, C, D = (np.asarray(m, dtype=float) for m in (sys.A, sys.B, sys.C, sys.D))
             return cls(lambda x, u: A @ x + B @ u, lambda x, u: C @ x + D @ u, sys.nstates, sys.ninputs,
@@ -216,7 +216,7 @@ class NonlinearSystem:
                     continue
                 at = [np.asarray(fn(t, x, u, merged), dtype=float) for t in (0.0, 1.7, -3.1)]
                 if any(not np.allclose(v, at[0], rtol=1e-12, atol=1e-12) for v in at[1:]):
-                    raise ValidationError(f"sys: its {name} function depends on t; expected a time-invariant system")
+                    raise ValidationError("sys", f"its {name} function depends on t; expected a time-invariant system")
             if sys.outfcn is not None:
                 depends_on_u |= not np.allclose(h(x, u), h(x, other_u), rtol=1e-12, atol=1e-12)
         return cls(f, h, sys.nstates, sys.ninputs, sys.noutputs, jac=jac,
@@ -303,7 +303,7 @@ def check_neutrally_stable(generator: "SignalGenerator", t: Optional[Array] = No
             value = complex(np.round(eigenvalues[k], 12))
             grows = "grow" if value.real > 0 else "decay"
             raise ValidationError(
-                f"generator: s(w) = S w has the eigenvalue {value:g}, off the imaginary axis: its orbits {grows} "
+                "generator", f"s(w) = S w has the eigenvalue {value:g}, off the imaginary axis: its orbits {grows} "
                 f"like exp({value.real:.3g} t); expected a neutrally stable generator, whose eigenvalues lie on "
                 "the imaginary axis and whose orbit neither grows nor decays"
             )
@@ -314,12 +314,12 @@ def check_neutrally_stable(generator: "SignalGenerator", t: Optional[Array] = No
     if outside.size:
         k = int(outside[0])
         if not np.isfinite(norms[k]):
-            raise ValidationError(f"generator: |w(t)| is not finite at t={float(t[k])!r}; expected a neutrally stable "
+            raise ValidationError("generator", f"|w(t)| is not finite at t={float(t[k])!r}; expected a neutrally stable "
                                   "generator, whose orbit neither grows nor decays")
         where = "over" if norms[k] > start else "under"
         bound = f"{NEUTRAL_FACTOR:g} times" if norms[k] > start else f"1/{NEUTRAL_FACTOR:g} of"
         raise ValidationError(
-            f"generator: |w(t)| = {norms[k]:.3g} at t={float(t[k])!r}, {where} {bound} |w(0)| = {start:.3g}; "
+            "generator", f"|w(t)| = {norms[k]:.3g} at t={float(t[k])!r}, {where} {bound} |w(0)| = {start:.3g}; "
             "expected a neutrally stable generator, whose orbit neither grows nor decays"
         )
 
@@ -365,17 +365,17 @@ class SignalGenerator:
     def __post_init__(self) -> None:
         omega0 = as_float_array("omega0", self.omega0, 1)
         if omega0.size == 0:
-            raise ValidationError("omega0: expected at least one generator state, got an empty array")
+            raise ValidationError("omega0", "expected at least one generator state, got an empty array")
         if not np.any(omega0):
             raise ValidationError(
-                "omega0: expected a non-zero initial state; from w(0) = 0 the generator stays at 0 (s(0) = 0), "
+                "omega0", "expected a non-zero initial state; from w(0) = 0 the generator stays at 0 (s(0) = 0), "
                 "so the input u = l(0) = 0 is identically zero"
             )
         omega0.setflags(write=False)
         object.__setattr__(self, "omega0", omega0)
         for field_name in ("s", "l"):
             if not callable(getattr(self, field_name)):
-                raise ValidationError(f"{field_name}: expected a callable {field_name}(w)")
+                raise ValidationError(field_name, f"expected a callable {field_name}(w)")
         d = omega0.size
         where = f"at the origin, with w of shape ({d},) as omega0 has"
         try:
@@ -385,14 +385,14 @@ class SignalGenerator:
                 raise
             # s could not even run on a state of omega0's shape: most often omega0 has the wrong length.
             raise ValidationError(
-                f"omega0: has shape ({d},), and s failed on a state of that shape at the origin "
+                "omega0", f"has shape ({d},), and s failed on a state of that shape at the origin "
                 f"({type(exc.__cause__).__name__}: {one_line(exc.__cause__)}); expected omega0 with as many "
                 "entries as the state that s takes"
             ) from exc.__cause__
         _check_vanishes("s(0)", s0)
         u0 = np.atleast_1d(np.asarray(self.l(np.zeros(d)), dtype=float))
         if u0.ndim != 1:
-            raise ValidationError(f"l: expected a scalar or 1-D result, got shape {u0.shape}")
+            raise ValidationError("l", f"expected a scalar or 1-D result, got shape {u0.shape}")
         _check_vanishes("l(0)", u0)
         call_checked("s", self.s, (omega0,), (d,), "at omega0")
         object.__setattr__(self, "_n_inputs", u0.size)
@@ -413,7 +413,7 @@ class SignalGenerator:
         """Evaluate ``u = l(w)`` (2b) for one state ``(d_omega,)`` or many ``(n, d_omega)``."""
         omega = as_float_array("omega", omega, (1, 2))
         if omega.shape[-1] != self.d_omega:
-            raise ValidationError(f"omega: expected {self.d_omega} entries per state (d_omega), got shape {omega.shape}")
+            raise ValidationError("omega", f"expected {self.d_omega} entries per state (d_omega), got shape {omega.shape}")
         if omega.ndim == 1:
             return np.atleast_1d(np.asarray(self.l(omega), dtype=float))
         return self.input_rows(omega)
@@ -448,7 +448,7 @@ class SignalGenerator:
         w0 = self.omega0
         v0 = np.asarray(self.s(w0), dtype=float)
         if not np.any(v0):
-            raise ValidationError("omega0: is an equilibrium of s, so the generator has no period")
+            raise ValidationError("omega0", "is an equilibrium of s, so the generator has no period")
 
         def section(_t: float, w: Array) -> float:
             return float(np.dot(w - w0, v0))
@@ -479,4 +479,4 @@ class SignalGenerator:
             if horizon >= t_max:
                 break
             horizon = min(t_max, 2.0 * horizon)
-        raise ValidationError(f"generator: w(t) does not return to omega0 within t_max={t_max}")
+        raise ValidationError("generator", f"w(t) does not return to omega0 within t_max={t_max}")

@@ -115,7 +115,7 @@ def check_trajectory(generator: SignalGenerator, t: np.ndarray, omega: np.ndarra
         return
     k = int(np.argmax(mismatch))
     i, j = int(first[k]), int(last[k])
-    worst = (f"omega: does not follow the generator (d omega/dt = s(omega)): the step from t={float(t[i])!r} to "
+    worst = (f"does not follow the generator (d omega/dt = s(omega)): the step from t={float(t[i])!r} to "
              f"t={float(t[j])!r} misses the flow of s by {mismatch[k]:.3g} of its length, over trajectory_rtol="
              f"{float(rtol)!r}")
     fixed_by = []

@@ -60,7 +60,7 @@ def _get_cached(name: str) -> Benchmark:
 def _import_benchmark(spec: str) -> Benchmark:
     value = resolve_reference(spec, "benchmark")
     if not isinstance(value, Benchmark):
-        raise ValidationError(f"benchmark: {spec!r} is a {type(value).__name__}, expected a momentmatch.Benchmark")
+        raise ValidationError("benchmark", f"{spec!r} is a {type(value).__name__}, expected a momentmatch.Benchmark")
     return value
 
 
@@ -100,9 +100,9 @@ def get(name: str) -> Benchmark:
     momentmatch.errors.ValidationError: benchmark: ...
     """
     if not isinstance(name, str):
-        raise ValidationError(f"benchmark: expected a name such as 's2' or 'module:attribute', got {name!r}")
+        raise ValidationError("benchmark", f"expected a name such as 's2' or 'module:attribute', got {name!r}")
     if ":" in name:
         return _import_benchmark(name)
     if name not in _FACTORIES:
-        raise ValidationError(f"benchmark: unknown name {name!r}; expected one of {', '.join(_FACTORIES)}")
+        raise ValidationError("benchmark", f"unknown name {name!r}; expected one of {', '.join(_FACTORIES)}")
     return _get_cached(name)

@@ -47,10 +47,10 @@ def dense_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.
     if not isinstance(value, np.ndarray) and hasattr(value, "__array__") and not issparse(value):
         value = np.asarray(value)
     if issparse(value):
-        raise ValidationError(f"{name}: got a {type(value).__name__}; sparse input is not supported, pass a dense "
+        raise ValidationError(name, f"got a {type(value).__name__}; sparse input is not supported, pass a dense "
                               "array (value.toarray())")
     if np.iscomplexobj(value):
-        raise ValidationError(f"{name}: Complex data not supported; expected real numbers")
+        raise ValidationError(name, "Complex data not supported; expected real numbers")
     return as_float_array(name, value, ndim)
 
 
@@ -122,7 +122,7 @@ class MomentEstimator:
         for key, value in params.items():
             if key not in names:
                 raise ValidationError(
-                    f"{key}: not a parameter of {type(self).__name__}; expected one of {', '.join(names)}"
+                    key, f"not a parameter of {type(self).__name__}; expected one of {', '.join(names)}"
                 )
             setattr(self, key, value)
         return self
@@ -183,7 +183,7 @@ class MomentEstimator:
         dataset, y_ndim = self._dataset(X, y)
         needed, because = self._min_samples(dataset.q.shape[1], params)
         if dataset.n_samples < needed:
-            raise ValidationError(f"dataset: has {dataset.n_samples} samples, but {type(self).__name__} with "
+            raise ValidationError("dataset", f"has {dataset.n_samples} samples, but {type(self).__name__} with "
                                   f"{because} needs at least {needed}")
         self._check_memory(dataset.n_samples, params)
         self.generator_ = dataset.generator
@@ -208,23 +208,23 @@ class MomentEstimator:
         """The Dataset that ``fit(X, y)`` fits, and the number of dimensions of its outputs as given."""
         if isinstance(X, Dataset):
             if y is not None:
-                raise ValidationError(f"y: expected None with a momentmatch.Dataset, which carries its outputs, "
+                raise ValidationError("y", "expected None with a momentmatch.Dataset, which carries its outputs, "
                                       f"got {type(y).__name__}")
             return X, 2
         if y is None:
             raise ValidationError(
-                f"y: {type(self).__name__} requires y to be passed, but the target y is None: call fit(dataset) "
+                "y", f"{type(self).__name__} requires y to be passed, but the target y is None: call fit(dataset) "
                 f"with one momentmatch.Dataset, as in fit(mm.Dataset(t, omega, z)), or fit(X, y) with states X "
                 f"(n, d_omega) and outputs y; got {type(X).__name__}"
             )
         omega = dense_float_array("X", X, 2)
         if 0 in omega.shape:
             what = "sample" if omega.shape[0] == 0 else "feature"
-            raise ValidationError(f"X: found array with 0 {what}(s) (shape={omega.shape}) while a minimum of 1 "
+            raise ValidationError("X", f"found array with 0 {what}(s) (shape={omega.shape}) while a minimum of 1 "
                                   "is required.")
         z = dense_float_array("y", y, (1, 2))
         if z.shape[0] != omega.shape[0]:
-            raise ValidationError(f"y: expected {omega.shape[0]} rows (one per row of X), got {z.shape[0]}")
+            raise ValidationError("y", f"expected {omega.shape[0]} rows (one per row of X), got {z.shape[0]}")
         return Dataset(np.arange(omega.shape[0], dtype=float), omega, z), z.ndim
 
     def predict(self, omega, *, check_extrapolation: bool = True) -> np.ndarray:
@@ -282,7 +282,7 @@ class MomentEstimator:
         y = dense_float_array("y", y, (1, 2))
         y, y_hat = (a[:, None] if a.ndim == 1 else a for a in (y, y_hat))
         if y.shape != y_hat.shape:
-            raise ValidationError(f"y: expected shape {y_hat.shape}, as predict(X) returns, got {y.shape}")
+            raise ValidationError("y", f"expected shape {y_hat.shape}, as predict(X) returns, got {y.shape}")
         ss_res = np.sum((y - y_hat) ** 2, axis=0)
         ss_tot = np.sum((y - y.mean(axis=0)) ** 2, axis=0)
         fallback = np.where(ss_res == 0.0, 1.0, 0.0)
@@ -308,7 +308,7 @@ class MomentEstimator:
             omega = omega[None, :]
         if omega.shape[1] != self.d_omega_:
             raise ValidationError(
-                f"omega: expected {self.d_omega_} columns, got shape {omega.shape}: X has {omega.shape[1]} "
+                "omega", f"expected {self.d_omega_} columns, got shape {omega.shape}: X has {omega.shape[1]} "
                 f"features, but {type(self).__name__} is expecting {self.d_omega_} features as input"
             )
         # C order whatever the caller's layout: BLAS rounds differently on a transposed view,

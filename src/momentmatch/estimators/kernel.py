@@ -124,7 +124,7 @@ def low_rank_factor(kernel_matrix: np.ndarray) -> np.ndarray:
     n = kernel_matrix.shape[0]
     upper, piv, rank, info = lapack.dpstrf(kernel_matrix, lower=0)
     if info < 0:  # pragma: no cover - LAPACK argument error
-        raise MomentMatchError(f"dpstrf: illegal argument {-info}")
+        raise MomentMatchError("dpstrf", f"illegal argument {-info}")
     factor = np.zeros((n, rank))
     factor[piv[:n] - 1] = np.triu(upper[:rank]).T
     return factor
@@ -210,13 +210,13 @@ BLAS_THREADS: int | None = 1
 
 def _check_rank_tol(value) -> float:
     if not is_real_number(value) or not 0.0 < value < 1.0:
-        raise ValidationError(f"rank_tol: expected a number in (0, 1), got {value!r}")
+        raise ValidationError("rank_tol", f"expected a number in (0, 1), got {value!r}")
     return float(value)
 
 
 def _check_solver(value) -> str:
     if not isinstance(value, str) or value not in SOLVERS:
-        raise ValidationError(f"solver: expected one of {', '.join(map(repr, SOLVERS))}, got {value!r}")
+        raise ValidationError("solver", f"expected one of {', '.join(map(repr, SOLVERS))}, got {value!r}")
     return value
 
 
@@ -225,7 +225,7 @@ def _check_grid(name: str, values, default: np.ndarray) -> np.ndarray:
         return default
     grid = as_float_array(name, values, (0, 1)).reshape(-1)
     if grid.size == 0 or np.any(grid <= 0):
-        raise ValidationError(f"{name}: expected a non-empty grid of positive values, got {values!r}")
+        raise ValidationError(name, f"expected a non-empty grid of positive values, got {values!r}")
     return np.sort(grid)
 
 
@@ -555,7 +555,7 @@ def _eigh(matrix: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     try:
         return np.linalg.eigh(matrix)
     except np.linalg.LinAlgError as exc:
-        raise ValidationError(f"dataset: KernelMoment could not cross-validate these {n} samples: the eigenvalue "
+        raise ValidationError("dataset", f"KernelMoment could not cross-validate these {n} samples: the eigenvalue "
                               f"solver failed on a fold's kernel matrix ({exc}); check the data for non-finite "
                               "or extreme values, or pass sigmas= without the narrowest widths") from None
 
@@ -565,7 +565,7 @@ def _solve_regularized(gram: np.ndarray, rhs: np.ndarray, n: int, sigma: float, 
     try:
         return cho_solve(cho_factor(gram, lower=True), rhs)
     except np.linalg.LinAlgError as exc:
-        raise ValidationError(f"dataset: KernelMoment could not fit these {n} samples at sigma={sigma:.3g}, "
+        raise ValidationError("dataset", f"KernelMoment could not fit these {n} samples at sigma={sigma:.3g}, "
                               f"gamma={gamma:.3g}: the regularized kernel matrix is not positive definite in "
                               f"floating point ({exc}); pass larger gammas=") from None
 

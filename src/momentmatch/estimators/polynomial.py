@@ -183,11 +183,11 @@ class PolynomialMoment(MomentEstimator):
 
     def _validated(self) -> dict:
         if self.selection not in SELECTIONS:
-            raise ValidationError(f"selection: expected 'bic' or None, got {self.selection!r}")
+            raise ValidationError("selection", f"expected 'bic' or None, got {self.selection!r}")
         if not isinstance(self.solver, str) or self.solver not in SOLVERS:
-            raise ValidationError(f"solver: expected 'lstsq' or 'backslash', got {self.solver!r}")
+            raise ValidationError("solver", f"expected 'lstsq' or 'backslash', got {self.solver!r}")
         if self.solver == "backslash" and self.selection is not None:
-            raise ValidationError(f"solver: 'backslash' solves for every monomial, so it needs selection=None, "
+            raise ValidationError("solver", "'backslash' solves for every monomial, so it needs selection=None, "
                                   f"got selection={self.selection!r}")
         return {"degree": positive_int("degree", self.degree), "selection": self.selection,
                 "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver}

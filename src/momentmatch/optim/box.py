@@ -28,7 +28,7 @@ def check_budget(budget, n_initial, names: tuple[str, str] = ("budget", "n_initi
     budget = positive_int(total, budget, minimum=2)
     n_initial = positive_int(first, n_initial)
     if n_initial >= budget:
-        raise ValidationError(f"{first}: expected fewer than {total}={budget}, got {n_initial}")
+        raise ValidationError(first, f"expected fewer than {total}={budget}, got {n_initial}")
     return budget, n_initial
 
 
@@ -46,12 +46,12 @@ class SearchBox:
     def __init__(self, lower, upper, log_scale: Optional[Sequence[bool]] = None):
         lower, upper = as_float_array("lower", lower, 1), as_float_array("upper", upper, 1)
         if lower.shape != upper.shape or np.any(lower >= upper):
-            raise ValidationError(f"bounds: expected lower < upper of equal length, got {lower} and {upper}")
+            raise ValidationError("bounds", f"expected lower < upper of equal length, got {lower} and {upper}")
         self.log_scale = np.zeros(lower.size, bool) if log_scale is None else np.asarray(log_scale, bool)
         if self.log_scale.shape != lower.shape:
-            raise ValidationError(f"log_scale: expected {lower.size} flags, got {self.log_scale.size}")
+            raise ValidationError("log_scale", f"expected {lower.size} flags, got {self.log_scale.size}")
         if np.any(self.log_scale & (lower <= 0)):
-            raise ValidationError("bounds: log-scaled dimensions need positive bounds")
+            raise ValidationError("bounds", "log-scaled dimensions need positive bounds")
         self._lo, self._hi = lower.copy(), upper.copy()
         self._lo[self.log_scale] = np.log(lower[self.log_scale])
         self._hi[self.log_scale] = np.log(upper[self.log_scale])

@@ -101,30 +101,30 @@ class SlurmSettings:
     log_directory: Optional[str] = None
 
     def __post_init__(self) -> None:
-        positive_int("cluster.jobs", self.jobs)
-        positive_int("cluster.cores", self.cores)
-        processes = self.worker_processes if self.processes is None else positive_int("cluster.processes",
+        positive_int(("cluster", "jobs"), self.jobs)
+        positive_int(("cluster", "cores"), self.cores)
+        processes = self.worker_processes if self.processes is None else positive_int(("cluster", "processes"),
                                                                                       self.processes)
         if processes > self.cores or self.cores % processes:
-            raise ValidationError(f"cluster.processes: expected a divisor of cores={self.cores}, got {processes}")
+            raise ValidationError(("cluster", "processes"), f"expected a divisor of cores={self.cores}, got {processes}")
         for key in ("partition", "account"):
             value = getattr(self, key)
             if value is not None and (not isinstance(value, str) or not re.fullmatch(r"[\w.,-]+", value)):
-                raise ValidationError(f"cluster.{key}: expected a SLURM {key} name, got {value!r}")
+                raise ValidationError(("cluster", key), f"expected a SLURM {key} name, got {value!r}")
         if self.walltime is not None and (not isinstance(self.walltime, str) or not _WALLTIME.fullmatch(self.walltime)
                                           or not re.search(r"[1-9]", self.walltime)):
-            raise ValidationError(f"cluster.walltime: expected HH:MM:SS or D-HH:MM:SS, longer than 0, "
+            raise ValidationError(("cluster", "walltime"), "expected HH:MM:SS or D-HH:MM:SS, longer than 0, "
                                   f"got {self.walltime!r}")
         if self.memory is not None:
             self._check_memory(processes)
         if isinstance(self.prologue, str) or not all(isinstance(line, str) for line in self.prologue):
-            raise ValidationError(f"cluster.prologue: expected a list of shell lines, got {self.prologue!r}")
+            raise ValidationError(("cluster", "prologue"), f"expected a list of shell lines, got {self.prologue!r}")
         object.__setattr__(self, "prologue", tuple(self.prologue))
         if self.log_directory is not None and not isinstance(self.log_directory, str):
-            raise ValidationError(f"cluster.log_directory: expected a folder path, got {self.log_directory!r}")
+            raise ValidationError(("cluster", "log_directory"), f"expected a folder path, got {self.log_directory!r}")
         timeout = self.start_timeout
         if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not timeout > 0:
-            raise ValidationError(f"cluster.start_timeout: expected a positive number of seconds, got {timeout!r}")
+            raise ValidationError(("cluster", "start_timeout"), f"expected a positive number of seconds, got {timeout!r}")
 
     def _check_memory(self, processes: int) -> None:
         require_extra("slurm", "cluster")  # dask's parser: the settings are of use with the extra only
@@ -136,10 +136,10 @@ class SlurmSettings:
         except ValueError:
             size = 0
         if size <= 0:
-            raise ValidationError(f"cluster.memory: expected a size with its unit such as '2GB' or '500MiB', "
+            raise ValidationError(("cluster", "memory"), "expected a size with its unit such as '2GB' or '500MiB', "
                                   f"got {self.memory!r}")
         if size / processes < MIN_MEMORY_PER_PROCESS:
-            raise ValidationError(f"cluster.memory: {self.memory} for {processes} worker processes is "
+            raise ValidationError(("cluster", "memory"), f"{self.memory} for {processes} worker processes is "
                                   f"{size / processes / 2**20:.0f} MiB each; expected at least 512 MiB per process "
                                   "(memory is per job)")
 
@@ -162,13 +162,13 @@ class SlurmSettings:
     def from_table(cls, table: Mapping[str, Any]) -> "SlurmSettings":
         """From a ``[cluster]`` table (or the same keys as a mapping); ``kind`` must be ``"slurm"``."""
         if not isinstance(table, Mapping):
-            raise ValidationError(f"cluster: expected a table, got {table!r}")
+            raise ValidationError("cluster", f"expected a table, got {table!r}")
         keys = {f.name for f in fields(cls)}
         unknown = set(table) - keys - {"kind"}
         if unknown:
-            raise ValidationError(f"cluster: unknown key(s) {sorted(unknown)}; expected kind and {sorted(keys)}")
+            raise ValidationError("cluster", f"unknown key(s) {sorted(unknown)}; expected kind and {sorted(keys)}")
         if table.get("kind") != "slurm":
-            raise ValidationError(f"cluster.kind: expected \"slurm\", got {table.get('kind')!r}")
+            raise ValidationError(("cluster", "kind"), f"expected \"slurm\", got {table.get('kind')!r}")
         return cls(**{k: v for k, v in table.items() if k != "kind"})
 
     def to_table(self) -> dict[str, Any]:
@@ -190,23 +190,22 @@ def check_job_script(script: str) -> None:
     Raises
     ------
     MomentMatchError
-        (field ``cluster``) naming SLURM's message, e.g. ``sbatch: error: invalid
+        (at ``cluster``) naming SLURM's message, e.g. ``sbatch: error: invalid
         partition specified: nosuch``, or that there is no ``sbatch`` at all.
     """
     if shutil.which("sbatch") is None:
-        raise MomentMatchError("cluster: sbatch not found: SLURM is not installed on this machine, or not on PATH",
-                               field="cluster")
+        raise MomentMatchError("cluster", "sbatch not found: SLURM is not installed on this machine, or not on PATH")
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "job.sh"
         path.write_text(script)
         try:
             done = subprocess.run(["sbatch", "--test-only", str(path)], capture_output=True, text=True, timeout=60)
         except subprocess.TimeoutExpired:
-            raise MomentMatchError("cluster: sbatch did not answer its test of the job script within 60 s: "
-                                   "is slurmctld running?", field="cluster") from None
+            raise MomentMatchError("cluster", "sbatch did not answer its test of the job script within 60 s: "
+                                   "is slurmctld running?") from None
     if done.returncode != 0:
         message = slurm_message(done.stderr + done.stdout, f"exit status {done.returncode}")
-        raise MomentMatchError(f"cluster: SLURM refused the job: {message}", field="cluster")
+        raise MomentMatchError("cluster", f"SLURM refused the job: {message}")
 
 
 def slurm_message(text: str, otherwise: str) -> str:
@@ -283,7 +282,7 @@ class JobKeeper:
                 if getattr(job, "job_id", None) is None:
                     del cluster.workers[name]
                     cluster.worker_spec.pop(name, None)
-            raise MomentMatchError(f"cluster: sbatch failed: {_sbatch_error(exc)}", field="cluster") from None
+            raise MomentMatchError("cluster", f"sbatch failed: {_sbatch_error(exc)}") from None
 
     def submit(self) -> None:
         """Submit the jobs now; a failing ``sbatch`` raises :class:`MomentMatchError` naming SLURM's message."""

@@ -12,7 +12,7 @@ from typing import Any, Mapping, Optional, Sequence
 
 from .. import benchmarks
 from .._checks import positive_int
-from ..errors import ValidationError, reworded
+from ..errors import ValidationError
 from ..methods import get_method
 from .cluster import SlurmSettings
 
@@ -47,21 +47,21 @@ class StudyConfig:
         positive_int("runs", self.runs)
         positive_int("seed", self.seed, minimum=0)
         if not self.benchmarks:
-            raise ValidationError("benchmarks: expected at least one benchmark name")
+            raise ValidationError("benchmarks", "expected at least one benchmark name")
         for name in self.benchmarks:
             try:
                 benchmarks.get(name)
             except ValidationError as exc:  # the key of a study file is "benchmarks"
-                raise ValidationError(reworded(exc, "benchmarks")) from exc
+                raise ValidationError("benchmarks", exc.problem) from exc
         if len(set(self.benchmarks)) != len(self.benchmarks):
-            raise ValidationError(f"benchmarks: names repeat in {list(self.benchmarks)}")
+            raise ValidationError("benchmarks", f"names repeat in {list(self.benchmarks)}")
         if self.cluster is not None and not isinstance(self.cluster, SlurmSettings):
-            raise ValidationError(f"cluster: expected SlurmSettings, got {self.cluster!r}")
+            raise ValidationError("cluster", f"expected SlurmSettings, got {self.cluster!r}")
         if not self.methods:
-            raise ValidationError("methods: expected at least one method")
+            raise ValidationError("methods", "expected at least one method")
         for name, params in self.methods.items():
             if not isinstance(params, Mapping):
-                raise ValidationError(f"methods.{name}: expected a table of parameters, got {params!r}")
+                raise ValidationError(("methods", name), f"expected a table of parameters, got {params!r}")
             get_method(name).validate(params)
 
     def to_dict(self) -> dict[str, Any]:
@@ -86,14 +86,13 @@ class StudyConfig:
             raise ValidationError(f"{source}: missing key(s) {sorted(missing)}")
         bench = table["benchmarks"]
         if not isinstance(bench, list) or not all(isinstance(b, str) for b in bench):
-            raise ValidationError(f"{source}: benchmarks: expected a list of names, got {bench!r}", field="benchmarks")
+            raise ValidationError("benchmarks", f"expected a list of names, got {bench!r}", source=source)
         methods = table["methods"]
         if not isinstance(methods, Mapping):
-            raise ValidationError(f"{source}: methods: expected a table of method tables, got {methods!r}",
-                                  field="methods")
+            raise ValidationError("methods", f"expected a table of method tables, got {methods!r}", source=source)
         for key in ("name", "description"):
             if key in table and not isinstance(table[key], str):
-                raise ValidationError(f"{source}: {key}: expected a string, got {table[key]!r}", field=key)
+                raise ValidationError(key, f"expected a string, got {table[key]!r}", source=source)
         try:
             return cls(
                 name=str(table.get("name", source)),
@@ -104,8 +103,8 @@ class StudyConfig:
                 methods={name: dict(params) if isinstance(params, Mapping) else params for name, params in methods.items()},
                 cluster=SlurmSettings.from_table(table["cluster"]) if "cluster" in table else None,
             )
-        except ValidationError as exc:  # the field stays the key's dotted path, not the file's name
-            raise ValidationError(f"{source}: {exc}", field=exc.field) from exc
+        except ValidationError as exc:  # the location stays the key's path; the file leads the message
+            raise exc.within(source) from exc
 
     def with_overrides(
         self,
@@ -153,7 +152,7 @@ def load_preset(name: str) -> StudyConfig:
     51
     """
     if name not in preset_names():
-        raise ValidationError(f"preset: unknown preset {name!r}; expected one of {', '.join(preset_names())}")
+        raise ValidationError("preset", f"unknown preset {name!r}; expected one of {', '.join(preset_names())}")
     text = resources.files("momentmatch.study").joinpath("presets", f"{name}.toml").read_text()
     return StudyConfig.from_dict(tomllib.loads(text), source=f"preset {name}")
 
@@ -178,7 +177,7 @@ def load_config(path: str | os.PathLike) -> StudyConfig:
         with open(path, "rb") as fh:
             table = tomllib.load(fh)
     except FileNotFoundError as exc:
-        raise ValidationError(f"path: no such study file {path}") from exc
+        raise ValidationError("path", f"no such study file {path}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ValidationError(f"{path}: not valid TOML: {exc}") from exc
     table.setdefault("name", os.path.splitext(os.path.basename(os.fspath(path)))[0])

@@ -75,8 +75,7 @@ def _wait_for_a_worker(client, timeout: float, what: str) -> None:
     try:
         client.wait_for_workers(1, timeout=timeout)
     except TimeoutError:
-        raise MomentMatchError(f"cluster: no worker of {what} connected within {timeout:g} s (start_timeout)",
-                               field="cluster") from None
+        raise MomentMatchError("cluster", f"no worker of {what} connected within {timeout:g} s (start_timeout)") from None
 
 
 def run_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional[str] = None,
@@ -124,7 +123,7 @@ def _run_on_dask(tasks: Sequence[Task], on_result: OnResult, scheduler: Optional
                 try:
                     client = Client(scheduler, timeout="20s")
                 except (OSError, TimeoutError) as exc:
-                    raise MomentMatchError(f"scheduler: cannot connect to {scheduler}: {exc}") from exc
+                    raise MomentMatchError("scheduler", f"cannot connect to {scheduler}: {exc}") from exc
             else:
                 n = max(1, min(workers or os.cpu_count() or 1, len(tasks) or 1))
                 with interrupts.stops_ignored():

@@ -186,28 +186,28 @@ def read_fits_csv(path: str | os.PathLike) -> list[tuple[int, TaskRecord]]:
     try:
         header, body = read_csv_rows(path, "the header " + ",".join(COLUMNS))
     except OSError as exc:
-        raise ValidationError(f"records: cannot read {path}: {exc.strerror}") from exc
+        raise ValidationError("records", f"cannot read {path}: {exc.strerror}") from exc
     except UnicodeDecodeError:
-        raise ValidationError(f"records: {path} is not UTF-8 text; expected a fits.csv") from None
+        raise ValidationError("records", f"{path} is not UTF-8 text; expected a fits.csv") from None
     except ValidationError as exc:
-        raise ValidationError(f"records: {exc}") from exc
+        raise exc.at("records") from exc
     if tuple(header) != COLUMNS:
         missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in COLUMNS]
-        raise ValidationError(f"records: {path} is not a fits.csv of this version: expected the columns "
+        raise ValidationError("records", f"{path} is not a fits.csv of this version: expected the columns "
                               f"{', '.join(COLUMNS)}; missing {', '.join(missing) or 'none'}, unknown "
                               f"{', '.join(unknown) or 'none'}")
     out = []
     for line, row in body:
         if len(row) != len(header):
-            raise ValidationError(f"records: {path}, line {line}: expected {len(header)} cells, got {len(row)}")
+            raise ValidationError("records", f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
         values = {}
         for name, text in zip(COLUMNS, row):
             try:
                 values[name] = _from_cell(name, text)
             except ValueError as exc:
-                raise ValidationError(f"records: {path}, line {line}, column {name}: {exc}") from None
+                raise ValidationError("records", f"{path}, line {line}, column {name}: {exc}") from None
         if values["status"] not in STATUSES:
-            raise ValidationError(f"records: {path}, line {line}, column status: expected one of "
+            raise ValidationError("records", f"{path}, line {line}, column status: expected one of "
                                   f"{', '.join(STATUSES)}, got {values['status']!r}")
         out.append((line, TaskRecord(**values)))
     return out

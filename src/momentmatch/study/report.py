@@ -86,7 +86,7 @@ def export_csv(path: str | os.PathLike, store: ResultStore) -> None:
         except (OSError, ValueError, TypeError):
             ours = False
         if not ours:
-            raise ValidationError(f"path: {target} exists and is not a study's provenance; writing {path} would "
+            raise ValidationError("path", f"{target} exists and is not a study's provenance; writing {path} would "
                                   "replace it: name another CSV, or move that file")
     cells = [to_csv(r) for r in store.rows()]
     write_csv(path, COLUMNS, ([row[c] for c in COLUMNS] for row in cells))

@@ -161,7 +161,7 @@ def resolve_config(config) -> StudyConfig:
     if isinstance(config, (str, os.PathLike)) and (str(config).endswith(".toml") or Path(config).is_file()):
         return load_config(config)
     raise ValidationError(
-        f"config: expected a StudyConfig, a preset name ({', '.join(preset_names())}) or the path of a TOML "
+        "config", f"expected a StudyConfig, a preset name ({', '.join(preset_names())}) or the path of a TOML "
         f"file, got {config!r}"
     )
 
@@ -171,14 +171,14 @@ def resolve_cluster(cluster, config: StudyConfig, workers: Optional[int], schedu
     if cluster is None:
         return config.cluster if workers is None and scheduler is None else None
     if workers is not None or scheduler is not None:
-        raise ValidationError("cluster: cannot be combined with workers or scheduler; give one of them")
+        raise ValidationError("cluster", "cannot be combined with workers or scheduler; give one of them")
     if isinstance(cluster, SlurmSettings):
         return cluster
     if isinstance(cluster, Mapping):
         return SlurmSettings.from_table(cluster)
     if hasattr(cluster, "scheduler_address"):
         return cluster
-    raise ValidationError(f"cluster: expected SlurmSettings, a [cluster] table or a distributed cluster, got {cluster!r}")
+    raise ValidationError("cluster", f"expected SlurmSettings, a [cluster] table or a distributed cluster, got {cluster!r}")
 
 
 def check_extras(config: StudyConfig, workers: Optional[int], scheduler: Optional[str], cluster) -> None:
@@ -191,7 +191,7 @@ def check_extras(config: StudyConfig, workers: Optional[int], scheduler: Optiona
     for key in config.methods:
         extra = get_method(key).estimator.install_extra
         if extra is not None:
-            require_extra(extra, f"methods.{key}")
+            require_extra(extra, ("methods", key))
     if isinstance(cluster, SlurmSettings):
         require_extra("slurm", "cluster")
     elif cluster is None and scheduler is not None:
@@ -228,17 +228,17 @@ def import_fits(store: ResultStore, path, config_hash: str) -> tuple[int, int]:
         written = json.loads(provenance.read_text())
         stored_hash, sealed = written.get("config_hash"), written.get("fits_sha256")
     except (OSError, ValueError, AttributeError):
-        raise ValidationError(f"import_records: expected {provenance} beside {path} (written with it), naming the "
+        raise ValidationError("import_records", f"expected {provenance} beside {path} (written with it), naming the "
                               "study its records belong to; it is missing or unreadable") from None
     try:
         same_file = sealed == file_sha256(path)
     except OSError as exc:
-        raise ValidationError(f"import_records: cannot read {path}: {exc.strerror}") from None
+        raise ValidationError("import_records", f"cannot read {path}: {exc.strerror}") from None
     if not same_file:
-        raise ValidationError(f"import_records: {path} is not the file {provenance} was written with (its SHA-256 "
+        raise ValidationError("import_records", f"{path} is not the file {provenance} was written with (its SHA-256 "
                               "differs): export the study again to write both")
     if stored_hash != config_hash:
-        raise ValidationError(f"import_records: {path} holds records of another study (configuration hash "
+        raise ValidationError("import_records", f"{path} holds records of another study (configuration hash "
                               f"{str(stored_hash)[:12]}), not of this one ({config_hash[:12]}); import them into "
                               "a study with the same configuration")
     return store.import_records(read_fits_csv(path), str(path))
@@ -320,12 +320,12 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
     if workers is not None:
         workers = positive_int("workers", workers)
     if not isinstance(new, bool):
-        raise ValidationError(f"new: expected True or False, got {new!r}")
+        raise ValidationError("new", f"expected True or False, got {new!r}")
     config = resolve_config(config)
     cluster = resolve_cluster(cluster, config, workers, scheduler)
     check_extras(config, workers, scheduler, cluster)
     if not isinstance(out, (str, os.PathLike)) or not os.fspath(out):
-        raise ValidationError(f"out: expected a folder path, got {out!r}")
+        raise ValidationError("out", f"expected a folder path, got {out!r}")
     out = Path(os.fspath(out))
     if isinstance(cluster, SlurmSettings) and cluster.log_directory is None:
         cluster = replace(cluster, log_directory=str(out / SLURM_LOGS))
@@ -339,8 +339,8 @@ def run_study(config, out, *, workers: Optional[int] = None, scheduler: Optional
                 store.begin_study(config.to_dict(), config.hash,
                                   [(t.benchmark, t.method, t.run, t.seed) for t in tasks])
             except StudyMismatchError as exc:
-                raise StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, field="out",
-                                         remedy="new=True starts over, keeping the old database as a backup") from None
+                raise StudyMismatchError(exc.folder, exc.stored_hash, exc.new_hash, loc="out", settings={"new": True},
+                                         advice="; {new} starts over, keeping the old database as a backup") from None
             try:
                 imported = 0 if import_records is None else import_fits(store, import_records, config.hash)[0]
                 pending = set(store.pending())

@@ -105,10 +105,10 @@ class StudyMismatchError(ValidationError):
     >>> folder.cleanup()
     """
 
-    def __init__(self, folder: Path, stored_hash: str, new_hash: str, remedy: str = "start_over(folder) moves it aside",
-                 field: str = "folder"):
-        super().__init__(f"{field}: {folder} holds a study with another configuration (hash {stored_hash[:12]}, "
-                         f"this one {new_hash[:12]}); {remedy}", field=field)
+    def __init__(self, folder: Path, stored_hash: str, new_hash: str, loc="folder",
+                 advice: str = "; start_over(folder) moves it aside", settings=None):
+        super().__init__(loc, f"{folder} holds a study with another configuration (hash {stored_hash[:12]}, "
+                         f"this one {new_hash[:12]})", advice=advice, settings=settings)
         self.folder, self.stored_hash, self.new_hash = folder, stored_hash, new_hash
 
 
@@ -123,11 +123,11 @@ class ResultStore:
         self.folder = Path(folder)
         self.path = self.folder / DB_NAME
         if self.folder.exists() and not self.folder.is_dir():
-            raise ValidationError(f"folder: {self.folder} is a file; expected a folder for the study")
+            raise ValidationError("folder", f"{self.folder} is a file; expected a folder for the study")
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
-            raise ValidationError(f"folder: cannot create {self.folder}: {exc.strerror}") from exc
+            raise ValidationError("folder", f"cannot create {self.folder}: {exc.strerror}") from exc
         self._db = sqlite3.connect(self.path, timeout=30.0, isolation_level=None)
         try:
             self._db.execute("PRAGMA journal_mode=WAL")
@@ -152,7 +152,7 @@ class ResultStore:
         unknown = sorted(set(columns) - set(COLUMNS))
         if (stored or 1) > SCHEMA_VERSION or unknown:
             raise ValidationError(
-                f"folder: {self.path} was written by another momentmatch version (schema {stored or 1}"
+                "folder", f"{self.path} was written by another momentmatch version (schema {stored or 1}"
                 f"{', columns ' + ', '.join(unknown) if unknown else ''}); this version reads schema "
                 f"{SCHEMA_VERSION}. Open it with the version that wrote it, or start the study in a new folder"
             )
@@ -185,7 +185,7 @@ class ResultStore:
             If the folder holds no store.
         """
         if not (Path(folder) / DB_NAME).exists():
-            raise StudyNotFound(f"folder: {folder} holds no study ({DB_NAME} not found)", folder=os.fspath(folder))
+            raise StudyNotFound(f"{folder} holds no study ({DB_NAME} not found)", folder=os.fspath(folder))
         return cls(folder)
 
     def close(self) -> None:
@@ -267,7 +267,7 @@ class ResultStore:
         ``restarts``: the times a worker started it again in this session.
         """
         if record.status not in STATUSES:
-            raise ValidationError(f"status: expected one of {', '.join(STATUSES)}, got {record.status!r}")
+            raise ValidationError("status", f"expected one of {', '.join(STATUSES)}, got {record.status!r}")
         with self._db:
             # The connection autocommits (isolation_level=None): BEGIN makes the task one transaction.
             self._db.execute("BEGIN IMMEDIATE")
@@ -325,26 +325,28 @@ class ResultStore:
         """The records to take, and how many are passed over as done here; raise on one that cannot be this study's."""
         take, kept, seen = [], 0, {}
         for line, r in records:
-            where = f"records: {source}, line {line}: {r.benchmark} {r.method} run {r.run}"
+            where = f"{source}, line {line}: {r.benchmark} {r.method} run {r.run}"
             if r.key in seen:
-                raise ValidationError(f"{where} is there twice, on lines {seen[r.key]} and {line}; expected one record "
-                                      "per task")
+                raise ValidationError("records", f"{where} is there twice, on lines {seen[r.key]} and {line}; expected "
+                                      "one record per task")
             seen[r.key] = line
             if r.status not in ("done", "failed"):
                 continue
             if r.key not in tasks:
-                raise ValidationError(f"{where} is not a task of this study")
+                raise ValidationError("records", f"{where} is not a task of this study")
             seed, status = tasks[r.key]
             if r.seed != seed:
-                raise ValidationError(f"{where} has seed {r.seed}, but this study's is {seed}: another study's record")
+                raise ValidationError("records", f"{where} has seed {r.seed}, but this study's is {seed}: another "
+                                      "study's record")
             if r.status == "done" and r.fit is None:
-                raise ValidationError(f"{where} is done but has no Fit; expected a Fit, or the status failed")
+                raise ValidationError("records", f"{where} is done but has no Fit; expected a Fit, or the status "
+                                      "failed")
             if r.status == "failed" and r.fit is not None:
-                raise ValidationError(f"{where} failed but has a Fit ({r.fit!r}); expected none")
+                raise ValidationError("records", f"{where} failed but has a Fit ({r.fit!r}); expected none")
             if r.fit is not None and r.fit > 1.0:
-                raise ValidationError(f"{where} has Fit {r.fit!r}; expected at most 1, as (17) is")
+                raise ValidationError("records", f"{where} has Fit {r.fit!r}; expected at most 1, as (17) is")
             if r.attempts < 0:
-                raise ValidationError(f"{where} has {r.attempts} attempts; expected a count >= 0")
+                raise ValidationError("records", f"{where} has {r.attempts} attempts; expected a count >= 0")
             if status == "done":
                 kept += 1
             else:

@@ -275,7 +275,7 @@ class NeuralMoment(MomentEstimator):
 
     def _validated(self) -> dict:
         if not isinstance(self.tuner, str) or self.tuner not in _TUNERS:
-            raise ValidationError(f"tuner: expected one of {', '.join(_TUNERS)}, got {self.tuner!r}")
+            raise ValidationError("tuner", f"expected one of {', '.join(_TUNERS)}, got {self.tuner!r}")
         if self.tuner == "fast":
             budget = n_initial = None
             totals = {}
@@ -299,7 +299,7 @@ class NeuralMoment(MomentEstimator):
         else:
             for new, _ in _FAST_TOTALS:
                 if getattr(self, new) is not None:
-                    raise ValidationError(f"{new}: only tuner='fast' takes it, got {getattr(self, new)!r} with "
+                    raise ValidationError(new, f"only tuner='fast' takes it, got {getattr(self, new)!r} with "
                                           f"tuner={self.tuner!r} (which takes budget and n_initial per (L, n1) pair)")
             budget, n_initial = check_budget(PAPER_BUDGET if self.budget is None else self.budget,
                                              PAPER_N_INITIAL if self.n_initial is None else self.n_initial)
@@ -310,13 +310,13 @@ class NeuralMoment(MomentEstimator):
         if hyperparameters is not None:
             for name in ("ensemble", "splits", "candidates", "screen_splits"):
                 if getattr(self, name) is not None:
-                    raise ValidationError(f"{name}: hyperparameters= trains one network, so there is no ensemble or "
+                    raise ValidationError(name, "hyperparameters= trains one network, so there is no ensemble or "
                                           f"configuration to choose; got {name}={getattr(self, name)!r} (leave it out)")
         ensemble, splits = self._checked_ensemble(hyperparameters, trainings)
         candidates, screen_splits = self._checked_screening(hyperparameters, trainings, ensemble, splits)
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
-            raise ValidationError(f"val_fraction: expected a number in (0, 1), got {val_fraction!r}")
+            raise ValidationError("val_fraction", f"expected a number in (0, 1), got {val_fraction!r}")
         return {
             "activation": check_activation(self.activation),
             "space": space,
@@ -347,7 +347,7 @@ class NeuralMoment(MomentEstimator):
         splits = (DEFAULT_SPLITS if fast else 1) if self.splits is None else positive_int("splits", self.splits)
         if ensemble > trainings:
             what = "n_trainings" if self.tuner == "fast" else "budget x (L, n1) pairs"
-            raise ValidationError(f"ensemble: expected at most the {trainings} trainings of the search ({what}), "
+            raise ValidationError("ensemble", f"expected at most the {trainings} trainings of the search ({what}), "
                                   f"got {ensemble}")
         return ensemble, splits
 
@@ -367,20 +367,20 @@ class NeuralMoment(MomentEstimator):
         else:
             candidates = positive_int("candidates", self.candidates)
             if candidates > trainings:
-                raise ValidationError(f"candidates: expected at most the {trainings} trainings of the search, "
+                raise ValidationError("candidates", f"expected at most the {trainings} trainings of the search, "
                                       f"got {candidates}")
             if candidates < ensemble:
-                raise ValidationError(f"candidates: expected at least ensemble={ensemble} (the finalists are chosen "
+                raise ValidationError("candidates", f"expected at least ensemble={ensemble} (the finalists are chosen "
                                       f"among the candidates), got {candidates}")
         if candidates == ensemble:
             if screen_given:
-                raise ValidationError(f"screen_splits: nothing is screened with candidates={candidates} and "
+                raise ValidationError("screen_splits", f"nothing is screened with candidates={candidates} and "
                                       f"ensemble={ensemble}; got screen_splits={screen_splits} (give candidates above "
                                       f"ensemble to screen, or leave screen_splits out)")
             return candidates, 0
         if screen_splits > splits - 1:
             name = "screen_splits" if screen_given else "candidates"
-            raise ValidationError(f"{name}: candidates={candidates} are screened on {screen_splits} splits after the "
+            raise ValidationError(name, f"candidates={candidates} are screened on {screen_splits} splits after the "
                                   f"search's, and splits={splits} leaves {splits - 1}; expected splits >= "
                                   f"{screen_splits + 1}" + ("" if screen_given else " (or screen_splits smaller)"))
         return candidates, screen_splits
@@ -508,7 +508,7 @@ def _check_hyperparameters(hp: Mapping[str, Any]) -> dict:
     """One configuration gamma = {L, n1, rho, lam, eps}, checked and normalized."""
     if not isinstance(hp, Mapping) or set(hp) != set(_HYPERPARAMETER_KEYS):
         keys = sorted(hp) if isinstance(hp, Mapping) else hp
-        raise ValidationError(f"hyperparameters: expected exactly the keys {list(_HYPERPARAMETER_KEYS)}, got {keys}")
+        raise ValidationError("hyperparameters", f"expected exactly the keys {list(_HYPERPARAMETER_KEYS)}, got {keys}")
     out = {"L": positive_int("hyperparameters['L']", hp["L"], 2), "n1": positive_int("hyperparameters['n1']", hp["n1"])}
     for key in ("rho", "lam", "eps"):
         value = hp[key]

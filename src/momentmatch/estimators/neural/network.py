@@ -65,7 +65,7 @@ def check_activation(activation) -> str:
         return activation
     reason = _REJECTED.get(activation, "it is not one of the supported smooth activations with phi(0) = 0")
     raise ValidationError(
-        f"activation: {activation!r} cannot give a valid moment by Proposition 1: {reason}; "
+        "activation", f"{activation!r} cannot give a valid moment by Proposition 1: {reason}; "
         f"expected one of {', '.join(ACTIVATIONS)}"
     )
 
@@ -76,11 +76,11 @@ def layer_widths(d_in: int, d_out: int, n_layers: int, n1: int, rho: float) -> l
     ``n_layers`` is L: L - 1 hidden layers and the linear output layer (Section 5.2).
     """
     if n_layers < 2:
-        raise ValidationError(f"L: expected at least 2 layers (one hidden layer and the output), got {n_layers}")
+        raise ValidationError("L", f"expected at least 2 layers (one hidden layer and the output), got {n_layers}")
     if n1 < 1:
-        raise ValidationError(f"n1: expected at least 1 unit, got {n1}")
+        raise ValidationError("n1", f"expected at least 1 unit, got {n1}")
     if not 0.0 < rho <= 1.0:
-        raise ValidationError(f"rho: expected a value in (0, 1], got {rho}")
+        raise ValidationError("rho", f"expected a value in (0, 1], got {rho}")
     hidden = [int(n1)]
     for _ in range(n_layers - 2):
         # The epsilon keeps e.g. ceil(0.5 * 30) at 15 despite rounding of rho.

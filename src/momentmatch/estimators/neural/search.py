@@ -36,7 +36,7 @@ def _check_levels(name: str, values, minimum: int) -> tuple[int, ...]:
     except TypeError:
         levels = ()
     if not levels or any(isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < minimum for v in levels):
-        raise ValidationError(f"{name}: expected a non-empty tuple of integers >= {minimum}, got {values!r}")
+        raise ValidationError(name, f"expected a non-empty tuple of integers >= {minimum}, got {values!r}")
     return tuple(int(v) for v in levels)
 
 
@@ -44,7 +44,7 @@ def _check_interval(name: str, bounds, upper_limit: float = math.inf) -> tuple[f
     lo, hi = number_pair(name, bounds, "(low, high)")
     if not (0.0 < lo < hi <= upper_limit):
         limit = f"0 < low < high <= {upper_limit:g}" if math.isfinite(upper_limit) else "0 < low < high"
-        raise ValidationError(f"{name}: expected {limit}, got {bounds!r}")
+        raise ValidationError(name, f"expected {limit}, got {bounds!r}")
     return lo, hi
 
 

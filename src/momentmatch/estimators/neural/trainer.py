@@ -366,14 +366,14 @@ class BatchedTrainer:
         states = list(states)
         counts = [epochs] * len(states) if np.ndim(epochs) == 0 else list(epochs)
         if len(counts) != len(states):
-            raise ValidationError(f"epochs: expected one count or {len(states)}, got {len(counts)}")
+            raise ValidationError("epochs", f"expected one count or {len(states)}, got {len(counts)}")
         counts = [positive_int("epochs", e) for e in counts]
         for s, e in zip(states, counts):
             if s.ema_decay != self.ema_decay:
-                raise ValidationError(f"states: a training started with ema_decay={s.ema_decay}, but this trainer has "
+                raise ValidationError("states", f"a training started with ema_decay={s.ema_decay}, but this trainer has "
                                       f"ema_decay={self.ema_decay}; go on with the trainer that started it")
             if s.epoch + e > self.n_epochs:
-                raise ValidationError(f"epochs: {e} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)")
+                raise ValidationError("epochs", f"{e} more from epoch {s.epoch} would pass K_max ({self.n_epochs} epochs)")
         out: list[TrainingState | None] = [None] * len(states)
 
         def run(call):

@@ -42,7 +42,7 @@ def check_ema_decay(ema_decay) -> float:
     """
     if (isinstance(ema_decay, (bool, np.bool_)) or not isinstance(ema_decay, numbers.Real)
             or not math.isfinite(ema_decay) or not 0.0 <= ema_decay < 1.0):
-        raise ValidationError(f"ema_decay: expected a number in [0, 1) (0: no averaging), got {ema_decay!r}")
+        raise ValidationError("ema_decay", f"expected a number in [0, 1) (0: no averaging), got {ema_decay!r}")
     return float(ema_decay)
 
 
