@@ -21,12 +21,19 @@ def test_every_error_derives_from_one_base_and_bad_input_is_a_value_error():
 def test_the_message_is_composed_from_its_location_and_its_problem():
     exc = mm.ValidationError(("omega", 3), "expected a finite number, got nan")
     assert exc.loc == ("omega", 3) and exc.problem == "expected a finite number, got nan"
-    assert str(exc) == "omega[3]: expected a finite number, got nan" and exc.field == "omega[3]"
+    assert str(exc) == "omega[3]: expected a finite number, got nan"
     assert mm.ValidationError("n_folds", "too few").loc == ("n_folds",)
-    assert mm.ValidationError("a whole message").loc == () and mm.ValidationError("a whole message").field is None
+    assert mm.ValidationError("a whole message").loc == ()
     assert dotted(("methods", "m2", "n_folds")) == "methods.m2.n_folds" and dotted(()) is None
     with pytest.raises(TypeError):
         mm.ValidationError("a", "b", "c")
+
+
+def test_field_is_the_dotted_location_until_0_4():
+    with pytest.warns(DeprecationWarning, match="read loc"):
+        assert mm.ValidationError(("omega", 3), "bad").field == "omega[3]"
+    with pytest.warns(DeprecationWarning):
+        assert mm.ValidationError("a whole message").field is None
 
 
 def test_nesting_adds_a_prefix_and_a_file_leads_the_message():

@@ -61,18 +61,18 @@ assert main(["predict", "model", "--omega", "omega.csv", "--out", "y.csv"]) == 0
 # Only runtime.configure (the CLI's) looks for JAX, finds it missing and sets nothing; no path tries an import.
 assert set(NotInstalled.tried) == {"jax"}, NotInstalled.tried
 
-for name, call in [("NeuralMoment.fit", lambda: mm.NeuralMoment().fit(data)),
-                   ("methods.m3", lambda: run_study(
+for loc, call in [(("NeuralMoment.fit",), lambda: mm.NeuralMoment().fit(data)),
+                   (("methods", "m3"), lambda: run_study(
                        StudyConfig(name="t", runs=1, seed=0, benchmarks=("s2",), methods={"m3": {}}),
                        "study-m3", workers=1)),
-                   ("workers", lambda: run_study(
+                   (("workers",), lambda: run_study(
                        StudyConfig(name="t", runs=1, seed=0, benchmarks=("s2",), methods={"m1": {}}),
                        "study-2", workers=2)),
-                   ("cluster", lambda: SlurmSettings(jobs=2, memory="1GB"))]:
+                   (("cluster",), lambda: SlurmSettings(jobs=2, memory="1GB"))]:
     try:
         call()
     except ImportError as exc:
-        assert isinstance(exc, mm.MissingExtraError) and exc.field == name, exc
+        assert isinstance(exc, mm.MissingExtraError) and exc.loc == loc, exc
         print("refused:", exc)
 assert not os.path.exists("study-m3") and not os.path.exists("study-2")
 assert main(["fit", "lab.csv", "--generator", "my_plant:generator", "--method", "m3", "--out", "m3"]) == 2

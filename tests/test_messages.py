@@ -64,7 +64,7 @@ def test_an_omega0_of_the_wrong_length_is_named_in_one_line(omega0):
     with pytest.raises(mm.ValidationError) as info:
         mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], omega0)
     message = str(info.value)
-    assert info.value.field == "omega0" and "\n" not in message
+    assert info.value.loc == ('omega0',) and "\n" not in message
     assert message.startswith(f"omega0: has shape ({omega0.size},), and s failed on a state of that shape"), message
     assert "ValueError: matmul" in message and "expected omega0 with as many entries as the state that s takes" in message
 
@@ -79,7 +79,7 @@ def test_collect_data_says_how_many_samples_fit(lti):
     with pytest.raises(mm.ValidationError) as info:
         mm.collect_data(lti.system, lti.generator, (0.0, 1.0), n_samples=10**12)
     message = str(info.value)
-    assert info.value.field == "n_samples", message
+    assert info.value.loc == ('n_samples',), message
     assert message.startswith("n_samples: the trajectory of w, x and y at N = 1000000000000 samples needs "), message
     assert " GiB, more than the " in message and "GiB of memory available; at most N = " in message
     largest = int(message.rsplit("at most N = ", 1)[1].split()[0])
@@ -108,7 +108,7 @@ def test_kernel_fit_refuses_a_dataset_whose_matrices_do_not_fit(lti_data, monkey
     with pytest.raises(mm.ValidationError) as info:
         mm.KernelMoment(n_repeats=1).fit(lti_data)
     message = str(info.value)
-    assert info.value.field == "dataset" and not hasattr(mm.KernelMoment(), "coef_")
+    assert info.value.loc == ('dataset',) and not hasattr(mm.KernelMoment(), "coef_")
     assert message.startswith(f"dataset: KernelMoment's exact path ({EXACT_PATH_MATRICES} N x N kernel matrices) "
                               f"at N = {n} samples needs "), message
     assert message.endswith("at most N = 200 samples fit"), message
@@ -148,7 +148,7 @@ def test_a_fit_config_error_names_the_dotted_path(tmp_path, table, message):
     with pytest.raises(mm.ValidationError) as info:
         load_fit_config(tmp_path / "fit.toml", "m2")
     assert str(info.value).startswith(f"{tmp_path / 'fit.toml'}: {message}"), str(info.value)
-    assert info.value.field == message.split(":")[0]
+    assert info.value.loc == tuple(message.split(":")[0].split("."))
 
 
 def test_the_cli_fit_config_error_names_the_dotted_path(tmp_path, capsys):
@@ -180,4 +180,4 @@ def test_a_study_config_error_names_the_dotted_path(tmp_path, text, field, messa
     with pytest.raises(mm.ValidationError) as info:
         load_config(tmp_path / "study.toml")
     assert str(info.value).startswith(f"{tmp_path / 'study.toml'}: {message}"), str(info.value)
-    assert info.value.field == field
+    assert info.value.loc == tuple(field.split("."))

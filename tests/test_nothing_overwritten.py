@@ -37,7 +37,7 @@ def test_save_refuses_a_folder_of_other_files_and_overwrite_leaves_them(fitted, 
         est.save(folder)
     message = str(info.value)
     assert message.startswith(f"path: {folder} exists and is not empty (it holds notes.txt, sub)"), message
-    assert "overwrite=True" in message and info.value.field == "path"
+    assert "overwrite=True" in message and info.value.loc == ('path',)
     assert _files(folder) == ["notes.txt", "sub"]  # no model.json mixed among them
     est.save(folder, overwrite=True)
     assert _files(folder) == ["arrays.npz", "model.json", "notes.txt", "sub"]
@@ -68,7 +68,7 @@ def test_a_model_is_not_replaced_without_overwrite(fitted, tmp_path):
         (tmp_path / "m" / name).write_text(name)
     with pytest.raises(FolderNotEmpty, match=r"^out: .* \(it holds a, arrays.npz, b and 2 more\)") as info:
         persist.check_empty(tmp_path / "m", "out")
-    assert info.value.entries == ["a", "arrays.npz", "b", "c", "model.json"] and info.value.field == "out"
+    assert info.value.entries == ["a", "arrays.npz", "b", "c", "model.json"] and info.value.loc == ('out',)
 
 
 # --- momentmatch fit --force ---------------------------------------------------------------
@@ -187,5 +187,5 @@ def test_the_library_error_carries_what_the_command_line_needs(plant):
 
     with pytest.raises(ObjectNeeded) as info:
         mm.load(plant / "model" / "reduced_model")
-    assert info.value.field == "generator" and info.value.references == ("my_plant:generator",)
+    assert info.value.loc == ('generator',) and info.value.references == ("my_plant:generator",)
     assert "allow_imports=True" in str(info.value)  # Python advice, for Python callers

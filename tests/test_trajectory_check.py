@@ -35,7 +35,7 @@ def test_a_flipped_sign_is_named():
     with pytest.raises(mm.ValidationError, match=r"^omega: does not follow the generator .* omega_2 has the "
                                                  r"opposite sign") as info:
         mm.Dataset(data.t, flipped, data.z, generator=b.generator)
-    assert info.value.field == "omega"
+    assert info.value.loc == ('omega',)
     t = np.linspace(0.0, 20.0, 500)  # a harmonic generator runs backwards with either sign flipped
     with pytest.raises(mm.ValidationError, match=r"One of omega_1, omega_2 has the opposite sign"):
         mm.Dataset(t, _orbit(t) * np.array([1.0, -1.0]), np.ones(500), generator=HARMONIC)
@@ -69,7 +69,7 @@ def test_the_check_runs_within_each_experiment_only(tmp_path):
     mm.Dataset(t, _orbit(t) * np.array([1.0, -1.0]), np.ones(200)).to_csv(path)  # no generator: not checked
     with pytest.raises(mm.ValidationError, match=r"flipped.csv: omega: .* has the opposite sign") as info:
         mm.Dataset.from_csv(path, generator=HARMONIC)
-    assert info.value.field == "omega"
+    assert info.value.loc == ('omega',)
     assert mm.Dataset.from_csv(path, generator=HARMONIC, trajectory_rtol=None).n_samples == 200
     with pytest.raises(mm.ValidationError, match="trajectory_rtol: expected a positive finite number"):
         mm.Dataset(t, _orbit(t), np.ones(200), generator=HARMONIC, trajectory_rtol=-1.0)

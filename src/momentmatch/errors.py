@@ -96,6 +96,8 @@ class MomentMatchError(Exception):
 
     @property
     def field(self) -> str | None:
+        warnings.warn("MomentMatchError.field is deprecated and will be removed in 0.4.0; read loc, a tuple "
+                      "(dotted(exc.loc) is the same string)", DeprecationWarning, stacklevel=2)
         return dotted(self.loc)
 
     def message(self, loc_name: str | None = None, spelling=python_spelling) -> str:

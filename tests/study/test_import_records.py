@@ -129,7 +129,7 @@ def test_a_record_that_cannot_be_this_studys_is_refused_and_nothing_is_taken(fin
     out = tmp_path / "here"
     with pytest.raises(mm.ValidationError, match=message) as info:
         run_study(_config(), out, workers=1, import_records=bad)
-    assert info.value.field == "records"
+    assert info.value.loc == ('records',)
     assert not out.exists()  # nothing taken, and no new study folder left behind
 
 
@@ -151,7 +151,7 @@ def test_records_of_another_study_another_file_or_without_their_provenance_are_r
     _, fits = finished
     with pytest.raises(mm.ValidationError, match=r"import_records: .* holds records of another study") as info:
         run_study(_config(runs=4), tmp_path / "a", workers=1, import_records=fits)
-    assert info.value.field == "import_records"
+    assert info.value.loc == ('import_records',)
     alone = tmp_path / "alone"
     alone.mkdir()
     shutil.copy(fits, alone / "fits.csv")

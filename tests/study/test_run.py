@@ -84,7 +84,7 @@ def test_another_study_in_the_folder_needs_new(tmp_path):
     run_study(_config(runs=1), out, workers=1)
     with pytest.raises(StudyMismatchError, match="new=True starts over") as info:
         run_study(_config(runs=2), out, workers=1)
-    assert info.value.field == "out"
+    assert info.value.loc == ('out',)
     result = run_study(_config(runs=2), out, workers=1, new=True)
     assert len(result.records) == 2
     assert len(list(out.glob("study.sqlite.*.bak"))) == 1
@@ -99,10 +99,10 @@ def test_config_may_be_a_preset_name_or_a_toml_file(tmp_path):
     assert resolve_config(path).runs == 2 and resolve_config(str(path)).name == "mine"
     with pytest.raises(mm.ValidationError, match="config: expected a StudyConfig, a preset name") as info:
         resolve_config("no-such-preset")
-    assert info.value.field == "config"
+    assert info.value.loc == ('config',)
     with pytest.raises(mm.ValidationError) as info:
         run_study(_config(), tmp_path / "x", workers=0)
-    assert info.value.field == "workers"
+    assert info.value.loc == ('workers',)
 
 
 def test_a_missing_study_is_study_not_found(tmp_path):

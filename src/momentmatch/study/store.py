@@ -100,8 +100,8 @@ class StudyMismatchError(ValidationError):
     >>> try:
     ...     run_study(other, Path(folder.name) / "tiny", workers=1)
     ... except StudyMismatchError as exc:
-    ...     print(exc.field, exc.stored_hash == config.hash, exc.new_hash == other.hash)
-    out True True
+    ...     print(exc.loc, exc.stored_hash == config.hash, exc.new_hash == other.hash)
+    ('out',) True True
     >>> folder.cleanup()
     """
 

@@ -117,7 +117,7 @@ def test_the_defaults_fast_averages_glisr_keeps_the_last_iterate():
 def test_a_bad_ema_decay_names_the_field(value):
     with pytest.raises(mm.ValidationError, match=r"ema_decay: expected a number in \[0, 1\)") as info:
         mm.NeuralMoment(ema_decay=value).check_params()
-    assert info.value.field == "ema_decay"
+    assert info.value.loc == ('ema_decay',)
     with pytest.raises(mm.ValidationError, match="ema_decay"):
         BatchedTrainer(*split(), "gelu", ema_decay=value)
 

@@ -105,7 +105,7 @@ def test_glisr_takes_the_ensemble_as_an_option(lti_data):
 def test_a_bad_ensemble_names_the_field(kwargs, message):
     with pytest.raises(mm.ValidationError, match=message) as info:
         mm.NeuralMoment(**kwargs).check_params()
-    assert info.value.field == "ensemble"
+    assert info.value.loc == ('ensemble',)
 
 
 class Diverging(Keeping):
@@ -203,7 +203,7 @@ def test_a_twin_that_failed_to_train_is_left_out(lti_data, monkeypatch):
 def test_bad_splits_name_the_field(kwargs, message):
     with pytest.raises(mm.ValidationError, match=message) as info:
         mm.NeuralMoment(**kwargs).check_params()
-    assert info.value.field == "splits"
+    assert info.value.loc == ('splits',)
 
 
 def test_a_model_saved_before_ensembles_loads_as_its_one_network(fits, lti_data):

@@ -169,4 +169,4 @@ def test_a_model_saved_before_screening_loads_as_chosen_by_the_search(screened, 
 def test_a_bad_screening_names_the_field(kwargs, field, message):
     with pytest.raises(mm.ValidationError, match=message) as info:
         mm.NeuralMoment(**kwargs).check_params()
-    assert info.value.field == field
+    assert info.value.loc == (field,)
