@@ -35,6 +35,7 @@ def test_the_fast_path_reads_every_float_bit_for_bit_as_float_does(tmp_path):
 
 @pytest.mark.parametrize("text, delimiter, decimal", [
     ("t,x\r\n0,1.5\r\n1,2\r\n", ",", "."),  # Windows line ends
+    ("t,x\r0,1.5\r1,2\r", ",", "."),  # a lone CR, as old Mac exports end lines
     ("t,x\n\n0,1.5\n\n1,2\n\n", ",", "."),  # blank lines
     ('"t","x"\n"0"," 1.5 "\n1,+2\n', ",", "."),  # quotes and spaces
     ("t;x\n0;1,5\n1;2e-3\n", ";", ","),  # decimal commas
@@ -94,6 +95,8 @@ def test_lines_count_blank_lines_and_quoted_cells_that_span_lines(tmp_path):
 def test_a_header_alone_has_no_rows_and_an_empty_file_is_refused(tmp_path):
     table = _table(tmp_path, "t,x\n\n")
     assert table.n_rows == 0 and table.read([0, 1])[0].shape == (0, 2)
+    with pytest.raises(mm.ValidationError, match="f.csv, line 2: expected 2 cells, got 1"):
+        _table(tmp_path, "t,x\n   \n").read([0, 1])  # a line of blanks is a row of one cell
     with pytest.raises(mm.ValidationError, match="f.csv: expected a header, the file is empty"):
         _table(tmp_path, "")
 

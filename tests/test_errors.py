@@ -47,6 +47,11 @@ def test_nesting_adds_a_prefix_and_a_file_leads_the_message():
 
 
 def test_a_subclass_keeps_its_class_and_attributes_when_nested_and_when_pickled():
+    sklearn_exceptions = pytest.importorskip("sklearn.exceptions")
+    not_fitted = mm.errors.not_fitted_error("KernelMoment: not fitted yet")
+    assert isinstance(not_fitted.at("estimator"), sklearn_exceptions.NotFittedError)
+    missing = mm.MissingExtraError("NeuralMoment.fit", "jax not installed", extra="neural").at("methods")
+    assert missing.msg == str(missing) == "methods.NeuralMoment.fit: jax not installed" and missing.extra == "neural"
     exc = mm.errors.FolderNotEmpty("out", "m exists and is not empty", folder="m", entries=["a"])
     for copy in (exc.at("fit"), pickle.loads(pickle.dumps(exc))):
         assert type(copy) is mm.errors.FolderNotEmpty and copy.entries == ["a"] and copy.folder == "m"
@@ -59,22 +64,22 @@ def test_advice_names_its_settings_in_python_and_the_command_line_names_its_flag
     assert exc.loc == ("omega",) and exc.settings == {"trajectory_rtol": None}
     assert str(exc) == ("lab.csv: omega: does not follow the generator; if omega is measured with noise, "
                         "trajectory_rtol=None skips this check")
-    assert str(_as_flags(exc, "fit")) == ("lab.csv: omega: does not follow the generator; if omega is measured with "
+    assert str(_as_flags(exc, "fit_csv")) == ("lab.csv: omega: does not follow the generator; if omega is measured with "
                                           "noise, --trajectory-rtol none skips this check")
     path = tmp_path / "eu.csv"
     path.write_text("t;omega_1;z_1\n0;1,5;2\n")
     with pytest.raises(mm.ValidationError) as info:
         mm.Dataset.from_csv(path)
     assert info.value.settings == {"delimiter": ";", "decimal": ","} and "delimiter=';'" in str(info.value)
-    assert "--delimiter ';' (and --decimal ','" in str(_as_flags(info.value, "fit"))
+    assert "--delimiter ';' (and --decimal ','" in str(_as_flags(info.value, "fit_csv"))
 
 
 def test_the_command_line_names_a_flag_for_its_own_parameters_only():
-    assert str(_as_flags(mm.ValidationError("out", "is a file"), "fit")) == "--out: is a file"
-    assert str(_as_flags(mm.ValidationError(("cluster", "memory"), "too much"), "reproduce")) == "--slurm-memory: too much"
+    assert str(_as_flags(mm.ValidationError("out", "is a file"), "fit_csv")) == "--out: is a file"
+    assert str(_as_flags(mm.ValidationError(("cluster", "memory"), "too much"), "SlurmSettings")) == "--slurm-memory: too much"
     # a key of a file keeps its name: the flag --methods does not set methods.m2.n_folds, nor out in a file
-    assert str(_as_flags(mm.ValidationError(("methods", "m2", "n_folds"), "bad"), "reproduce")) == "methods.m2.n_folds: bad"
-    assert str(_as_flags(mm.ValidationError("out", "bad", source="f.toml"), "fit")) == "f.toml: out: bad"
+    assert str(_as_flags(mm.ValidationError(("methods", "m2", "n_folds"), "bad"), "with_overrides")) == "methods.m2.n_folds: bad"
+    assert str(_as_flags(mm.ValidationError("out", "bad", source="f.toml"), "fit_csv")) == "f.toml: out: bad"
 
 
 def test_a_key_of_a_study_file_keeps_its_path_and_the_file_leads(tmp_path):

@@ -197,7 +197,7 @@ def test_save_errors(lti_data, tmp_path):
         est.save(tmp_path / "file")
     with pytest.raises(mm.ValidationError, match="^references: unknown role 'moment'"):
         est.save(tmp_path / "x", references={"moment": "a:b"})
-    with pytest.raises(mm.ValidationError, match="^references: generator: expected a reference 'module:attribute'"):
+    with pytest.raises(mm.ValidationError, match="^references.generator: expected a reference 'module:attribute'"):
         est.save(tmp_path / "x", references={"generator": "no colon"})
     with pytest.raises(mm.ValidationError, match="^moment: only a reduced model of a fitted estimator"):
         mm.ReducedModel(mm.benchmarks.get("s2").generator, lambda w: w[:, :1], [1.0, 0.0]).save(tmp_path / "y")

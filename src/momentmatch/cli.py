@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import sys
 import threading
 import time
@@ -38,22 +37,23 @@ class _FlagError(MomentMatchError):
 _CLUSTER_FLAGS = {"jobs": "--jobs", **{k: f"--slurm-{k}" for k in ("partition", "walltime", "memory", "account",
                                                                    "cores", "processes")}}
 
-#: The one table from a library error's location (``exc.loc``) to what sets it on the command line, per
-#: command. A location not listed keeps its name (a key of a TOML file), and so does every location of an
-#: error found in a file (``exc.source``): it is the file's.
+#: The one table from a library error's location (``exc.loc``) to what sets it on the command line, by the
+#: library call that raised it: a location names that call's parameter. A location not listed keeps its
+#: name (a key of a TOML file), and so does every location of an error found in a file (``exc.source``).
 _FLAGS: dict[str, dict[tuple, str]] = {
-    "reproduce": {("runs",): "--runs", ("seed",): "--seed", ("benchmarks",): "--benchmarks",
-                  ("methods",): "--methods", ("path",): "--config", ("scheduler",): "--scheduler",
-                  ("workers",): "--workers", ("out",): "--out", ("folder",): "--out", ("cluster",): "--cluster",
-                  ("import_records",): "--import-records", ("records",): "--import-records",
-                  **{("cluster", key): flag for key, flag in _CLUSTER_FLAGS.items()}},
-    "status": {("folder",): "DIR"},
-    "report": {("folder",): "DIR"},
-    "export": {("folder",): "DIR", ("path",): "--csv"},
-    "fit": {("generator",): "--generator", ("delta",): "--delta", ("config",): "--config", ("out",): "--out",
-            ("methods",): "--method", ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
-    "predict": {("generator",): "--generator", ("out",): "--out", ("path",): "MODEL", ("omega",): "--omega",
-                ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
+    "load_config": {("path",): "--config"},
+    "with_overrides": {("runs",): "--runs", ("seed",): "--seed", ("benchmarks",): "--benchmarks",
+                       ("methods",): "--methods"},
+    "SlurmSettings": {("cluster", key): flag for key, flag in _CLUSTER_FLAGS.items()},
+    "run_study": {("scheduler",): "--scheduler", ("workers",): "--workers", ("out",): "--out", ("folder",): "--out",
+                  ("cluster",): "--cluster", ("import_records",): "--import-records",
+                  ("records",): "--import-records"},
+    "open_existing": {("folder",): "DIR"},
+    "export_csv": {("path",): "--csv"},
+    "fit_csv": {("generator",): "--generator", ("delta",): "--delta", ("config",): "--config", ("out",): "--out",
+                ("methods",): "--method", ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
+    "predict_csv": {("generator",): "--generator", ("out",): "--out", ("path",): "MODEL", ("omega",): "--omega",
+                    ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
 }
 
 #: The flag of each setting that an error's advice names (``exc.settings``).
@@ -67,9 +67,9 @@ def _flag_spelling(name: str, value) -> str:
     return flag if value is True else f"{flag} {'none' if value is None else repr(value)}"
 
 
-def _as_flags(exc: MomentMatchError, command: str, hint: str = "") -> _FlagError:
-    """``exc`` in the words of ``command``'s flags: its location by :data:`_FLAGS`, its settings as flags."""
-    flag = None if exc.source else _FLAGS[command].get(exc.loc)
+def _as_flags(exc: MomentMatchError, call: str, hint: str = "") -> _FlagError:
+    """``exc``, raised by the library's ``call``, in the flags' words: its location by :data:`_FLAGS`, its settings."""
+    flag = None if exc.source else _FLAGS[call].get(exc.loc)
     return _FlagError(exc.message(flag, spelling=_flag_spelling) + hint)
 
 
@@ -254,27 +254,27 @@ def _cluster(args: argparse.Namespace, config: StudyConfig) -> Optional[SlurmSet
     try:
         return SlurmSettings.from_table(table)
     except ValidationError as exc:
-        raise _as_flags(exc, "reproduce") from exc
+        raise _as_flags(exc, "SlurmSettings") from exc
 
 
 def _study_config(args: argparse.Namespace) -> StudyConfig:
     try:
         base = load_config(args.config) if args.config else load_preset(args.preset or "quick")
     except ValidationError as exc:
-        raise _as_flags(exc, "reproduce") from exc
+        raise _as_flags(exc, "load_config") from exc
     try:
         return base.with_overrides(runs=args.runs, benchmarks=args.benchmarks, methods=args.methods, seed=args.seed)
     except ValidationError as exc:
-        raise _as_flags(exc, "reproduce") from exc
+        raise _as_flags(exc, "with_overrides") from exc
 
 
-def _open_study(folder: Path, command: str) -> ResultStore:
+def _open_study(folder: Path) -> ResultStore:
     try:
         return ResultStore.open_existing(folder)
     except StudyNotFound as exc:
-        raise _as_flags(exc, command, hint="; run `momentmatch reproduce` first") from exc
+        raise _as_flags(exc, "open_existing", hint="; run `momentmatch reproduce` first") from exc
     except ValidationError as exc:
-        raise _as_flags(exc, command) from exc
+        raise _as_flags(exc, "open_existing") from exc
 
 
 def _reproduce(args: argparse.Namespace) -> int:
@@ -311,7 +311,7 @@ def _reproduce(args: argparse.Namespace) -> int:
     except KeyboardInterrupt as stop:  # Ctrl-C, or SIGTERM (interrupts.Terminated)
         interrupted = stop
     except MomentMatchError as exc:
-        raise _as_flags(exc, "reproduce") from exc
+        raise _as_flags(exc, "run_study") from exc
     finally:
         if progress:
             progress[0].__exit__(None, None, None)
@@ -340,7 +340,7 @@ def _reproduce(args: argparse.Namespace) -> int:
 
 
 def _status(args: argparse.Namespace) -> int:
-    with _open_study(args.dir, "status") as store:
+    with _open_study(args.dir) as store:
         counts = store.counts()
         config = store.config() or {}
         config_hash = store.meta("config_hash")
@@ -354,11 +354,11 @@ def _status(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    with _open_study(args.dir, "export") as store:
+    with _open_study(args.dir) as store:
         try:
             export_csv(args.csv, store)
         except ValidationError as exc:
-            raise _as_flags(exc, "export") from exc
+            raise _as_flags(exc, "export_csv") from exc
         rows = store.counts()["total"]
     print(f"wrote {rows} rows to {args.csv}, and {provenance_path(args.csv)}")
     return 0
@@ -367,7 +367,7 @@ def _export(args: argparse.Namespace) -> int:
 def _report(args: argparse.Namespace) -> int:
     if args.recompute:
         runtime.configure()  # the trainer's threads and compilation cache, as a study's workers have them
-    with _open_study(args.dir, "report") as store:
+    with _open_study(args.dir) as store:
         out = write_report(args.dir, store, recompute=args.recompute)
     print(f"wrote {out / 'index.html'}")
     return 0
@@ -437,7 +437,7 @@ def _fit(args: argparse.Namespace) -> int:
         raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
                          "replaces the model files in it (no other file is deleted), or name a new folder") from exc
     except (ValidationError, MissingExtraError) as exc:
-        raise _as_flags(exc, "fit") from exc
+        raise _as_flags(exc, "fit_csv") from exc
     print(f"wrote {args.out} ({type(outcome.estimator).__name__})"
           + (f" and {args.out / REDUCED_MODEL_DIR}" if outcome.reduced_model is not None else "")
           + f"; report {outcome.report}")
@@ -468,7 +468,7 @@ def _predict(args: argparse.Namespace) -> int:
     except ObjectNeeded as exc:
         raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:
-        raise _as_flags(exc, "predict") from exc
+        raise _as_flags(exc, "predict_csv") from exc
     print(f"wrote {rows} rows to {args.out}")
     return 0
 

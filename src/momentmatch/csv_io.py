@@ -116,7 +116,7 @@ class CsvTable:
         self.path, self.delimiter = path, delimiter
         with open(path, newline="", encoding="utf-8-sig") as fh:
             text = fh.read()
-        lines = io.StringIO(text)
+        lines = io.StringIO(text, newline="")  # as the file was opened: a lone CR ends a line too
         reader = csv.reader(lines, delimiter=delimiter)
         header = next(reader, None)
         if header is None:
@@ -128,7 +128,7 @@ class CsvTable:
     @cached_property
     def _rows(self) -> list[tuple[int, list[str]]]:
         """The non-empty rows after the header, each with the line it starts on: the slow path's cells."""
-        reader = csv.reader(io.StringIO(self._body), delimiter=self.delimiter)
+        reader = csv.reader(io.StringIO(self._body, newline=""), delimiter=self.delimiter)
         rows, start = [], self._header_lines + 1
         for row in reader:
             if row:
@@ -165,9 +165,9 @@ class CsvTable:
         ------
         ValidationError
             Naming the file, the line and the column: a row whose length is not
-            the header's, a cell that is not a finite number (with a hint on
-            ``decimal`` where a decimal mark looks wrong; the error's field is then
-            ``decimal``), or an integer column's cell that is not an integer.
+            the header's, a cell that is not a finite number (with advice where a
+            decimal mark looks wrong: the error's ``settings`` name ``decimal``), or
+            an integer column's cell that is not an integer.
         """
         numbers, integers = list(numbers), list(integers)
         fast = self._parsed(numbers, integers, decimal)
@@ -185,13 +185,13 @@ class CsvTable:
             if "." in body:  # with decimal commas a point is no decimal mark: the slow path says where
                 return None
             body = body.replace(",", ".")
-        if not body.strip():
-            return np.empty((0, len(numbers))), np.empty((0, len(integers)), dtype=np.int64)
+        if not body.strip():  # no rows, or lines of blanks only, which the slow path names
+            return None
         kinds = [np.int64 if j in integers else np.float64 for j in range(len(self.header))]
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("error")  # a warning means a file it half read: the slow path says why
-                table = np.loadtxt(io.StringIO(body), delimiter=self.delimiter, quotechar='"', comments=None,
+                table = np.loadtxt(io.StringIO(body, newline=None), delimiter=self.delimiter, quotechar='"', comments=None,
                                    dtype=[(f"c{j}", kind) for j, kind in enumerate(kinds)], ndmin=1)
         except (ValueError, Warning):
             return None

@@ -6,7 +6,6 @@ input raises :class:`ValidationError`, which is also a :class:`ValueError`.
 
 from __future__ import annotations
 
-import copy
 import functools
 import inspect
 import os
@@ -117,10 +116,9 @@ class MomentMatchError(Exception):
         return self._replaced(source=source if self.source is None else f"{source}: {self.source}")
 
     def _replaced(self, **parts) -> "MomentMatchError":
-        error = copy.copy(self)
-        vars(error).update(parts)
-        error.args = (error.message(),)
-        return error
+        # Rebuilt, not copied: its class stays as it is (NotFittedError's scikit-learn twin too).
+        attributes = {**vars(self), **parts}
+        return _rebuild(type(self), (_rebuild(type(self), self.args, attributes).message(),), attributes)
 
     def __reduce__(self):  # keeps the parts across pickling (Dask sends errors between processes)
         return (_rebuild, (type(self), self.args, dict(vars(self))))
@@ -128,7 +126,8 @@ class MomentMatchError(Exception):
 
 def _rebuild(cls: type, args: tuple, attributes: dict) -> "MomentMatchError":
     error = cls.__new__(cls)
-    error.args = args
+    # ImportError (MissingExtraError's base) keeps its message in .msg, set by its own __init__.
+    (ImportError if issubclass(cls, ImportError) else Exception).__init__(error, *args)
     vars(error).update(attributes)
     return error
 
@@ -255,8 +254,10 @@ class MissingExtraError(MomentMatchError, ImportError):
 
     Parameters
     ----------
-    message : str
-        ``"who: modules not installed; ... pip install 'momentmatch[extra]'"``.
+    loc : str or tuple
+        Who needs them: ``"NeuralMoment.fit"``, ``("methods", "m3")``.
+    problem : str
+        ``"modules not installed; ... pip install 'momentmatch[extra]'"``.
     extra : str
         The extra of pyproject.toml that installs them (``momentmatch.extras.EXTRAS``).
 

@@ -54,7 +54,7 @@ def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
         On ``config`` for a file that is missing, not TOML, or has no table for
         ``method`` (the message names the tables it has: a file written for another
         method is not silently ignored); a key or value at fault is named by its
-        dotted path, ``methods.m2.n_folds``, which is the error's ``field``.
+        path, ``methods.m2.n_folds``, which is the error's ``loc``.
     """
     try:
         with open(path, "rb") as fh:

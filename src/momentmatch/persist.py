@@ -335,7 +335,7 @@ def save(model: Any, path: str | os.PathLike, references: Optional[Mapping[str, 
     for role, spec in references.items():
         if role not in ROLES:
             raise ValidationError("references", f"unknown role {role!r}; expected one of {', '.join(ROLES)}")
-        check_reference(spec, f"references: {role}")
+        check_reference(spec, ("references", role))
     if not isinstance(overwrite, bool):
         raise ValidationError("overwrite", f"expected True or False, got {overwrite!r}")
     folder = Path(os.fspath(path))

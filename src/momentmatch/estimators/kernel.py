@@ -124,7 +124,7 @@ def low_rank_factor(kernel_matrix: np.ndarray) -> np.ndarray:
     n = kernel_matrix.shape[0]
     upper, piv, rank, info = lapack.dpstrf(kernel_matrix, lower=0)
     if info < 0:  # pragma: no cover - LAPACK argument error
-        raise MomentMatchError("dpstrf", f"illegal argument {-info}")
+        raise MomentMatchError(f"dpstrf: illegal argument {-info}")
     factor = np.zeros((n, rank))
     factor[piv[:n] - 1] = np.triu(upper[:rank]).T
     return factor

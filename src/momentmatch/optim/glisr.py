@@ -89,7 +89,7 @@ class RBFSurrogate:
             if np.isfinite(loo) and loo < best[0]:
                 best = (loo, shape, coef)
         if best[1] is None:  # pragma: no cover - every shape singular
-            raise ValidationError("GLIS-r", "the surrogate could not be fitted (coincident samples?)")
+            raise ValidationError("GLIS-r: the surrogate could not be fitted (coincident samples?)")
         _, self.shape, self.coef = best
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
@@ -184,13 +184,13 @@ class GLISr:
         """
         left = self.budget - len(self._f) - len(self._pending)
         if left <= 0:
-            raise ValidationError("GLIS-r", f"the budget of {self.budget} evaluations is spent")
+            raise ValidationError(f"GLIS-r: the budget of {self.budget} evaluations is spent")
         if self._design:
             k = min(len(self._design), left, n or len(self._design))
             points = [self._design.pop(0) for _ in range(k)]
         else:
             if not self._f:
-                raise ValidationError("GLIS-r", "tell the initial design's values before asking for more")
+                raise ValidationError("GLIS-r: tell the initial design's values before asking for more")
             k = min(n or 1, left)
             points = []
             surrogate = RBFSurrogate(np.array(self._x), plog(np.array(self._f)))
@@ -208,11 +208,11 @@ class GLISr:
         x = np.atleast_2d(np.asarray(x, float))
         f = np.atleast_1d(np.asarray(f, float))
         if len(x) != len(f):
-            raise ValidationError("tell", f"got {len(x)} points but {len(f)} values")
+            raise ValidationError(f"tell: got {len(x)} points but {len(f)} values")
         for xi, fi in zip(self.to_unit(x), f):
             match = next((j for j, p in enumerate(self._pending) if np.allclose(p, xi, atol=1e-9)), None)
             if match is None:
-                raise ValidationError("tell", f"point {self.from_unit(xi)} was not asked for")
+                raise ValidationError(f"tell: point {self.from_unit(xi)} was not asked for")
             self._x.append(self._pending.pop(match))
             self._f.append(float(fi))
         finite = [v for v in self._f if math.isfinite(v)]

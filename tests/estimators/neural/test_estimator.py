@@ -74,7 +74,7 @@ def test_defaults_are_the_fast_search_over_the_papers_space():
         ({"val_fraction": 1.0}, r"val_fraction: expected a number in \(0, 1\)"),
         ({"tuner": "bayes"}, "tuner: expected one of glisr, fast, got 'bayes'"),
         ({"hyperparameters": {"L": 2}}, "hyperparameters: expected exactly the keys"),
-        ({"hyperparameters": {"L": 2, "n1": 20, "rho": 0.5, "lam": -1.0, "eps": 0.1}}, r"hyperparameters\['lam'\]"),
+        ({"hyperparameters": {"L": 2, "n1": 20, "rho": 0.5, "lam": -1.0, "eps": 0.1}}, r"hyperparameters\.lam: expected a positive"),
         ({"max_iter": 0}, "max_iter: expected an integer >= 1"),
     ],
 )

@@ -509,11 +509,11 @@ def _check_hyperparameters(hp: Mapping[str, Any]) -> dict:
     if not isinstance(hp, Mapping) or set(hp) != set(_HYPERPARAMETER_KEYS):
         keys = sorted(hp) if isinstance(hp, Mapping) else hp
         raise ValidationError("hyperparameters", f"expected exactly the keys {list(_HYPERPARAMETER_KEYS)}, got {keys}")
-    out = {"L": positive_int("hyperparameters['L']", hp["L"], 2), "n1": positive_int("hyperparameters['n1']", hp["n1"])}
+    out = {"L": positive_int(("hyperparameters", "L"), hp["L"], 2), "n1": positive_int(("hyperparameters", "n1"), hp["n1"])}
     for key in ("rho", "lam", "eps"):
         value = hp[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ValidationError(f"hyperparameters['{key}']: expected a positive number, got {value!r}")
+            raise ValidationError(("hyperparameters", key), f"expected a positive number, got {value!r}")
         out[key] = float(value)
     layer_widths(1, 1, out["L"], out["n1"], out["rho"])  # checks rho in (0, 1]
     return out
