@@ -44,7 +44,7 @@ class MomentMatchError(Exception):
 
     Parameters
     ----------
-    loc : str, int or tuple of them, optional
+    loc : str, int or tuple, optional
         Where the error is: the parameter, key or column at fault, as a path,
         ``("methods", "m2", "n_folds")`` or ``("omega", 3)``, as pydantic's
         ``loc``; a str or an int alone is a path of one. Given one argument only,
@@ -64,12 +64,13 @@ class MomentMatchError(Exception):
 
     Attributes
     ----------
-    loc : tuple of str and int
+    loc : tuple
+        Of str and int.
     problem, source, advice, settings
         As given.
     field : str or None
-        ``loc`` as one dotted name (:func:`dotted`), kept from 0.2 for one minor
-        version; read ``loc``.
+        ``loc`` as one dotted name (``errors.dotted``), kept from 0.2 until 0.4.0,
+        with a ``DeprecationWarning``; read ``loc``.
 
     Examples
     --------
