@@ -2,7 +2,7 @@
 The neural estimator and its trials
 ===================================
 
-M3 is the paper's bias-free network with GeLU activations. ``tuner="fast"`` searches
+M3 is the paper's bias-free network with GeLU activations. ``FastSearch()`` searches
 its five hyperparameters ``(L, n1, rho, lambda, eps)`` with Optuna's TPE sampler and
 stops poor trainings early by successive halving: waves of trainings start
 together, and at 1000 and again at 2500 iterations the best third of those still
@@ -21,7 +21,7 @@ mm.runtime.configure()  # one thread per compiled call, a training per core, JAX
 
 b = mm.benchmarks.get("s2")
 run = b.sample_run(0)  # the Monte Carlo run drawn from seed 0: its data and its test trajectory
-m3 = mm.NeuralMoment(activation="gelu", tuner="fast", seed=0).fit(run.data)
+m3 = mm.NeuralMoment("gelu", search=mm.FastSearch(), seed=0).fit(run.data)
 print("chosen:", m3.hyperparameters_)
 print(f"{len(m3.trials_)} trainings in the search, {len(m3.members_)} networks averaged")
 

@@ -63,7 +63,8 @@ def _read(path):
 @pytest.mark.parametrize("method, config, figures", [
     ("m1", "[methods.m1]\n", ["fit_moment.png", "fit_residuals.png"]),  # an empty table: the defaults
     ("m2", "[methods.m2]\nn_repeats = 1\n", ["fit_cv.png"]),
-    ("m3", "[methods.m3]\nlayers = [2]\nwidths = [8]\nbudget = 3\nn_initial = 2\nmax_iter = 20\n", ["fit_trials.png"]),
+    ("m3", '[methods.m3]\nmax_iter = 20\n[methods.m3.search]\nkind = "glisr"\nbudget = 3\nn_initial = 2\n'
+           "[methods.m3.search.space]\nlayers = [2]\nwidths = [8]\n", ["fit_trials.png"]),
 ])
 def test_fit_then_predict_equals_the_library(plant, capsys, method, config, figures):
     module, tmp = plant
@@ -75,7 +76,7 @@ def test_fit_then_predict_equals_the_library(plant, capsys, method, config, figu
     report = (out / "fit_report.html").read_text()
     assert all((out / name).stat().st_size > 1000 and name in report for name in figures)
 
-    params = mm.load(out).get_params()
+    params = mm.load(out).get_params(deep=False)
     library = type(mm.load(out))(**params).fit(mm.Dataset.from_csv(tmp / "lab.csv", generator=module.generator))
     query = mm.simulate(module.system, module.generator, np.linspace(60.0, 65.0, 40)).omega
     with open(tmp / "omega.csv", "w", newline="") as fh:
@@ -225,4 +226,5 @@ def test_fit_help_says_that_m3_runs_the_fast_search(capsys):
     with pytest.raises(SystemExit):
         main(["fit", "--help"])
     text = " ".join(capsys.readouterr().out.split())
-    assert 'm3 and m4 use the fast search (tuner = "fast")' in text and "without tuner means the paper's GLIS-r" in text
+    assert "m3 and m4 use the fast search" in text
+    assert "a [methods.m3] table without a [methods.m3.search] table means the paper's GLIS-r" in text

@@ -52,7 +52,7 @@ def test_strings_where_numbers_go_are_refused_with_the_field_name(lti, lti_data)
     with pytest.raises(mm.ValidationError, match="^sigmas: expected an array of numbers, got strings"):
         mm.KernelMoment(sigmas=["1.0"], gammas=[1e-3]).fit(lti_data)
     with pytest.raises(mm.ValidationError, match=r"^rho_bounds: expected two numbers \(low, high\)"):
-        mm.NeuralMoment(rho_bounds=("0.1", "1.0")).check_params()
+        mm.SearchSpace(rho_bounds=("0.1", "1.0"))
     with pytest.raises(mm.ValidationError, match="^omega0: expected an array of numbers, got booleans"):
         mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [True, False])
 

@@ -14,13 +14,14 @@ ESTIMATORS = {
     "m1": lambda: mm.PolynomialMoment(),
     "m2": lambda: mm.KernelMoment(n_repeats=1),
     # One (L, n1) pair or two: each pair compiles its own trainer, and a round trip needs no more.
-    "m3": lambda: mm.NeuralMoment(activation="gelu", tuner="glisr", layers=(2, 3), widths=(8,), budget=3, n_initial=2,
-                                  max_iter=20),
-    "m4": lambda: mm.NeuralMoment(activation="tanh", tuner="glisr", layers=(2,), widths=(8,), budget=3, n_initial=2,
-                                  max_iter=20),
-    "m3-ensemble": lambda: mm.NeuralMoment(tuner="fast", n_trainings=6, n_random=3, ensemble=3, max_iter=20),
-    "m4-ensemble": lambda: mm.NeuralMoment(activation="tanh", tuner="fast", n_trainings=6, n_random=3, ensemble=2,
-                                           splits=2, max_iter=20),
+    "m3": lambda: mm.NeuralMoment("gelu", search=mm.GLISrSearch(space=mm.SearchSpace(layers=(2, 3), widths=(8,)),
+                                                                budget=3, n_initial=2), max_iter=20),
+    "m4": lambda: mm.NeuralMoment("tanh", search=mm.GLISrSearch(space=mm.SearchSpace(layers=(2,), widths=(8,)),
+                                                                budget=3, n_initial=2), max_iter=20),
+    "m3-ensemble": lambda: mm.NeuralMoment(search=mm.FastSearch(n_trainings=6, n_random=3, ensemble=3, candidates=5),
+                                           max_iter=20),
+    "m4-ensemble": lambda: mm.NeuralMoment("tanh", search=mm.FastSearch(n_trainings=6, n_random=3, ensemble=2, splits=2,
+                                                                        candidates=2, screen_splits=0), max_iter=20),
 }
 
 
@@ -171,7 +172,7 @@ def _edit(path, change):
     (lambda d: (d / "arrays.npz").unlink(), "arrays.npz: missing"),
     (lambda d: (d / "model.json").write_text((d / "model.json").read_text()[:-40]), "not valid JSON"),
     (lambda d: _edit(d / "model.json", lambda m: m["state"]["learned"].update(sigma_=2.0)), "checksum does not match"),
-    (lambda d: _edit(d / "model.json", lambda m: m.update(format_version="2.0")), "format version '2.0'"),
+    (lambda d: _edit(d / "model.json", lambda m: m.update(format_version="3.0")), "format version '3.0'"),
     (lambda d: _edit(d / "model.json", lambda m: m.update(format="something else")), "not a momentmatch model"),
     (lambda d: (d / "model.json").unlink(), "holds no model.json"),
 ], ids=["truncated-arrays", "missing-arrays", "truncated-json", "edited-value", "major-version", "format", "no-json"])
@@ -183,7 +184,7 @@ def test_a_damaged_or_foreign_file_is_a_clear_error(saved, damage, message):
 
 def test_a_minor_version_is_read(saved):
     def bump(m):
-        m["format_version"] = "1.7"
+        m["format_version"] = "2.7"
         m["metadata_sha256"] = persist._digest(m)
 
     _edit(saved / "model.json", bump)

@@ -26,7 +26,10 @@ VERSIONS = {
     "before-ema_decay": "7f87235, before weight averaging (ema_decay_)",
     "before-rank": "2bd4c86, before M1 recorded rank_ in every fit",
     "before-candidates": "134092f, before the fast tuner's screening (candidates_)",
+    "before-search": "91c9b2f, the last of format 1.1: NeuralMoment's 0.2 keywords, before search=",
 }
+#: The format each fixture was saved in (1.0 unless named).
+FORMATS = {"before-search": "1.1"}
 MODELS = ("m1", "m2", "m3", "rom")
 S = np.array([[0.0, 0.7], [-0.7, 0.0]])
 GENERATOR = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))
@@ -40,7 +43,7 @@ def test_every_fixture_folder_is_listed():
 @pytest.mark.parametrize("model", MODELS)
 def test_a_model_of_an_earlier_version_loads_and_predicts_as_it_did(version, model, tmp_path):
     folder = FIXTURES / version / model
-    assert json.loads((folder / "model.json").read_text())["format_version"] == "1.0"
+    assert json.loads((folder / "model.json").read_text())["format_version"] == FORMATS.get(version, "1.0")
     expected = np.load(FIXTURES / version / "predictions.npz")
     loaded = mm.load(folder, generator=GENERATOR)
     omega = expected["omega"]
@@ -129,3 +132,21 @@ def test_a_subclass_file_is_upgraded_as_its_base_class():
         del state["learned"][key]
     upgraded = persist.upgraded("RenamedM1", state, "1.0")
     assert upgraded["learned"]["y_ndim_"] == 2 and upgraded["learned"]["rank_"] is None
+
+
+def test_a_neural_model_of_format_1_1_gets_the_search_its_keywords_named():
+    saved = json.loads((FIXTURES / "before-search" / "m3" / "model.json").read_text())["state"]["params"]
+    assert "search" not in saved and saved["tuner"] == "glisr"  # 0.2's flat keywords
+    loaded = mm.load(FIXTURES / "before-search" / "m3")
+    assert loaded.search == mm.GLISrSearch(space=mm.SearchSpace(layers=(2,), widths=(4,)), budget=3, n_initial=2)
+    assert loaded.max_iter == 40 and loaded.best_params_["tuner"] == "glisr"
+
+
+def test_a_fast_search_saved_with_0_2s_aliases_loads_as_it_trained():
+    """0.2 read budget and n_initial with tuner='fast' as n_trainings and n_random (with a warning)."""
+    params = {"activation": "gelu", "tuner": "fast", "budget": 12, "n_initial": 6, "layers": {"__tuple__": [2]},
+              "widths": {"__tuple__": [8]}, "max_iter": 30, "seed": 0}
+    state = persist.upgraded("NeuralMoment", {"params": params, "learned": {}}, "1.1")
+    assert state["params"]["search"]["kind"] == "fast"
+    assert (state["params"]["search"]["n_trainings"], state["params"]["search"]["n_random"]) == (12, 6)
+    assert state["params"]["search"]["space"]["layers"] == [2]

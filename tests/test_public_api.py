@@ -63,9 +63,8 @@ def _control_sys():
 
 
 def _valid_neural():
-    # Small enough that a malformed value which is acceptable (hyperparameters=None: tune) stays cheap.
-    return {"hyperparameters": {"L": 2, "n1": 4, "rho": 0.5, "lam": 1e-4, "eps": 1e-2}, "max_iter": 2,
-            "layers": (2,), "widths": (4,), "budget": 2, "n_initial": 1, "tuner": "glisr", "verbose": 0}
+    # One configuration, trained for two iterations: a malformed value that is acceptable stays cheap.
+    return {"search": mm.Fixed(L=2, n1=4, rho=0.5, lam=1e-4, learning_rate=1e-2), "max_iter": 2, "verbose": 0}
 
 
 #: name -> (the callable, its valid keyword arguments). A class's estimator entries
@@ -94,6 +93,13 @@ CALLS = {
                      lambda: dict(sigmas=[1.0], gammas=[1e-3], n_folds=2, n_repeats=1, solver="auto", rank_tol=1e-12,
                                   max_rank=1000, low_rank_from=5000, verbose=0)),
     "NeuralMoment": (lambda **kw: mm.NeuralMoment(**kw).fit(DATA), _valid_neural),
+    "FastSearch": (mm.FastSearch, lambda: dict(n_trainings=4, n_random=2, ensemble=1, splits=1, candidates=1,
+                                               screen_splits=0, ema_decay=0.0)),
+    "GLISrSearch": (mm.GLISrSearch, lambda: dict(budget=4, n_initial=2, ensemble=1, splits=1, candidates=1,
+                                                 screen_splits=0, ema_decay=0.0)),
+    "Fixed": (mm.Fixed, lambda: dict(L=2, n1=4, rho=0.5, lam=1e-4, learning_rate=1e-2, ema_decay=0.0)),
+    "SearchSpace": (mm.SearchSpace, lambda: dict(layers=(2,), widths=(4,), rho_bounds=(0.1, 1.0),
+                                                 lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1))),
     "MomentEstimator.predict": (FITTED.predict, lambda: dict(omega=OMEGA)),
     "MomentEstimator.score": (FITTED.score, lambda: dict(X=OMEGA, y=DATA.z[:5])),
     "MomentEstimator.set_params": (lambda **kw: mm.PolynomialMoment().set_params(**kw).fit(DATA),

@@ -25,7 +25,8 @@ from .errors import (
     StudyNotFound,
     ValidationError,
 )
-from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
+from .estimators import (FastSearch, Fixed, GLISrSearch, KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment,
+                         SearchSpace)
 from .metrics import fit_index
 from .persist import load, package_version
 from .rom import Attractivity, ReducedModel, ReducedTrajectory
@@ -41,6 +42,9 @@ __all__ = [
     "Dataset",
     "DivergenceError",
     "ExtrapolationWarning",
+    "FastSearch",
+    "Fixed",
+    "GLISrSearch",
     "GridBoundaryWarning",
     "KernelMoment",
     "MomentEstimator",
@@ -54,6 +58,7 @@ __all__ = [
     "ReducedModel",
     "ReducedTrajectory",
     "SampledRun",
+    "SearchSpace",
     "SignalGenerator",
     "SimulationError",
     "SteadyStateUnknownWarning",

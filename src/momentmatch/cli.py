@@ -153,9 +153,9 @@ def _parser() -> argparse.ArgumentParser:
                           "several experiments of one generator")
     fit.add_argument("--generator", required=True, help="MODULE:ATTR of the SignalGenerator that drove the data")
     fit.add_argument("--method", required=True, choices=list(METHODS),
-                     help="the estimator; m3 and m4 use the fast search (tuner = \"fast\"), unless a --config "
-                          "table names another: a [methods.m3] table without tuner means the paper's GLIS-r protocol, "
-                          "as in a study file, which takes many times longer")
+                     help="the estimator; m3 and m4 use the fast search, unless a --config table names another: "
+                          "a [methods.m3] table without a [methods.m3.search] table means the paper's GLIS-r "
+                          "protocol, as in a study file, which takes many times longer")
     fit.add_argument("--delta", default=None, help="delta of the reduced model (8): VALUES (comma-separated), "
                      "MODULE:ATTR, or 'design' (design_delta: attractive along the orbit); also writes "
                      "DIR/reduced_model")

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import inspect
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping, Optional
 
 from .errors import ValidationError
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
+from .estimators.neural.tuning import keywords_of_table, kwargs_of_table
 
 
 @dataclass(frozen=True)
@@ -28,8 +29,14 @@ class Method:
     table_defaults : mapping
         What a key that a study's ``[methods.<name>]`` table leaves out means, where
         it differs from the estimator's default: the estimator's defaults may change,
-        and a study's method keys keep their meaning and hash (``m3``/``m4`` without
-        ``tuner`` are the paper's GLIS-r protocol).
+        and a study's method keys keep their meaning and hash.
+    read_table : callable, optional
+        ``read_table(table, where)``: a table's estimator arguments, where they are
+        not the table as it is (``m3``/``m4``: its ``search`` table as a search;
+        without one, the paper's GLIS-r protocol).
+    hash_form : callable, optional
+        A table in the form its study's configuration hash reads (``m3``/``m4``:
+        0.2's flat keys, so that a study keeps its hash across the change).
     cost : int
         Relative cost, so that a study starts its long tasks first (less idle tail).
     colour : str
@@ -42,6 +49,8 @@ class Method:
     estimator: type[MomentEstimator]
     fixed: Mapping[str, Any] = field(default_factory=dict)
     table_defaults: Mapping[str, Any] = field(default_factory=dict)
+    read_table: Optional[Callable[[Mapping[str, Any], tuple], dict]] = None
+    hash_form: Optional[Callable[[Mapping[str, Any]], dict]] = None
     cost: int = 1
     colour: str = "grey"
 
@@ -60,6 +69,10 @@ class Method:
                     ("methods", self.name, key), f"not a parameter of {self.estimator.__name__}; "
                     f"expected one of {', '.join(sorted(self.parameters))}"
                 )
+
+    def hashed(self, params: Mapping[str, Any]) -> dict[str, Any]:
+        """``params`` in the form a study's configuration hash reads (:attr:`hash_form`)."""
+        return dict(params) if self.hash_form is None else self.hash_form(params)
 
     def validate(self, params: Mapping[str, Any]) -> None:
         """Raise unless ``params`` are settable arguments of the estimator and their values are valid.
@@ -83,7 +96,10 @@ class Method:
         the estimator's own defaults (``momentmatch fit`` without ``--config``).
         """
         self.check(params)
-        kwargs = (dict(self.table_defaults) if from_table else {}) | dict(params) | dict(self.fixed)
+        table = dict(self.table_defaults) | dict(params) if from_table else dict(params)
+        if self.read_table is not None and (from_table or params):
+            table = self.read_table(table, ("methods", self.name))
+        kwargs = table | dict(self.fixed)
         if "seed" in self.parameters:
             kwargs.setdefault("seed", seed)
         return self.estimator(**kwargs)
@@ -98,9 +114,11 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("m2", "M2", "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV", KernelMoment,
            cost=10, colour="#e74c3c"),
     Method("m3", "M3", "M3: bias-free GeLU network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment,
-           {"activation": "gelu"}, {"tuner": "glisr"}, cost=100, colour="#1f4e9c"),
+           {"activation": "gelu"}, read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100,
+           colour="#1f4e9c"),
     Method("m4", "M4", "M4: bias-free tanh network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment,
-           {"activation": "tanh"}, {"tuner": "glisr"}, cost=100, colour="#3f7fd6"),
+           {"activation": "tanh"}, read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100,
+           colour="#3f7fd6"),
 )}
 
 

@@ -32,15 +32,18 @@ from typing import Any, Callable, Mapping, Optional, Sequence
 
 import numpy as np
 
+from ._checks import positive_int
 from .errors import FolderNotEmpty, ObjectNeeded, ValidationError
 from .references import check_reference, reference_of, resolve_reference
 from .systems import SignalGenerator
 
 #: Written into every ``model.json``. The minor version goes up whenever a model's
-#: learned attributes change, and :data:`MIGRATIONS` upgrades each older one; a newer
-#: minor version adds to them, and is read as it is; another major version is refused.
+#: learned attributes are added to, the major version when a parameter is removed or
+#: renamed (2.0: NeuralMoment's ``search``), and :data:`MIGRATIONS` upgrades each older
+#: one; a newer minor version adds to them, and is read as it is; another major version
+#: is refused, unless it is an older one that :data:`MIGRATIONS` upgrades.
 FORMAT = "momentmatch-model"
-FORMAT_VERSION = "1.1"
+FORMAT_VERSION = "2.0"
 METADATA_FILE = "model.json"
 ARRAYS_FILE = "arrays.npz"
 
@@ -221,11 +224,140 @@ def _from_1_0(class_name: str, state: dict) -> dict:
     return {**state, "learned": learned}
 
 
+#: The keywords of 0.2's NeuralMoment that 0.3's ``search`` took the place of.
+NEURAL_KEYWORDS_0_2 = ("tuner", "layers", "widths", "rho_bounds", "lambda_bounds", "lr_bounds", "budget", "n_initial",
+                       "n_trainings", "n_random", "ensemble", "splits", "candidates", "screen_splits", "ema_decay",
+                       "hyperparameters")
+
+#: 0.2's defaults, as 0.2 had them (today's may differ): its search space, the paper's budget per (L, n1)
+#: pair, and the fast tuner's totals, finalists and averaging.
+_SPACE_0_2 = {"layers": [2, 3, 4, 5], "widths": [20, 30, 40], "rho_bounds": [0.1, 1.0], "lambda_bounds": [1e-6, 1e-1],
+              "lr_bounds": [1e-5, 1e-1]}
+_GLISR_0_2 = {"budget": 100, "n_initial": 50}
+_FAST_0_2 = {"n_trainings": 45, "wave": 27, "ensemble": 1, "splits": 9, "candidates": 3, "screen_splits": 2,
+             "ema_decay": 0.9}
+
+
+def search_table_of_0_2(tuner: str = "fast", budget=None, n_initial=None, n_trainings=None, n_random=None,
+                        ensemble=None, splits=None, candidates=None, screen_splits=None, ema_decay=None,
+                        hyperparameters=None, **space) -> dict:
+    """The search table (``estimators.neural.tuning.search_table``'s) that 0.2's NeuralMoment keywords meant.
+
+    A None is the default 0.2 worked out for the tuner. For the keywords, which
+    are deprecated since 0.3.0, and for models saved at format 1.1; the search's
+    own checks run when the table becomes a search.
+
+    Raises
+    ------
+    ValidationError
+        On a keyword that 0.2 refused too: an unknown ``tuner``, the fast totals
+        with ``tuner="glisr"``, ``budget`` or ``n_initial`` with ``tuner="fast"``
+        (their 0.2 aliases, removed in 0.3.0), or finalists with ``hyperparameters``.
+    """
+    if hyperparameters is not None:
+        if not isinstance(hyperparameters, Mapping) or set(hyperparameters) != {"L", "n1", "rho", "lam", "eps"}:
+            keys = sorted(hyperparameters) if isinstance(hyperparameters, Mapping) else hyperparameters
+            raise ValidationError("hyperparameters", "expected exactly the keys ['L', 'n1', 'rho', 'lam', 'eps'], "
+                                  f"got {keys}")
+        for name, value in (("ensemble", ensemble), ("splits", splits), ("candidates", candidates),
+                            ("screen_splits", screen_splits)):
+            if value is not None:
+                raise ValidationError(name, "hyperparameters= trains one network, so there is no ensemble or "
+                                      f"configuration to choose; got {name}={value!r} (leave it out)")
+        hp = hyperparameters
+        return {"kind": "fixed", "L": hp["L"], "n1": hp["n1"], "rho": hp["rho"], "lam": hp["lam"],
+                "learning_rate": hp["eps"], "ema_decay": 0.0 if ema_decay is None else ema_decay}
+    if not isinstance(tuner, str) or tuner not in ("fast", "glisr"):
+        raise ValidationError("tuner", f"expected one of glisr, fast, got {tuner!r}")
+    unknown = sorted(set(space) - set(_SPACE_0_2))
+    if unknown:
+        raise TypeError(f"search_table_of_0_2() got an unexpected keyword argument {unknown[0]!r}")
+    table: dict[str, Any] = {"kind": tuner, "space": {**_SPACE_0_2, **{k: v for k, v in space.items() if v is not None}}}
+    fast = tuner == "fast"
+    if fast:
+        for name, value in (("budget", budget), ("n_initial", n_initial)):
+            if value is not None:
+                new = "n_trainings" if name == "budget" else "n_random"
+                raise ValidationError(name, f"with tuner='fast' it was removed in 0.3.0; use "
+                                      f"search=FastSearch({new}={value!r}) ({name} counts per (L, n1) pair, for "
+                                      "GLISrSearch)")
+        trainings = _FAST_0_2["n_trainings"] if n_trainings is None else positive_int("n_trainings", n_trainings, 2)
+        table.update(n_trainings=trainings,
+                     n_random=min(_FAST_0_2["wave"], trainings - 1) if n_random is None else n_random)
+    else:
+        for name, value in (("n_trainings", n_trainings), ("n_random", n_random)):
+            if value is not None:
+                raise ValidationError(name, f"only tuner='fast' takes it, got {value!r} with tuner='glisr' (which "
+                                      "takes budget and n_initial per (L, n1) pair)")
+        table.update(budget=_GLISR_0_2["budget"] if budget is None else budget,
+                     n_initial=_GLISR_0_2["n_initial"] if n_initial is None else n_initial)
+        trainings = (positive_int("budget", table["budget"], 2)
+                     * len(_levels(table["space"]["layers"])) * len(_levels(table["space"]["widths"])))
+    ensemble = (_FAST_0_2["ensemble"] if fast else 1) if ensemble is None else positive_int("ensemble", ensemble)
+    splits = (_FAST_0_2["splits"] if fast else 1) if splits is None else positive_int("splits", splits)
+    screen_given = screen_splits is not None
+    screen = positive_int("screen_splits", screen_splits) if screen_given else _FAST_0_2["screen_splits"]
+    if candidates is None:
+        room = screen <= splits - 1
+        candidates = min(ensemble + _FAST_0_2["candidates"] - 1, trainings) if fast and room else ensemble
+    if candidates == ensemble and not screen_given:
+        screen = 0
+    elif candidates > ensemble and screen > splits - 1 and not screen_given:
+        raise ValidationError("candidates", f"candidates={candidates} are screened on {screen} splits after the "
+                              f"search's, and splits={splits} leaves {splits - 1}; expected splits >= {screen + 1} "
+                              "(or screen_splits smaller)")
+    table.update(ensemble=ensemble, splits=splits, candidates=candidates, screen_splits=screen,
+                 ema_decay=(_FAST_0_2["ema_decay"] if fast else 0.0) if ema_decay is None else ema_decay)
+    return table
+
+
+def _levels(values) -> list:
+    try:
+        return list(values)
+    except TypeError:
+        raise ValidationError("layers", f"expected a non-empty tuple of integers, got {values!r}") from None
+
+
+def _plain(node: Any) -> Any:
+    """A saved tree's numbers and tuples as Python's (no arrays in a model's parameters)."""
+    if isinstance(node, list):
+        return [_plain(v) for v in node]
+    if isinstance(node, dict):
+        if "__float__" in node:
+            return float(node["__float__"])
+        if "__tuple__" in node:
+            return [_plain(v) for v in node["__tuple__"]]
+        return {k: _plain(v) for k, v in node.items()}
+    return node
+
+
+def _from_1_1(class_name: str, state: dict) -> dict:
+    """1.1 -> 2.0: a NeuralMoment's 0.2 keywords as its ``search`` (:func:`search_table_of_0_2`).
+
+    0.2 read ``budget`` and ``n_initial`` with ``tuner="fast"`` as ``n_trainings`` and
+    ``n_random``, with a warning; a model it saved so is read as it trained.
+    """
+    kinds = {cls.__name__ for cls in class_named(class_name).__mro__}
+    if "ReducedModel" in kinds:
+        return {**state, "moment": _from_1_1(state["moment_class"], state["moment"])}
+    if "NeuralMoment" not in kinds or "search" in state["params"]:
+        return state
+    params = dict(state["params"])
+    old = {name: _plain(params.pop(name)) for name in NEURAL_KEYWORDS_0_2 if name in params}
+    if old.get("tuner", "fast") == "fast" and old.get("hyperparameters") is None:
+        for alias, name in (("budget", "n_trainings"), ("n_initial", "n_random")):
+            if old.get(alias) is not None and old.get(name) is None:
+                old[name] = old.pop(alias)
+            old.pop(alias, None)
+    return {**state, "params": {**params, "search": search_table_of_0_2(**old)}}
+
+
 #: Each older format version: the next one, and the step that upgrades a state to it
 #: (the class's name, the state as ``model.json`` holds it), as the study store migrates
 #: its schema. ``load`` applies them in turn, and the estimators know only the current one.
 MIGRATIONS: dict[str, tuple[str, Callable[[str, dict], dict]]] = {
     "1.0": ("1.1", _from_1_0),
+    "1.1": ("2.0", _from_1_1),
 }
 
 
@@ -374,7 +506,7 @@ def read_metadata(path: str | os.PathLike) -> dict:
     if not isinstance(metadata, dict) or metadata.get("format") != FORMAT:
         raise ValidationError(f"{folder / METADATA_FILE}: not a momentmatch model (expected format {FORMAT!r})")
     version = str(metadata.get("format_version", ""))
-    if version.split(".")[0] != FORMAT_VERSION.split(".")[0]:
+    if version.split(".")[0] != FORMAT_VERSION.split(".")[0] and version not in MIGRATIONS:
         raise ValidationError(f"{folder / METADATA_FILE}: format version {version!r}; this momentmatch reads "
                               f"version {FORMAT_VERSION.split('.')[0]}.x (written by momentmatch "
                               f"{metadata.get('package_version', '?')})")

@@ -51,10 +51,12 @@ def test_sklearn_clone_round_trips(make, lti_data):
 
 
 def test_init_stores_its_arguments_verbatim():
-    layers, hp = [2, 3], dict(ONE_NETWORK)
-    est = mm.NeuralMoment(layers=layers, hyperparameters=hp)
-    assert est.layers is layers and est.hyperparameters is hp
-    assert est.get_params(deep=True) == est.get_params(deep=False)
+    search = mm.FastSearch(n_trainings=10, n_random=5)
+    est = mm.NeuralMoment(search=search)
+    assert est.search is search
+    assert mm.PolynomialMoment().get_params(deep=True) == mm.PolynomialMoment().get_params(deep=False)
+    layers = [2, 3]  # 0.2's keywords too, deprecated: kept as given, read at fit
+    assert mm.NeuralMoment(layers=layers).layers is layers
 
 
 def test_set_params_takes_effect_in_fit(lti_data):

@@ -16,14 +16,14 @@ from sklearn.utils.estimator_checks import parametrize_with_checks  # noqa: E402
 
 import momentmatch as mm  # noqa: E402
 
-M3 = dict(L=2, n1=8, rho=1.0, lam=1e-6, eps=1e-2)
+M3 = mm.Fixed(L=2, n1=8, rho=1.0, lam=1e-6, learning_rate=1e-2)
 
 #: M1 with its defaults: degree 5 with BIC lowers its cap to the degrees the checks'
 #: 10 to 56 samples support (tests/estimators/test_polynomial.py).
 ESTIMATORS = [
     mm.PolynomialMoment(),
     mm.KernelMoment(sigmas=[0.5, 2.0], gammas=[1e-6, 1e-3], n_folds=3, n_repeats=1),
-    mm.NeuralMoment(hyperparameters=M3, max_iter=100),
+    mm.NeuralMoment(search=M3, max_iter=100),
 ]
 
 #: The checks that fail by design, the same for every estimator.
@@ -35,10 +35,16 @@ EXPECTED_FAILED = {
 }
 
 
+#: NeuralMoment's default search, FastSearch(), is a frozen (immutable) dataclass: scikit-learn allows only
+#: plain values, classes and callables as defaults. Its clone, get_params and set_params work (test_tuning.py).
+NEURAL_EXPECTED_FAILED = {"check_parameters_default_constructible": "search=FastSearch() is an immutable object"}
+
+
 @pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # the checks' data are random points
 @pytest.mark.filterwarnings("ignore::momentmatch.GridBoundaryWarning")  # a 2 x 2 grid
 @pytest.mark.filterwarnings("ignore:PolynomialMoment. .* samples support degree")  # the checks' few samples
-@parametrize_with_checks(ESTIMATORS, expected_failed_checks=lambda estimator: EXPECTED_FAILED)
+@parametrize_with_checks(ESTIMATORS, expected_failed_checks=lambda estimator: EXPECTED_FAILED | (
+    NEURAL_EXPECTED_FAILED if isinstance(estimator, mm.NeuralMoment) else {}))
 def test_sklearn_estimator_checks(estimator, check):
     check(estimator)
 

@@ -1,6 +1,9 @@
+import warnings
+
 import pytest
 
 import momentmatch as mm
+from momentmatch.estimators.neural.tuning import search_from_table
 from momentmatch.study.config import load_config, load_preset, preset_names
 
 USER = "user_benchmark:lti"
@@ -12,20 +15,21 @@ def test_presets():
     assert quick.runs == 5 and paper.runs == fast.runs == 51 and fast.benchmarks == paper.benchmarks
     assert fast.methods["m2"] == paper.methods["m2"]
     # The fast tuner's defaults, written out, so that a change of defaults changes the study's hash.
-    assert fast.methods["m3"] == fast.methods["m4"] == {"tuner": "fast", "n_trainings": 45, "ensemble": 1, "splits": 9,
-                                                          "candidates": 3, "screen_splits": 2, "ema_decay": 0.9}
-    validated = mm.NeuralMoment(tuner="fast")._validated()
-    assert {k: validated[k] or mm.estimators.neural.multifidelity.DEFAULT_TRAININGS
-            for k in ("n_trainings", "ensemble", "splits", "candidates", "screen_splits", "ema_decay")} == {k: v for k, v in fast.methods["m3"].items() if k != "tuner"}
+    written = {"kind": "fast", "n_trainings": 45, "ensemble": 1, "splits": 9, "candidates": 3, "screen_splits": 2,
+               "ema_decay": 0.9}
+    assert fast.methods["m3"] == fast.methods["m4"] == {"search": written}
+    default = mm.FastSearch()
+    assert {k: getattr(default, k) for k in written if k != "kind"} == {k: v for k, v in written.items() if k != "kind"}
     assert quick.benchmarks == ("s1", "s1-periodic", "s2")
     assert set(quick.methods) == {"m1", "m2", "m3", "m4"}
     assert set(paper.methods) == set(fast.methods) == {"m1", "m1-printed", "m2", "m3", "m4"}
     assert paper.methods["m1-printed"] == fast.methods["m1-printed"] == {"degree": 5}
-    assert paper.methods["m3"] == {} and quick.methods["m3"]["budget"] == 10
+    assert paper.methods["m3"] == {} and quick.methods["m3"]["search"]["budget"] == 10
 
 
-#: The presets' configuration hashes before NeuralMoment's default tuner became "fast" (issue 33):
-#: a change of a library default must not change what a preset means, nor its hash.
+#: The presets' configuration hashes before NeuralMoment's default tuner became "fast" (issue 33), and
+#: before their m3/m4 tables took the search's form (0.3.0, which hashes a table in 0.2's keys): a change
+#: of a library default or of a table's form must not change what a preset means, nor its hash.
 PRESET_HASHES = {"quick": "de36306f76def8f49a9ab247c0b8d9725c4af3a876c6fe7da521941077f716f4",
                  "paper": "93b6b16000d3be72ed5946b0ba25150f792b075af08a33c1310ea6ed9237f8ed",
                  "fast": "fda3f22ab5056dafe93e8c6490008dbd99c64f6612fa7eb02d5066cbda872a7b",
@@ -36,17 +40,32 @@ PRESET_HASHES = {"quick": "de36306f76def8f49a9ab247c0b8d9725c4af3a876c6fe7da5219
 def test_the_presets_keep_their_hash_and_meaning_when_a_default_changes(name):
     from momentmatch.methods import get_method
 
-    preset = load_preset(name)
-    assert preset.hash == PRESET_HASHES[name]
-    for key in ("m3", "m4"):
-        table = preset.methods[key]
-        built = get_method(key).build(table, seed=7)
-        tuner = table.get("tuner", "glisr")  # a table without tuner is the paper's GLIS-r protocol
-        expected = mm.NeuralMoment(**{"tuner": tuner, **table, "activation": "gelu" if key == "m3" else "tanh",
-                                      "seed": 7})
-        assert built.get_params() == expected.get_params() and built.tuner == ("fast" if name in ("fast", "suite") else "glisr")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)  # the presets are in 0.3's form
+        preset = load_preset(name)
+        assert preset.hash == PRESET_HASHES[name]
+        for key in ("m3", "m4"):
+            table = preset.methods[key]
+            built = get_method(key).build(table, seed=7)
+            # a table without search is the paper's GLIS-r protocol
+            expected = search_from_table(table["search"]) if "search" in table else mm.GLISrSearch()
+            assert built.search == expected and built.activation == ("gelu" if key == "m3" else "tanh")
+            assert type(built.search) is (mm.FastSearch if name in ("fast", "suite") else mm.GLISrSearch)
     # Outside a table (momentmatch fit --method m3 without --config) the estimator's own default counts.
-    assert get_method("m3").build({}, seed=7, from_table=False).tuner == "fast" == mm.NeuralMoment().tuner
+    assert get_method("m3").build({}, seed=7, from_table=False).search == mm.FastSearch() == mm.NeuralMoment().search
+
+
+@pytest.mark.parametrize("name", sorted(PRESET_HASHES))
+def test_a_table_in_0_2s_keys_still_builds_and_hashes_as_its_0_3_form_with_a_warning(name):
+    from momentmatch.estimators.neural.tuning import keywords_of_table
+    from momentmatch.study.config import StudyConfig
+
+    preset = load_preset(name)
+    old = {key: keywords_of_table(table) if key in ("m3", "m4") else table for key, table in preset.methods.items()}
+    with pytest.warns(DeprecationWarning, match=r"write \[methods\.m3\.search\] with kind = ") if old["m3"] else \
+            warnings.catch_warnings():
+        again = StudyConfig(name=name, runs=preset.runs, seed=preset.seed, benchmarks=preset.benchmarks, methods=old)
+    assert again.hash == preset.hash == PRESET_HASHES[name]
 
 
 def test_overrides():

@@ -64,8 +64,8 @@ def test_a_failing_method_is_a_row_with_its_message():
 
 
 def test_the_record_names_the_neural_tuner_even_when_the_fit_fails():
-    record = run_task(_task("m3", {"tuner": "fast", "n_trainings": 5, "n_random": 5})).record
-    assert record.status == "failed" and "n_random: expected fewer than n_trainings=5" in record.error
+    record = run_task(_task("m3", {"search": {"kind": "fast", "n_trainings": 5, "n_random": 2}, "max_iter": 0})).record
+    assert record.status == "failed" and "max_iter: expected an integer >= 1" in record.error
     assert record.tuner == "fast"
 
 

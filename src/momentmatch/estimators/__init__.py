@@ -2,7 +2,8 @@
 
 from .base import MomentEstimator
 from .kernel import KernelMoment, vanishing_gaussian_kernel
-from .neural import NeuralMoment
+from .neural import FastSearch, Fixed, GLISrSearch, NeuralMoment, SearchSpace
 from .polynomial import PolynomialMoment
 
-__all__ = ["MomentEstimator", "PolynomialMoment", "KernelMoment", "NeuralMoment", "vanishing_gaussian_kernel"]
+__all__ = ["FastSearch", "Fixed", "GLISrSearch", "KernelMoment", "MomentEstimator", "NeuralMoment", "PolynomialMoment",
+           "SearchSpace", "vanishing_gaussian_kernel"]

@@ -361,7 +361,7 @@ class MomentEstimator:
         """
         learned = {k: v for k, v in vars(self).items() if k.endswith("_") and not k.startswith("_")}
         generator = learned.pop("generator_", None)
-        state: dict[str, Any] = {"params": self.get_params(), "learned": learned}
+        state: dict[str, Any] = {"params": self.get_params(deep=False), "learned": learned}
         if learned:
             state["generator"] = persist.ObjectSlot("generator", generator, needed=not self.strictly_proper_)
         return state

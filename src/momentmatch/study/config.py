@@ -73,6 +73,7 @@ class StudyConfig:
     def hash(self) -> str:
         """SHA-256 of what determines the results: runs, seed, benchmarks, methods."""
         core = {k: v for k, v in self.to_dict().items() if k not in ("name", "description")}
+        core["methods"] = {name: get_method(name).hashed(params) for name, params in core["methods"].items()}
         return hashlib.sha256(json.dumps(core, sort_keys=True).encode()).hexdigest()
 
     @classmethod

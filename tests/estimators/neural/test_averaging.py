@@ -6,7 +6,7 @@ import pytest
 
 import momentmatch as mm
 from momentmatch import persist
-from momentmatch.estimators.neural import estimator as E
+from momentmatch.estimators.neural import tuning
 from momentmatch.estimators.neural import trainer as T
 from momentmatch.estimators.neural.bagging import validation_split
 from momentmatch.estimators.neural.multifidelity import fast_search
@@ -106,11 +106,12 @@ def test_the_averaged_estimate_vanishes_at_the_origin_and_repeats_with_the_seed(
 
 
 def test_the_defaults_fast_averages_glisr_keeps_the_last_iterate():
-    assert mm.NeuralMoment(tuner="fast")._validated()["ema_decay"] == E.DEFAULT_EMA_DECAY
-    assert mm.NeuralMoment(tuner="glisr")._validated()["ema_decay"] == 0.0
-    hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
-    assert mm.NeuralMoment(tuner="fast", hyperparameters=hp)._validated()["ema_decay"] == 0.0
-    assert mm.NeuralMoment(tuner="glisr", ema_decay=0.5)._validated()["ema_decay"] == 0.5
+    assert mm.FastSearch().ema_decay == tuning.DEFAULT_EMA_DECAY
+    assert mm.GLISrSearch().ema_decay == 0.0
+    assert mm.Fixed(L=2, n1=8, rho=1.0, lam=1e-4, learning_rate=1e-2).ema_decay == 0.0
+    assert mm.NeuralMoment(search=mm.GLISrSearch(ema_decay=0.5))._validated()["ema_decay"] == 0.5
+    with pytest.warns(DeprecationWarning):  # 0.2's keywords, as 0.2 read them
+        assert mm.NeuralMoment(tuner="glisr", ema_decay=0.5)._validated()["ema_decay"] == 0.5
 
 
 @pytest.mark.parametrize("value", [-0.1, 1.0, 1.5, float("nan"), True, "0.9", [0.9]])
@@ -126,7 +127,8 @@ def test_a_model_saved_before_the_average_existed_loads_as_trained_without_it(lt
     est = mm.NeuralMoment(**FAST).fit(lti_data)
     state = est.to_state()
     del state["learned"]["ema_decay_"]
-    state["params"].pop("ema_decay")
+    state["params"] = {**state["params"], "search": {**state["params"]["search"]}}
+    state["params"]["search"].pop("ema_decay")
     old = mm.NeuralMoment.from_state(persist.upgraded("NeuralMoment", state, "1.0"))  # a 1.0 file
     assert old.ema_decay_ == 0.0 and old.best_params_["ema_decay"] == 0.0
     assert np.array_equal(old.predict(lti_data.omega), est.predict(lti_data.omega))

@@ -5,7 +5,7 @@ import pytest
 
 import momentmatch as mm
 from momentmatch import persist
-from momentmatch.estimators.neural import estimator as E
+from momentmatch.estimators.neural import estimator as E, tuning as T
 from momentmatch.estimators.neural.network import forward
 
 FAST = dict(tuner="fast", layers=(2, 3), widths=(8, 16), n_trainings=12, n_random=6, max_iter=30, seed=3, splits=1)
@@ -73,7 +73,7 @@ def test_the_same_seed_gives_the_same_ensemble(fits, lti_data):
 
 def test_the_defaults_fast_averages_glisr_keeps_the_papers_single_network():
     fast = mm.NeuralMoment(tuner="fast")._validated()
-    assert (fast["ensemble"], fast["splits"]) == (E.DEFAULT_ENSEMBLE, E.DEFAULT_SPLITS)
+    assert (fast["ensemble"], fast["splits"]) == (T.DEFAULT_ENSEMBLE, T.DEFAULT_SPLITS)
     glisr = mm.NeuralMoment(tuner="glisr")._validated()
     assert (glisr["ensemble"], glisr["splits"]) == (1, 1)
     hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
@@ -95,7 +95,7 @@ def test_glisr_takes_the_ensemble_as_an_option(lti_data):
         ({**FAST, "ensemble": 0}, "ensemble: expected an integer >= 1, got 0"),
         ({**FAST, "ensemble": 13}, r"ensemble: expected at most the 12 trainings of the search \(n_trainings\), got 13"),
         ({**GLISR, "ensemble": 5}, r"ensemble: expected at most the 4 trainings of the search \(budget x \(L, n1\) pairs\)"),
-        ({"tuner": "fast", "ensemble": E.DEFAULT_TRAININGS + 1}, f"at most the {E.DEFAULT_TRAININGS} trainings"),
+        ({"tuner": "fast", "ensemble": T.DEFAULT_TRAININGS + 1}, f"at most the {T.DEFAULT_TRAININGS} trainings"),
         ({**FAST, "ensemble": 2.0}, "ensemble: expected an integer >= 1, got 2.0"),
         ({**FAST, "ensemble": True}, "ensemble: expected an integer >= 1, got True"),
         ({"hyperparameters": {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}, "ensemble": 1},

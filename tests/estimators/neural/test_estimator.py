@@ -52,15 +52,14 @@ def test_same_seed_same_network(lti_data):
 
 
 def test_defaults_are_the_fast_search_over_the_papers_space():
-    params = mm.NeuralMoment().get_params()
-    expected = dict(activation="gelu", layers=(2, 3, 4, 5), widths=(20, 30, 40), rho_bounds=(0.1, 1.0),
-                    lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1), budget=None, n_initial=None, n_trainings=None,
-                    n_random=None, max_iter=5000,
-                    batch_size=256, val_fraction=0.2, tuner="fast", hyperparameters=None, seed=0)
+    params = mm.NeuralMoment().get_params(deep=False)
+    expected = dict(activation="gelu", search=mm.FastSearch(), max_iter=5000, batch_size=256, val_fraction=0.2, seed=0,
+                    n_threads=None, verbose=0)
     assert {k: params[k] for k in expected} == expected
-    # None is the tuner's own: for GLIS-r, the paper's 100 trainings per pair, 50 of them initial.
-    validated = mm.NeuralMoment(tuner="glisr")._validated()
-    assert (validated["budget"], validated["n_initial"]) == (100, 50)
+    assert mm.SearchSpace() == mm.SearchSpace(layers=(2, 3, 4, 5), widths=(20, 30, 40), rho_bounds=(0.1, 1.0),
+                                              lambda_bounds=(1e-6, 1e-1), lr_bounds=(1e-5, 1e-1))  # (16b)
+    glisr = mm.GLISrSearch()  # the paper's 100 trainings per pair, 50 of them initial
+    assert (glisr.budget, glisr.n_initial, glisr.space) == (100, 50, mm.SearchSpace())
 
 
 @pytest.mark.parametrize(

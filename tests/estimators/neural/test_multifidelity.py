@@ -8,7 +8,8 @@ import pytest
 import momentmatch as mm
 from momentmatch.estimators.neural import multifidelity as MF
 from momentmatch.seeds import derive_seed
-from momentmatch.estimators.neural.search import SearchSpace
+from momentmatch import FastSearch, SearchSpace
+from momentmatch.estimators.neural.multifidelity import DEFAULT_TRAININGS, WAVE_SIZE
 from momentmatch.estimators.neural.trainer import BatchedTrainer
 from momentmatch.estimators.neural.training import TrainingConfig, TrainingResult
 
@@ -190,36 +191,28 @@ def test_the_default_budget_runs_on_a_small_gamma(lti_data):
 
 
 def test_fast_tuner_defaults_and_bad_budgets():
-    params = mm.NeuralMoment(tuner="fast")._validated()
-    assert params["n_trainings"] is None and params["n_random"] is None  # the tuner's own, set by fit
+    search = FastSearch()
+    assert (search.n_trainings, search.n_random) == (DEFAULT_TRAININGS, WAVE_SIZE)  # in its own signature
     with pytest.raises(mm.ValidationError, match="n_random: expected fewer than n_trainings=10, got 10"):
-        mm.NeuralMoment(tuner="fast", n_trainings=10, n_random=10).check_params()
+        FastSearch(n_trainings=10, n_random=10)
     with pytest.raises(mm.ValidationError, match="n_trainings: expected an integer >= 2"):
-        mm.NeuralMoment(tuner="fast", n_trainings=1).check_params()
+        FastSearch(n_trainings=1)
 
 
 @pytest.mark.parametrize("old, new", [("budget", "n_trainings"), ("n_initial", "n_random")])
-def test_the_per_pair_names_with_the_fast_tuner_warn_and_map_across(old, new):
-    est = mm.NeuralMoment(tuner="fast", **{old: 5})
-    with pytest.warns(DeprecationWarning, match=f"{old} with tuner='fast' is deprecated.*use {new}=5"):
-        params = est._validated()
-    assert params[new] == 5 and params["budget"] is None and params["n_initial"] is None
-    assert est.get_params()[old] == 5 and est.get_params()[new] is None  # the arguments stay verbatim
+def test_the_per_pair_names_with_the_fast_tuner_are_gone_and_the_error_names_the_new_spelling(old, new):
+    with pytest.raises(mm.ValidationError, match=rf"^{old}: with tuner='fast' it was removed in 0.3.0; use "
+                                                 rf"search=FastSearch\({new}=5\)"):
+        mm.NeuralMoment(tuner="fast", **{old: 5}).check_params()
 
 
-def test_the_old_names_give_the_trials_of_the_new(lti_data):
-    kwargs = dict(tuner="fast", layers=(2, 3), widths=(8,), max_iter=20, seed=4)
-    with pytest.warns(DeprecationWarning) as caught:
-        old = mm.NeuralMoment(budget=12, n_initial=6, **kwargs).fit(lti_data)
-    assert {str(w.message).split(" with ")[0] for w in caught} == {"NeuralMoment: budget", "NeuralMoment: n_initial"}
-    new = mm.NeuralMoment(n_trainings=12, n_random=6, **kwargs).fit(lti_data)
+def test_the_old_keywords_give_the_trials_of_the_search_they_name(lti_data):
+    with pytest.warns(DeprecationWarning, match="tuner, layers, widths, n_trainings, n_random are deprecated"):
+        old = mm.NeuralMoment(tuner="fast", layers=(2, 3), widths=(8,), n_trainings=12, n_random=6, max_iter=20,
+                              seed=4).fit(lti_data)
+    search = FastSearch(space=SearchSpace(layers=(2, 3), widths=(8,)), n_trainings=12, n_random=6)
+    new = mm.NeuralMoment(search=search, max_iter=20, seed=4).fit(lti_data)
     assert len(new.trials_) == 12 and old.trials_ == new.trials_
-
-
-@pytest.mark.parametrize("old, new", [("budget", "n_trainings"), ("n_initial", "n_random")])
-def test_an_old_and_a_new_name_together_raise(old, new):
-    with pytest.raises(mm.ValidationError, match=f"{old}, {new}: got both"):
-        mm.NeuralMoment(tuner="fast", **{old: 8, new: 8}).check_params()
 
 
 @pytest.mark.parametrize("name", ["n_trainings", "n_random"])

@@ -6,7 +6,7 @@ import pytest
 import momentmatch as mm
 from momentmatch import persist
 from momentmatch.estimators.neural import bagging
-from momentmatch.estimators.neural import estimator as E
+from momentmatch.estimators.neural import estimator as E, tuning as T
 from momentmatch.estimators.neural.network import forward
 from momentmatch.estimators.neural.training import TrainingResult
 
@@ -68,7 +68,7 @@ def test_the_candidates_are_screened_on_the_next_splits_and_the_finalist_is_thei
         _same_weights(member, weights)
     assert (est.candidates_, est.screen_splits_) == (3, 2)
     assert est.best_params_ == {**est.hyperparameters_, "tuner": "fast", "ensemble": 1, "splits": 4, "candidates": 3,
-                                "screen_splits": 2, "ema_decay": E.DEFAULT_EMA_DECAY}
+                                "screen_splits": 2, "ema_decay": T.DEFAULT_EMA_DECAY}
 
 
 def test_the_finalists_are_those_the_screening_ranks_first_also_when_there_are_several(lti_data, monkeypatch):
@@ -129,12 +129,12 @@ def test_the_save_load_round_trip_keeps_the_screened_fit_bitwise(screened, lti_d
 
 def test_the_defaults_fast_screens_glisr_and_fixed_hyperparameters_do_not():
     fast = mm.NeuralMoment(tuner="fast")._validated()
-    assert (fast["candidates"], fast["screen_splits"]) == (E.DEFAULT_CANDIDATES, E.DEFAULT_SCREEN_SPLITS)
+    assert (fast["candidates"], fast["screen_splits"]) == (T.DEFAULT_CANDIDATES, T.DEFAULT_SCREEN_SPLITS)
     assert (mm.NeuralMoment(tuner="glisr")._validated()["candidates"]) == 1
     assert mm.NeuralMoment(tuner="fast", splits=1)._validated()["candidates"] == 1  # no split to screen on
     assert mm.NeuralMoment(tuner="fast", splits=2, screen_splits=1)._validated()["candidates"] == 3  # room for one
     three = mm.NeuralMoment(tuner="fast", ensemble=3)._validated()
-    assert (three["candidates"], three["screen_splits"]) == (3 + E.DEFAULT_CANDIDATES - 1, E.DEFAULT_SCREEN_SPLITS)
+    assert (three["candidates"], three["screen_splits"]) == (3 + T.DEFAULT_CANDIDATES - 1, T.DEFAULT_SCREEN_SPLITS)
     hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
     assert mm.NeuralMoment(tuner="fast", hyperparameters=hp)._validated()["candidates"] == 1
 

@@ -2,5 +2,7 @@
 Gamma search (search.py) and the estimator that ties them together (estimator.py)."""
 
 from .estimator import NeuralMoment
+from .search import SearchSpace
+from .tuning import FastSearch, Fixed, GLISrSearch
 
-__all__ = ["NeuralMoment"]
+__all__ = ["FastSearch", "Fixed", "GLISrSearch", "NeuralMoment", "SearchSpace"]

@@ -10,37 +10,20 @@ import numpy as np
 from ..._checks import positive_int
 from ...errors import MomentMatchError, MomentMatchWarning, ValidationError, warn
 from ...extras import require_extra
-from ...optim import GLISr, check_budget
+from ...optim import GLISr
 from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
 from .bagging import screened_order, train_on_splits, twin_trained, validation_split
-from .multifidelity import DEFAULT_TRAININGS, WAVE_SIZE, fast_search
-from .network import check_activation, forward, layer_widths
-from .search import PAPER_BUDGET, PAPER_N_INITIAL, SearchSpace, gamma_search, training_seed
-from .training import TrainingConfig, check_ema_decay
+from .multifidelity import fast_search
+from .network import check_activation, forward
+from .search import gamma_search, training_seed
+from .training import TrainingConfig
+from .tuning import (OLD_KEYWORDS, FastSearch, Fixed, GLISrSearch, check_search, nested_params, replaced,
+                     search_from_keywords, search_from_table, search_table)
 
-_HYPERPARAMETER_KEYS = ("L", "n1", "rho", "lam", "eps")
-
-#: ``tuner="fast"``'s defaults of ``ensemble`` and ``splits``: measured by bench/tuner_curve.py.
-DEFAULT_ENSEMBLE, DEFAULT_SPLITS = 1, 9
-
-#: ``tuner="fast"``'s defaults of ``candidates`` (for one finalist; ``ensemble + 2`` for more) and
-#: ``screen_splits``: measured by bench/tuner_curve.py.
-DEFAULT_CANDIDATES, DEFAULT_SCREEN_SPLITS = 3, 2
-
-#: ``tuner="fast"``'s default ``ema_decay`` (the weights' moving average): measured by bench/tuner_curve.py.
-DEFAULT_EMA_DECAY = 0.9
-
-#: The tuners: GLIS-r per (L, n1) pair (the paper's), and the fast multi-fidelity search.
-_TUNERS = ("glisr", "fast")
-
-#: The fast tuner's totals, and the per-pair names they had before (deprecated for it).
-_FAST_TOTALS = (("n_trainings", "budget"), ("n_random", "n_initial"))
-
-
-def _check_fast_totals(n_trainings, n_random) -> tuple[int, int]:
-    """The fast tuner's ``(n_trainings, n_random)`` as ints, raising unless ``1 <= n_random < n_trainings``."""
-    return check_budget(n_trainings, n_random, names=("n_trainings", "n_random"))
+#: The default of each 0.2 keyword, deprecated since 0.3.0 (``search=`` takes their place): left at it,
+#: a keyword is not given. scikit-learn's own deprecations use such a marker, so ``clone`` keeps working.
+DEPRECATED = "deprecated"
 
 
 class NeuralMoment(MomentEstimator):
@@ -52,103 +35,35 @@ class NeuralMoment(MomentEstimator):
     Training (Section 5.1): RMSProp at learning rate ``eps`` on
     ``MSE_train + lambda sum_l ||Xi_l||_F^2`` (13), mini-batches reshuffled each
     epoch, validation MSE every epoch, best-validation weights returned (15).
-    Tuning (Section 5.2), with ``tuner="glisr"``: one GLIS-r run over (rho,
-    lambda, eps) per (L, n1) pair, each with ``budget`` trainings of which
-    ``n_initial`` form a Latin hypercube; the best training of all is kept
-    (footnote 5). The default, ``tuner="fast"``, goes beyond the paper, at a
-    small part of its cost: one TPE search over all five hyperparameters, ``n_trainings`` in
-    all of which the first ``n_random`` are drawn at random, with poor trainings
-    stopped early by successive halving (``multifidelity``); by default it
-    validates and keeps a moving average of each training's weights
-    (``ema_decay``), screens its best configurations on further splits
-    (``candidates``), and averages the networks of the one chosen there trained
-    on several train/validation splits (``ensemble`` configurations, ``splits``
-    splits; ``bagging``), which one network chosen by the lowest validation
-    MSE does not match on test data.
+    Tuning (Section 5.2) is the ``search``'s: :class:`~.tuning.GLISrSearch`
+    runs one GLIS-r over (rho, lambda, eps) per (L, n1) pair, each with
+    ``budget`` trainings of which ``n_initial`` form a Latin hypercube, and keeps
+    the best training of all (footnote 5). The default,
+    :class:`~.tuning.FastSearch`, goes beyond the paper at a small part of its
+    cost: one TPE search over all five hyperparameters with successive halving
+    (``multifidelity``), a moving average of each training's weights, its best
+    configurations screened on further splits, and the mean of the networks of
+    the one chosen there trained on several splits (``bagging``), which one
+    network chosen by the lowest validation MSE does not match on test data.
+    :class:`~.tuning.Fixed` trains one configuration.
 
     Parameters
     ----------
     activation : {"gelu", "tanh"}
         GeLU ``p Phi(p)`` (M3) or tanh (M4); others raise by Proposition 1.
-    layers, widths : tuple of int
-        The sets of L and n1 searched.
-    rho_bounds, lambda_bounds, lr_bounds : (float, float)
-        Intervals of rho, lambda and eps.
-    budget : int, optional
-        ``tuner="glisr"``: trainings per (L, n1) pair (default 100, the paper's).
-        With ``tuner="fast"`` it is deprecated: it warns and stands for
-        ``n_trainings``.
-    n_initial : int, optional
-        ``tuner="glisr"``: initial Latin-hypercube points per pair (default 50),
-        fewer than ``budget``. With ``tuner="fast"`` it is deprecated: it warns and
-        stands for ``n_random``.
-    n_trainings : int, optional
-        ``tuner="fast"``: trainings started in all (default
-        ``multifidelity.DEFAULT_TRAININGS``, chosen by measurement: a larger
-        search lowers the validation MSE and not the test error).
-    n_random : int, optional
-        ``tuner="fast"``: trainings drawn at random before TPE models the results
-        (default 27, the first wave, or fewer than ``n_trainings`` when that is
-        smaller). Always fewer than ``n_trainings``.
+    search : GLISrSearch, FastSearch or Fixed
+        How the configuration is chosen (docs/design.md, "The neural search as
+        objects"); its fields are nested parameters, ``search__n_trainings``. On
+        the 51-run study the fast search is level with M2 and beats the paper's
+        protocol at a thirty-eighth of its CPU time (docs/reproduction.md). A
+        study's ``m3``/``m4`` table without ``search`` means ``GLISrSearch()``.
     max_iter, batch_size : int
         K_max and the mini-batch size.
     val_fraction : float
         Share of the data held out for validation, drawn from ``seed``.
-    tuner : {"fast", "glisr"}
-        The fast multi-fidelity TPE search (default), or GLIS-r per pair (the
-        paper's protocol). On the 51-run study the fast search is level with M2
-        and beats the paper's protocol at a thirty-eighth of its CPU time
-        (docs/reproduction.md). A study's ``m3``/``m4`` table without ``tuner``
-        means ``"glisr"``, as it did before the default changed.
-    ensemble : int, optional
-        Configurations averaged: the ``ensemble`` finalists (the trainings of
-        lowest validation MSE, or of lowest mean validation MSE on the screening
-        splits, ``candidates``) and their twins on further splits (``splits``)
-        make up the estimate, the mean of their networks (``bagging``). Each network
-        is bias-free, so the mean keeps ``W_hat(0) = 0`` exactly. Choosing one
-        network by the lowest of many validation MSEs over-fits the validation
-        split; the mean does not. Default ``DEFAULT_ENSEMBLE`` with
-        ``tuner="fast"`` (measured by bench/tuner_curve.py), 1 with
-        ``tuner="glisr"`` (the paper's choice (15)-(16)). At most the number of
-        trainings; not with ``hyperparameters``.
-    splits : int, optional
-        Train/validation splits each finalist is trained on: the search's own and
-        ``splits - 1`` more, drawn from ``seed``, each early-stopped on its own
-        validation set. Default ``DEFAULT_SPLITS`` with ``tuner="fast"``, 1
-        (the search's split only) with ``tuner="glisr"``; not with ``hyperparameters``.
-    candidates : int, optional
-        Trainings screened before the finalists are chosen: the ``candidates``
-        of lowest validation MSE are each trained on the ``screen_splits`` splits
-        after the search's, and the ``ensemble`` of lowest mean validation MSE
-        there become the finalists (``bagging.screened_order``). The search's
-        lowest validation MSE, the least of dozens on one split, over-fits that
-        split; the screening splits chose nothing. A twin that failed to train
-        counts in the mean, so a configuration that fails on one split of few is
-        not chosen. At least ``ensemble``, at most the number of trainings;
-        ``ensemble`` for no screening. Default with ``tuner="fast"``:
-        ``ensemble + 2`` (``DEFAULT_CANDIDATES`` for one finalist, measured by
-        bench/tuner_curve.py) where ``splits`` leaves room to screen, else
-        ``ensemble``; with ``tuner="glisr"``, ``ensemble``. Not with ``hyperparameters``.
-    screen_splits : int, optional
-        The splits the candidates are screened on (splits 2 to
-        ``1 + screen_splits``), at most ``splits - 1``; the finalists' screening
-        twins are members, and only the finalists train on the splits after.
-        Default ``DEFAULT_SCREEN_SPLITS``; given, it needs ``candidates`` above
-        ``ensemble``.
-    ema_decay : float, optional
-        Decay per epoch of an exponential moving average of the weights (Polyak
-        averaging), in [0, 1): every training validates the average, and early
-        stopping (15) keeps the average of the best epoch. It smooths the last
-        iterates' mini-batch noise, which the network otherwise fits. 0: the last
-        iterate, as in the paper. Default ``DEFAULT_EMA_DECAY`` with
-        ``tuner="fast"`` (measured by bench/tuner_curve.py), 0 with ``tuner="glisr"``
-        or ``hyperparameters`` (the paper's training of one configuration).
-    hyperparameters : dict, optional
-        ``dict(L=..., n1=..., rho=..., lam=..., eps=...)``: train this one
-        configuration instead of tuning.
     seed : int
-        Seed of the split, the tuners, the initial weights and the shuffling,
-        and of the further splits and the twins' initial weights (``splits``).
+        Seed of the split, the search, the initial weights and the shuffling,
+        and of the further splits and the twins' initial weights.
     n_threads : int, optional
         Concurrent trainings on a CPU; default
         :func:`momentmatch.runtime.trainer_threads` (``MOMENTMATCH_THREADS``, else
@@ -156,6 +71,10 @@ class NeuralMoment(MomentEstimator):
     verbose : int
         0 (default): silent; 1: a line on stderr at most once a second with the
         trainings done and the best validation MSE so far (``momentmatch.progress``).
+    layers, widths, rho_bounds, lambda_bounds, lr_bounds, budget, n_initial, n_trainings, n_random, tuner, ensemble, splits, candidates, screen_splits, ema_decay, hyperparameters
+        0.2's keywords, deprecated since 0.3.0 and removed in 0.4.0: they warn,
+        and stand for the search they named with 0.2's defaults
+        (``persist.search_table_of_0_2``); not with ``search``.
 
     Attributes
     ----------
@@ -184,13 +103,13 @@ class NeuralMoment(MomentEstimator):
         The decay of the weights' moving average the trainings used (0: none).
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready): L, n1, rho, lam
-        and eps of ``hyperparameters_``; ``"tuner"``, the tuner's name, or None
-        when ``hyperparameters`` fixed the configuration; ``"ensemble"`` and
+        and eps of ``hyperparameters_``; ``"tuner"``, the search's ``kind``
+        (``"glisr"``, ``"fast"``), or None for ``Fixed``; ``"ensemble"`` and
         ``"splits"``, as ``ensemble_`` and ``splits_``; ``"candidates"`` and
         ``"screen_splits"``, as ``candidates_`` and ``screen_splits_``; ``"ema_decay"``, as
         ``ema_decay_``. Read-only, computed from
-        the learned attributes and the parameters ``hyperparameters`` and
-        ``tuner`` (fit again after changing them).
+        the learned attributes and the parameter ``search`` (fit again after
+        changing it).
     n_iter_ : int
         Iterations the chosen network (``weights_``) trained for, in the search
         (scikit-learn's name).
@@ -203,7 +122,7 @@ class NeuralMoment(MomentEstimator):
     >>> gen = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
     >>> plant = mm.NonlinearSystem(lambda x, u: -x - x**3 + u, lambda x, u: x, 1)
     >>> data = mm.collect_data(plant, gen, (20.0, 40.0), 200, noise_variance=1e-6, rng=0)
-    >>> est = mm.NeuralMoment(hyperparameters=dict(L=2, n1=20, rho=1.0, lam=1e-6, eps=1e-2),
+    >>> est = mm.NeuralMoment(search=mm.Fixed(L=2, n1=20, rho=1.0, lam=1e-6, learning_rate=1e-2),
     ...                       max_iter=500, seed=0).fit(data)
     >>> est.hyperparameters_["L"], len(est.trials_)
     (2, 1)
@@ -214,9 +133,9 @@ class NeuralMoment(MomentEstimator):
     array([[0.]])
     """
 
-    #: The searches' optimizers: each (L, n1) pair's for ``tuner="glisr"`` (see
+    #: The searches' optimizers: each (L, n1) pair's for ``GLISrSearch`` (see
     #: :func:`.search.gamma_search`'s ``make_tuner``), and the Optuna sampler's factory
-    #: for ``tuner="fast"`` (:func:`.multifidelity.fast_search`'s ``make_sampler``;
+    #: for ``FastSearch`` (:func:`.multifidelity.fast_search`'s ``make_sampler``;
     #: None: TPE). A subclass may replace them to run the same schedules with another
     #: optimizer, as the random baselines of bench/tuner_quality.py do.
     _make_tuner = GLISr
@@ -226,30 +145,39 @@ class NeuralMoment(MomentEstimator):
     def __init__(
         self,
         activation: str = "gelu",
-        layers=(2, 3, 4, 5),
-        widths=(20, 30, 40),
-        rho_bounds=(0.1, 1.0),
-        lambda_bounds=(1e-6, 1e-1),
-        lr_bounds=(1e-5, 1e-1),
-        budget: Optional[int] = None,
-        n_initial: Optional[int] = None,
-        n_trainings: Optional[int] = None,
-        n_random: Optional[int] = None,
+        *,
+        search=FastSearch(),
         max_iter: int = 5000,
         batch_size: int = 256,
         val_fraction: float = 0.2,
-        tuner: str = "fast",
-        ensemble: Optional[int] = None,
-        splits: Optional[int] = None,
-        candidates: Optional[int] = None,
-        screen_splits: Optional[int] = None,
-        ema_decay: Optional[float] = None,
-        hyperparameters: Optional[Mapping[str, Any]] = None,
         seed: int = 0,
         n_threads: Optional[int] = None,
         verbose: int = 0,
+        layers=DEPRECATED,
+        widths=DEPRECATED,
+        rho_bounds=DEPRECATED,
+        lambda_bounds=DEPRECATED,
+        lr_bounds=DEPRECATED,
+        budget=DEPRECATED,
+        n_initial=DEPRECATED,
+        n_trainings=DEPRECATED,
+        n_random=DEPRECATED,
+        tuner=DEPRECATED,
+        ensemble=DEPRECATED,
+        splits=DEPRECATED,
+        candidates=DEPRECATED,
+        screen_splits=DEPRECATED,
+        ema_decay=DEPRECATED,
+        hyperparameters=DEPRECATED,
     ):
         self.activation = activation
+        self.search = search
+        self.max_iter = max_iter
+        self.batch_size = batch_size
+        self.val_fraction = val_fraction
+        self.seed = seed
+        self.n_threads = n_threads
+        self.verbose = verbose
         self.layers = layers
         self.widths = widths
         self.rho_bounds = rho_bounds
@@ -259,9 +187,6 @@ class NeuralMoment(MomentEstimator):
         self.n_initial = n_initial
         self.n_trainings = n_trainings
         self.n_random = n_random
-        self.max_iter = max_iter
-        self.batch_size = batch_size
-        self.val_fraction = val_fraction
         self.tuner = tuner
         self.ensemble = ensemble
         self.splits = splits
@@ -269,121 +194,90 @@ class NeuralMoment(MomentEstimator):
         self.screen_splits = screen_splits
         self.ema_decay = ema_decay
         self.hyperparameters = hyperparameters
-        self.seed = seed
-        self.n_threads = n_threads
-        self.verbose = verbose
+
+    def _old_keywords(self) -> dict[str, Any]:
+        """The deprecated 0.2 keywords given, by name."""
+        return {name: getattr(self, name) for name in OLD_KEYWORDS if not _is_deprecated(getattr(self, name))}
+
+    def _search(self):
+        """The search that this estimator runs: ``search``, or the one its deprecated keywords mean (with a warning)."""
+        old = self._old_keywords()
+        if not old:
+            return check_search(self.search)
+        if self.search != FastSearch():
+            raise ValidationError(next(iter(old)), f"give search={type(self.search).__name__}(...) alone; the "
+                                  f"0.2 keywords {', '.join(old)} are deprecated, and spelled in it")
+        search = search_from_keywords(**old)
+        warn(f"NeuralMoment: the keywords {', '.join(old)} are deprecated since 0.3.0 and will be removed in 0.4.0; "
+             f"write search={search!r}, the search they name", DeprecationWarning)
+        return search
 
     def _validated(self) -> dict:
-        if not isinstance(self.tuner, str) or self.tuner not in _TUNERS:
-            raise ValidationError("tuner", f"expected one of {', '.join(_TUNERS)}, got {self.tuner!r}")
-        if self.tuner == "fast":
-            budget = n_initial = None
-            totals = {}
-            for new, old in _FAST_TOTALS:
-                value = getattr(self, new)
-                if getattr(self, old) is not None:
-                    if value is not None:
-                        raise ValidationError(f"{old}, {new}: got both; with tuner='fast' give {new} only "
-                                              f"({old} counts per (L, n1) pair, for tuner='glisr')")
-                    warn(f"NeuralMoment: {old} with tuner='fast' is deprecated and will be removed in 0.3.0; use "
-                         f"{new}={getattr(self, old)!r} ({old} counts per (L, n1) pair, for tuner='glisr')",
-                         DeprecationWarning)
-                    value = getattr(self, old)
-                totals[new] = value
-            # None: the fast tuner's own (DEFAULT_TRAININGS; n_random from it), set by fit.
-            n_trainings = totals["n_trainings"]
-            n_trainings = None if n_trainings is None else positive_int("n_trainings", n_trainings, minimum=2)
-            n_random = None if totals["n_random"] is None else positive_int("n_random", totals["n_random"])
-            if n_trainings is not None and n_random is not None:
-                _check_fast_totals(n_trainings, n_random)
-        else:
-            for new, _ in _FAST_TOTALS:
-                if getattr(self, new) is not None:
-                    raise ValidationError(new, f"only tuner='fast' takes it, got {getattr(self, new)!r} with "
-                                          f"tuner={self.tuner!r} (which takes budget and n_initial per (L, n1) pair)")
-            budget, n_initial = check_budget(PAPER_BUDGET if self.budget is None else self.budget,
-                                             PAPER_N_INITIAL if self.n_initial is None else self.n_initial)
-            n_trainings = n_random = None
-        space = SearchSpace(self.layers, self.widths, self.rho_bounds, self.lambda_bounds, self.lr_bounds)
-        hyperparameters = None if self.hyperparameters is None else _check_hyperparameters(self.hyperparameters)
-        trainings = (n_trainings or DEFAULT_TRAININGS) if self.tuner == "fast" else budget * len(space.pairs)
-        if hyperparameters is not None:
-            for name in ("ensemble", "splits", "candidates", "screen_splits"):
-                if getattr(self, name) is not None:
-                    raise ValidationError(name, "hyperparameters= trains one network, so there is no ensemble or "
-                                          f"configuration to choose; got {name}={getattr(self, name)!r} (leave it out)")
-        ensemble, splits = self._checked_ensemble(hyperparameters, trainings)
-        candidates, screen_splits = self._checked_screening(hyperparameters, trainings, ensemble, splits)
+        search = self._search()
         val_fraction = self.val_fraction
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError("val_fraction", f"expected a number in (0, 1), got {val_fraction!r}")
+        fixed = isinstance(search, Fixed)
         return {
             "activation": check_activation(self.activation),
-            "space": space,
-            "budget": budget,
-            "n_initial": n_initial,
-            "n_trainings": n_trainings,
-            "n_random": n_random,
+            "search": search,
+            "space": None if fixed else search.space,
+            "budget": getattr(search, "budget", None),
+            "n_initial": getattr(search, "n_initial", None),
+            "n_trainings": getattr(search, "n_trainings", None),
+            "n_random": getattr(search, "n_random", None),
             "max_iter": positive_int("max_iter", self.max_iter),
             "batch_size": positive_int("batch_size", self.batch_size),
             "val_fraction": float(val_fraction),
-            "tuner": self.tuner,
-            "ensemble": ensemble,
-            "splits": splits,
-            "candidates": candidates,
-            "screen_splits": screen_splits,
-            "ema_decay": check_ema_decay((DEFAULT_EMA_DECAY if self.tuner == "fast" and hyperparameters is None else 0.0)
-                                         if self.ema_decay is None else self.ema_decay),
-            "hyperparameters": hyperparameters,
+            "tuner": search.kind,
+            "ensemble": search.ensemble,
+            "splits": search.splits,
+            "candidates": search.candidates,
+            "screen_splits": search.screen_splits,
+            "ema_decay": float(search.ema_decay),
+            "hyperparameters": ({"L": search.L, "n1": search.n1, "rho": float(search.rho), "lam": float(search.lam),
+                                 "eps": float(search.learning_rate)} if fixed else None),
             "seed": positive_int("seed", self.seed, minimum=0),
             "n_threads": None if self.n_threads is None else positive_int("n_threads", self.n_threads),
             "verbose": check_verbose(self.verbose),
         }
 
-    def _checked_ensemble(self, hyperparameters, trainings: int) -> tuple[int, int]:
-        """``(ensemble, splits)`` as ints: the tuner's defaults, or the values given; ``ensemble <= trainings``."""
-        fast = self.tuner == "fast" and hyperparameters is None
-        ensemble = (DEFAULT_ENSEMBLE if fast else 1) if self.ensemble is None else positive_int("ensemble", self.ensemble)
-        splits = (DEFAULT_SPLITS if fast else 1) if self.splits is None else positive_int("splits", self.splits)
-        if ensemble > trainings:
-            what = "n_trainings" if self.tuner == "fast" else "budget x (L, n1) pairs"
-            raise ValidationError("ensemble", f"expected at most the {trainings} trainings of the search ({what}), "
-                                  f"got {ensemble}")
-        return ensemble, splits
+    def get_params(self, deep: bool = True) -> dict[str, Any]:
+        """The parameters, as passed to ``__init__``; ``deep`` adds the search's fields, ``search__n_trainings``."""
+        params = super().get_params(deep)
+        return params | nested_params("search", self.search) if deep else params
 
-    def _checked_screening(self, hyperparameters, trainings: int, ensemble: int, splits: int) -> tuple[int, int]:
-        """``(candidates, screen_splits)`` as ints, ``(ensemble, 0)`` for no screening.
+    def set_params(self, **params) -> "NeuralMoment":
+        """Set parameters by name; ``search__<field>`` replaces a field of the search (``search__space__layers``)."""
+        nested = {key.removeprefix("search__"): value for key, value in params.items() if key.startswith("search__")}
+        super().set_params(**{key: value for key, value in params.items() if not key.startswith("search__")})
+        if nested:
+            try:
+                self.search = replaced(check_search(self.search), nested)
+            except ValidationError as exc:
+                raise exc.at("search") from None
+            except TypeError as exc:  # a field of a nested field that it does not have
+                raise ValidationError("search", f"{exc}") from None
+        return self
 
-        Screening (``candidates > ensemble``) needs ``screen_splits`` of the
-        ``splits - 1`` splits after the search's. Left out, ``candidates`` screens
-        by default with ``tuner="fast"`` where those splits and trainings exist.
-        """
-        screen_given = self.screen_splits is not None
-        screen_splits = positive_int("screen_splits", self.screen_splits) if screen_given else DEFAULT_SCREEN_SPLITS
-        if self.candidates is None:
-            fast = self.tuner == "fast" and hyperparameters is None
-            room = screen_splits <= splits - 1
-            candidates = min(ensemble + DEFAULT_CANDIDATES - 1, trainings) if fast and room else ensemble
-        else:
-            candidates = positive_int("candidates", self.candidates)
-            if candidates > trainings:
-                raise ValidationError("candidates", f"expected at most the {trainings} trainings of the search, "
-                                      f"got {candidates}")
-            if candidates < ensemble:
-                raise ValidationError("candidates", f"expected at least ensemble={ensemble} (the finalists are chosen "
-                                      f"among the candidates), got {candidates}")
-        if candidates == ensemble:
-            if screen_given:
-                raise ValidationError("screen_splits", f"nothing is screened with candidates={candidates} and "
-                                      f"ensemble={ensemble}; got screen_splits={screen_splits} (give candidates above "
-                                      f"ensemble to screen, or leave screen_splits out)")
-            return candidates, 0
-        if screen_splits > splits - 1:
-            name = "screen_splits" if screen_given else "candidates"
-            raise ValidationError(name, f"candidates={candidates} are screened on {screen_splits} splits after the "
-                                  f"search's, and splits={splits} leaves {splits - 1}; expected splits >= "
-                                  f"{screen_splits + 1}" + ("" if screen_given else " (or screen_splits smaller)"))
-        return candidates, screen_splits
+    def __repr__(self) -> str:
+        old = self._old_keywords()  # 0.2's keywords, given: the search they name is theirs, not the default
+        args = ", ".join(f"{k}={v!r}" for k, v in self.get_params(deep=False).items()
+                         if not _is_deprecated(v) and not (k == "search" and old))
+        return f"{type(self).__name__}({args})"
+
+    def to_state(self) -> dict[str, Any]:
+        """As :meth:`MomentEstimator.to_state`, the search as its table (:func:`.tuning.search_table`)."""
+        state = super().to_state()
+        params = {k: v for k, v in state["params"].items() if k not in OLD_KEYWORDS}  # folded into the search
+        state["params"] = params | {"search": search_table(self._search())}
+        return state
+
+    @classmethod
+    def from_state(cls, state: dict[str, Any]) -> "NeuralMoment":
+        params = dict(state["params"])
+        params["search"] = search_from_table(params["search"])
+        return super().from_state({**state, "params": params})
 
     def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
         # At least two samples in each of the training and validation sets.
@@ -404,9 +298,7 @@ class NeuralMoment(MomentEstimator):
                                     seed=training_seed(params["seed"], 0, 0))
             results = _Reporting(trainer, Reporter("NeuralMoment", "trainings", 1, params["verbose"])).train([config])
         elif params["tuner"] == "fast":
-            n_trainings = params["n_trainings"] or DEFAULT_TRAININGS
-            n_random = params["n_random"] if params["n_random"] is not None else min(WAVE_SIZE, n_trainings - 1)
-            n_trainings, n_random = _check_fast_totals(n_trainings, n_random)
+            n_trainings, n_random = params["n_trainings"], params["n_random"]
             results = fast_search(trainer, params["space"], n_trainings, n_random, params["seed"],
                                   make_sampler=type(self)._make_sampler,
                                   reporter=Reporter("NeuralMoment", "trainings", n_trainings, params["verbose"]))
@@ -478,7 +370,8 @@ class NeuralMoment(MomentEstimator):
     def _best_params(self) -> dict:
         hp = self.hyperparameters_
         chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
-        tuner = None if self.hyperparameters is not None else str(self.tuner)
+        kind = self._search().kind
+        tuner = None if kind == "fixed" else kind
         return {**chosen, "tuner": tuner, "ensemble": int(self.ensemble_), "splits": int(self.splits_),
                 "candidates": int(self.candidates_), "screen_splits": int(self.screen_splits_),
                 "ema_decay": float(self.ema_decay_)}
@@ -504,16 +397,5 @@ class _Reporting:
         return results
 
 
-def _check_hyperparameters(hp: Mapping[str, Any]) -> dict:
-    """One configuration gamma = {L, n1, rho, lam, eps}, checked and normalized."""
-    if not isinstance(hp, Mapping) or set(hp) != set(_HYPERPARAMETER_KEYS):
-        keys = sorted(hp) if isinstance(hp, Mapping) else hp
-        raise ValidationError("hyperparameters", f"expected exactly the keys {list(_HYPERPARAMETER_KEYS)}, got {keys}")
-    out = {"L": positive_int(("hyperparameters", "L"), hp["L"], 2), "n1": positive_int(("hyperparameters", "n1"), hp["n1"])}
-    for key in ("rho", "lam", "eps"):
-        value = hp[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-            raise ValidationError(("hyperparameters", key), f"expected a positive number, got {value!r}")
-        out[key] = float(value)
-    layer_widths(1, 1, out["L"], out["n1"], out["rho"])  # checks rho in (0, 1]
-    return out
+def _is_deprecated(value) -> bool:
+    return isinstance(value, str) and value == DEPRECATED

@@ -50,7 +50,15 @@ def _check_interval(name: str, bounds, upper_limit: float = math.inf) -> tuple[f
 
 @dataclass(frozen=True)
 class SearchSpace:
-    """Gamma = L x N x P x A x E of (16b); construction checks every field."""
+    """Gamma = L x N x P x A x E of (16b); construction checks every field.
+
+    Examples
+    --------
+    >>> import momentmatch as mm
+    >>> space = mm.SearchSpace(layers=(2, 3), widths=(20, 40))
+    >>> space.pairs                                   # the (L, n1) pairs GLIS-r searches one by one
+    [(2, 20), (2, 40), (3, 20), (3, 40)]
+    """
 
     layers: tuple[int, ...] = (2, 3, 4, 5)
     widths: tuple[int, ...] = (20, 30, 40)
