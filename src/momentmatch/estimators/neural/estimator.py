@@ -267,7 +267,7 @@ class NeuralMoment(MomentEstimator):
         return f"{type(self).__name__}({args})"
 
     def to_state(self) -> dict[str, Any]:
-        """As :meth:`MomentEstimator.to_state`, the search as its table (:func:`.tuning.search_table`)."""
+        """As :meth:`MomentEstimator.to_state`, the search as its table (``tuning.search_table``)."""
         state = super().to_state()
         params = {k: v for k, v in state["params"].items() if k not in OLD_KEYWORDS}  # folded into the search
         state["params"] = params | {"search": search_table(self._search())}
