@@ -118,8 +118,10 @@ class MomentMatchError(Exception):
 
     def _replaced(self, **parts) -> "MomentMatchError":
         # Rebuilt, not copied: its class stays as it is (NotFittedError's scikit-learn twin too).
-        attributes = {**vars(self), **parts}
-        return _rebuild(type(self), (_rebuild(type(self), self.args, attributes).message(),), attributes)
+        error = type(self).__new__(type(self))
+        vars(error).update(vars(self), **parts)
+        _init_base(error, (error.message(),))
+        return error
 
     def __reduce__(self):  # keeps the parts across pickling (Dask sends errors between processes)
         return (_rebuild, (type(self), self.args, dict(vars(self))))
@@ -127,10 +129,14 @@ class MomentMatchError(Exception):
 
 def _rebuild(cls: type, args: tuple, attributes: dict) -> "MomentMatchError":
     error = cls.__new__(cls)
-    # ImportError (MissingExtraError's base) keeps its message in .msg, set by its own __init__.
-    (ImportError if issubclass(cls, ImportError) else Exception).__init__(error, *args)
+    _init_base(error, args)
     vars(error).update(attributes)
     return error
+
+
+def _init_base(error: "MomentMatchError", args: tuple) -> None:
+    # ImportError (MissingExtraError's base) keeps its message in .msg, set by its own __init__.
+    (ImportError if isinstance(error, ImportError) else Exception).__init__(error, *args)
 
 
 class ValidationError(MomentMatchError, ValueError):

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Mapping, Optional
+from typing import Any, Optional
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from .multifidelity import fast_search
 from .network import check_activation, forward
 from .search import gamma_search, training_seed
 from .training import TrainingConfig
-from .tuning import (OLD_KEYWORDS, FastSearch, Fixed, GLISrSearch, check_search, nested_params, replaced,
+from .tuning import (OLD_KEYWORDS, FastSearch, Fixed, check_search, nested_params, replaced,
                      search_from_keywords, search_from_table, search_table)
 
 #: The default of each 0.2 keyword, deprecated since 0.3.0 (``search=`` takes their place): left at it,
