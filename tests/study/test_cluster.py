@@ -1,6 +1,5 @@
 """SLURM settings without a SLURM: checked keys, the [cluster] table, the flags, and the one-line errors."""
 
-import os
 import sys
 
 import pytest
@@ -134,54 +133,51 @@ def test_restarts_add_to_the_stored_attempts(tmp_path):
     assert (row.status, row.attempts) == ("done", 2)
 
 
-class _Job:
-    def __init__(self, job_id):
-        self.job_id, self.closed = job_id, False
+def _fake_sbatch(folder):
+    """A SLURMCluster whose ``sbatch`` prints the next job id, or fails while ``folder/fail`` exists."""
+    from dask_jobqueue import SLURMCluster
+    from dask_jobqueue.slurm import SLURMJob
 
-    async def close(self):
-        self.closed = True
+    script = folder / "sbatch"
+    script.write_text(f"""#!/bin/sh
+if [ -e {folder}/fail ]; then echo "sbatch: error: invalid account" >&2; exit 1; fi
+echo x >> {folder}/ids
+echo "Submitted batch job $(wc -l < {folder}/ids)"
+""")
+    script.chmod(0o755)
 
+    class FakeJob(SLURMJob):
+        submit_command, cancel_command = str(script), "true"
 
-class _Cluster:
-    """What JobKeeper uses of a SLURMCluster: its jobs, their specs, and a submission that can fail."""
-
-    def __init__(self):
-        self.workers, self.worker_spec, self.new_spec, self.fail, self.ids = {}, {}, {"cls": "Job"}, False, 0
-
-    def _new_worker_name(self, index):
-        return f"job-{index}"
-
-    def sync(self, func, *args):
-        import asyncio
-
-        return asyncio.run(func(*args))
-
-    async def _correct_state(self):
-        for name in sorted(set(self.worker_spec) - set(self.workers)):
-            if self.fail:
-                self.workers[name] = _Job(None)
-                raise RuntimeError("Command exited with non-zero exit code.\nstderr:\nsbatch: error: invalid account")
-            self.ids += 1
-            self.workers[name] = _Job(str(self.ids))
+    return SLURMCluster(cores=1, memory="1GB", job_cls=FakeJob, scheduler_options={"dashboard": False})
 
 
-def test_the_keeper_replaces_a_job_that_left_under_a_new_name_and_says_why_sbatch_failed():
-    import asyncio
-
+def test_the_keeper_replaces_a_job_that_left_under_a_new_name_and_says_why_sbatch_failed(tmp_path, caplog):
+    """On distributed's own SpecCluster, through its public scaling interface: no traceback, one line."""
     from momentmatch import MomentMatchError
     from momentmatch.study.cluster import JobKeeper
 
-    cluster = _Cluster()
-    keeper = JobKeeper(cluster, SlurmSettings(jobs=2))
-    keeper.submit()
-    assert {n: j.job_id for n, j in cluster.workers.items()} == {"job-0": "1", "job-1": "2"}
-    first = cluster.workers["job-0"]
-    asyncio.run(keeper._reconcile({"2"}))  # job 1 left the queue (cancelled, out of wall time)
-    assert first.closed and {n: j.job_id for n, j in cluster.workers.items()} == {"job-1": "2", "job-2": "3"}
-    cluster.fail = True
-    with pytest.raises(MomentMatchError, match=r"^cluster: sbatch failed: sbatch: error: invalid account$"):
-        asyncio.run(keeper._reconcile({"3"}))  # job 2 left; its replacement cannot be submitted
-    assert set(cluster.workers) == {"job-2"} and set(cluster.worker_spec) == {"job-2"}  # the next round retries
-    cluster.fail = False
-    asyncio.run(keeper._reconcile({"3"}))
-    assert len(cluster.workers) == 2 and "job-1" not in cluster.workers and "job-3" not in cluster.workers
+    cluster = _fake_sbatch(tmp_path)
+    try:
+        keeper = JobKeeper(cluster, SlurmSettings(jobs=2))
+        keeper.submit()
+
+        def jobs():
+            return {name: job.job_id for name, job in cluster.workers.items()}
+
+        first = jobs()
+        assert sorted(first.values()) == ["1", "2"] and set(cluster.worker_spec) == set(first)
+        left = next(name for name, job_id in first.items() if job_id == "1")
+        cluster.sync(keeper._reconcile, {"2"})  # job 1 left the queue (cancelled, out of wall time)
+        now = jobs()
+        assert sorted(now.values()) == ["2", "3"] and left not in now and set(cluster.worker_spec) == set(now)
+        (tmp_path / "fail").touch()
+        with pytest.raises(MomentMatchError, match=r"^cluster: sbatch failed: sbatch: error: invalid account$"):
+            cluster.sync(keeper._reconcile, {"3"})  # job 2 left; its replacement cannot be submitted
+        assert list(jobs().values()) == ["3"] and set(cluster.worker_spec) == set(jobs())  # the next round retries
+        (tmp_path / "fail").unlink()
+        cluster.sync(keeper._reconcile, {"3"})
+        assert sorted(jobs().values()) == ["3", "4"] and not set(jobs()) & set(first)
+    finally:
+        cluster.close()
+    assert not [r for r in caplog.records if r.levelname == "ERROR"], "a traceback in the cluster's event loop"

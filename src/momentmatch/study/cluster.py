@@ -11,6 +11,8 @@ own message rather than a job that never starts.
 
 from __future__ import annotations
 
+import contextlib
+import gc
 import getpass
 import re
 import shlex
@@ -241,12 +243,21 @@ def _sbatch_error(exc: BaseException) -> str:
 class JobKeeper:
     """Submits a SLURM cluster's jobs, and keeps them at ``jobs``: a job that left the queue is replaced.
 
-    dask-jobqueue's ``scale`` only schedules the submission, so a failing ``sbatch``
-    would surface as a traceback in its event loop; and it keeps a job that SLURM
-    ended (cancelled, out of wall time) in its list, so it would never start
-    another. This submits in the cluster's loop and raises or warns in one line;
-    a thread drops the jobs that left the queue and submits new ones, under new
-    names, so that distributed's clean-up of the old worker never cancels a new job.
+    It drives the cluster through the public scaling interface of
+    ``distributed.SpecCluster`` only: ``new_worker_spec()`` and ``worker_spec``
+    to plan a job, ``scale_down`` to drop one, and ``await cluster`` to submit
+    the plan, so that a failing ``sbatch`` raises here, in one line, rather
+    than as a traceback in the cluster's event loop.
+
+    dask-jobqueue's documented recipe, ``adapt(minimum_jobs=N, maximum_jobs=N)``,
+    is not enough (dask/dask-jobqueue#611): it replaces neither a job of several
+    worker processes (the cluster never maps those workers back to their job)
+    nor a job cancelled while it was pending (it has no worker), and a failing
+    ``sbatch`` leaves a traceback and a job that is never submitted again
+    (docs/design.md, "Keeping a study's SLURM jobs"). So a thread asks
+    ``squeue`` which jobs are still queued, drops the others, and plans new
+    jobs under new names, so that distributed's clean-up of an old worker never
+    cancels a new job.
     """
 
     def __init__(self, cluster, settings: SlurmSettings):
@@ -257,32 +268,47 @@ class JobKeeper:
         self._short_since: Optional[float] = None
         self._thread = threading.Thread(target=self._watch, name="momentmatch-slurm-jobs", daemon=True)
 
-    def _fresh_name(self) -> str:
-        index = len(self.names)
-        while (name := self.cluster._new_worker_name(index)) in self.names:
-            index += 1
+    def _plan_job(self) -> None:
+        """Plan one more job under a name never used before.
+
+        ``new_worker_spec`` proposes the lowest name not planned now, which may be
+        that of a job just dropped; its number is moved on past every name used.
+        """
+        name, spec = next(iter(self.cluster.new_worker_spec().items()))
+        prefix, index = re.sub(r"\d+$", "", str(name)), len(self.names)
+        while name in self.names:
+            name, index = f"{prefix}{index}", index + 1
         self.names.add(name)
-        return name
+        self.cluster.worker_spec[name] = spec
+
+    def _gone(self, queued: Optional[set[str]]) -> list[str]:
+        """The planned jobs that are not running: never submitted, or not in ``queued`` (None: all are)."""
+        cluster = self.cluster
+        gone = [name for name, job in cluster.workers.items()
+                if getattr(job, "job_id", None) is None or (queued is not None and job.job_id not in queued)]
+        # A job the cluster let go itself (its workers left the scheduler): submitted again under its old
+        # name, it could be cancelled by that clean-up, so it goes too and a new name takes its place.
+        return gone + [name for name in cluster.worker_spec if name not in cluster.workers]
 
     async def _reconcile(self, queued: Optional[set[str]]) -> None:
         """In the cluster's loop: drop the jobs not in ``queued`` (None: drop none), submit the missing ones."""
         cluster = self.cluster
-        for name, job in list(cluster.workers.items()):
-            job_id = getattr(job, "job_id", None)
-            if job_id is None or (queued is not None and job_id not in queued):
-                del cluster.workers[name]
-                cluster.worker_spec.pop(name, None)
-                await job.close()  # scancel: a no-op for a job that ended
+        if gone := self._gone(queued):
+            await cluster.scale_down(gone)  # scancel: a no-op for a job that ended
         while len(cluster.worker_spec) < self.settings.jobs:
-            cluster.worker_spec[self._fresh_name()] = cluster.new_spec
+            self._plan_job()
         try:
-            await cluster._correct_state()  # starts the jobs of worker_spec that are not running
+            await cluster  # submits the planned jobs that are not running
+            return
         except Exception as exc:  # a failed sbatch: its job never started, so it goes, and the next round retries
-            for name, job in list(cluster.workers.items()):
-                if getattr(job, "job_id", None) is None:
-                    del cluster.workers[name]
-                    cluster.worker_spec.pop(name, None)
-            raise MomentMatchError("cluster", f"sbatch failed: {_sbatch_error(exc)}") from None
+            message = _sbatch_error(exc)
+        with contextlib.suppress(Exception):  # else the next round drops them: the line below says why
+            await cluster.scale_down(self._gone(None))
+        # The cluster's close asserts that every job it still holds (weakly) was closed, and a failed job
+        # never was: it goes once its traceback, a reference cycle, is collected, and the error below is
+        # raised outside the handler so that it does not hold that traceback as its context.
+        gc.collect()
+        raise MomentMatchError("cluster", f"sbatch failed: {message}")
 
     def submit(self) -> None:
         """Submit the jobs now; a failing ``sbatch`` raises :class:`MomentMatchError` naming SLURM's message."""
