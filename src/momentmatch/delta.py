@@ -19,7 +19,6 @@ from typing import Callable, Optional
 
 import numpy as np
 from scipy.optimize import minimize
-from scipy.signal import place_poles
 
 from ._checks import as_float_array, positive_float, positive_int
 from .errors import ValidationError
@@ -370,6 +369,8 @@ def _place(generator: SignalGenerator, S: np.ndarray, L: np.ndarray, radius: flo
         # five tones where this needs 90); shifting S's own eigenvalues keeps each tone's
         # frequency, so the gain stays moderate and the reduced model is no stiffer.
         poles = np.linalg.eigvals(S) - rate
+    from scipy.signal import place_poles  # slow to import (scipy.stats with it): only a design needs it
+
     gain = place_poles(S.T, L.T, poles).gain_matrix.T  # S - gain L has the poles
     if np.linalg.norm(gain) > max_gain:
         raise ValidationError("max_gain", f"placing the poles of S - delta L at {poles.round(4).tolist()} needs "

@@ -23,7 +23,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
-from scipy.stats import chi2
+from scipy.special import chdtrc
 
 #: A sample and its partner must be this close, in median steps along the data, to be
 #: on the same state (then the partner's pass runs through it).
@@ -304,7 +304,8 @@ def _scan(chi: np.ndarray) -> tuple[float, int]:
     totals = np.cumsum(chi, axis=0)
     best = (np.inf, n)
     for m in lengths:
-        p = float(np.min(chi2.sf(totals[m - 1], df=m)))  # the most telling output
+        # chi2.sf(x, df=m), as scipy.stats computes it; scipy.stats itself is slow to import.
+        p = float(np.min(chdtrc(m, totals[m - 1])))  # the most telling output
         if p < best[0]:
             best = (p, m)
     return min(1.0, best[0] * len(lengths) * chi.shape[1]), best[1]

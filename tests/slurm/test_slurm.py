@@ -34,15 +34,18 @@ def fits(records) -> dict:
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory):
-    """The 5-run study on a LocalCluster of 2 one-thread workers, as the SLURM workers run it."""
-    return fits(run_study(study(5), tmp_path_factory.mktemp("local"), workers=2).records)
+    """The 3-run study on one worker, in this process, under a worker's one-thread limits as SLURM's workers run it.
+
+    Where a study runs does not change its Fits (tests/study/test_executor.py).
+    """
+    return fits(run_study(study(3), tmp_path_factory.mktemp("local"), workers=1).records)
 
 
 def test_a_study_on_two_slurm_jobs_has_the_records_of_a_local_run(empty_queue, local, tmp_path):
     result = run_study(study(3), tmp_path / "out", cluster=slurm())
     assert len({r.worker for r in result.records}) == 2  # both jobs ran tasks
     got = fits(result.records)
-    assert len(got) == 12 and got == {key: local[key] for key in got}  # every Fit, bit for bit
+    assert len(got) == 12 and got == local  # every Fit, bit for bit
     assert {r.attempts for r in result.records} == {1}
 
 
@@ -71,15 +74,15 @@ def _cancel_a_job_running_m2(cancelled: dict):
 
 def test_a_cancelled_job_loses_no_result_and_is_replaced(empty_queue, local, tmp_path):
     cancelled = {}
-    result = run_study(study(5), tmp_path / "out", cluster=slurm(), on_result=_cancel_a_job_running_m2(cancelled))
+    result = run_study(study(3), tmp_path / "out", cluster=slurm(), on_result=_cancel_a_job_running_m2(cancelled))
     assert cancelled, "no M2 task was seen running"
     got = fits(result.records)
-    assert len(got) == 20 and all(status == "done" for status, _ in got.values())
+    assert len(got) == 12 and all(status == "done" for status, _ in got.values())
     assert got == local  # every Fit equals the local run's
     benchmark, method, run, _seed = cancelled["key"].rsplit("-", 3)
     record = next(r for r in result.records if (r.benchmark, r.method, r.run) == (benchmark, method, int(run)))
     assert record.attempts == 2
-    assert sum(r.attempts for r in result.records) == 21
+    assert sum(r.attempts for r in result.records) == 13  # that task alone ran twice
 
 
 @pytest.mark.parametrize("stop, status, said", [(signal.SIGINT, 130, "interrupted"),

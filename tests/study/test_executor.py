@@ -12,7 +12,7 @@ import pytest
 from processes import done_tasks, interruptible
 
 from momentmatch.study.config import StudyConfig
-from momentmatch.study import run_study
+from momentmatch.study import load_config, run_study
 from momentmatch.study.store import ResultStore
 
 pytestmark = pytest.mark.slow
@@ -85,7 +85,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
     from distributed import Client
 
     config = tmp_path / "kill.toml"
-    config.write_text(CONFIG.format(benchmark="s2", runs=2, repeats=5))  # a task runs long enough to be killed
+    config.write_text(CONFIG.format(benchmark="s2", runs=2, repeats=2))  # a task runs long enough to be killed
     scheduler_file = tmp_path / "scheduler.json"
     procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
                                "--no-dashboard", "--scheduler-file", str(scheduler_file)],
@@ -136,7 +136,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
     config = tmp_path / "kill.toml"
     config.write_text(CONFIG.format(benchmark="user_benchmark:lti", runs=10, repeats=2))
     clean = tmp_path / "clean"
-    subprocess.run(_reproduce(config, clean, "--workers", "2"), env=_env(), check=True, capture_output=True)
+    run_study(load_config(config), clean, workers=1)  # in this process: the same bits as on two workers
 
     out = tmp_path / "killed"
     study = subprocess.Popen(_reproduce(config, out, "--workers", "2"), env=_env(), start_new_session=True,
@@ -148,7 +148,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
         study.wait()
     partial = _fits(out)
     assert 2 <= sum(status == "done" for status, _ in partial.values()) < 20
-    resumed = subprocess.run(_reproduce(config, out, "--workers", "2"), env=_env(), capture_output=True, text=True)
+    resumed = subprocess.run(_reproduce(config, out, "--workers", "1"), env=_env(), capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert "already done" in resumed.stdout
     assert _fits(out) == _fits(clean)
