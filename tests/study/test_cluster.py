@@ -141,6 +141,8 @@ def _fake_sbatch(folder):
     script = folder / "sbatch"
     script.write_text(f"""#!/bin/sh
 if [ -e {folder}/fail ]; then echo "sbatch: error: invalid account" >&2; exit 1; fi
+exec 9> {folder}/lock
+flock 9  # the cluster submits its jobs at once: each takes its own id
 echo x >> {folder}/ids
 echo "Submitted batch job $(wc -l < {folder}/ids)"
 """)

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy import stats
 
 from .records import TaskRecord
 from .summary import benchmark_label, fits_of, format_share, method_label, tuner_of
@@ -61,6 +60,8 @@ def median_difference(rows: Sequence[TaskRecord], benchmark: str, method: str, r
         # Too few runs to resample, or every resample the same: no interval to speak of.
         return MedianDifference(difference, difference if len(runs) >= 3 else float("nan"),
                                 difference if len(runs) >= 3 else float("nan"), len(runs))
+    from scipy import stats  # slow to import: a study's workers import this module, and need no bootstrap
+
     result = stats.bootstrap((a, b), lambda x, y, axis=-1: np.median(x, axis=axis) - np.median(y, axis=axis),
                              paired=True, vectorized=True, n_resamples=N_RESAMPLES, confidence_level=CONFIDENCE,
                              method="BCa", random_state=np.random.default_rng(BOOTSTRAP_SEED))
