@@ -1,11 +1,9 @@
 # Set-up and main jobs. Everything is installed through pyproject.toml.
 PYTHON ?= python3
 VENV   := .venv
+# pip byte-compiles what it installs: without it (--no-compile) the install is halved, but where
+# PYTHONDONTWRITEBYTECODE is set every test process compiles its imports anew (docs/performance.md).
 PIP    := $(VENV)/bin/python -m pip
-# Installs skip pip's byte-compiling of every installed module (JAX, SciPy, distributed...): it took
-# half of make test's install (bench figure in docs/performance.md), and Python compiles a module the
-# first time it is imported, once, as it does for the package itself.
-INSTALL := $(PIP) install --no-compile
 
 .PHONY: run test docs bench clean
 
@@ -15,23 +13,23 @@ $(VENV)/bin/python:
 
 # The main job: the quick Monte Carlo study into results/quick (every method, on Dask: all the extras).
 run: $(VENV)/bin/python
-	$(INSTALL) -e ".[all]"
+	$(PIP) install -e ".[all]"
 	$(VENV)/bin/momentmatch reproduce --preset quick --out results/quick
 
 # One pytest-xdist worker per core; the SLURM tests share one worker, as they share one queue.
 test: $(VENV)/bin/python
-	$(INSTALL) -e ".[test]"
+	$(PIP) install -e ".[test]"
 	$(VENV)/bin/python -m pytest -n auto --dist loadgroup
 
 # The documentation site into docs/_build/html: warnings are errors, and every cross-reference must resolve.
 docs: $(VENV)/bin/python
-	$(INSTALL) -e ".[docs]"
+	$(PIP) install -e ".[docs]"
 	$(VENV)/bin/sphinx-build -b html -W --keep-going -n docs docs/_build/html
 
 # Performance scripts; the PyTorch baseline of train_throughput.py needs
 # `pip install torch==2.13.0` (a CPU build) and is skipped without it.
 bench: $(VENV)/bin/python
-	$(INSTALL) -e ".[bench]"
+	$(PIP) install -e ".[bench]"
 	$(VENV)/bin/python bench/m2_fit_time.py
 	$(VENV)/bin/python bench/simulation_time.py
 	$(VENV)/bin/python bench/sampled_input.py
