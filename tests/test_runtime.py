@@ -52,14 +52,17 @@ def test_configure_applies_flags_threads_and_the_cache(tmp_path):
     cache = tmp_path / "jax-cache"
     result = _run(f"""
         import json, os
+        import sys
         import momentmatch as mm
         settings = mm.runtime.configure()
+        jax_imported = "jax" in sys.modules
         {textwrap.indent(FIT, "        ").strip()}
         import jax
         print(json.dumps({{"threads": settings.threads, "trainer": mm.runtime.trainer_threads(),
                           "flags": os.environ["XLA_FLAGS"], "cache": jax.config.jax_compilation_cache_dir,
-                          "files": len(os.listdir({str(cache)!r}))}}))
+                          "files": len(os.listdir({str(cache)!r})), "jax_imported": jax_imported}}))
     """, {"MOMENTMATCH_THREADS": "3", "MOMENTMATCH_CACHE_DIR": str(cache)})
+    assert not result["jax_imported"]  # a study's M1 and M2 workers never import JAX
     assert result["threads"] == result["trainer"] == 3
     assert "--xla_cpu_multi_thread_eigen=false" in result["flags"]
     assert result["cache"] == str(cache) and result["files"] > 0  # the compiled trainer is on disk
@@ -71,16 +74,19 @@ def test_configure_applies_flags_threads_and_the_cache(tmp_path):
         ("configure(jax_cache=False)", {}, None),
         ("configure()", {"MOMENTMATCH_CACHE_DIR": ""}, None),
         ("configure(threads=2, jax_cache='/tmp/mm-cache-test')", {}, "/tmp/mm-cache-test"),
+        ("configure()", {"JAX_COMPILATION_CACHE_DIR": "/tmp/a-users-jax-cache"}, "/tmp/a-users-jax-cache"),
     ],
 )
-def test_configure_cache_choices(call, env, expected):
+@pytest.mark.parametrize("jax_first", [True, False], ids=["jax-imported-first", "jax-imported-after"])
+def test_configure_cache_choices(call, env, expected, jax_first):
     result = _run(f"""
         import json, os
-        import jax
+        {"import jax" if jax_first else ""}
         import momentmatch as mm
         s = mm.runtime.{call}
+        import jax
         print(json.dumps({{"cache": jax.config.jax_compilation_cache_dir, "setting": s.jax_cache}}))
-    """, env)
+    """, {**env, "JAX_COMPILATION_CACHE_DIR": "/tmp/a-users-jax-cache"} if expected is None else env)
     assert result == {"cache": expected, "setting": expected}
 
 

@@ -27,6 +27,10 @@ SINGLE_THREAD_XLA_FLAGS = "--xla_cpu_multi_thread_eigen=false intra_op_paralleli
 #: Environment variables read by :func:`configure` (and by :func:`trainer_threads`).
 THREADS_VARIABLE = "MOMENTMATCH_THREADS"
 CACHE_VARIABLE = "MOMENTMATCH_CACHE_DIR"
+#: JAX's own variables for its persistent cache: the folder, and the compile time below which a
+#: program is not cached (each trainer compiles in about a second, below JAX's default threshold).
+_JAX_CACHE_VARIABLE = "JAX_COMPILATION_CACHE_DIR"
+_JAX_MIN_COMPILE_VARIABLE = "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"
 
 
 def default_cache_dir() -> Path:
@@ -91,7 +95,10 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
     """Opt in to the runtime settings that the command line and the study workers use.
 
     Call it before the first JAX computation: XLA reads its flags when its CPU
-    backend starts.
+    backend starts. It does not import JAX: where JAX is not imported yet, the
+    cache is set in JAX's own environment variables (``JAX_COMPILATION_CACHE_DIR``
+    and ``JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS``), which JAX reads when it
+    is imported, here or in a process started from here.
 
     Parameters
     ----------
@@ -132,7 +139,7 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
     if "xla_cpu_multi_thread_eigen" not in flags:  # a user's own choice wins
         flags = f"{flags} {SINGLE_THREAD_XLA_FLAGS}".strip()
         os.environ["XLA_FLAGS"] = flags
-    if (folder is not None or "jax" in sys.modules) and installed("jax"):  # without JAX, nothing to set
+    if "jax" in sys.modules:
         import jax
 
         if jax_cache is None and CACHE_VARIABLE not in os.environ and jax.config.jax_compilation_cache_dir:
@@ -140,8 +147,17 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
 
         jax.config.update("jax_compilation_cache_dir", folder)
         if folder is not None:
-            # Each trainer compiles in about a second: below JAX's default threshold.
             jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    elif installed("jax"):  # without JAX, nothing to set
+        # JAX reads these when it is imported. Importing it here would cost every study worker and
+        # command the import of JAX, which only the neural methods use.
+        if jax_cache is None and CACHE_VARIABLE not in os.environ and os.environ.get(_JAX_CACHE_VARIABLE):
+            folder = os.environ[_JAX_CACHE_VARIABLE]  # a cache the user set for JAX is kept
+        if folder is None:
+            os.environ.pop(_JAX_CACHE_VARIABLE, None)
+        else:
+            os.environ[_JAX_CACHE_VARIABLE] = folder
+            os.environ[_JAX_MIN_COMPILE_VARIABLE] = "0"
     _settings = RuntimeSettings(threads, folder, flags, blas_threads)
     return _settings
 
