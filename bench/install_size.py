@@ -4,7 +4,7 @@ Each install goes into a new virtual environment, with pip's cache off, so the t
 includes each download (from the package index this machine reaches). The size is
 the environment's site-packages, pip itself included; the count is ``pip list``'s.
 ``--test-install`` times make test's install instead, ``pip install -e '.[test]'``,
-with pip's byte-compiling and without (``--no-compile``, as the Makefile installs),
+with pip's byte-compiling (as the Makefile installs) and without (``--no-compile``),
 the two taken in turn.
 
     python bench/install_size.py [--repeats 3] [--test-install]

@@ -23,7 +23,8 @@ mm.NeuralMoment(hyperparameters=dict(L=2, n1=20, rho=0.5, lam=1e-4, eps=1e-2), m
 
 
 def _run(code: str, env_update: dict | None = None) -> dict:
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("MOMENTMATCH_", "XLA_FLAGS"))}
+    # Without what configure() set in this process (a study or the command line run by another test).
+    env = {k: v for k, v in os.environ.items() if not k.startswith(("MOMENTMATCH_", "XLA_FLAGS", "JAX_"))}
     env.update(env_update or {})
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [os.path.dirname(__file__), env.get("PYTHONPATH")]))
     out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env, capture_output=True, text=True,

@@ -133,50 +133,63 @@ def test_restarts_add_to_the_stored_attempts(tmp_path):
     assert (row.status, row.attempts) == ("done", 2)
 
 
-def _fake_sbatch(folder):
-    """A SLURMCluster whose ``sbatch`` prints the next job id, or fails while ``folder/fail`` exists."""
+def _fake_slurm(folder, processes):
+    """A SLURMCluster whose ``sbatch`` prints the next job id, or fails while ``folder/fail`` exists, and whose
+    ``scancel`` notes the job in ``folder/cancelled``."""
     from dask_jobqueue import SLURMCluster
     from dask_jobqueue.slurm import SLURMJob
 
-    script = folder / "sbatch"
-    script.write_text(f"""#!/bin/sh
+    sbatch, scancel = folder / "sbatch", folder / "scancel"
+    sbatch.write_text(f"""#!/bin/sh
 if [ -e {folder}/fail ]; then echo "sbatch: error: invalid account" >&2; exit 1; fi
 exec 9> {folder}/lock
 flock 9  # the cluster submits its jobs at once: each takes its own id
 echo x >> {folder}/ids
 echo "Submitted batch job $(wc -l < {folder}/ids)"
 """)
-    script.chmod(0o755)
+    scancel.write_text(f'#!/bin/sh\necho "$@" >> {folder}/cancelled\n')
+    for script in (sbatch, scancel):
+        script.chmod(0o755)
 
     class FakeJob(SLURMJob):
-        submit_command, cancel_command = str(script), "true"
+        submit_command, cancel_command = str(sbatch), str(scancel)
 
-    return SLURMCluster(cores=1, memory="1GB", job_cls=FakeJob, scheduler_options={"dashboard": False})
+    return SLURMCluster(cores=processes, processes=processes, memory=f"{processes}GB", job_cls=FakeJob,
+                        scheduler_options={"dashboard": False})
 
 
-def test_the_keeper_replaces_a_job_that_left_under_a_new_name_and_says_why_sbatch_failed(tmp_path, caplog):
+@pytest.mark.parametrize("processes", [1, 2], ids=["one-process-jobs", "two-process-jobs"])
+def test_the_keeper_replaces_a_job_that_left_under_a_new_name_and_says_why_sbatch_failed(tmp_path, caplog,
+                                                                                         processes):
     """On distributed's own SpecCluster, through its public scaling interface: no traceback, one line."""
     from momentmatch import MomentMatchError
     from momentmatch.study.cluster import JobKeeper
 
-    cluster = _fake_sbatch(tmp_path)
+    def jobs():
+        return {name: job.job_id for name, job in cluster.workers.items()}
+
+    def cancelled():
+        path = tmp_path / "cancelled"
+        return path.read_text().split() if path.exists() else []
+
+    cluster = _fake_slurm(tmp_path, processes)
     try:
-        keeper = JobKeeper(cluster, SlurmSettings(jobs=2))
+        keeper = JobKeeper(cluster, SlurmSettings(jobs=2, cores=processes, memory=f"{processes}GB"))
         keeper.submit()
-
-        def jobs():
-            return {name: job.job_id for name, job in cluster.workers.items()}
-
         first = jobs()
         assert sorted(first.values()) == ["1", "2"] and set(cluster.worker_spec) == set(first)
-        left = next(name for name, job_id in first.items() if job_id == "1")
-        cluster.sync(keeper._reconcile, {"2"})  # job 1 left the queue (cancelled, out of wall time)
+        # The job of the name handed out last leaves the queue (cancelled, pending or running, or out of
+        # wall time): that is the name new_worker_spec proposes again.
+        left, kept = sorted(first, key=lambda name: int(name.rsplit("-", 1)[1]), reverse=True)
+        cluster.sync(keeper._reconcile, {first[kept]})
         now = jobs()
-        assert sorted(now.values()) == ["2", "3"] and left not in now and set(cluster.worker_spec) == set(now)
+        assert sorted(now.values()) == sorted([first[kept], "3"]) and now[kept] == first[kept] and left not in now
+        assert set(cluster.worker_spec) == set(now) and cancelled() == [first[left]]
         (tmp_path / "fail").touch()
         with pytest.raises(MomentMatchError, match=r"^cluster: sbatch failed: sbatch: error: invalid account$"):
-            cluster.sync(keeper._reconcile, {"3"})  # job 2 left; its replacement cannot be submitted
+            cluster.sync(keeper._reconcile, {"3"})  # the kept job left too; its replacement cannot be submitted
         assert list(jobs().values()) == ["3"] and set(cluster.worker_spec) == set(jobs())  # the next round retries
+        assert cancelled() == [first[left], first[kept]]
         (tmp_path / "fail").unlink()
         cluster.sync(keeper._reconcile, {"3"})
         assert sorted(jobs().values()) == ["3", "4"] and not set(jobs()) & set(first)

@@ -55,8 +55,8 @@ def _env():
 def _wait(predicate, timeout, what):
     deadline = time.time() + timeout
     while time.time() < deadline:
-        if predicate():
-            return
+        if value := predicate():
+            return value
         time.sleep(0.2)
     raise AssertionError(f"timed out after {timeout} s waiting for {what}")
 
@@ -108,8 +108,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
                                                       if ts.state == "executing"])
             return next(((w, keys[0]) for w, keys in running.items() if keys), None)
 
-        _wait(executing, 60, "a worker running a task")
-        victim, key = executing()
+        victim, key = _wait(executing, 60, "a worker running a task")
         pid = client.run(os.getpid, workers=[victim])[victim]
         os.kill(pid, signal.SIGKILL)  # the nanny replaces the worker; the scheduler reruns its task
         output, _ = study.communicate(timeout=300)
@@ -148,7 +147,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
         study.wait()
     partial = _fits(out)
     assert 2 <= sum(status == "done" for status, _ in partial.values()) < 20
-    resumed = subprocess.run(_reproduce(config, out, "--workers", "1"), env=_env(), capture_output=True, text=True)
+    resumed = subprocess.run(_reproduce(config, out, "--workers", "2"), env=_env(), capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert "already done" in resumed.stdout
     assert _fits(out) == _fits(clean)

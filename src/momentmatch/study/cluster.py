@@ -271,8 +271,9 @@ class JobKeeper:
     def _plan_job(self) -> None:
         """Plan one more job under a name never used before.
 
-        ``new_worker_spec`` proposes the lowest name not planned now, which may be
-        that of a job just dropped; its number is moved on past every name used.
+        ``new_worker_spec`` proposes the name it handed out last unless that one is
+        planned now, so it may be a job's just dropped; its number is then moved
+        on past every name used.
         """
         name, spec = next(iter(self.cluster.new_worker_spec().items()))
         prefix, index = re.sub(r"\d+$", "", str(name)), len(self.names)
@@ -302,7 +303,9 @@ class JobKeeper:
             return
         except Exception as exc:  # a failed sbatch: its job never started, so it goes, and the next round retries
             message = _sbatch_error(exc)
-        with contextlib.suppress(Exception):  # else the next round drops them: the line below says why
+        # The failed jobs leave the plan, so that the next round submits them again; should that fail
+        # too, the next round drops them first, and the error below is what the user needs to read.
+        with contextlib.suppress(Exception):
             await cluster.scale_down(self._gone(None))
         # The cluster's close asserts that every job it still holds (weakly) was closed, and a failed job
         # never was: it goes once its traceback, a reference cycle, is collected, and the error below is
