@@ -26,10 +26,6 @@ class Method:
         The :class:`~momentmatch.estimators.base.MomentEstimator` subclass.
     fixed : mapping
         Arguments the method fixes (a study may not override them).
-    table_defaults : mapping
-        What a key that a study's ``[methods.<name>]`` table leaves out means, where
-        it differs from the estimator's default: the estimator's defaults may change,
-        and a study's method keys keep their meaning and hash.
     read_table : callable, optional
         ``read_table(table, where)``: a table's estimator arguments, where they are
         not the table as it is (``m3``/``m4``: its ``search`` table as a search;
@@ -48,7 +44,6 @@ class Method:
     description: str
     estimator: type[MomentEstimator]
     fixed: Mapping[str, Any] = field(default_factory=dict)
-    table_defaults: Mapping[str, Any] = field(default_factory=dict)
     read_table: Optional[Callable[[Mapping[str, Any], tuple], dict]] = None
     hash_form: Optional[Callable[[Mapping[str, Any]], dict]] = None
     cost: int = 1
@@ -92,11 +87,11 @@ class Method:
         """A fresh estimator; ``seed`` is used unless ``params`` sets one.
 
         ``from_table``: ``params`` is a method table (a study's, or a fit's
-        ``--config``), whose missing keys mean :attr:`table_defaults`; False takes
+        ``--config``), read by ``read_table`` where the method has one; False takes
         the estimator's own defaults (``momentmatch fit`` without ``--config``).
         """
         self.check(params)
-        table = dict(self.table_defaults) | dict(params) if from_table else dict(params)
+        table = dict(params)
         if self.read_table is not None and (from_table or params):
             table = self.read_table(table, ("methods", self.name))
         kwargs = table | dict(self.fixed)

@@ -139,23 +139,21 @@ def configure(threads: Optional[int] = None, jax_cache: Union[str, os.PathLike, 
     if "xla_cpu_multi_thread_eigen" not in flags:  # a user's own choice wins
         flags = f"{flags} {SINGLE_THREAD_XLA_FLAGS}".strip()
         os.environ["XLA_FLAGS"] = flags
-    if "jax" in sys.modules:
-        import jax
-
-        if jax_cache is None and CACHE_VARIABLE not in os.environ and jax.config.jax_compilation_cache_dir:
-            folder = jax.config.jax_compilation_cache_dir  # a cache the user set in JAX is kept
-
-        jax.config.update("jax_compilation_cache_dir", folder)
-        if folder is not None:
-            jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
-    elif installed("jax"):  # without JAX, nothing to set
-        # JAX reads these when it is imported. Importing it here would cost every study worker and
-        # command the import of JAX, which only the neural methods use.
-        if jax_cache is None and CACHE_VARIABLE not in os.environ and os.environ.get(_JAX_CACHE_VARIABLE):
-            folder = os.environ[_JAX_CACHE_VARIABLE]  # a cache the user set for JAX is kept
-        if folder is None:
+    jax = sys.modules.get("jax")
+    if jax is not None or installed("jax"):  # without JAX, nothing to set
+        # A cache the user set for JAX is kept: in JAX, or in its variable for a JAX not imported yet.
+        users = jax.config.jax_compilation_cache_dir if jax is not None else os.environ.get(_JAX_CACHE_VARIABLE)
+        if jax_cache is None and CACHE_VARIABLE not in os.environ and users:
+            folder = users
+        if jax is not None:
+            jax.config.update("jax_compilation_cache_dir", folder)
+            if folder is not None:
+                jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+        elif folder is None:
             os.environ.pop(_JAX_CACHE_VARIABLE, None)
         else:
+            # JAX reads these when it is imported. Importing it here would cost every study worker and
+            # command the import of JAX, which only the neural methods use.
             os.environ[_JAX_CACHE_VARIABLE] = folder
             os.environ[_JAX_MIN_COMPILE_VARIABLE] = "0"
     _settings = RuntimeSettings(threads, folder, flags, blas_threads)

@@ -159,8 +159,8 @@ def run_task(task: Task) -> TaskResult:
             estimator = get_method(task.method).build(task.params, seed=task.seed % 2**32)
             # The tuner asked for, so that a failed fit's record still names it; a fit's
             # best_params_ then says which one chose (None for a fixed configuration).
-            kind = getattr(estimator.get_params(deep=False).get("search"), "kind", "")
-            record.tuner = "" if kind in ("fixed", None) else str(kind)  # as best_params_ says: None for Fixed
+            kind = getattr(getattr(estimator, "search", None), "kind", "")
+            record.tuner = "" if kind == "fixed" else kind  # as best_params_ says: None for Fixed
             estimator.fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
             y_hat = rom.steady_state_output(test.omega)

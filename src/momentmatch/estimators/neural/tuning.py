@@ -172,7 +172,6 @@ class FastSearch:
 
     def __post_init__(self) -> None:
         _check_space(self.space)
-        positive_int("n_trainings", self.n_trainings, minimum=2)
         check_budget(self.n_trainings, self.n_random, names=("n_trainings", "n_random"))
         _check_finalists(self, self.n_trainings, "n_trainings")
 
