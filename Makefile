@@ -1,8 +1,6 @@
 # Set-up and main jobs. Everything is installed through pyproject.toml.
 PYTHON ?= python3
 VENV   := .venv
-# pip byte-compiles what it installs: without it (--no-compile) the install is halved, but where
-# PYTHONDONTWRITEBYTECODE is set every test process compiles its imports anew (docs/performance.md).
 PIP    := $(VENV)/bin/python -m pip
 
 .PHONY: run test docs bench clean
@@ -17,8 +15,12 @@ run: $(VENV)/bin/python
 	$(VENV)/bin/momentmatch reproduce --preset quick --out results/quick
 
 # One pytest-xdist worker per core; the SLURM tests share one worker, as they share one queue.
+# pip byte-compiles every file it installs, half of the install. With --no-compile Python compiles a
+# module when it is first imported and keeps it, which needs PYTHONDONTWRITEBYTECODE unset (here set
+# to empty: some machines set it); else each test process compiles its imports anew (docs/performance.md).
+test: export PYTHONDONTWRITEBYTECODE :=
 test: $(VENV)/bin/python
-	$(PIP) install -e ".[test]"
+	$(PIP) install --no-compile -e ".[test]"
 	$(VENV)/bin/python -m pytest -n auto --dist loadgroup
 
 # The documentation site into docs/_build/html: warnings are errors, and every cross-reference must resolve.

@@ -36,7 +36,9 @@ GENERATOR = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 
 
 
 def test_every_fixture_folder_is_listed():
-    assert sorted(p.name for p in FIXTURES.iterdir() if p.is_dir()) == sorted(VERSIONS)
+    # __pycache__: make_fixtures.py's, where Python writes bytecode (make test lets it).
+    folders = [p.name for p in FIXTURES.iterdir() if p.is_dir() and p.name != "__pycache__"]
+    assert sorted(folders) == sorted(VERSIONS)
 
 
 @pytest.mark.parametrize("version", sorted(VERSIONS))
