@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import os
 import socket
+import sys
 import time
 import warnings
 import zlib
@@ -118,12 +119,16 @@ TASK_BLAS_THREADS = 1
 
 
 def _worker_name() -> str:
-    try:
+    """The Dask worker's address, or host:pid where the task runs in this process."""
+    # A Dask worker has imported distributed: a serial study need not import it (half a second) to ask.
+    if "distributed" in sys.modules:
         from distributed import get_worker
 
-        return get_worker().address
-    except (ImportError, ValueError):
-        return f"{socket.gethostname()}:{os.getpid()}"
+        try:
+            return get_worker().address
+        except ValueError:
+            pass
+    return f"{socket.gethostname()}:{os.getpid()}"
 
 
 def run_task(task: Task) -> TaskResult:
