@@ -17,10 +17,13 @@ from .conftest import queued, wait_until
 pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("slurm")]  # one worker: one SLURM, one queue
 BIN = Path(sys.executable).parent
 METHODS = {"m1": {}, "m2": {"n_repeats": 2}}
+BENCHMARKS = ("s1-periodic", "s2")
+RUNS = 2
+TASKS = RUNS * len(BENCHMARKS) * len(METHODS)
 
 
-def study(runs: int) -> StudyConfig:
-    return StudyConfig(name="slurm", runs=runs, seed=3, benchmarks=("s1-periodic", "s2"), methods=METHODS)
+def study() -> StudyConfig:
+    return StudyConfig(name="slurm", runs=RUNS, seed=3, benchmarks=BENCHMARKS, methods=METHODS)
 
 
 def slurm(jobs: int = 2, **options) -> SlurmSettings:
@@ -34,18 +37,18 @@ def fits(records) -> dict:
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory):
-    """The 3-run study on one worker, in this process, under a worker's one-thread limits as SLURM's workers run it.
+    """The study on one worker, in this process, under a worker's one-thread limits as SLURM's workers run it.
 
     Where a study runs does not change its Fits (tests/study/test_executor.py).
     """
-    return fits(run_study(study(3), tmp_path_factory.mktemp("local"), workers=1).records)
+    return fits(run_study(study(), tmp_path_factory.mktemp("local"), workers=1).records)
 
 
 def test_a_study_on_two_slurm_jobs_has_the_records_of_a_local_run(empty_queue, local, tmp_path):
-    result = run_study(study(3), tmp_path / "out", cluster=slurm())
+    result = run_study(study(), tmp_path / "out", cluster=slurm())
     assert len({r.worker for r in result.records}) == 2  # both jobs ran tasks
     got = fits(result.records)
-    assert len(got) == 12 and got == local  # every Fit, bit for bit
+    assert len(got) == TASKS and got == local  # every Fit, bit for bit
     assert {r.attempts for r in result.records} == {1}
 
 
@@ -74,15 +77,15 @@ def _cancel_a_job_running_m2(cancelled: dict):
 
 def test_a_cancelled_job_loses_no_result_and_is_replaced(empty_queue, local, tmp_path):
     cancelled = {}
-    result = run_study(study(3), tmp_path / "out", cluster=slurm(), on_result=_cancel_a_job_running_m2(cancelled))
+    result = run_study(study(), tmp_path / "out", cluster=slurm(), on_result=_cancel_a_job_running_m2(cancelled))
     assert cancelled, "no M2 task was seen running"
     got = fits(result.records)
-    assert len(got) == 12 and all(status == "done" for status, _ in got.values())
+    assert len(got) == TASKS and all(status == "done" for status, _ in got.values())
     assert got == local  # every Fit equals the local run's
     benchmark, method, run, _seed = cancelled["key"].rsplit("-", 3)
     record = next(r for r in result.records if (r.benchmark, r.method, r.run) == (benchmark, method, int(run)))
     assert record.attempts == 2
-    assert sum(r.attempts for r in result.records) == 13  # that task alone ran twice
+    assert sum(r.attempts for r in result.records) == TASKS + 1  # that task alone ran twice
 
 
 @pytest.mark.parametrize("stop, status, said", [(signal.SIGINT, 130, "interrupted"),

@@ -85,7 +85,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
     from distributed import Client
 
     config = tmp_path / "kill.toml"
-    config.write_text(CONFIG.format(benchmark="s2", runs=2, repeats=2))  # a task runs long enough to be killed
+    config.write_text(CONFIG.format(benchmark="s2", runs=1, repeats=2))  # its M2 task runs long enough to be killed
     scheduler_file = tmp_path / "scheduler.json"
     procs = [subprocess.Popen([str(BIN / "dask"), "scheduler", "--host", "127.0.0.1", "--port", "0",
                                "--no-dashboard", "--scheduler-file", str(scheduler_file)],
@@ -103,12 +103,12 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
         study = subprocess.Popen(_reproduce(config, out, "--scheduler", address), env=_env(),
                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
-        def executing():
+        def running_m2():
             running = client.run(lambda dask_worker: [ts.key for ts in dask_worker.state.tasks.values()
-                                                      if ts.state == "executing"])
+                                                      if ts.state == "executing" and "-m2-" in ts.key])
             return next(((w, keys[0]) for w, keys in running.items() if keys), None)
 
-        victim, key = _wait(executing, 60, "a worker running a task")
+        victim, key = _wait(running_m2, 60, "a worker running the M2 task")
         pid = client.run(os.getpid, workers=[victim])[victim]
         os.kill(pid, signal.SIGKILL)  # the nanny replaces the worker; the scheduler reruns its task
         output, _ = study.communicate(timeout=300)
@@ -116,15 +116,15 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
         client.wait_for_workers(2, timeout=60)
         assert victim not in client.scheduler_info()["workers"]
         fits = _fits(out)
-        assert len(fits) == 4 and all(status == "done" for status, _ in fits.values())
+        assert len(fits) == 2 and all(status == "done" for status, _ in fits.values())
         with ResultStore(out) as store:
             attempts = {f"{r.benchmark}-{r.method}-{r.run}-{r.seed}": r.attempts for r in store.rows()}
         assert attempts.pop(key) == 2 and set(attempts.values()) == {1}  # the killed task ran twice
         client.close()
     finally:
-        for p in procs:
+        # The workers first: a worker whose scheduler has gone tries to reconnect before it stops.
+        for p in reversed(procs):
             p.terminate()
-        for p in procs:
             try:
                 p.wait(timeout=20)
             except subprocess.TimeoutExpired:
@@ -133,7 +133,7 @@ def test_a_killed_worker_is_replaced_and_its_task_rerun(tmp_path):
 
 def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
     config = tmp_path / "kill.toml"
-    config.write_text(CONFIG.format(benchmark="user_benchmark:lti", runs=10, repeats=2))
+    config.write_text(CONFIG.format(benchmark="user_benchmark:lti", runs=5, repeats=2))
     clean = tmp_path / "clean"
     run_study(load_config(config), clean, workers=1)  # in this process: the same bits as on two workers
 
@@ -146,7 +146,7 @@ def test_sigkill_then_resume_equals_an_uninterrupted_run(tmp_path):
         os.killpg(study.pid, signal.SIGKILL)  # the client and its local cluster, at once
         study.wait()
     partial = _fits(out)
-    assert 2 <= sum(status == "done" for status, _ in partial.values()) < 20
+    assert 2 <= sum(status == "done" for status, _ in partial.values()) < 10
     resumed = subprocess.run(_reproduce(config, out, "--workers", "2"), env=_env(), capture_output=True, text=True)
     assert resumed.returncode == 0, resumed.stdout + resumed.stderr
     assert "already done" in resumed.stdout
