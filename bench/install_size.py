@@ -4,7 +4,7 @@ Each install goes into a new virtual environment, with pip's cache off, so the t
 includes each download (from the package index this machine reaches). The size is
 the environment's site-packages, pip itself included; the count is ``pip list``'s.
 ``--test-install`` times make test's install instead, ``pip install -e '.[test]'``,
-with pip's byte-compiling (as the Makefile installs) and without (``--no-compile``),
+without pip's byte-compiling (``--no-compile``, as the Makefile installs) and with it,
 the two taken in turn.
 
     python bench/install_size.py [--repeats 3] [--test-install]
@@ -51,8 +51,8 @@ def main() -> None:
     parser.add_argument("--test-install", action="store_true", help="make test's install, compiled or not")
     args = parser.parse_args()
     if args.test_install:
-        cases = {"make test's: `pip install -e '.[test]'`": ("-e", f"{REPO}[test]"),
-                 "the same with `--no-compile`": ("--no-compile", "-e", f"{REPO}[test]")}
+        cases = {"make test's: `pip install --no-compile -e '.[test]'`": ("--no-compile", "-e", f"{REPO}[test]"),
+                 "the same byte-compiled (pip's default)": ("-e", f"{REPO}[test]")}
     else:
         cases = {"core: `pip install momentmatch`": (str(REPO),),
                  "every extra: `pip install 'momentmatch[all]'`": (f"{REPO}[all]",)}
