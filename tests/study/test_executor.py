@@ -41,9 +41,9 @@ def test_one_worker_and_two_give_the_same_bits(tmp_path):
     fits = {}
     for workers in (1, 2):
         result = run_study(cfg, tmp_path / str(workers), workers=workers)
-        fits[workers] = {r.key: r.fit for r in result.records}
-    assert len(fits[1]) == 3 and all(v is not None for v in fits[1].values())
-    assert fits[1] == fits[2]  # bit for bit, M2 and M3 too
+        fits[workers] = {r.key: (r.fit, r.floquet_radius, r.designed_floquet_radius) for r in result.records}
+    assert len(fits[1]) == 3 and all(None not in v for v in fits[1].values())
+    assert fits[1] == fits[2]  # bit for bit, M2 and M3 too, and the Floquet radii
 
 
 def _env():
