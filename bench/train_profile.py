@@ -155,7 +155,7 @@ def main() -> None:
     import jax
     import jax.numpy as jnp
 
-    from momentmatch.estimators.neural.trainer import BatchedTrainer, embed, initial_weights, padded_widths
+    from momentmatch.estimators.neural.trainer import BatchedTrainer, bucket_shapes, embed, initial_weights, padded_widths
     from momentmatch.estimators.neural.training import TrainingConfig
 
     split = s2_split()
@@ -165,7 +165,7 @@ def main() -> None:
         config = TrainingConfig(L, n1, rho, 1e-4, 1e-3, seed=0)
         trainer = BatchedTrainer(*split, args.activation, max_iter=args.iterations, n_threads=1, configs_per_call=1)
         shape = padded_widths(config, 2, 1)
-        weights, masks = embed(initial_weights(config, 2, 1), shape)
+        weights, masks = embed(initial_weights(config, 2, 1), bucket_shapes(config, shape))
         (state,) = trainer.start([config])
         orders = jnp.asarray(state.shuffles(len(split[0]), trainer.n_epochs)[0])
         inputs = (tuple(map(jnp.asarray, weights)), tuple(map(jnp.asarray, masks)), jnp.float32(config.lam), orders,

@@ -27,9 +27,10 @@ VERSIONS = {
     "before-rank": "2bd4c86, before M1 recorded rank_ in every fit",
     "before-candidates": "134092f, before the fast tuner's screening (candidates_)",
     "before-search": "91c9b2f, the last of format 1.1: NeuralMoment's 0.2 keywords, before search=",
+    "before-architecture": "0cb153a, the last of format 2.0: before NeuralMoment's architecture (architecture_)",
 }
 #: The format each fixture was saved in (1.0 unless named).
-FORMATS = {"before-search": "1.1"}
+FORMATS = {"before-search": "1.1", "before-architecture": "2.0"}
 MODELS = ("m1", "m2", "m3", "rom")
 S = np.array([[0.0, 0.7], [-0.7, 0.0]])
 GENERATOR = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], np.array([1.0, 0.0]))

@@ -39,11 +39,11 @@ from .systems import SignalGenerator
 
 #: Written into every ``model.json``. The minor version goes up whenever a model's
 #: learned attributes are added to, the major version when a parameter is removed or
-#: renamed (2.0: NeuralMoment's ``search``), and :data:`MIGRATIONS` upgrades each older
+#: renamed (2.0: NeuralMoment's ``search``; 2.1 adds its ``architecture_``), and :data:`MIGRATIONS` upgrades each older
 #: one; a newer minor version adds to them, and is read as it is; another major version
 #: is refused, unless it is an older one that :data:`MIGRATIONS` upgrades.
 FORMAT = "momentmatch-model"
-FORMAT_VERSION = "2.0"
+FORMAT_VERSION = "2.1"
 METADATA_FILE = "model.json"
 ARRAYS_FILE = "arrays.npz"
 
@@ -352,12 +352,24 @@ def _from_1_1(class_name: str, state: dict) -> dict:
     return {**state, "params": {**params, "search": search_table_of_0_2(**old)}}
 
 
+def _from_2_0(class_name: str, state: dict) -> dict:
+    """2.0 -> 2.1: a NeuralMoment saved before ``architecture`` is the paper's network ("mlp")."""
+    kinds = {cls.__name__ for cls in class_named(class_name).__mro__}
+    if "ReducedModel" in kinds:
+        return {**state, "moment": _from_2_0(state["moment_class"], state["moment"])}
+    learned = dict(state.get("learned") or {})
+    if "NeuralMoment" not in kinds or not learned or "architecture_" in learned:
+        return state
+    return {**state, "learned": {**learned, "architecture_": "mlp"}}
+
+
 #: Each older format version: the next one, and the step that upgrades a state to it
 #: (the class's name, the state as ``model.json`` holds it), as the study store migrates
 #: its schema. ``load`` applies them in turn, and the estimators know only the current one.
 MIGRATIONS: dict[str, tuple[str, Callable[[str, dict], dict]]] = {
     "1.0": ("1.1", _from_1_0),
     "1.1": ("2.0", _from_1_1),
+    "2.0": ("2.1", _from_2_0),
 }
 
 

@@ -83,8 +83,9 @@ def test_the_defaults_fast_averages_glisr_keeps_the_papers_single_network():
 
 def test_glisr_takes_the_ensemble_as_an_option(lti_data):
     est = mm.NeuralMoment(**GLISR, ensemble=3).fit(lti_data)
-    assert len(est.members_) == 3 and est.best_params_ == {**est.hyperparameters_, "tuner": "glisr", "ensemble": 3, "splits": 1,
-                                                    "candidates": 3, "screen_splits": 0, "ema_decay": 0.0}
+    assert len(est.members_) == 3 and est.best_params_ == {**est.hyperparameters_, "architecture": "mlp", "tuner": "glisr",
+                                                           "ensemble": 3, "splits": 1, "candidates": 3, "screen_splits": 0,
+                                                           "ema_decay": 0.0}
     single = mm.NeuralMoment(**GLISR).fit(lti_data)
     _same_weights(single.weights_, est.weights_)
 

@@ -91,12 +91,12 @@ def test_best_params_give_the_configuration_the_tuner_and_the_ensemble_size(lti_
 
     hp = {"L": 2, "n1": 8, "rho": 1.0, "lam": 1e-4, "eps": 1e-2}
     fixed = mm.NeuralMoment(hyperparameters=hp, max_iter=10).fit(lti_data)
-    assert fixed.best_params_ == {**hp, "tuner": None, "ensemble": 1, "splits": 1, "candidates": 1, "screen_splits": 0,
-                                  "ema_decay": 0.0}
+    assert fixed.best_params_ == {**hp, "architecture": "mlp", "tuner": None, "ensemble": 1, "splits": 1,
+                                  "candidates": 1, "screen_splits": 0, "ema_decay": 0.0}
     tuned = mm.NeuralMoment(layers=(2,), widths=(8,), budget=3, n_initial=2, max_iter=10, tuner="glisr").fit(lti_data)
     params = tuned.best_params_
-    assert params == {**tuned.hyperparameters_, "tuner": "glisr", "ensemble": 1, "splits": 1, "candidates": 1,
-                      "screen_splits": 0, "ema_decay": 0.0}
+    assert params == {**tuned.hyperparameters_, "architecture": "mlp", "tuner": "glisr", "ensemble": 1, "splits": 1,
+                      "candidates": 1, "screen_splits": 0, "ema_decay": 0.0}
     assert json.loads(json.dumps(params)) == params
     assert type(params["L"]) is int and type(params["n1"]) is int and type(params["rho"]) is float
     assert tuned.n_iter_ == min(tuned.trials_, key=lambda t: t["val_mse"])["iterations"] > 0

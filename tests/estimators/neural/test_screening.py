@@ -67,8 +67,8 @@ def test_the_candidates_are_screened_on_the_next_splits_and_the_finalist_is_thei
                                               rest_twins[0][0].weights], strict=True):
         _same_weights(member, weights)
     assert (est.candidates_, est.screen_splits_) == (3, 2)
-    assert est.best_params_ == {**est.hyperparameters_, "tuner": "fast", "ensemble": 1, "splits": 4, "candidates": 3,
-                                "screen_splits": 2, "ema_decay": T.DEFAULT_EMA_DECAY}
+    assert est.best_params_ == {**est.hyperparameters_, "architecture": "mlp", "tuner": "fast", "ensemble": 1, "splits": 4,
+                                "candidates": 3, "screen_splits": 2, "ema_decay": T.DEFAULT_EMA_DECAY}
 
 
 def test_the_finalists_are_those_the_screening_ranks_first_also_when_there_are_several(lti_data, monkeypatch):

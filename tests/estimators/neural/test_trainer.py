@@ -54,7 +54,7 @@ def test_padded_masked_network_equals_unpadded():
     weights = T.initial_weights(config, 2, 1)
     shape = T.padded_widths(config, 2, 1)
     assert shape == (2, 32, 16, 8, 1) and config.widths(2, 1) == [2, 30, 12, 5, 1]
-    padded, masks = T.embed(weights, shape)
+    padded, masks = T.embed(weights, T.bucket_shapes(config, shape))
     x = rng.normal(size=(64, 2)).astype(np.float32)
     unpadded = np.asarray(T.network_forward([jnp.asarray(w) for w in weights], jnp.asarray(x), "gelu"))
     embedded = np.asarray(T.network_forward([jnp.asarray(w) for w in padded], jnp.asarray(x), "gelu"))

@@ -15,7 +15,8 @@ from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
 from .bagging import screened_order, train_on_splits, twin_trained, validation_split
 from .multifidelity import fast_search
-from .network import check_activation, forward
+from .architectures import PAPER_ARCHITECTURE, architecture, check_architecture
+from .network import check_activation
 from .search import gamma_search, training_seed
 from .training import TrainingConfig
 from .tuning import (OLD_KEYWORDS, FastSearch, Fixed, check_search, nested_params, replaced,
@@ -51,6 +52,11 @@ class NeuralMoment(MomentEstimator):
     ----------
     activation : {"gelu", "tanh"}
         GeLU ``p Phi(p)`` (M3) or tanh (M4); others raise by Proposition 1.
+    architecture : {"mlp", "residual", "linear-plus"}
+        The network of every training (:mod:`.architectures`): the paper's
+        (default), with identity skips (:mod:`.residual`; every hidden layer
+        ``n1`` wide, ``rho`` unused), or a linear map plus the paper's network
+        (:mod:`.linear_plus`). Each keeps ``W_hat(0) = 0`` exactly.
     search : GLISrSearch, FastSearch or Fixed
         How the configuration is chosen (docs/design.md, "The neural search as
         objects"); its fields are nested parameters, ``search__n_trainings``. On
@@ -146,6 +152,7 @@ class NeuralMoment(MomentEstimator):
         self,
         activation: str = "gelu",
         *,
+        architecture: str = PAPER_ARCHITECTURE,
         search=FastSearch(),
         max_iter: int = 5000,
         batch_size: int = 256,
@@ -171,6 +178,7 @@ class NeuralMoment(MomentEstimator):
         hyperparameters=DEPRECATED,
     ):
         self.activation = activation
+        self.architecture = architecture
         self.search = search
         self.max_iter = max_iter
         self.batch_size = batch_size
@@ -220,6 +228,7 @@ class NeuralMoment(MomentEstimator):
         fixed = isinstance(search, Fixed)
         return {
             "activation": check_activation(self.activation),
+            "architecture": check_architecture(self.architecture),
             "search": search,
             "space": None if fixed else search.space,
             "budget": getattr(search, "budget", None),
@@ -295,18 +304,18 @@ class NeuralMoment(MomentEstimator):
         if params["hyperparameters"] is not None:
             hp = params["hyperparameters"]
             config = TrainingConfig(hp["L"], hp["n1"], hp["rho"], hp["lam"], hp["eps"],
-                                    seed=training_seed(params["seed"], 0, 0))
+                                    seed=training_seed(params["seed"], 0, 0), architecture=params["architecture"])
             results = _Reporting(trainer, Reporter("NeuralMoment", "trainings", 1, params["verbose"])).train([config])
         elif params["tuner"] == "fast":
             n_trainings, n_random = params["n_trainings"], params["n_random"]
             results = fast_search(trainer, params["space"], n_trainings, n_random, params["seed"],
-                                  make_sampler=type(self)._make_sampler,
+                                  make_sampler=type(self)._make_sampler, architecture=params["architecture"],
                                   reporter=Reporter("NeuralMoment", "trainings", n_trainings, params["verbose"]))
         else:
             total = params["budget"] * len(params["space"].pairs)
             results = gamma_search(_Reporting(trainer, Reporter("NeuralMoment", "trainings", total, params["verbose"])),
                                    params["space"], params["budget"], params["n_initial"], params["seed"],
-                                   make_tuner=type(self)._make_tuner)
+                                   make_tuner=type(self)._make_tuner, architecture=params["architecture"])
         self._choose(q, z, results, trainer, params)
 
     def _choose(self, q: np.ndarray, z: np.ndarray, results: list, trainer, params: dict) -> None:
@@ -354,6 +363,7 @@ class NeuralMoment(MomentEstimator):
             self.members_.append(finalist.weights)
             self.members_.extend(r.weights for r in its_twins if twin_trained(r, finalist))
         self.activation_ = params["activation"]
+        self.architecture_ = c.architecture
 
     def _twins(self, q, z, finalists, trainer, params, first: int, last: int) -> list:
         """Per finalist, its twins of splits ``first`` to ``last`` (:func:`.bagging.train_on_splits`)."""
@@ -369,7 +379,8 @@ class NeuralMoment(MomentEstimator):
 
     def _best_params(self) -> dict:
         hp = self.hyperparameters_
-        chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")}}
+        chosen = {"L": int(hp["L"]), "n1": int(hp["n1"]), **{k: float(hp[k]) for k in ("rho", "lam", "eps")},
+                  "architecture": str(self.architecture_)}
         kind = self._search().kind
         tuner = None if kind == "fixed" else kind
         return {**chosen, "tuner": tuner, "ensemble": int(self.ensemble_), "splits": int(self.splits_),
@@ -377,6 +388,7 @@ class NeuralMoment(MomentEstimator):
                 "ema_decay": float(self.ema_decay_)}
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
+        forward = architecture(self.architecture_).forward
         outputs = [forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
                    for weights in self.members_]
         return outputs[0] if len(outputs) == 1 else np.mean(outputs, axis=0)

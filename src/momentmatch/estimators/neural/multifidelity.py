@@ -34,6 +34,7 @@ from contextlib import contextmanager
 from typing import Sequence
 
 from ...seeds import derive_seed
+from .architectures import PAPER_ARCHITECTURE
 from .search import SearchSpace, objective, training_seed
 from .training import TrainingConfig, TrainingResult
 
@@ -89,7 +90,7 @@ def _quiet(optuna):
         optuna.logging.set_verbosity(level)
 
 
-def _suggest(trial, space: SearchSpace, seed: int) -> TrainingConfig:
+def _suggest(trial, space: SearchSpace, seed: int, architecture: str) -> TrainingConfig:
     layers, widths = sorted(space.layers), sorted(space.widths)
     return TrainingConfig(
         L=layers[trial.suggest_int("L_level", 0, len(layers) - 1)],
@@ -100,6 +101,7 @@ def _suggest(trial, space: SearchSpace, seed: int) -> TrainingConfig:
         # multivariate TPE orders the search space by parameter name.
         learning_rate=trial.suggest_float("eps", *space.lr_bounds, log=True),
         seed=seed,
+        architecture=architecture,
     )
 
 
@@ -113,7 +115,7 @@ class _Wave:
 
 
 def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, seed: int, *,
-                make_sampler=None, reporter=None) -> list[TrainingResult]:
+                make_sampler=None, reporter=None, architecture: str = PAPER_ARCHITECTURE) -> list[TrainingResult]:
     """Run the multi-fidelity search; return every training, in the order started.
 
     The waves are pipelined so that both cores stay busy: each step advances every
@@ -139,6 +141,8 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
         ``sampler_seed`` is the one TPE would get. ``n_random`` is then unused.
     reporter : momentmatch.progress.Reporter, optional
         Told the trainings finished (stopped or at the last rung) after each step.
+    architecture : str
+        Of every training (:mod:`.architectures`); the paper's network by default.
 
     Returns
     -------
@@ -166,7 +170,7 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
             if len(waves) < len(sizes) and all(w.rung > 0 for w in waves):
                 trials = [study.ask() for _ in range(sizes[len(waves)])]
                 waves.append(_Wave(trials, trainer.start(
-                    [_suggest(t, space, training_seed(seed, 0, t.number)) for t in trials])))
+                    [_suggest(t, space, training_seed(seed, 0, t.number), architecture) for t in trials])))
             flying = [w for w in waves if w.rung < len(rungs)]
             jobs = [(w, i) for w in flying for i in w.alive]
             advanced = trainer.advance([w.states[i] for w, i in jobs],

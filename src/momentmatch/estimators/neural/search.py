@@ -21,6 +21,7 @@ from ..._checks import number_pair
 from ...errors import ValidationError
 from ...optim import GLISr
 from ...seeds import derive_seed
+from .architectures import PAPER_ARCHITECTURE
 from .training import TrainingConfig, TrainingResult
 
 #: The paper's protocol: 100 trainings per (L, n1) pair, 50 of them a Latin hypercube.
@@ -97,7 +98,7 @@ def objective(val_mse: float) -> float:
 
 
 def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed: int, *,
-                 make_tuner=GLISr) -> list[TrainingResult]:
+                 make_tuner=GLISr, architecture: str = PAPER_ARCHITECTURE) -> list[TrainingResult]:
     """Run one tuner per (L, n1) pair; return every training, in the order of lockstep rounds.
 
     The first round, every tuner's initial design, goes to ``trainer.train`` in one
@@ -118,6 +119,7 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
     pair's ask/tell optimizer over (rho, lambda, eps): :class:`~momentmatch.optim.GLISr`,
     the paper's, by default. Another optimizer with GLIS-r's ``ask()``, ``tell(x, f)``
     and ``done`` runs the same schedule (bench/tuner_quality.py's random baseline).
+    Every training is of ``architecture`` (:mod:`.architectures`).
     """
     tuners = [
         make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial,
@@ -131,7 +133,8 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
         L, n1 = space.pairs[k]
         configs = []
         for x in points:
-            configs.append(TrainingConfig(L, n1, float(x[0]), float(x[1]), float(x[2]), training_seed(seed, k, counts[k])))
+            configs.append(TrainingConfig(L, n1, float(x[0]), float(x[1]), float(x[2]), training_seed(seed, k, counts[k]),
+                                          architecture))
             counts[k] += 1
         return configs
 

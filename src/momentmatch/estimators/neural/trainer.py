@@ -39,7 +39,9 @@ import optax
 from ..._checks import positive_int
 from ...errors import ValidationError
 from ...runtime import trainer_threads
-from .network import forward, gaussian_cdf, gelu, glorot_uniform, layer_widths
+from .architectures import PAPER_ARCHITECTURE, architecture
+from .linear_plus import least_squares_map
+from .network import gaussian_cdf, gelu, glorot_uniform
 from .training import TrainingConfig, TrainingResult, TrainingState, check_ema_decay, shuffle_stream
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
@@ -73,34 +75,45 @@ def padded_widths(config: TrainingConfig, d_in: int, d_out: int) -> tuple[int, .
     :func:`aligned_width` of the width at the rho level.
     """
     level = next(level for level in RHO_LEVELS if config.rho <= level + 1e-12)
-    widths = layer_widths(d_in, d_out, config.L, config.n1, level)
+    widths = architecture(config.architecture).widths(d_in, d_out, config.L, config.n1, level)
     return (widths[0], *(aligned_width(w) for w in widths[1:-1]), widths[-1])
 
 
-def padding_masks(widths: Sequence[int], shape: Sequence[int]) -> list[np.ndarray]:
-    """0/1 masks of a network of ``widths`` inside the bucket ``shape``: 1 on its weights, 0 on the padding."""
+def bucket_shapes(config: TrainingConfig, shape: Sequence[int]) -> list[tuple[int, int]]:
+    """The padded shapes of a configuration's weight matrices in the bucket of padded widths ``shape``."""
+    return architecture(config.architecture).weight_shapes(shape)
+
+
+def padding_masks(shapes: Sequence[tuple[int, int]], padded: Sequence[tuple[int, int]]) -> list[np.ndarray]:
+    """0/1 masks of weight matrices of ``shapes`` inside the bucket's ``padded`` shapes: 1 on the weights, 0 on the padding."""
     masks = []
-    for fan_in, fan_out, pad_in, pad_out in zip(widths[:-1], widths[1:], shape[:-1], shape[1:]):
-        m = np.zeros((pad_out, pad_in), np.float32)
-        m[:fan_out, :fan_in] = 1.0
+    for (rows, cols), padded_shape in zip(shapes, padded):
+        m = np.zeros(padded_shape, np.float32)
+        m[:rows, :cols] = 1.0
         masks.append(m)
     return masks
 
 
-def embed(weights: Sequence[np.ndarray], shape: Sequence[int]) -> tuple[list[np.ndarray], list[np.ndarray]]:
-    """Zero-pad weights into the bucket's shapes; return them with their 0/1 masks."""
-    padded = []
-    for w, fan_in, fan_out in zip(weights, shape[:-1], shape[1:]):
-        p = np.zeros((fan_out, fan_in), np.float32)
+def embed(weights: Sequence[np.ndarray], padded: Sequence[tuple[int, int]]) -> tuple[list[np.ndarray], list[np.ndarray]]:
+    """Zero-pad weights into the bucket's ``padded`` shapes; return them with their 0/1 masks."""
+    out = []
+    for w, padded_shape in zip(weights, padded):
+        p = np.zeros(padded_shape, np.float32)
         p[: w.shape[0], : w.shape[1]] = w
-        padded.append(p)
-    widths = [weights[0].shape[1], *(w.shape[0] for w in weights)]
-    return padded, padding_masks(widths, shape)
+        out.append(p)
+    return out, padding_masks([w.shape for w in weights], padded)
 
 
-def initial_weights(config: TrainingConfig, d_in: int, d_out: int) -> list[np.ndarray]:
-    """Glorot-uniform weights of the unpadded network, from the configuration's seed."""
-    return glorot_uniform(np.random.default_rng(config.seed), config.widths(d_in, d_out))
+def initial_weights(config: TrainingConfig, d_in: int, d_out: int, linear_map: np.ndarray | None = None) -> list[np.ndarray]:
+    """Glorot-uniform weights of the unpadded network, from the configuration's seed.
+
+    Linear plus network's map ``C`` comes last: ``linear_map`` (the trainer's
+    least-squares start), zero if None.
+    """
+    weights = glorot_uniform(np.random.default_rng(config.seed), config.widths(d_in, d_out))
+    if architecture(config.architecture).linear_map:
+        weights.append(np.zeros((d_out, d_in), np.float32) if linear_map is None else linear_map)
+    return weights
 
 
 # --- the compiled core ------------------------------------------------------------
@@ -130,9 +143,10 @@ def _exact_gelu_jvp(primals, tangents):
 JAX_ACTIVATIONS = {"gelu": lambda p, xp, special: exact_gelu(p)}
 
 
-def network_forward(weights, x, activation: str):
-    """JAX forward pass of (11)-(12): :func:`~.network.forward` traced with ``jax.numpy``."""
-    return forward(weights, x, activation, jnp, jax.scipy.special, phi=JAX_ACTIVATIONS.get(activation))
+def network_forward(weights, x, activation: str, architecture_name: str = PAPER_ARCHITECTURE):
+    """JAX forward pass of an architecture (the paper's (11)-(12) by default), traced with ``jax.numpy``."""
+    return architecture(architecture_name).forward(weights, x, activation, jnp, jax.scipy.special,
+                                                   phi=JAX_ACTIVATIONS.get(activation))
 
 
 class Configurations(NamedTuple):
@@ -166,7 +180,8 @@ class Shared(NamedTuple):
     y_val: Any
 
 
-def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size, ema_decay):
+def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size, ema_decay,
+                 architecture_name=PAPER_ARCHITECTURE):
     """Run ``count`` more epochs of one (padded) training from epoch ``start``; return its new state.
 
     ``row`` is one configuration's :class:`Configurations` (no leading axis); the
@@ -189,7 +204,7 @@ def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size,
     state = jax.tree.unflatten(jax.tree.structure(optimizer.init(w)), list(nu))
 
     def loss(w, xb, yb, wb):
-        err = jnp.sum((network_forward(w, xb, activation) - yb) ** 2, axis=1)
+        err = jnp.sum((network_forward(w, xb, activation, architecture_name) - yb) ** 2, axis=1)
         return jnp.sum(wb * err) / jnp.sum(wb) + lam * sum(jnp.sum(wi * wi) for wi in w)  # (13)
 
     grad = jax.grad(loss)
@@ -212,7 +227,7 @@ def _advance_one(row: Configurations, shared: Shared, *, activation, batch_size,
         if ema_decay:
             avg = optax.incremental_update(w, avg, 1.0 - ema_decay)
         validated = avg if ema_decay else w
-        val = jnp.mean(jnp.sum((network_forward(validated, x_val, activation) - y_val) ** 2, axis=1))
+        val = jnp.mean(jnp.sum((network_forward(validated, x_val, activation, architecture_name) - y_val) ** 2, axis=1))
         better = val < best_val  # NaN (a diverged training) is never better
         best_w = jax.tree.map(lambda new, old: jnp.where(better, new, old), validated, best_w)
         return w, state, avg, best_w, jnp.where(better, val, best_val), jnp.where(better, e + 1, best_epoch)
@@ -255,8 +270,8 @@ def compilation_summary() -> tuple[int, float]:
     return len(seconds), float(sum(seconds))
 
 
-def compiled_program(key, example_args, activation, batch_size, ema_decay):
-    """The compiled batch trainer for one (bucket, batch size, averaging, data shape); built once per process."""
+def compiled_program(key, example_args, activation, batch_size, ema_decay, architecture_name=PAPER_ARCHITECTURE):
+    """The compiled batch trainer for one (architecture, bucket, batch size, averaging, data shape); built once per process."""
     with _COMPILE_LOCK:
         event = _COMPILED.get(key)
         if event is None:
@@ -267,7 +282,8 @@ def compiled_program(key, example_args, activation, batch_size, ema_decay):
     if owner:
         start = time.perf_counter()
         n_configs = len(example_args[0].best_val)
-        advance_one = partial(_advance_one, activation=activation, batch_size=batch_size, ema_decay=ema_decay)
+        advance_one = partial(_advance_one, activation=activation, architecture_name=architecture_name,
+                              batch_size=batch_size, ema_decay=ema_decay)
         fn = jax.jit(over_configurations(advance_one, n_configs))
         try:
             event[1] = fn.lower(*example_args).compile()
@@ -321,6 +337,7 @@ class BatchedTrainer:
         self.configs_per_call = configs_per_call or (1 if on_cpu else 64)
         self.data = tuple(jnp.asarray(a, jnp.float32) for a in (x_train, y_train, x_val, y_val))
         self.d_in, self.d_out = int(np.shape(x_train)[1]), int(np.shape(y_train)[1])
+        self._linear_start = None  # linear plus network's C: the least-squares fit, when first needed
 
     @property
     def iterations(self) -> int:
@@ -328,23 +345,29 @@ class BatchedTrainer:
         return self.n_epochs * self.n_batches
 
     def _calls(self, configs: Sequence[TrainingConfig], epochs: Sequence[int]):
-        """Group trainings into (bucket, epochs, indices) calls, largest work first."""
+        """Group trainings into (architecture, bucket, epochs, indices) calls, largest work first."""
         groups: dict[tuple, list[int]] = {}
         for i, (c, e) in enumerate(zip(configs, epochs)):
-            groups.setdefault((padded_widths(c, self.d_in, self.d_out), e), []).append(i)
+            groups.setdefault((c.architecture, padded_widths(c, self.d_in, self.d_out), e), []).append(i)
         calls = []
-        for (shape, e), idx in groups.items():
+        for (name, shape, e), idx in groups.items():
             for start in range(0, len(idx), self.configs_per_call):
-                calls.append((shape, e, idx[start:start + self.configs_per_call]))
-        cost = lambda call: call[1] * len(call[2]) * sum(a * b for a, b in zip(call[0][:-1], call[0][1:]))  # noqa: E731
+                calls.append((name, shape, e, idx[start:start + self.configs_per_call]))
+        cost = lambda call: call[2] * len(call[3]) * sum(a * b for a, b in zip(call[1][:-1], call[1][1:]))  # noqa: E731
         return sorted(calls, key=cost, reverse=True)
+
+    def _linear_map(self) -> np.ndarray:
+        if self._linear_start is None:
+            self._linear_start = least_squares_map(*self.data[:2])
+        return self._linear_start
 
     def start(self, configs: Sequence[TrainingConfig]) -> list[TrainingState]:
         """Fresh states: Glorot-uniform weights from each configuration's seed, epoch 0; the average starts there."""
         states = []
         for c in configs:
             shape = padded_widths(c, self.d_in, self.d_out)
-            weights = tuple(embed(initial_weights(c, self.d_in, self.d_out), shape)[0])
+            linear_map = self._linear_map() if architecture(c.architecture).linear_map else None
+            weights = tuple(embed(initial_weights(c, self.d_in, self.d_out, linear_map), bucket_shapes(c, shape))[0])
             states.append(TrainingState(c, shape, weights, tuple(np.zeros_like(w) for w in weights), weights,
                                         math.inf, 0, 0, shuffle_stream(c.seed), weights if self.ema_decay else (),
                                         self.ema_decay))
@@ -377,7 +400,7 @@ class BatchedTrainer:
         out: list[TrainingState | None] = [None] * len(states)
 
         def run(call):
-            shape, count, idx = call
+            _, shape, count, idx = call
             for i, state in zip(idx, self._run(shape, [states[i] for i in idx], count)):
                 out[i] = state
 
@@ -392,8 +415,8 @@ class BatchedTrainer:
 
     def result(self, state: TrainingState) -> TrainingResult:
         """The best-validation outcome (15) so far, with unpadded weights."""
-        true = state.config.widths(self.d_in, self.d_out)
-        weights = [state.best_weights[l][: true[l + 1], : true[l]].copy() for l in range(len(true) - 1)]
+        weights = [best[:rows, :cols].copy()
+                   for best, (rows, cols) in zip(state.best_weights, state.config.weight_shapes(self.d_in, self.d_out))]
         val = state.best_val if math.isfinite(state.best_val) else math.inf
         return TrainingResult(state.config, val, state.best_epoch, weights, state.epoch * self.n_batches)
 
@@ -404,12 +427,14 @@ class BatchedTrainer:
     def _run(self, shape, members: list[TrainingState], epochs: int) -> list[TrainingState]:
         size = 1 << (len(members) - 1).bit_length()  # pad to a power of two: few programs
         padded = members + [members[-1]] * (size - len(members))
-        n_layers = len(shape) - 1
+        name = members[0].config.architecture
+        padded_shapes = bucket_shapes(members[0].config, shape)
+        n_weights = len(padded_shapes)
 
         def stack(arrays):
-            return tuple(jnp.asarray(np.stack([a[l] for a in arrays])) for l in range(n_layers))
+            return tuple(jnp.asarray(np.stack([a[l] for a in arrays])) for l in range(n_weights))
 
-        masks = [padding_masks(s.config.widths(self.d_in, self.d_out), shape) for s in padded]
+        masks = [padding_masks(s.config.weight_shapes(self.d_in, self.d_out), padded_shapes) for s in padded]
         # One row per epoch of K_max, so that one program serves calls of any length.
         orders = np.zeros((size, self.n_epochs, len(self.data[0])), np.int32)
         shuffle_states = []
@@ -429,9 +454,9 @@ class BatchedTrainer:
             orders=jnp.asarray(orders),
         )
         args = (rows, Shared(jnp.asarray(epochs, jnp.int32), *self.data))
-        key = (shape, size, self.activation, self.n_epochs, self.batch_size, self.ema_decay,
+        key = (name, shape, size, self.activation, self.n_epochs, self.batch_size, self.ema_decay,
                tuple(a.shape for a in self.data))
-        program = compiled_program(key, args, self.activation, self.batch_size, self.ema_decay)
+        program = compiled_program(key, args, self.activation, self.batch_size, self.ema_decay, name)
         w, nu, avg, best_w, best_val, best_epoch = program(*args)
         w, nu, avg, best_w = ([np.asarray(a) for a in arrays] for arrays in (w, nu, avg, best_w))
         best_val, best_epoch = np.asarray(best_val), np.asarray(best_epoch)

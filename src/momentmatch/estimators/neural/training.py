@@ -10,15 +10,17 @@ import numbers
 import numpy as np
 
 from ...errors import ValidationError
-from .network import layer_widths
+from .architectures import PAPER_ARCHITECTURE, architecture
 
 
 @dataclass(frozen=True)
 class TrainingConfig:
-    """Hyperparameters gamma = {L, n1, rho, lambda, eps} of one training, and its seed.
+    """Hyperparameters gamma = {L, n1, rho, lambda, eps} of one training, its seed, and its architecture.
 
     ``learning_rate`` is the paper's eps, RMSProp's step size; in code it is not
     called eps, which is also the name of RMSProp's own stabilizing constant.
+    ``architecture`` names one of :data:`.architectures.ARCHITECTURES`, the
+    paper's network by default.
     """
 
     L: int
@@ -27,9 +29,14 @@ class TrainingConfig:
     lam: float
     learning_rate: float
     seed: int
+    architecture: str = PAPER_ARCHITECTURE
 
     def widths(self, d_in: int, d_out: int) -> list[int]:
-        return layer_widths(d_in, d_out, self.L, self.n1, self.rho)
+        return architecture(self.architecture).widths(d_in, d_out, self.L, self.n1, self.rho)
+
+    def weight_shapes(self, d_in: int, d_out: int) -> list[tuple[int, int]]:
+        """The shapes of its weight matrices, unpadded."""
+        return architecture(self.architecture).weight_shapes(self.widths(d_in, d_out))
 
 
 def check_ema_decay(ema_decay) -> float:

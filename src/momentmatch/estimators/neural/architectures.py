@@ -1,0 +1,72 @@
+"""The neural moment estimator's architectures, by name: each keeps ``W_hat(0) = 0`` exactly.
+
+An architecture is a list of bias-free weight matrices and a forward pass that maps
+0 to 0, written once for NumPy (prediction) and JAX (training), as
+:func:`.network.forward` is. ``"mlp"`` is the paper's network (11)-(12);
+``"residual"`` (:mod:`.residual`) and ``"linear-plus"`` (:mod:`.linear_plus`) go
+beyond it. The batched trainer pads every architecture's matrices alike, so that
+configurations of one architecture and one padded shape share a compiled program.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+from ...errors import ValidationError
+from . import linear_plus, network, residual
+
+
+@dataclass(frozen=True)
+class Architecture:
+    """An architecture: its name, its forward pass, and the shapes of its weights.
+
+    Attributes
+    ----------
+    name : str
+    forward : callable
+        ``forward(weights, x, activation, xp, special, phi)``, as :func:`.network.forward`.
+    constant_width : bool
+        Every hidden layer is ``n1`` wide (the residual blocks add their input), so
+        that ``rho`` is not used.
+    linear_map : bool
+        A bias-free linear map ``C`` of shape ``(d_out, d_q)`` follows the
+        network's matrices (linear plus network).
+    """
+
+    name: str
+    forward: Callable
+    constant_width: bool = False
+    linear_map: bool = False
+
+    def widths(self, d_in: int, d_out: int, n_layers: int, n1: int, rho: float) -> list[int]:
+        """The network's widths ``[n_0, ..., n_L]`` (:func:`.network.layer_widths`; rho 1 at constant width)."""
+        return network.layer_widths(d_in, d_out, n_layers, n1, 1.0 if self.constant_width else rho)
+
+    def weight_shapes(self, widths: Sequence[int]) -> list[tuple[int, int]]:
+        """``(rows, columns)`` of each weight matrix of a network of ``widths``, in the order ``forward`` takes them."""
+        shapes = [(int(fan_out), int(fan_in)) for fan_in, fan_out in zip(widths[:-1], widths[1:])]
+        return shapes + [(int(widths[-1]), int(widths[0]))] if self.linear_map else shapes
+
+
+#: Every architecture by its name; "mlp" is the paper's.
+ARCHITECTURES: dict[str, Architecture] = {a.name: a for a in (
+    Architecture("mlp", network.forward),
+    Architecture("residual", residual.forward, constant_width=True),
+    Architecture("linear-plus", linear_plus.forward, linear_map=True),
+)}
+
+#: The paper's network (11)-(12).
+PAPER_ARCHITECTURE = "mlp"
+
+
+def check_architecture(name) -> str:
+    """``name`` if it names an architecture, else a ValidationError listing them."""
+    if isinstance(name, str) and name in ARCHITECTURES:
+        return name
+    raise ValidationError("architecture", f"expected one of {', '.join(map(repr, ARCHITECTURES))}, got {name!r}")
+
+
+def architecture(name: str) -> Architecture:
+    """The :class:`Architecture` of ``name`` (:func:`check_architecture` checks it)."""
+    return ARCHITECTURES[check_architecture(name)]

@@ -1,0 +1,94 @@
+"""The architectures beyond the paper's network: W_hat(0) = 0 bitwise, the trainer's path, the estimator, save/load."""
+
+import jax.numpy as jnp
+import jax.scipy.special
+import numpy as np
+import pytest
+
+import momentmatch as mm
+from momentmatch.estimators.neural import trainer as T
+from momentmatch.estimators.neural.architectures import ARCHITECTURES, architecture
+from momentmatch.estimators.neural.linear_plus import least_squares_map
+from momentmatch.estimators.neural.network import ACTIVATIONS, forward, glorot_uniform
+from momentmatch.estimators.neural.residual import forward as residual_forward
+from momentmatch.estimators.neural.trainer import BatchedTrainer
+from momentmatch.estimators.neural.training import TrainingConfig
+
+from test_trainer import split
+
+CONFIG = dict(L=3, n1=20, rho=0.4, lam=1e-4, learning_rate=5e-3, seed=3)
+
+
+def _weights(name, rng, d_in=2, d_out=1):
+    config = TrainingConfig(**CONFIG, architecture=name)
+    return [rng.normal(size=shape) for shape in config.weight_shapes(d_in, d_out)]
+
+
+@pytest.mark.parametrize("activation", sorted(ACTIVATIONS))
+@pytest.mark.parametrize("name", sorted(ARCHITECTURES))
+def test_every_architecture_maps_zero_to_zero_bitwise(name, activation):
+    rng = np.random.default_rng(0)
+    weights = _weights(name, rng)
+    forward_of = architecture(name).forward
+    assert np.all(forward_of(weights, np.zeros((3, 2)), activation) == 0.0)  # NumPy, float64: prediction
+    in_jax = forward_of([jnp.asarray(w, jnp.float32) for w in weights], jnp.zeros((3, 2), jnp.float32), activation,
+                        jnp, jax.scipy.special)
+    assert np.all(np.asarray(in_jax) == 0.0)  # JAX, float32: training
+    assert np.all(np.asarray(T.network_forward([jnp.asarray(w, jnp.float32) for w in weights],
+                                               jnp.zeros((3, 2), jnp.float32), activation, name)) == 0.0)
+    x = rng.normal(size=(5, 2))
+    np.testing.assert_allclose(np.asarray(forward_of([jnp.asarray(w) for w in weights], jnp.asarray(x), activation, jnp,
+                                                     jax.scipy.special)), forward_of(weights, x, activation), rtol=1e-5)
+
+
+def test_the_residual_blocks_add_their_input_and_the_linear_map_adds_c_q():
+    rng = np.random.default_rng(1)
+    x = rng.normal(size=(4, 2))
+    a0, a1, a2, out = (rng.normal(size=s) for s in [(6, 2), (6, 6), (6, 6), (1, 6)])
+    h = np.tanh(x @ a0.T)
+    h = h + np.tanh(h @ a1.T)
+    h = h + np.tanh(h @ a2.T)
+    np.testing.assert_array_equal(residual_forward([a0, a1, a2, out], x, "tanh"), h @ out.T)
+    np.testing.assert_array_equal(residual_forward([a0, out], x, "tanh"), forward([a0, out], x, "tanh"))  # L = 2
+    mlp = glorot_uniform(rng, [2, 6, 1])
+    c = rng.normal(size=(1, 2))
+    np.testing.assert_array_equal(architecture("linear-plus").forward([*mlp, c], x, "gelu"),
+                                  x @ c.T + forward(mlp, x, "gelu"))
+    assert TrainingConfig(**CONFIG, architecture="residual").widths(2, 1) == [2, 20, 20, 1]  # rho unused
+
+
+@pytest.mark.parametrize("name", ["residual", "linear-plus"])
+def test_each_trains_through_the_batched_trainer_padded_as_unpadded(name):
+    data = split()
+    config = TrainingConfig(**CONFIG, architecture=name)
+    trainer = BatchedTrainer(*data, "gelu", max_iter=60, batch_size=64)
+    (state,) = trainer.start([config])
+    shape = T.padded_widths(config, 2, 1)
+    assert any(p > w for p, w in zip(shape, config.widths(2, 1)))  # there is padding
+    x = jnp.asarray(data[2])
+    start = [w[:r, :c] for w, (r, c) in zip(state.weights, config.weight_shapes(2, 1))]
+    np.testing.assert_allclose(np.asarray(T.network_forward([jnp.asarray(w) for w in state.weights], x, "gelu", name)),
+                               np.asarray(T.network_forward([jnp.asarray(w) for w in start], x, "gelu", name)),
+                               rtol=1e-6, atol=1e-6)
+    if name == "linear-plus":  # C starts at the least-squares fit of the training data
+        np.testing.assert_array_equal(start[-1], least_squares_map(data[0], data[1]))
+    (result,) = trainer.train([config])
+    assert [w.shape for w in result.weights] == config.weight_shapes(2, 1)
+    assert np.isfinite(result.val_mse) and result.best_epoch > 0
+    assert result.val_mse < float(np.mean((np.asarray(T.network_forward(start, x, "gelu", name)) - data[3]) ** 2))
+
+
+def test_the_estimator_fits_saves_and_loads_each_architecture(lti_data, tmp_path):
+    fixed = mm.Fixed(L=3, n1=8, rho=1.0, lam=1e-4, learning_rate=1e-2)
+    q = lti_data.omega[:20]
+    for name in ("residual", "linear-plus"):
+        est = mm.NeuralMoment(architecture=name, search=fixed, max_iter=40).fit(lti_data)
+        assert est.architecture_ == name and est.best_params_["architecture"] == name
+        assert np.all(est.predict(np.zeros(2)) == 0.0)
+        est.save(tmp_path / name)
+        back = mm.load(tmp_path / name)
+        assert back.architecture == back.architecture_ == name and back.best_params_ == est.best_params_
+        np.testing.assert_array_equal(back.predict(q), est.predict(q))
+    with pytest.raises(mm.ValidationError, match=r"architecture: expected one of 'mlp', 'residual', 'linear-plus', "
+                                                 r"got 'resnet'"):
+        mm.NeuralMoment(architecture="resnet", search=fixed).fit(lti_data)
