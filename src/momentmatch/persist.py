@@ -353,14 +353,17 @@ def _from_1_1(class_name: str, state: dict) -> dict:
 
 
 def _from_2_0(class_name: str, state: dict) -> dict:
-    """2.0 -> 2.1: a NeuralMoment saved before ``architecture`` is the paper's network ("mlp")."""
+    """2.0 -> 2.1: a NeuralMoment saved before ``architecture`` is the paper's network ("mlp"), all its members
+    and trials too."""
     kinds = {cls.__name__ for cls in class_named(class_name).__mro__}
     if "ReducedModel" in kinds:
         return {**state, "moment": _from_2_0(state["moment_class"], state["moment"])}
     learned = dict(state.get("learned") or {})
     if "NeuralMoment" not in kinds or not learned or "architecture_" in learned:
         return state
-    return {**state, "learned": {**learned, "architecture_": "mlp"}}
+    trials = [{**trial, "architecture": "mlp"} for trial in learned["trials_"]]
+    return {**state, "learned": {**learned, "architecture_": "mlp", "member_architectures_": ["mlp"] * len(
+        learned["members_"]), "trials_": trials}}
 
 
 #: Each older format version: the next one, and the step that upgrades a state to it

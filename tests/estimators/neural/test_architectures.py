@@ -92,3 +92,41 @@ def test_the_estimator_fits_saves_and_loads_each_architecture(lti_data, tmp_path
     with pytest.raises(mm.ValidationError, match=r"architecture: expected one of 'mlp', 'residual', 'linear-plus', "
                                                  r"got 'resnet'"):
         mm.NeuralMoment(architecture="resnet", search=fixed).fit(lti_data)
+
+
+def _same_prediction_as_its_members(est, data):
+    q = data.q / est.input_scale_
+    outputs = [architecture(name).forward(weights, q, est.activation_)
+               for weights, name in zip(est.members_, est.member_architectures_)]
+    np.testing.assert_allclose(est.predict(data.omega), np.mean(outputs, axis=0), rtol=1e-12, atol=0)
+
+
+@pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # the zero state is off the orbit
+def test_the_fast_search_chooses_the_architecture_as_one_more_dimension(lti_data, tmp_path):
+    names = ("mlp", "residual", "linear-plus")
+    search = mm.FastSearch(space=mm.SearchSpace(layers=(2, 3), widths=(8,)), n_trainings=12, n_random=6, ensemble=2,
+                           splits=1, candidates=2, screen_splits=0, ema_decay=0.0)
+    est = mm.NeuralMoment(architecture=names, search=search, max_iter=30, seed=2).fit(lti_data)
+    assert {t["architecture"] for t in est.trials_} == set(names)
+    best = min(est.trials_, key=lambda t: t["val_mse"])
+    assert est.architecture_ == best["architecture"] == est.best_params_["architecture"]
+    assert len(est.member_architectures_) == len(est.members_) == 2
+    q = lti_data.omega[:20]
+    _same_prediction_as_its_members(est, lti_data)
+    assert np.all(est.predict(np.zeros(2)) == 0.0)
+    est.save(tmp_path / "m")
+    back = mm.load(tmp_path / "m")
+    assert back.member_architectures_ == est.member_architectures_ and back.trials_ == est.trials_
+    np.testing.assert_array_equal(back.predict(q), est.predict(q))
+
+
+def test_glisr_runs_each_architecture_and_the_first_as_it_runs_alone(lti_data):
+    search = mm.GLISrSearch(space=mm.SearchSpace(layers=(2,), widths=(4,)), budget=3, n_initial=2)
+    both = mm.NeuralMoment(architecture=("mlp", "linear-plus"), search=search, max_iter=20).fit(lti_data)
+    alone = mm.NeuralMoment(search=search, max_iter=20).fit(lti_data)
+    assert [t["architecture"] for t in both.trials_] == ["mlp"] * 2 + ["linear-plus"] * 2 + ["mlp", "linear-plus"]
+    mlp_trials = [t for t in both.trials_ if t["architecture"] == "mlp"]
+    assert mlp_trials == alone.trials_
+    fixed = mm.Fixed(L=2, n1=4, rho=1.0, lam=1e-4, learning_rate=1e-2)
+    with pytest.raises(mm.ValidationError, match="architecture: Fixed.* trains one configuration; give one architecture"):
+        mm.NeuralMoment(architecture=("mlp", "residual"), search=fixed).fit(lti_data)

@@ -29,7 +29,7 @@ def test_m3_recovers_the_lti_moment(lti, lti_data):
     test = mm.simulate(lti.system, lti.generator, np.linspace(50.0, 60.0, 500))
     assert mm.fit_index(test.y, est.predict(test.omega)) >= 0.99
     assert len(est.trials_) == 6
-    assert set(est.trials_[0]) == {"L", "n1", "rho", "lam", "eps", "val_mse", "best_epoch", "iterations"}
+    assert set(est.trials_[0]) == {"L", "n1", "rho", "lam", "eps", "architecture", "val_mse", "best_epoch", "iterations"}
     assert est.val_mse_ == min(t["val_mse"] for t in est.trials_)
     assert set(est.hyperparameters_) == {"L", "n1", "rho", "lam", "eps"}
 

@@ -67,6 +67,20 @@ def check_architecture(name) -> str:
     raise ValidationError("architecture", f"expected one of {', '.join(map(repr, ARCHITECTURES))}, got {name!r}")
 
 
+def check_architectures(value) -> tuple[str, ...]:
+    """``value``, one name or a sequence of distinct names, as a tuple of names; else a ValidationError."""
+    if isinstance(value, str):
+        return (check_architecture(value),)
+    try:
+        names = tuple(value)
+    except TypeError:
+        names = ()
+    if not names or len(set(names)) != len(names):
+        raise ValidationError("architecture", f"expected a name or a sequence of distinct names among "
+                              f"{', '.join(map(repr, ARCHITECTURES))}, got {value!r}")
+    return tuple(check_architecture(name) for name in names)
+
+
 def architecture(name: str) -> Architecture:
     """The :class:`Architecture` of ``name`` (:func:`check_architecture` checks it)."""
     return ARCHITECTURES[check_architecture(name)]

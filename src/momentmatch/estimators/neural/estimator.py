@@ -15,7 +15,7 @@ from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
 from .bagging import screened_order, train_on_splits, twin_trained, validation_split
 from .multifidelity import fast_search
-from .architectures import PAPER_ARCHITECTURE, architecture, check_architecture
+from .architectures import PAPER_ARCHITECTURE, architecture, check_architectures
 from .network import check_activation
 from .search import gamma_search, training_seed
 from .training import TrainingConfig
@@ -52,11 +52,14 @@ class NeuralMoment(MomentEstimator):
     ----------
     activation : {"gelu", "tanh"}
         GeLU ``p Phi(p)`` (M3) or tanh (M4); others raise by Proposition 1.
-    architecture : {"mlp", "residual", "linear-plus"}
+    architecture : {"mlp", "residual", "linear-plus"} or a sequence of them
         The network of every training (:mod:`.architectures`): the paper's
         (default), with identity skips (:mod:`.residual`; every hidden layer
         ``n1`` wide, ``rho`` unused), or a linear map plus the paper's network
-        (:mod:`.linear_plus`). Each keeps ``W_hat(0) = 0`` exactly.
+        (:mod:`.linear_plus`). Each keeps ``W_hat(0) = 0`` exactly. Several: the
+        search chooses among them, one more categorical dimension of the fast
+        search, one GLIS-r run per architecture and (L, n1) pair of the paper's;
+        ``Fixed`` takes one.
     search : GLISrSearch, FastSearch or Fixed
         How the configuration is chosen (docs/design.md, "The neural search as
         objects"); its fields are nested parameters, ``search__n_trainings``. On
@@ -89,8 +92,8 @@ class NeuralMoment(MomentEstimator):
     val_mse_ : float
         Its validation MSE J''(gamma*).
     trials_ : list of dict
-        One per training: L, n1, rho, lam, eps, val_mse, best_epoch, and iterations
-        (those the training actually ran, in whole epochs).
+        One per training: L, n1, rho, lam, eps, architecture, val_mse, best_epoch,
+        and iterations (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
         The trained weight matrices Xi_1..Xi_L of the first finalist's training in
         the search (without screening, the training of lowest validation MSE).
@@ -99,6 +102,10 @@ class NeuralMoment(MomentEstimator):
         each followed by its twins of splits 2, 3, ... but those that failed to
         train (``bagging.twin_trained``); ``members_[0]`` is ``weights_``. One
         entry when ``ensemble`` and ``splits`` are 1.
+    architecture_ : str
+        The architecture of ``weights_``, the best training's.
+    member_architectures_ : list of str
+        The architecture of each of ``members_`` (a twin has its finalist's).
     ensemble_, splits_ : int
         The finalists averaged (``ensemble``, or fewer where fewer trainings
         converged) and the splits each was trained on.
@@ -226,9 +233,12 @@ class NeuralMoment(MomentEstimator):
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError("val_fraction", f"expected a number in (0, 1), got {val_fraction!r}")
         fixed = isinstance(search, Fixed)
+        if fixed and not isinstance(self.architecture, str) and len(check_architectures(self.architecture)) > 1:
+            raise ValidationError("architecture", f"Fixed(...) trains one configuration; give one architecture, got "
+                                  f"{self.architecture!r}")
         return {
             "activation": check_activation(self.activation),
-            "architecture": check_architecture(self.architecture),
+            "architectures": check_architectures(self.architecture),
             "search": search,
             "space": None if fixed else search.space,
             "budget": getattr(search, "budget", None),
@@ -304,18 +314,18 @@ class NeuralMoment(MomentEstimator):
         if params["hyperparameters"] is not None:
             hp = params["hyperparameters"]
             config = TrainingConfig(hp["L"], hp["n1"], hp["rho"], hp["lam"], hp["eps"],
-                                    seed=training_seed(params["seed"], 0, 0), architecture=params["architecture"])
+                                    seed=training_seed(params["seed"], 0, 0), architecture=params["architectures"][0])
             results = _Reporting(trainer, Reporter("NeuralMoment", "trainings", 1, params["verbose"])).train([config])
         elif params["tuner"] == "fast":
             n_trainings, n_random = params["n_trainings"], params["n_random"]
             results = fast_search(trainer, params["space"], n_trainings, n_random, params["seed"],
-                                  make_sampler=type(self)._make_sampler, architecture=params["architecture"],
+                                  make_sampler=type(self)._make_sampler, architectures=params["architectures"],
                                   reporter=Reporter("NeuralMoment", "trainings", n_trainings, params["verbose"]))
         else:
-            total = params["budget"] * len(params["space"].pairs)
+            total = params["budget"] * len(params["space"].pairs) * len(params["architectures"])
             results = gamma_search(_Reporting(trainer, Reporter("NeuralMoment", "trainings", total, params["verbose"])),
                                    params["space"], params["budget"], params["n_initial"], params["seed"],
-                                   make_tuner=type(self)._make_tuner, architecture=params["architecture"])
+                                   make_tuner=type(self)._make_tuner, architectures=params["architectures"])
         self._choose(q, z, results, trainer, params)
 
     def _choose(self, q: np.ndarray, z: np.ndarray, results: list, trainer, params: dict) -> None:
@@ -324,7 +334,8 @@ class NeuralMoment(MomentEstimator):
         # The public key "eps" is the paper's symbol for the learning rate (TrainingConfig.learning_rate).
         self.trials_ = [
             {"L": r.config.L, "n1": r.config.n1, "rho": r.config.rho, "lam": r.config.lam, "eps": r.config.learning_rate,
-             "val_mse": r.val_mse, "best_epoch": r.best_epoch, "iterations": r.iterations}
+             "architecture": r.config.architecture, "val_mse": r.val_mse, "best_epoch": r.best_epoch,
+             "iterations": r.iterations}
             for r in results
         ]
         # Stable: of equal validation MSEs, the training started first.
@@ -358,10 +369,11 @@ class NeuralMoment(MomentEstimator):
         self.ensemble_, self.splits_, self.ema_decay_ = len(finalists), params["splits"], params["ema_decay"]
         self.candidates_ = len(candidates) if screening else len(finalists)
         self.screen_splits_ = params["screen_splits"] if screening else 0
-        self.members_ = []
+        self.members_, self.member_architectures_ = [], []
         for finalist, its_twins in zip(finalists, twins):
-            self.members_.append(finalist.weights)
-            self.members_.extend(r.weights for r in its_twins if twin_trained(r, finalist))
+            kept = [finalist, *(r for r in its_twins if twin_trained(r, finalist))]
+            self.members_.extend(r.weights for r in kept)
+            self.member_architectures_.extend(r.config.architecture for r in kept)
         self.activation_ = params["activation"]
         self.architecture_ = c.architecture
 
@@ -388,9 +400,8 @@ class NeuralMoment(MomentEstimator):
                 "ema_decay": float(self.ema_decay_)}
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
-        forward = architecture(self.architecture_).forward
-        outputs = [forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
-                   for weights in self.members_]
+        outputs = [architecture(name).forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
+                   for weights, name in zip(self.members_, self.member_architectures_)]
         return outputs[0] if len(outputs) == 1 else np.mean(outputs, axis=0)
 
 

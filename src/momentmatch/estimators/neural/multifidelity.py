@@ -90,8 +90,11 @@ def _quiet(optuna):
         optuna.logging.set_verbosity(level)
 
 
-def _suggest(trial, space: SearchSpace, seed: int, architecture: str) -> TrainingConfig:
+def _suggest(trial, space: SearchSpace, seed: int, architectures: Sequence[str]) -> TrainingConfig:
     layers, widths = sorted(space.layers), sorted(space.widths)
+    # Only a choice is suggested: one architecture leaves the sampler's draws as they were.
+    architecture = (architectures[0] if len(architectures) == 1
+                    else trial.suggest_categorical("architecture", list(architectures)))
     return TrainingConfig(
         L=layers[trial.suggest_int("L_level", 0, len(layers) - 1)],
         n1=widths[trial.suggest_int("n1_level", 0, len(widths) - 1)],
@@ -115,7 +118,8 @@ class _Wave:
 
 
 def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, seed: int, *,
-                make_sampler=None, reporter=None, architecture: str = PAPER_ARCHITECTURE) -> list[TrainingResult]:
+                make_sampler=None, reporter=None,
+                architectures: Sequence[str] = (PAPER_ARCHITECTURE,)) -> list[TrainingResult]:
     """Run the multi-fidelity search; return every training, in the order started.
 
     The waves are pipelined so that both cores stay busy: each step advances every
@@ -141,8 +145,9 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
         ``sampler_seed`` is the one TPE would get. ``n_random`` is then unused.
     reporter : momentmatch.progress.Reporter, optional
         Told the trainings finished (stopped or at the last rung) after each step.
-    architecture : str
-        Of every training (:mod:`.architectures`); the paper's network by default.
+    architectures : sequence of str
+        The architectures (:mod:`.architectures`) the sampler chooses among, one
+        more categorical dimension; the paper's network alone by default.
 
     Returns
     -------
@@ -170,7 +175,7 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
             if len(waves) < len(sizes) and all(w.rung > 0 for w in waves):
                 trials = [study.ask() for _ in range(sizes[len(waves)])]
                 waves.append(_Wave(trials, trainer.start(
-                    [_suggest(t, space, training_seed(seed, 0, t.number), architecture) for t in trials])))
+                    [_suggest(t, space, training_seed(seed, 0, t.number), architectures) for t in trials])))
             flying = [w for w in waves if w.rung < len(rungs)]
             jobs = [(w, i) for w in flying for i in w.alive]
             advanced = trainer.advance([w.states[i] for w, i in jobs],

@@ -14,6 +14,7 @@ import threading
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from itertools import zip_longest
+from typing import Sequence
 
 import numpy as np
 
@@ -98,7 +99,7 @@ def objective(val_mse: float) -> float:
 
 
 def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed: int, *,
-                 make_tuner=GLISr, architecture: str = PAPER_ARCHITECTURE) -> list[TrainingResult]:
+                 make_tuner=GLISr, architectures: Sequence[str] = (PAPER_ARCHITECTURE,)) -> list[TrainingResult]:
     """Run one tuner per (L, n1) pair; return every training, in the order of lockstep rounds.
 
     The first round, every tuner's initial design, goes to ``trainer.train`` in one
@@ -119,18 +120,18 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
     pair's ask/tell optimizer over (rho, lambda, eps): :class:`~momentmatch.optim.GLISr`,
     the paper's, by default. Another optimizer with GLIS-r's ``ask()``, ``tell(x, f)``
     and ``done`` runs the same schedule (bench/tuner_quality.py's random baseline).
-    Every training is of ``architecture`` (:mod:`.architectures`).
+    With several ``architectures`` (:mod:`.architectures`), each has its own tuner
+    per (L, n1) pair, those of the first architecture first, so that the first
+    architecture's runs are those of a search of it alone.
     """
-    tuners = [
-        make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial,
-                   derive_seed(seed, k))
-        for k in range(len(space.pairs))
-    ]
+    runs = [(name, L, n1) for name in architectures for L, n1 in space.pairs]
+    tuners = [make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial, derive_seed(seed, k))
+              for k in range(len(runs))]
     counts = [0] * len(tuners)
     rounds: list[list[list[TrainingResult]]] = [[] for _ in tuners]  # per pair, per round
 
     def configs_of(k: int, points: np.ndarray) -> list[TrainingConfig]:
-        L, n1 = space.pairs[k]
+        architecture, L, n1 = runs[k]
         configs = []
         for x in points:
             configs.append(TrainingConfig(L, n1, float(x[0]), float(x[1]), float(x[2]), training_seed(seed, k, counts[k]),
