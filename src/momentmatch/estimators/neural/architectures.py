@@ -3,18 +3,18 @@
 An architecture is a list of bias-free weight matrices and a forward pass that maps
 0 to 0, written once for NumPy (prediction) and JAX (training), as
 :func:`.network.forward` is. ``"mlp"`` is the paper's network (11)-(12);
-``"residual"`` (:mod:`.residual`) and ``"linear-plus"`` (:mod:`.linear_plus`) go
-beyond it. The batched trainer pads every architecture's matrices alike, so that
+``"residual"`` (:mod:`.residual`), ``"linear-plus"`` (:mod:`.linear_plus`) and
+``"features"`` (:mod:`.features`) go beyond it. The batched trainer pads every architecture's matrices alike, so that
 configurations of one architecture and one padded shape share a compiled program.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Callable, Sequence
+from typing import Callable, Optional, Sequence
 
 from ...errors import ValidationError
-from . import linear_plus, network, residual
+from . import features, linear_plus, network, residual
 
 
 @dataclass(frozen=True)
@@ -32,19 +32,28 @@ class Architecture:
     linear_map : bool
         A bias-free linear map ``C`` of shape ``(d_out, d_q)`` follows the
         network's matrices (linear plus network).
+    one_layer : bool
+        One hidden layer whatever ``L`` (the features).
+    shapes : callable, optional
+        ``shapes(widths)``, the weights' shapes where they are not a chain of layers.
     """
 
     name: str
     forward: Callable
     constant_width: bool = False
     linear_map: bool = False
+    one_layer: bool = False
+    shapes: Optional[Callable[[Sequence[int]], list[tuple[int, int]]]] = None
 
     def widths(self, d_in: int, d_out: int, n_layers: int, n1: int, rho: float) -> list[int]:
         """The network's widths ``[n_0, ..., n_L]`` (:func:`.network.layer_widths`; rho 1 at constant width)."""
-        return network.layer_widths(d_in, d_out, n_layers, n1, 1.0 if self.constant_width else rho)
+        return network.layer_widths(d_in, d_out, 2 if self.one_layer else n_layers, n1,
+                                    1.0 if self.constant_width else rho)
 
     def weight_shapes(self, widths: Sequence[int]) -> list[tuple[int, int]]:
         """``(rows, columns)`` of each weight matrix of a network of ``widths``, in the order ``forward`` takes them."""
+        if self.shapes is not None:
+            return self.shapes(widths)
         shapes = [(int(fan_out), int(fan_in)) for fan_in, fan_out in zip(widths[:-1], widths[1:])]
         return shapes + [(int(widths[-1]), int(widths[0]))] if self.linear_map else shapes
 
@@ -54,6 +63,7 @@ ARCHITECTURES: dict[str, Architecture] = {a.name: a for a in (
     Architecture("mlp", network.forward),
     Architecture("residual", residual.forward, constant_width=True),
     Architecture("linear-plus", linear_plus.forward, linear_map=True),
+    Architecture("features", features.forward, one_layer=True, shapes=features.weight_shapes),
 )}
 
 #: The paper's network (11)-(12).

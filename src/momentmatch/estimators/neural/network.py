@@ -93,10 +93,15 @@ def glorot_uniform(rng: np.random.Generator, widths: Sequence[int]) -> list[np.n
 
     The MATLAB default that the paper implies (docs/design.md, "Weight initialization").
     """
+    return glorot_matrices(rng, [(fan_out, fan_in) for fan_in, fan_out in zip(widths[:-1], widths[1:])])
+
+
+def glorot_matrices(rng: np.random.Generator, shapes: Sequence[tuple[int, int]]) -> list[np.ndarray]:
+    """Matrices of the given ``(rows, columns)`` shapes, in turn, uniform in ``+-sqrt(6 / (rows + columns))``."""
     weights = []
-    for fan_in, fan_out in zip(widths[:-1], widths[1:]):
-        limit = math.sqrt(6.0 / (fan_in + fan_out))
-        weights.append(rng.uniform(-limit, limit, size=(fan_out, fan_in)).astype(np.float32))
+    for rows, cols in shapes:
+        limit = math.sqrt(6.0 / (rows + cols))
+        weights.append(rng.uniform(-limit, limit, size=(rows, cols)).astype(np.float32))
     return weights
 
 

@@ -41,7 +41,7 @@ from ...errors import ValidationError
 from ...runtime import trainer_threads
 from .architectures import PAPER_ARCHITECTURE, architecture
 from .linear_plus import least_squares_map
-from .network import gaussian_cdf, gelu, glorot_uniform
+from .network import gaussian_cdf, gelu, glorot_matrices
 from .training import TrainingConfig, TrainingResult, TrainingState, check_ema_decay, shuffle_stream
 
 #: Width levels of the shape buckets: a configuration with scaling rho is padded
@@ -110,8 +110,10 @@ def initial_weights(config: TrainingConfig, d_in: int, d_out: int, linear_map: n
     Linear plus network's map ``C`` comes last: ``linear_map`` (the trainer's
     least-squares start), zero if None.
     """
-    weights = glorot_uniform(np.random.default_rng(config.seed), config.widths(d_in, d_out))
-    if architecture(config.architecture).linear_map:
+    linear = architecture(config.architecture).linear_map
+    shapes = config.weight_shapes(d_in, d_out)
+    weights = glorot_matrices(np.random.default_rng(config.seed), shapes[:-1] if linear else shapes)
+    if linear:
         weights.append(np.zeros((d_out, d_in), np.float32) if linear_map is None else linear_map)
     return weights
 
