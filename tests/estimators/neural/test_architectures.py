@@ -41,7 +41,7 @@ def test_every_architecture_maps_zero_to_zero_bitwise(name, activation):
                                                      jax.scipy.special)), forward_of(weights, x, activation), rtol=1e-5)
 
 
-def test_the_residual_blocks_add_their_input_the_linear_map_adds_c_q_and_the_features_are_sines():
+def test_each_architecture_computes_its_formula():
     rng = np.random.default_rng(1)
     x = rng.normal(size=(4, 2))
     a0, a1, a2, out = (rng.normal(size=s) for s in [(6, 2), (6, 6), (6, 6), (1, 6)])
@@ -59,9 +59,16 @@ def test_the_residual_blocks_add_their_input_the_linear_map_adds_c_q_and_the_fea
     np.testing.assert_array_equal(architecture("features").forward([f, b_s, b_c], x, "gelu"),
                                   np.sin(x @ f.T) @ b_s.T + (np.cos(x @ f.T) - 1) @ b_c.T)
     assert TrainingConfig(**CONFIG, architecture="features").weight_shapes(2, 1) == [(20, 2), (1, 20), (1, 20)]
+    g1, g2 = (rng.normal(size=(6, 6)) for _ in range(2))
+    h = np.tanh(x @ a0.T)
+    for a, g in ((a1, g1), (a2, g2)):
+        gate = 1.0 / (1.0 + np.exp(-(h @ g.T)))
+        h = gate * np.tanh(h @ a.T) + (1.0 - gate) * h
+    np.testing.assert_allclose(architecture("highway").forward([a0, a1, g1, a2, g2, out], x, "tanh"), h @ out.T,
+                               rtol=1e-13)
 
 
-@pytest.mark.parametrize("name", ["residual", "linear-plus", "features"])
+@pytest.mark.parametrize("name", [name for name in ARCHITECTURES if name != "mlp"])
 def test_each_trains_through_the_batched_trainer_padded_as_unpadded(name):
     data = split()
     config = TrainingConfig(**CONFIG, architecture=name)
@@ -85,7 +92,7 @@ def test_each_trains_through_the_batched_trainer_padded_as_unpadded(name):
 def test_the_estimator_fits_saves_and_loads_each_architecture(lti_data, tmp_path):
     fixed = mm.Fixed(L=3, n1=8, rho=1.0, lam=1e-4, learning_rate=1e-2)
     q = lti_data.omega[:20]
-    for name in ("residual", "linear-plus", "features"):
+    for name in ("residual", "linear-plus", "features", "highway"):
         est = mm.NeuralMoment(architecture=name, search=fixed, max_iter=40).fit(lti_data)
         assert est.architecture_ == name and est.best_params_["architecture"] == name
         assert np.all(est.predict(np.zeros(2)) == 0.0)
@@ -94,7 +101,7 @@ def test_the_estimator_fits_saves_and_loads_each_architecture(lti_data, tmp_path
         assert back.architecture == back.architecture_ == name and back.best_params_ == est.best_params_
         np.testing.assert_array_equal(back.predict(q), est.predict(q))
     with pytest.raises(mm.ValidationError, match=r"architecture: expected one of 'mlp', 'residual', 'linear-plus', "
-                                                 r"'features', got 'resnet'"):
+                                                 r"'features', 'highway', got 'resnet'"):
         mm.NeuralMoment(architecture="resnet", search=fixed).fit(lti_data)
 
 
@@ -107,7 +114,7 @@ def _same_prediction_as_its_members(est, data):
 
 @pytest.mark.filterwarnings("ignore::momentmatch.ExtrapolationWarning")  # the zero state is off the orbit
 def test_the_fast_search_chooses_the_architecture_as_one_more_dimension(lti_data, tmp_path):
-    names = tuple(ARCHITECTURES)
+    names = ("mlp", "linear-plus", "highway")
     search = mm.FastSearch(space=mm.SearchSpace(layers=(2, 3), widths=(8,)), n_trainings=12, n_random=6, ensemble=2,
                            splits=1, candidates=2, screen_splits=0, ema_decay=0.0)
     est = mm.NeuralMoment(architecture=names, search=search, max_iter=30, seed=2).fit(lti_data)

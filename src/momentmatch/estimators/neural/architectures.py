@@ -3,8 +3,8 @@
 An architecture is a list of bias-free weight matrices and a forward pass that maps
 0 to 0, written once for NumPy (prediction) and JAX (training), as
 :func:`.network.forward` is. ``"mlp"`` is the paper's network (11)-(12);
-``"residual"`` (:mod:`.residual`), ``"linear-plus"`` (:mod:`.linear_plus`) and
-``"features"`` (:mod:`.features`) go beyond it. The batched trainer pads every architecture's matrices alike, so that
+``"residual"`` (:mod:`.residual`), ``"linear-plus"`` (:mod:`.linear_plus`),
+``"features"`` (:mod:`.features`) and ``"highway"`` (:mod:`.highway`) go beyond it. The batched trainer pads every architecture's matrices alike, so that
 configurations of one architecture and one padded shape share a compiled program.
 """
 
@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from typing import Callable, Optional, Sequence
 
 from ...errors import ValidationError
-from . import features, linear_plus, network, residual
+from . import features, highway, linear_plus, network, residual
 
 
 @dataclass(frozen=True)
@@ -64,6 +64,7 @@ ARCHITECTURES: dict[str, Architecture] = {a.name: a for a in (
     Architecture("residual", residual.forward, constant_width=True),
     Architecture("linear-plus", linear_plus.forward, linear_map=True),
     Architecture("features", features.forward, one_layer=True, shapes=features.weight_shapes),
+    Architecture("highway", highway.forward, constant_width=True, shapes=highway.weight_shapes),
 )}
 
 #: The paper's network (11)-(12).

@@ -52,12 +52,13 @@ class NeuralMoment(MomentEstimator):
     ----------
     activation : {"gelu", "tanh"}
         GeLU ``p Phi(p)`` (M3) or tanh (M4); others raise by Proposition 1.
-    architecture : {"mlp", "residual", "linear-plus", "features"} or a sequence of them
+    architecture : {"mlp", "residual", "linear-plus", "features", "highway"} or a sequence of them
         The network of every training (:mod:`.architectures`): the paper's
         (default), with identity skips (:mod:`.residual`; every hidden layer
         ``n1`` wide, ``rho`` unused), a linear map plus the paper's network
-        (:mod:`.linear_plus`), or ``n1`` learned sine and cosine features
-        (:mod:`.features`; ``L`` and ``rho`` unused). Each keeps ``W_hat(0) = 0`` exactly. Several: the
+        (:mod:`.linear_plus`), ``n1`` learned sine and cosine features
+        (:mod:`.features`; ``L`` and ``rho`` unused), or gated skips
+        (:mod:`.highway`; ``rho`` unused). Each keeps ``W_hat(0) = 0`` exactly. Several: the
         search chooses among them, one more categorical dimension of the fast
         search, one GLIS-r run per architecture and (L, n1) pair of the paper's;
         ``Fixed`` takes one.
