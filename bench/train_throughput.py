@@ -13,14 +13,21 @@ iterations each. Prints trainings per second (median of the repetitions) for
 the ratios a/c and b/c, and the achieved GFLOP/s of the trainer on the widest
 configuration against a measured float32 GEMM peak (numpy 2048 x 2048 matmul).
 
+``--architectures`` times each architecture instead (``estimators.neural.architectures``):
+the configurations with that architecture, and each with an MLP of as many
+parameters in its place (the same L, rho 1, the n1 nearest in parameters), one at a
+time on one thread as (b); it prints microseconds per configuration-iteration of
+both and their ratio.
+
     python bench/train_throughput.py [--repeats 3] [--iterations 5000] [--configs 24]
-                                          [--skip-torch] [--library-defaults]
+                                          [--skip-torch] [--library-defaults] [--architectures]
 """
 
 from __future__ import annotations
 
 import argparse
 import copy
+import dataclasses
 import math
 import os
 import sys
@@ -63,6 +70,40 @@ def matmul_flops(config: TrainingConfig, iterations: int, n_batches: int, batch:
     per_iteration = 2 * batch * (2 * sum(macs) + sum(macs[1:]))
     per_epoch_val = 2 * n_val * sum(macs)
     return iterations * per_iteration + (iterations // n_batches) * per_epoch_val
+
+
+def parameters(config: TrainingConfig, d_in: int = 2, d_out: int = 1) -> int:
+    return sum(rows * cols for rows, cols in config.weight_shapes(d_in, d_out))
+
+
+def mlp_of_as_many_parameters(config: TrainingConfig) -> TrainingConfig:
+    """The paper's network with ``config``'s L, rho 1, and the n1 whose parameters are nearest ``config``'s."""
+    target = parameters(config)
+    n1 = min(range(1, 257), key=lambda n: abs(parameters(dataclasses.replace(
+        config, n1=n, rho=1.0, architecture="mlp")) - target))
+    return dataclasses.replace(config, n1=n1, rho=1.0, architecture="mlp")
+
+
+def architecture_throughput(split, configs, iterations: int, repeats: int) -> None:
+    """Per architecture: microseconds per configuration-iteration, against MLPs of as many parameters."""
+    from momentmatch.estimators.neural.architectures import ARCHITECTURES
+
+    trainer = BatchedTrainer(*split, "gelu", max_iter=iterations, n_threads=1, configs_per_call=1)
+    count = len(configs) * trainer.iterations
+
+    def microseconds(cs):
+        trainer.train(cs)  # compiled first
+        seconds, _ = median_seconds(lambda: [trainer.train([c]) for c in cs], repeats)
+        return 1e6 * seconds / count
+
+    print("| architecture | parameters (median) | us per configuration-iteration | MLP of as many | ratio |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for name in ARCHITECTURES:
+        own = [dataclasses.replace(c, architecture=name) for c in configs]
+        mlps = [mlp_of_as_many_parameters(c) for c in own]
+        mine, theirs = microseconds(own), microseconds(mlps)
+        print(f"| {name} | {int(np.median([parameters(c) for c in own]))} | {mine:.2f} | {theirs:.2f} | "
+              f"{mine / theirs:.2f} |")
 
 
 def gemm_peak() -> float:
@@ -120,11 +161,18 @@ def main() -> None:
     parser.add_argument("--skip-torch", action="store_true")
     parser.add_argument("--library-defaults", action="store_true",
                         help="skip momentmatch.runtime.configure(): what a library user who does not opt in gets")
+    parser.add_argument("--architectures", action="store_true",
+                        help="each architecture against an MLP of as many parameters, one at a time on one thread")
     args = parser.parse_args()
     if not args.library_defaults:
         mm.runtime.configure()
     split = s2_split()
     configs = lhd_configs(args.configs)
+    if args.architectures:
+        print(f"{args.configs} LHD configurations from Gamma, {args.iterations} iterations each, one thread; "
+              f"median of {args.repeats}")
+        architecture_throughput(split, configs, args.iterations, args.repeats)
+        return
     print(f"{args.configs} LHD configurations from Gamma, {args.iterations} iterations each, "
           f"{os.cpu_count()} cores; repeats {args.repeats}")
 
