@@ -141,3 +141,31 @@ def test_glisr_runs_each_architecture_and_the_first_as_it_runs_alone(lti_data):
     fixed = mm.Fixed(L=2, n1=4, rho=1.0, lam=1e-4, learning_rate=1e-2)
     with pytest.raises(mm.ValidationError, match="architecture: Fixed.* trains one configuration; give one architecture"):
         mm.NeuralMoment(architecture=("mlp", "residual"), search=fixed).fit(lti_data)
+
+
+@pytest.mark.parametrize("value, problem", [({"mlp", "residual"}, "a non-empty list or tuple"), ([], "a non-empty list"),
+                                            (("mlp", "mlp"), "distinct names"), ([["mlp"]], "expected one of")])
+def test_architectures_are_a_name_or_a_list_or_tuple_of_distinct_names(value, problem, lti_data):
+    with pytest.raises(mm.ValidationError, match=f"architecture: .*{problem}"):
+        mm.NeuralMoment(architecture=value).fit(lti_data)
+
+
+def test_glisr_runs_the_features_once_per_width_whatever_l():
+    from momentmatch.estimators.neural.search import search_runs
+
+    space = mm.SearchSpace(layers=(2, 3, 4), widths=(8, 16))
+    assert search_runs(space, ("mlp",)) == [("mlp", L, n1) for L, n1 in space.pairs]
+    assert search_runs(space, ("features", "mlp"))[:2] == [("features", 2, 8), ("features", 2, 16)]
+    assert len(search_runs(space, ("features", "mlp"))) == 2 + 6
+
+
+def test_a_model_saved_before_architectures_loads_as_the_papers_network():
+    from saved_models.make_fixtures import OMEGA
+    from test_persist_migrations import FIXTURES
+
+    folder = FIXTURES / "before-architecture"
+    model = mm.load(folder / "m3")
+    assert model.architecture == "mlp" and model.architecture_ == "mlp"
+    assert model.member_architectures_ == ["mlp"] * len(model.members_)
+    assert {t["architecture"] for t in model.trials_} == {"mlp"} and model.best_params_["architecture"] == "mlp"
+    np.testing.assert_array_equal(model.predict(OMEGA), np.load(folder / "predictions.npz")["m3"])

@@ -79,17 +79,20 @@ def check_architecture(name) -> str:
 
 
 def check_architectures(value) -> tuple[str, ...]:
-    """``value``, one name or a sequence of distinct names, as a tuple of names; else a ValidationError."""
+    """``value``, one name or a list or tuple of distinct names, as a tuple of names; else a ValidationError.
+
+    A list or tuple, not any iterable: the order is the search's (the first
+    architecture's GLIS-r runs come first), so it must be the caller's.
+    """
     if isinstance(value, str):
         return (check_architecture(value),)
-    try:
-        names = tuple(value)
-    except TypeError:
-        names = ()
-    if not names or len(set(names)) != len(names):
-        raise ValidationError("architecture", f"expected a name or a sequence of distinct names among "
+    if not isinstance(value, (list, tuple)) or not value:
+        raise ValidationError("architecture", f"expected a name or a non-empty list or tuple of names among "
                               f"{', '.join(map(repr, ARCHITECTURES))}, got {value!r}")
-    return tuple(check_architecture(name) for name in names)
+    names = tuple(check_architecture(name) for name in value)
+    if len(set(names)) != len(names):
+        raise ValidationError("architecture", f"expected distinct names, got {value!r}")
+    return names
 
 
 def architecture(name: str) -> Architecture:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Optional
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 
@@ -17,7 +17,7 @@ from .bagging import screened_order, train_on_splits, twin_trained, validation_s
 from .multifidelity import fast_search
 from .architectures import PAPER_ARCHITECTURE, architecture, check_architectures
 from .network import check_activation
-from .search import gamma_search, training_seed
+from .search import gamma_search, search_runs, training_seed
 from .training import TrainingConfig
 from .tuning import (OLD_KEYWORDS, FastSearch, Fixed, check_search, nested_params, replaced,
                      search_from_keywords, search_from_table, search_table)
@@ -52,15 +52,16 @@ class NeuralMoment(MomentEstimator):
     ----------
     activation : {"gelu", "tanh"}
         GeLU ``p Phi(p)`` (M3) or tanh (M4); others raise by Proposition 1.
-    architecture : {"mlp", "residual", "linear-plus", "features", "highway"} or a sequence of them
-        The network of every training (:mod:`.architectures`): the paper's
-        (default), with identity skips (:mod:`.residual`; every hidden layer
-        ``n1`` wide, ``rho`` unused), a linear map plus the paper's network
-        (:mod:`.linear_plus`), ``n1`` learned sine and cosine features
-        (:mod:`.features`; ``L`` and ``rho`` unused), or gated skips
-        (:mod:`.highway`; ``rho`` unused). Each keeps ``W_hat(0) = 0`` exactly. Several: the
-        search chooses among them, one more categorical dimension of the fast
-        search, one GLIS-r run per architecture and (L, n1) pair of the paper's;
+    architecture : str or list of str
+        The network of every training (``estimators/neural/architectures.py``):
+        ``"mlp"``, the paper's (default); ``"residual"``, with identity skips
+        (every hidden layer ``n1`` wide, ``rho`` unused); ``"linear-plus"``, a
+        linear map plus the paper's network; ``"features"``, ``n1`` learned sine
+        and cosine features (``L``, ``rho`` and the activation unused); or
+        ``"highway"``, gated skips (``rho`` unused). Each keeps ``W_hat(0) = 0``
+        exactly. A list or tuple of several: the search chooses among them, one
+        more categorical dimension of the fast search, one GLIS-r run per
+        architecture and (L, n1) pair of the paper's;
         ``Fixed`` takes one.
     search : GLISrSearch, FastSearch or Fixed
         How the configuration is chosen (docs/design.md, "The neural search as
@@ -97,7 +98,8 @@ class NeuralMoment(MomentEstimator):
         One per training: L, n1, rho, lam, eps, architecture, val_mse, best_epoch,
         and iterations (those the training actually ran, in whole epochs).
     weights_ : list of ndarray
-        The trained weight matrices Xi_1..Xi_L of the first finalist's training in
+        The trained weight matrices of the first finalist's training (Xi_1..Xi_L
+        for the paper's network; ``architectures.py`` for the others) in
         the search (without screening, the training of lowest validation MSE).
     members_ : list of list of ndarray
         The weights of every network averaged: finalist by finalist, best first,
@@ -161,7 +163,7 @@ class NeuralMoment(MomentEstimator):
         self,
         activation: str = "gelu",
         *,
-        architecture: str = PAPER_ARCHITECTURE,
+        architecture: Union[str, Sequence[str]] = PAPER_ARCHITECTURE,
         search=FastSearch(),
         max_iter: int = 5000,
         batch_size: int = 256,
@@ -324,7 +326,7 @@ class NeuralMoment(MomentEstimator):
                                   make_sampler=type(self)._make_sampler, architectures=params["architectures"],
                                   reporter=Reporter("NeuralMoment", "trainings", n_trainings, params["verbose"]))
         else:
-            total = params["budget"] * len(params["space"].pairs) * len(params["architectures"])
+            total = params["budget"] * len(search_runs(params["space"], params["architectures"]))
             results = gamma_search(_Reporting(trainer, Reporter("NeuralMoment", "trainings", total, params["verbose"])),
                                    params["space"], params["budget"], params["n_initial"], params["seed"],
                                    make_tuner=type(self)._make_tuner, architectures=params["architectures"])
@@ -403,7 +405,7 @@ class NeuralMoment(MomentEstimator):
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         outputs = [architecture(name).forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
-                   for weights, name in zip(self.members_, self.member_architectures_)]
+                   for weights, name in zip(self.members_, self.member_architectures_, strict=True)]
         return outputs[0] if len(outputs) == 1 else np.mean(outputs, axis=0)
 
 

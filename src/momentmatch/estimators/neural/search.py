@@ -22,7 +22,7 @@ from ..._checks import number_pair
 from ...errors import ValidationError
 from ...optim import GLISr
 from ...seeds import derive_seed
-from .architectures import PAPER_ARCHITECTURE
+from .architectures import PAPER_ARCHITECTURE, architecture
 from .training import TrainingConfig, TrainingResult
 
 #: The paper's protocol: 100 trainings per (L, n1) pair, 50 of them a Latin hypercube.
@@ -98,9 +98,18 @@ def objective(val_mse: float) -> float:
     return math.log10(val_mse) if 0 < val_mse < math.inf else math.inf
 
 
+def search_runs(space: SearchSpace, architectures: Sequence[str] = (PAPER_ARCHITECTURE,)) -> list[tuple[str, int, int]]:
+    """The (architecture, L, n1) of each GLIS-r run: every pair of ``space`` for each architecture, in turn.
+
+    An architecture of one hidden layer whatever L (the features) has one run per n1.
+    """
+    return list(dict.fromkeys((name, 2 if architecture(name).one_layer else L, n1)
+                              for name in architectures for L, n1 in space.pairs))
+
+
 def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed: int, *,
                  make_tuner=GLISr, architectures: Sequence[str] = (PAPER_ARCHITECTURE,)) -> list[TrainingResult]:
-    """Run one tuner per (L, n1) pair; return every training, in the order of lockstep rounds.
+    """Run one tuner per (architecture, L, n1) of :func:`search_runs`; return every training, in the order of lockstep rounds.
 
     The first round, every tuner's initial design, goes to ``trainer.train`` in one
     call. After it the pairs are independent chains: a tuner proposes its next
@@ -120,15 +129,15 @@ def gamma_search(trainer, space: SearchSpace, budget: int, n_initial: int, seed:
     pair's ask/tell optimizer over (rho, lambda, eps): :class:`~momentmatch.optim.GLISr`,
     the paper's, by default. Another optimizer with GLIS-r's ``ask()``, ``tell(x, f)``
     and ``done`` runs the same schedule (bench/tuner_quality.py's random baseline).
-    With several ``architectures`` (:mod:`.architectures`), each has its own tuner
-    per (L, n1) pair, those of the first architecture first, so that the first
-    architecture's runs are those of a search of it alone.
+    With several ``architectures`` (:mod:`.architectures`), each has its own tuners,
+    those of the first architecture first, so that the first architecture's runs
+    are those of a search of it alone.
     """
-    runs = [(name, L, n1) for name in architectures for L, n1 in space.pairs]
+    runs = search_runs(space, architectures)
     tuners = [make_tuner(space.lower, space.upper, LOG_SCALE, budget, n_initial, derive_seed(seed, k))
               for k in range(len(runs))]
     counts = [0] * len(tuners)
-    rounds: list[list[list[TrainingResult]]] = [[] for _ in tuners]  # per pair, per round
+    rounds: list[list[list[TrainingResult]]] = [[] for _ in tuners]  # per run, per round
 
     def configs_of(k: int, points: np.ndarray) -> list[TrainingConfig]:
         architecture, L, n1 = runs[k]

@@ -364,7 +364,10 @@ class BatchedTrainer:
         return self._linear_start
 
     def start(self, configs: Sequence[TrainingConfig]) -> list[TrainingState]:
-        """Fresh states: Glorot-uniform weights from each configuration's seed, epoch 0; the average starts there."""
+        """Fresh states at epoch 0: :func:`initial_weights` from each configuration's seed; the average starts there.
+
+        Linear plus network's C starts at the least-squares fit of the training data.
+        """
         states = []
         for c in configs:
             shape = padded_widths(c, self.d_in, self.d_out)
