@@ -237,12 +237,13 @@ class NeuralMoment(MomentEstimator):
         if isinstance(val_fraction, bool) or not (isinstance(val_fraction, (int, float)) and 0.0 < val_fraction < 1.0):
             raise ValidationError("val_fraction", f"expected a number in (0, 1), got {val_fraction!r}")
         fixed = isinstance(search, Fixed)
-        if fixed and not isinstance(self.architecture, str) and len(check_architectures(self.architecture)) > 1:
+        architectures = check_architectures(self.architecture)
+        if fixed and len(architectures) > 1:
             raise ValidationError("architecture", f"Fixed(...) trains one configuration; give one architecture, got "
                                   f"{self.architecture!r}")
         return {
             "activation": check_activation(self.activation),
-            "architectures": check_architectures(self.architecture),
+            "architectures": architectures,
             "search": search,
             "space": None if fixed else search.space,
             "budget": getattr(search, "budget", None),

@@ -355,7 +355,10 @@ class BatchedTrainer:
         for (name, shape, e), idx in groups.items():
             for start in range(0, len(idx), self.configs_per_call):
                 calls.append((name, shape, e, idx[start:start + self.configs_per_call]))
-        cost = lambda call: call[2] * len(call[3]) * sum(a * b for a, b in zip(call[1][:-1], call[1][1:]))  # noqa: E731
+        def cost(call):  # every weight matrix of the bucket: a chain's for the paper's network
+            name, shape, epochs, idx = call
+            return epochs * len(idx) * sum(rows * cols for rows, cols in architecture(name).weight_shapes(shape))
+
         return sorted(calls, key=cost, reverse=True)
 
     def _linear_map(self) -> np.ndarray:
