@@ -1,0 +1,117 @@
+"""Issue 36's comparison of the neural architectures, as the paper measures (docs/reproduction.md).
+
+    python bench/architecture_study.py run --seed 1 --benchmarks s2 s1-periodic
+    python bench/architecture_study.py report --seed 1
+
+``run`` writes one study per architecture, ``m3`` (GeLU, the fast tuner with the
+``fast`` preset's settings) with ``architecture = NAME``, under
+``results/architectures/seed-S/NAME``, and runs each with ``momentmatch reproduce
+--config``; the ``mlp`` study also runs M1 and M2. Every study of one seed draws the
+same data for run r (the data's seed derives from the study seed, the benchmark and
+r), so the architectures are compared run by run against M1 and M2. A study resumes
+where it stopped.
+
+``report`` prints, per benchmark and architecture, the median Fit and the paired
+median minus M2's and minus M1's with their 95% BCa bootstrap intervals
+(``momentmatch.study.claims.median_difference``), and the median CPU seconds a task.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from momentmatch.estimators.neural.architectures import ARCHITECTURES
+from momentmatch.study.claims import median_cpu_seconds, median_difference
+from momentmatch.study.records import read_fits_csv
+
+ROOT = Path("results/architectures")
+#: The fast preset's M3 search, written out (src/momentmatch/study/presets/fast.toml).
+FAST_SEARCH = """[methods.m3.search]
+kind = "fast"
+n_trainings = 45
+ensemble = 1
+splits = 9
+candidates = 3
+screen_splits = 2
+ema_decay = 0.9
+"""
+
+
+def study_toml(seed: int, runs: int, benchmarks: list[str], name: str) -> str:
+    """The study of architecture ``name``: ``m3`` with it, and M1 and M2 beside the paper's ``mlp``."""
+    lines = [f'name = "architecture-{name}-seed-{seed}"', f"runs = {runs}", f"seed = {seed}",
+             "benchmarks = [" + ", ".join(f'"{b}"' for b in benchmarks) + "]", ""]
+    if name == "mlp":
+        lines += ["[methods.m1]", "degree = 5", "", "[methods.m2]", "n_folds = 10", "n_repeats = 5", ""]
+    lines += ["[methods.m3]", f'architecture = "{name}"', "", FAST_SEARCH]
+    return "\n".join(lines)
+
+
+def run(args) -> None:
+    folder = ROOT / f"seed-{args.seed}"
+    folder.mkdir(parents=True, exist_ok=True)
+    for name in args.architectures:
+        config = folder / f"{name}.toml"
+        config.write_text(study_toml(args.seed, args.runs, args.benchmarks, name))
+        command = [sys.executable, "-m", "momentmatch", "reproduce", "--config", str(config),
+                   "--out", str(folder / name), "--workers", str(args.workers)]
+        print(" ".join(command), flush=True)
+        subprocess.run(command, check=True)
+
+
+def rows_of(seed: int):
+    """Every finished or failed task of the seed's studies; ``m3`` renamed to its architecture."""
+    rows = []
+    for fits in sorted((ROOT / f"seed-{seed}").glob("*/fits.csv")):
+        name = fits.parent.name
+        rows += [replace(r, method=name) if r.method == "m3" else r for _, r in read_fits_csv(fits)]
+    return rows
+
+
+def _interval(d) -> str:
+    return f"{d.difference:+.4f} [{d.low:+.4f}, {d.high:+.4f}]"
+
+
+def report(args) -> None:
+    rows = rows_of(args.seed)
+    benchmarks = list(dict.fromkeys(r.benchmark for r in rows))
+    names = [m for m in ("m1", "m2", *ARCHITECTURES) if any(r.method == m for r in rows)]
+    print(f"Study seed {args.seed}.\n")
+    print("| benchmark | method | runs | median Fit | minus M2's | minus M1's | median CPU s |")
+    print("| --- | --- | ---: | ---: | --- | --- | ---: |")
+    for bench in benchmarks:
+        for name in names:
+            fits = [r.fit for r in rows if r.benchmark == bench and r.method == name and r.status == "done"]
+            if not fits:
+                continue
+            cells = [_interval(median_difference(rows, bench, name, ref)) if name != ref else "" for ref in ("m2", "m1")]
+            label = name.upper() if name in ("m1", "m2") else f"`{name}`"
+            print(f"| {bench} | {label} | {len(fits)} | {np.median(fits):.4f} | {cells[0]} | {cells[1]} | "
+                  f"{median_cpu_seconds(rows, bench, name):.1f} |")
+    failed = [r.key for r in rows if r.status == "failed"]
+    print(f"\n{sum(r.status == 'done' for r in rows)} tasks done, {len(failed)} failed {failed or ''}")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run")
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--runs", type=int, default=21)
+    p.add_argument("--benchmarks", nargs="+", default=["s2", "s1-periodic", "rl-ladder-100", "duffing-two-tone"])
+    p.add_argument("--architectures", nargs="+", default=list(ARCHITECTURES), choices=list(ARCHITECTURES))
+    p.add_argument("--workers", type=int, default=2)
+    p = sub.add_parser("report")
+    p.add_argument("--seed", type=int, required=True)
+    args = parser.parse_args()
+    (run if args.command == "run" else report)(args)
+
+
+if __name__ == "__main__":
+    main()
