@@ -1,5 +1,6 @@
 """The architectures beyond the paper's network: W_hat(0) = 0 bitwise, the trainer's path, the estimator, save/load."""
 
+import jax
 import jax.numpy as jnp
 import jax.scipy.special
 import numpy as np
@@ -8,6 +9,7 @@ import pytest
 import momentmatch as mm
 from momentmatch.estimators.neural import trainer as T
 from momentmatch.estimators.neural.architectures import ARCHITECTURES, architecture
+from momentmatch.estimators.neural.features import ridge_output
 from momentmatch.estimators.neural.linear_plus import least_squares_map
 from momentmatch.estimators.neural.network import ACTIVATIONS, forward, glorot_uniform
 from momentmatch.estimators.neural.residual import forward as residual_forward
@@ -83,10 +85,41 @@ def test_each_trains_through_the_batched_trainer_padded_as_unpadded(name):
                                rtol=1e-6, atol=1e-6)
     if name == "linear-plus":  # C starts at the least-squares fit of the training data
         np.testing.assert_array_equal(start[-1], least_squares_map(data[0], data[1]))
+    if name == "features":  # B starts at the minimizer of (13) for the drawn frequencies
+        drawn = T.initial_weights(config, 2, 1)
+        np.testing.assert_array_equal(start[0], drawn[0])
+        for got, want in zip(start[1:], ridge_output(drawn[0], data[0], data[1], config.lam)):
+            np.testing.assert_array_equal(got, want)
     (result,) = trainer.train([config])
     assert [w.shape for w in result.weights] == config.weight_shapes(2, 1)
     assert np.isfinite(result.val_mse) and result.best_epoch > 0
     assert result.val_mse < float(np.mean((np.asarray(T.network_forward(start, x, "gelu", name)) - data[3]) ** 2))
+
+
+def test_the_features_closed_form_output_is_the_least_squares_minimizer_of_the_loss():
+    rng = np.random.default_rng(4)
+    x, y, frequencies = rng.normal(size=(300, 2)), rng.normal(size=(300, 2)), rng.normal(size=(12, 2))
+    p = x @ frequencies.T
+    design = np.hstack((np.sin(p), np.cos(p) - 1.0))
+    unregularized, *_ = np.linalg.lstsq(design, y, rcond=None)
+    b_s, b_c = ridge_output(frequencies, x, y, 0.0)
+    np.testing.assert_allclose(np.hstack((b_s, b_c)), unregularized.T.astype(np.float32), rtol=1e-6, atol=1e-6)
+    lam = 1e-2  # the normal equations of mean |B phi - y|^2 + lam |B|^2
+    normal = np.linalg.solve(design.T @ design / len(x) + lam * np.eye(24), design.T @ y / len(x))
+    np.testing.assert_allclose(np.hstack(ridge_output(frequencies, x, y, lam)), normal.T, rtol=1e-5, atol=1e-6)
+
+
+def test_the_trainers_sine_and_cosine_are_numpys_to_float32_with_their_derivatives():
+    p = np.linspace(-60.0, 60.0, 20001, dtype=np.float32)
+    s, c = (np.asarray(v, np.float64) for v in T.sine_and_cosine_minus_one(jnp.asarray(p)))
+    np.testing.assert_allclose(s, np.sin(p.astype(np.float64)), rtol=0, atol=1e-6)
+    np.testing.assert_allclose(c, np.cos(p.astype(np.float64)) - 1.0, rtol=0, atol=1e-6)
+    small = np.float32(1e-3)  # no cancellation in cos p - 1 near 0
+    np.testing.assert_allclose(float(T.sine_and_cosine_minus_one(jnp.float32(small))[1]),
+                               np.cos(np.float64(small)) - 1.0, rtol=1e-6)
+    assert [float(v) for v in T.sine_and_cosine_minus_one(jnp.float32(0.0))] == [0.0, 0.0]
+    grad = jax.grad(lambda q: T.sine_and_cosine_minus_one(q)[0] + 2.0 * T.sine_and_cosine_minus_one(q)[1])
+    np.testing.assert_allclose(float(grad(jnp.float32(0.7))), np.cos(0.7) - 2.0 * np.sin(0.7), rtol=1e-6)
 
 
 def test_the_estimator_fits_saves_and_loads_each_architecture(lti_data, tmp_path):

@@ -36,6 +36,10 @@ class Architecture:
         One hidden layer whatever ``L`` (the features).
     shapes : callable, optional
         ``shapes(widths)``, the weights' shapes where they are not a chain of layers.
+    start : callable, optional
+        ``start(weights, x, y, lam)``: the drawn weights with some replaced by a
+        closed-form solution on the training data ``x, y``, where the trainer
+        starts (linear plus network's ``C``, the features' ``B``).
     """
 
     name: str
@@ -44,6 +48,7 @@ class Architecture:
     linear_map: bool = False
     one_layer: bool = False
     shapes: Optional[Callable[[Sequence[int]], list[tuple[int, int]]]] = None
+    start: Optional[Callable] = None
 
     def widths(self, d_in: int, d_out: int, n_layers: int, n1: int, rho: float) -> list[int]:
         """The network's widths ``[n_0, ..., n_L]`` (:func:`.network.layer_widths`; rho 1 at constant width)."""
@@ -62,8 +67,9 @@ class Architecture:
 ARCHITECTURES: dict[str, Architecture] = {a.name: a for a in (
     Architecture("mlp", network.forward),
     Architecture("residual", residual.forward, constant_width=True),
-    Architecture("linear-plus", linear_plus.forward, linear_map=True),
-    Architecture("features", features.forward, one_layer=True, shapes=features.weight_shapes),
+    Architecture("linear-plus", linear_plus.forward, linear_map=True, start=linear_plus.start),
+    Architecture("features", features.forward, one_layer=True, shapes=features.weight_shapes,
+                 start=features.start),
     Architecture("highway", highway.forward, constant_width=True, shapes=highway.weight_shapes),
 )}
 

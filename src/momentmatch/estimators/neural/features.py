@@ -2,15 +2,18 @@
 
 A random-feature counterpart of M2's kernel that vanishes at 0: ``sin(0) = 0`` and
 ``cos(0) - 1 = 0`` exactly, so ``W_hat(0) = 0`` bitwise. The frequencies ``F``
-(``n1`` of them) start at the trainer's Glorot-uniform draw and are learned with
-``B``, as in the Fourier-feature networks of Tancik et al., "Fourier features let
-networks learn high frequency functions in low dimensional domains", NeurIPS 2020;
-``L``, ``rho`` and the activation are not used. ``B`` is kept as its sine and
-cosine halves, ``B_s`` and ``B_c``, so that the trainer pads each as one matrix.
+(``n1`` of them) start at the trainer's Glorot-uniform draw; ``B`` starts in closed
+form, the minimizer of the loss (13) for the drawn ``F`` (:func:`ridge_output`), a
+random-feature regression. Both are then learned, as in the Fourier-feature networks
+of Tancik et al., "Fourier features let networks learn high frequency functions in
+low dimensional domains", NeurIPS 2020; ``L``, ``rho`` and the activation are not
+used. ``B`` is kept as its sine and cosine halves, ``B_s`` and ``B_c``, so that the
+trainer pads each as one matrix.
 """
 
 from __future__ import annotations
 
+import math
 from types import ModuleType
 from typing import Callable, Sequence
 
@@ -20,10 +23,38 @@ import scipy.special
 
 def forward(weights: Sequence, x, activation: str, xp: ModuleType = np, special: ModuleType = scipy.special,
             phi: Callable | None = None):
-    """``sin(x F^T) B_s^T + (cos(x F^T) - 1) B_c^T``; ``weights`` are ``F, B_s, B_c``."""
+    """``sin(x F^T) B_s^T + (cos(x F^T) - 1) B_c^T``; ``weights`` are ``F, B_s, B_c``.
+
+    ``phi``, where given, maps ``p`` to ``(sin p, cos p - 1)`` in place of ``xp``'s
+    sine and cosine (the trainer's :func:`~.trainer.sine_and_cosine_minus_one`).
+    """
     frequencies, sine, cosine = weights
     p = x @ frequencies.T
-    return xp.sin(p) @ sine.T + (xp.cos(p) - 1.0) @ cosine.T
+    s, c = (xp.sin(p), xp.cos(p) - 1.0) if phi is None else phi(p)
+    return s @ sine.T + c @ cosine.T
+
+
+def ridge_output(frequencies: np.ndarray, x: np.ndarray, y: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
+    """``B_s, B_c`` minimizing the loss (13) over ``B`` for fixed frequencies ``F`` (float32).
+
+    The loss is ``mean_i |B phi(q_i) - y_i|^2 + lam |B|^2`` plus ``F``'s own term, with
+    ``phi(q) = [sin(F q), cos(F q) - 1]``: a ridge regression, solved as the least
+    squares of ``[Phi; sqrt(N lam) I] B^T = [Y; 0]`` in float64.
+    """
+    x, y = np.asarray(x, np.float64), np.asarray(y, np.float64)
+    p = x @ np.asarray(frequencies, np.float64).T
+    design = np.hstack((np.sin(p), np.cos(p) - 1.0))
+    n_features = design.shape[1]
+    stacked = np.vstack((design, math.sqrt(len(x) * float(lam)) * np.eye(n_features)))
+    target = np.vstack((y, np.zeros((n_features, y.shape[1]))))
+    solution, *_ = np.linalg.lstsq(stacked, target, rcond=None)
+    b = solution.T.astype(np.float32)
+    return b[:, : n_features // 2], b[:, n_features // 2:]
+
+
+def start(weights: Sequence[np.ndarray], x: np.ndarray, y: np.ndarray, lam: float) -> list[np.ndarray]:
+    """The drawn ``F`` with ``B_s, B_c`` at :func:`ridge_output` of the training data."""
+    return [weights[0], *ridge_output(weights[0], x, y, lam)]
 
 
 def weight_shapes(widths: Sequence[int]) -> list[tuple[int, int]]:

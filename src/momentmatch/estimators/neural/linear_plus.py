@@ -25,6 +25,11 @@ def forward(weights: Sequence, x, activation: str, xp: ModuleType = np, special:
     return x @ weights[-1].T + network.forward(weights[:-1], x, activation, xp, special, phi)
 
 
+def start(weights: Sequence[np.ndarray], x: np.ndarray, y: np.ndarray, lam: float) -> list[np.ndarray]:
+    """The drawn weights with ``C`` (the last) at :func:`least_squares_map` of the training data."""
+    return [*weights[:-1], least_squares_map(x, y)]
+
+
 def least_squares_map(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``C`` of the least-squares fit ``y ~ x C^T`` (float32, shape ``(d_out, d_q)``): where training starts it."""
     solution, *_ = np.linalg.lstsq(np.asarray(x, np.float64), np.asarray(y, np.float64), rcond=None)

@@ -40,7 +40,6 @@ from ..._checks import positive_int
 from ...errors import ValidationError
 from ...runtime import trainer_threads
 from .architectures import PAPER_ARCHITECTURE, architecture
-from .linear_plus import least_squares_map
 from .network import gaussian_cdf, gelu, glorot_matrices
 from .training import TrainingConfig, TrainingResult, TrainingState, check_ema_decay, shuffle_stream
 
@@ -104,17 +103,17 @@ def embed(weights: Sequence[np.ndarray], padded: Sequence[tuple[int, int]]) -> t
     return out, padding_masks([w.shape for w in weights], padded)
 
 
-def initial_weights(config: TrainingConfig, d_in: int, d_out: int, linear_map: np.ndarray | None = None) -> list[np.ndarray]:
+def initial_weights(config: TrainingConfig, d_in: int, d_out: int) -> list[np.ndarray]:
     """Glorot-uniform weights of the unpadded network, from the configuration's seed.
 
-    Linear plus network's map ``C`` comes last: ``linear_map`` (the trainer's
-    least-squares start), zero if None.
+    Linear plus network's map ``C`` comes last, at zero; the trainer's start puts it,
+    and the features' ``B``, at their closed forms (:attr:`.Architecture.start`).
     """
     linear = architecture(config.architecture).linear_map
     shapes = config.weight_shapes(d_in, d_out)
     weights = glorot_matrices(np.random.default_rng(config.seed), shapes[:-1] if linear else shapes)
     if linear:
-        weights.append(np.zeros((d_out, d_in), np.float32) if linear_map is None else linear_map)
+        weights.append(np.zeros(shapes[-1], np.float32))
     return weights
 
 
@@ -144,11 +143,57 @@ def _exact_gelu_jvp(primals, tangents):
 #: The trainer's JAX activations: the table's, but the GeLU with its own derivative.
 JAX_ACTIVATIONS = {"gelu": lambda p, xp, special: exact_gelu(p)}
 
+# 2 pi in two parts (Cody and Waite): HIGH has 8 significant bits, so that k HIGH and
+# p - k HIGH are exact in float32 for |k| < 2^15, and the reduction keeps float32's
+# precision whatever XLA fuses.
+_TWO_PI_HIGH = 6.28125
+_TWO_PI_LOW = float(np.float32(2.0 * math.pi - _TWO_PI_HIGH))
+_SINE_TERMS = [(-1) ** k / math.factorial(2 * k + 1) for k in range(9)]  # Taylor to r^17: 2e-8 at pi
+_COSINE_TERMS = [(-1) ** k / math.factorial(2 * k) for k in range(1, 10)]  # r^2 to r^18, no constant
+
+
+def _horner(terms, r2):
+    value = terms[-1]
+    for term in terms[-2::-1]:
+        value = value * r2 + term
+    return value
+
+
+def _sine_and_cosine_minus_one(p):
+    k = jnp.round(p * (1.0 / (2.0 * math.pi)))
+    r = (p - k * _TWO_PI_HIGH) - k * _TWO_PI_LOW
+    r2 = r * r
+    return r * _horner(_SINE_TERMS, r2), r2 * _horner(_COSINE_TERMS, r2)
+
+
+@jax.custom_jvp
+def sine_and_cosine_minus_one(p):
+    """``(sin p, cos p - 1)`` as polynomials after reducing ``p`` to [-pi, pi] (float32 accuracy).
+
+    XLA's CPU sine and cosine are not vectorized: they were most of a features
+    training (docs/performance.md, "Architectures' training throughput"). The
+    polynomials are multiply-adds, and ``cos p - 1`` has no constant term, so 0 maps
+    to 0 exactly and small ``p`` keep their relative precision. The derivative
+    reuses the values: ``(cos p, -sin p) = (1 + c, -s)``.
+    """
+    return _sine_and_cosine_minus_one(p)
+
+
+@sine_and_cosine_minus_one.defjvp
+def _sine_and_cosine_minus_one_jvp(primals, tangents):
+    (p,), (dp,) = primals, tangents
+    s, c = _sine_and_cosine_minus_one(p)
+    return (s, c), ((1.0 + c) * dp, -s * dp)
+
+
+#: The trainer's replacements of an architecture's elementwise map (its ``phi``), by architecture.
+JAX_ELEMENTWISE = {"features": sine_and_cosine_minus_one}
+
 
 def network_forward(weights, x, activation: str, architecture_name: str = PAPER_ARCHITECTURE):
     """JAX forward pass of an architecture (the paper's (11)-(12) by default), traced with ``jax.numpy``."""
-    return architecture(architecture_name).forward(weights, x, activation, jnp, jax.scipy.special,
-                                                   phi=JAX_ACTIVATIONS.get(activation))
+    phi = JAX_ELEMENTWISE.get(architecture_name, JAX_ACTIVATIONS.get(activation))
+    return architecture(architecture_name).forward(weights, x, activation, jnp, jax.scipy.special, phi=phi)
 
 
 class Configurations(NamedTuple):
@@ -339,7 +384,7 @@ class BatchedTrainer:
         self.configs_per_call = configs_per_call or (1 if on_cpu else 64)
         self.data = tuple(jnp.asarray(a, jnp.float32) for a in (x_train, y_train, x_val, y_val))
         self.d_in, self.d_out = int(np.shape(x_train)[1]), int(np.shape(y_train)[1])
-        self._linear_start = None  # linear plus network's C: the least-squares fit, when first needed
+        self._training_data = np.asarray(x_train, np.float32), np.asarray(y_train, np.float32)
 
     @property
     def iterations(self) -> int:
@@ -361,21 +406,21 @@ class BatchedTrainer:
 
         return sorted(calls, key=cost, reverse=True)
 
-    def _linear_map(self) -> np.ndarray:
-        if self._linear_start is None:
-            self._linear_start = least_squares_map(*self.data[:2])
-        return self._linear_start
-
     def start(self, configs: Sequence[TrainingConfig]) -> list[TrainingState]:
         """Fresh states at epoch 0: :func:`initial_weights` from each configuration's seed; the average starts there.
 
-        Linear plus network's C starts at the least-squares fit of the training data.
+        An architecture with a closed-form start (:attr:`.Architecture.start`) starts
+        there: linear plus network's C at the least-squares fit of the training data,
+        the features' B at the minimizer of (13) for the drawn frequencies.
         """
         states = []
         for c in configs:
             shape = padded_widths(c, self.d_in, self.d_out)
-            linear_map = self._linear_map() if architecture(c.architecture).linear_map else None
-            weights = tuple(embed(initial_weights(c, self.d_in, self.d_out, linear_map), bucket_shapes(c, shape))[0])
+            weights = initial_weights(c, self.d_in, self.d_out)
+            closed_form = architecture(c.architecture).start
+            if closed_form is not None:
+                weights = closed_form(weights, *self._training_data, c.lam)
+            weights = tuple(embed(weights, bucket_shapes(c, shape))[0])
             states.append(TrainingState(c, shape, weights, tuple(np.zeros_like(w) for w in weights), weights,
                                         math.inf, 0, 0, shuffle_stream(c.seed), weights if self.ema_decay else (),
                                         self.ema_decay))
