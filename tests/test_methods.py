@@ -6,8 +6,8 @@ from momentmatch.methods import METHODS, get_method
 
 
 def test_one_registry_holds_every_methods_metadata():
-    assert list(METHODS) == ["m1", "m1-printed", "m2", "m3", "m4"]
-    assert [m.label for m in METHODS.values()] == ["M1", "M1 (as printed)", "M2", "M3", "M4"]
+    assert list(METHODS) == ["m1", "m1-printed", "m2", "m3", "m4", "m5"]
+    assert [m.label for m in METHODS.values()] == ["M1", "M1 (as printed)", "M2", "M3", "M4", "M5"]
     assert METHODS["m3"].cost > METHODS["m2"].cost > METHODS["m1"].cost
     assert methods.label("m2") == "M2" and methods.colour("m3") == METHODS["m3"].colour
     assert methods.label("mine") == "MINE" and methods.colour("mine") == "grey"
@@ -18,6 +18,22 @@ def test_build_passes_the_run_seed_unless_params_fix_one():
     assert get_method("m2").build({"seed": 3}, seed=17).seed == 3
     m4 = get_method("m4").build({}, seed=1)
     assert isinstance(m4, mm.NeuralMoment) and m4.activation == "tanh"
+
+
+def test_m3_and_m4_stay_the_papers_network_whatever_the_estimators_default_and_m5_is_linear_plus(monkeypatch):
+    from momentmatch.estimators.neural.estimator import NeuralMoment
+
+    monkeypatch.setattr(NeuralMoment.__init__, "__kwdefaults__",  # a new default architecture
+                        NeuralMoment.__init__.__kwdefaults__ | {"architecture": "highway"})
+    assert NeuralMoment().architecture == "highway"
+    for key in ("m3", "m4"):
+        for from_table in (True, False):
+            assert get_method(key).build({}, seed=0, from_table=from_table).architecture == "mlp"
+        assert get_method(key).build({"architecture": "residual"}, seed=0).architecture == "residual"
+    m5 = get_method("m5").build({"search": {"kind": "fast"}}, seed=0)
+    assert (m5.architecture, m5.activation, type(m5.search)) == ("linear-plus", "gelu", mm.FastSearch)
+    with pytest.raises(mm.ValidationError, match="methods.m5.architecture: fixed to 'linear-plus' by the method m5"):
+        get_method("m5").check({"architecture": "mlp"})
 
 
 def test_m1_as_printed_fixes_every_monomial_and_matlabs_backslash():

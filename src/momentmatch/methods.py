@@ -1,4 +1,4 @@
-"""The comparison's methods, M1 (and M1 as printed) to M4: one registry of what a study needs to know of each."""
+"""The comparison's methods, M1 (and M1 as printed) to M4, and M5 beyond the paper: one registry of what a study needs to know of each."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ from typing import Any, Callable, Mapping, Optional
 
 from .errors import ValidationError
 from .estimators import KernelMoment, MomentEstimator, NeuralMoment, PolynomialMoment
+from .estimators.neural.architectures import PAPER_ARCHITECTURE
 from .estimators.neural.tuning import keywords_of_table, kwargs_of_table
 
 
@@ -26,6 +27,10 @@ class Method:
         The :class:`~momentmatch.estimators.base.MomentEstimator` subclass.
     fixed : mapping
         Arguments the method fixes (a study may not override them).
+    defaults : mapping
+        Arguments the method sets where its table does not: so that a key keeps its
+        meaning when the estimator's default changes (``m3``/``m4``: the paper's
+        network, ``architecture="mlp"``).
     read_table : callable, optional
         ``read_table(table, where)``: a table's estimator arguments, where they are
         not the table as it is (``m3``/``m4``: its ``search`` table as a search;
@@ -44,6 +49,7 @@ class Method:
     description: str
     estimator: type[MomentEstimator]
     fixed: Mapping[str, Any] = field(default_factory=dict)
+    defaults: Mapping[str, Any] = field(default_factory=dict)
     read_table: Optional[Callable[[Mapping[str, Any], tuple], dict]] = None
     hash_form: Optional[Callable[[Mapping[str, Any]], dict]] = None
     cost: int = 1
@@ -94,11 +100,14 @@ class Method:
         table = dict(params)
         if self.read_table is not None and (from_table or params):
             table = self.read_table(table, ("methods", self.name))
-        kwargs = table | dict(self.fixed)
+        kwargs = dict(self.defaults) | table | dict(self.fixed)
         if "seed" in self.parameters:
             kwargs.setdefault("seed", seed)
         return self.estimator(**kwargs)
 
+
+#: What ``m3`` and ``m4`` build where their table names no architecture: the paper's network.
+PAPER_NETWORK = {"architecture": PAPER_ARCHITECTURE}
 
 METHODS: dict[str, Method] = {m.name: m for m in (
     Method("m1", "M1", "M1: least squares on monomials of degree 1..5, degree by BIC", PolynomialMoment,
@@ -109,11 +118,14 @@ METHODS: dict[str, Method] = {m.name: m for m in (
     Method("m2", "M2", "M2: kernel regression in an RKHS vanishing at 0, Monte Carlo k-fold CV", KernelMoment,
            cost=10, colour="#e74c3c"),
     Method("m3", "M3", "M3: bias-free GeLU network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment,
-           {"activation": "gelu"}, read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100,
+           {"activation": "gelu"}, PAPER_NETWORK, read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100,
            colour="#1f4e9c"),
     Method("m4", "M4", "M4: bias-free tanh network, tuned by GLIS-r (the paper) or the fast search", NeuralMoment,
-           {"activation": "tanh"}, read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100,
+           {"activation": "tanh"}, PAPER_NETWORK, read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100,
            colour="#3f7fd6"),
+    Method("m5", "M5", "M5 (beyond the paper): W_hat(q) = C q + N(q), a linear map plus a bias-free GeLU network, "
+           "tuned by GLIS-r or the fast search", NeuralMoment, {"activation": "gelu", "architecture": "linear-plus"},
+           read_table=kwargs_of_table, hash_form=keywords_of_table, cost=100, colour="#16a085"),
 )}
 
 

@@ -152,6 +152,9 @@ def test_the_fast_search_chooses_the_architecture_as_one_more_dimension(lti_data
                            splits=1, candidates=2, screen_splits=0, ema_decay=0.0)
     est = mm.NeuralMoment(architecture=names, search=search, max_iter=30, seed=2).fit(lti_data)
     assert {t["architecture"] for t in est.trials_} == set(names)
+    # highway ignores rho: not suggested for it, so that the sampler models nothing dead
+    assert {t["rho"] for t in est.trials_ if t["architecture"] == "highway"} == {1.0}
+    assert len({t["rho"] for t in est.trials_ if t["architecture"] != "highway"}) > 1
     best = min(est.trials_, key=lambda t: t["val_mse"])
     assert est.architecture_ == best["architecture"] == est.best_params_["architecture"]
     assert len(est.member_architectures_) == len(est.members_) == 2
@@ -162,6 +165,14 @@ def test_the_fast_search_chooses_the_architecture_as_one_more_dimension(lti_data
     back = mm.load(tmp_path / "m")
     assert back.member_architectures_ == est.member_architectures_ and back.trials_ == est.trials_
     np.testing.assert_array_equal(back.predict(q), est.predict(q))
+
+
+def test_the_fast_search_suggests_the_features_neither_depth_nor_rho(lti_data):
+    search = mm.FastSearch(space=mm.SearchSpace(layers=(3, 4), widths=(4, 8)), n_trainings=6, n_random=5, ensemble=1,
+                           splits=1, candidates=1, screen_splits=0, ema_decay=0.0)
+    est = mm.NeuralMoment(architecture="features", search=search, max_iter=20, seed=1).fit(lti_data)
+    assert {(t["L"], t["rho"]) for t in est.trials_} == {(2, 1.0)}
+    assert len({t["n1"] for t in est.trials_}) == 2 and len({t["lam"] for t in est.trials_}) == 6
 
 
 def test_glisr_runs_each_architecture_and_the_first_as_it_runs_alone(lti_data):

@@ -30,11 +30,12 @@ each rung goes on, the best is always a training of the last rung.
 from __future__ import annotations
 
 import math
+import warnings
 from contextlib import contextmanager
 from typing import Sequence
 
 from ...seeds import derive_seed
-from .architectures import PAPER_ARCHITECTURE
+from .architectures import PAPER_ARCHITECTURE, architecture
 from .search import SearchSpace, objective, training_seed
 from .training import TrainingConfig, TrainingResult
 
@@ -91,20 +92,29 @@ def _quiet(optuna):
 
 
 def _suggest(trial, space: SearchSpace, seed: int, architectures: Sequence[str]) -> TrainingConfig:
+    """A configuration from ``trial``: the dimensions of Gamma that its architecture uses, and those only.
+
+    An architecture of constant width ignores rho, the features L too; they are not
+    suggested for it (so that the sampler does not model dimensions that change
+    nothing), and the configuration takes rho = 1 and L = 2. The paper's network
+    and linear plus network use them all, in the order of the paper's search.
+    """
     layers, widths = sorted(space.layers), sorted(space.widths)
     # Only a choice is suggested: one architecture leaves the sampler's draws as they were.
-    architecture = (architectures[0] if len(architectures) == 1
-                    else trial.suggest_categorical("architecture", list(architectures)))
+    name = (architectures[0] if len(architectures) == 1
+            else trial.suggest_categorical("architecture", list(architectures)))
+    of = architecture(name)
+    L = 2 if of.one_layer else layers[trial.suggest_int("L_level", 0, len(layers) - 1)]
+    n1 = widths[trial.suggest_int("n1_level", 0, len(widths) - 1)]
+    rho = 1.0 if of.one_layer or of.constant_width else trial.suggest_float("rho", *space.rho_bounds)
     return TrainingConfig(
-        L=layers[trial.suggest_int("L_level", 0, len(layers) - 1)],
-        n1=widths[trial.suggest_int("n1_level", 0, len(widths) - 1)],
-        rho=trial.suggest_float("rho", *space.rho_bounds),
+        L=L, n1=n1, rho=rho,
         lam=trial.suggest_float("lam", *space.lambda_bounds, log=True),
         # The Optuna parameter is the paper's "eps" (the public key); its name matters, since
         # multivariate TPE orders the search space by parameter name.
         learning_rate=trial.suggest_float("eps", *space.lr_bounds, log=True),
         seed=seed,
-        architecture=architecture,
+        architecture=name,
     )
 
 
@@ -162,8 +172,14 @@ def fast_search(trainer, space: SearchSpace, n_trainings: int, n_random: int, se
         # The constant liar keeps a wave's asks apart. On a known 5-D objective it
         # measured better than none (median best 0.175 against 0.259 over 6 seeds),
         # although it also counts the survivors in flight as poor.
-        sampler = optuna.samplers.TPESampler(n_startup_trials=n_random, multivariate=True, constant_liar=True,
-                                             seed=sampler_seed)
+        # Several architectures make the space conditional: group=True models each
+        # architecture's dimensions jointly (multivariate TPE alone samples those
+        # outside the common part one by one). One architecture keeps the paper's sampler.
+        grouped = {"group": True} if len(architectures) > 1 else {}
+        with warnings.catch_warnings():  # group is "experimental" in Optuna's terms since 2.8, and a plain flag
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            sampler = optuna.samplers.TPESampler(n_startup_trials=n_random, multivariate=True, constant_liar=True,
+                                                 seed=sampler_seed, **grouped)
     else:
         sampler = make_sampler(sampler_seed)
     rungs = rung_epochs(trainer.n_epochs)
