@@ -1,3 +1,4 @@
+import numpy as np
 import pytest
 
 import momentmatch as mm
@@ -50,3 +51,21 @@ def test_check_names_the_key():
         get_method("m1").check({"degre": 2})
     with pytest.raises(mm.ValidationError, match="methods: unknown method 'm9'"):
         get_method("m9")
+
+
+def test_momentmatch_fit_m5_fits_and_saves_linear_plus_network(tmp_path, lti_data, monkeypatch):
+    from momentmatch.cli import main
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    (tmp_path / "lti_gen.py").write_text("from closed_forms import make_lti\ngenerator = make_lti().generator\n")
+    lti_data.to_csv(tmp_path / "data.csv")
+    (tmp_path / "m5.toml").write_text("[methods.m5]\nmax_iter = 20\n\n[methods.m5.search]\nkind = \"glisr\"\n"
+                                      "budget = 3\nn_initial = 2\n\n[methods.m5.search.space]\nlayers = [2]\n"
+                                      "widths = [8]\n")
+    assert main(["fit", str(tmp_path / "data.csv"), "--generator", "lti_gen:generator", "--method", "m5",
+                 "--config", str(tmp_path / "m5.toml"), "--out", str(tmp_path / "m5")]) == 0
+    est = mm.load(tmp_path / "m5")
+    assert (est.architecture_, est.activation_, est.best_params_["architecture"]) == ("linear-plus", "gelu",
+                                                                                    "linear-plus")
+    assert np.all(est.predict(np.zeros(2)) == 0.0)
+    assert (tmp_path / "m5" / "fit_report.html").exists()

@@ -126,7 +126,7 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
         more each (:meth:`Dataset.concatenate`).
     generator : str
         ``module:attribute`` of the :class:`SignalGenerator` that drove the data.
-    method : {"m1", "m2", "m3", "m4"}
+    method : {"m1", "m1-printed", "m2", "m3", "m4", "m5"}
     out : path-like
         The folder: the estimator, ``fit_report.html`` and its PNG figures, and with
         ``delta`` the reduced model in ``out/reduced_model``.
