@@ -1,17 +1,24 @@
 """Issue 36's comparison of the neural architectures, as the paper measures (docs/reproduction.md).
 
     python bench/architecture_study.py run --seed 1 --benchmarks s2 s1-periodic
+    python bench/architecture_study.py run --seed 2 --architectures features --part ladder \
+        --benchmarks rl-ladder-100
     python bench/architecture_study.py report --seed 1
+    python bench/architecture_study.py keep --seed 1
+    python bench/architecture_study.py report --seed 1 --root docs/reproduction/architectures
 
 ``run`` writes one study per architecture, ``m3`` (GeLU, the fast tuner with the
 ``fast`` preset's settings) with ``architecture = NAME``, under
-``results/architectures/seed-S/NAME``, and runs each with ``momentmatch reproduce
+``results/architectures/seed-S/NAME`` (``NAME-PART`` with ``--part``, a study of
+other benchmarks for the same architecture), and runs each with ``momentmatch reproduce
 --config``; the ``mlp`` study also runs M1 and M2. Every study of one seed draws the
 same data for run r (the data's seed derives from the study seed, the benchmark and
 r), so the architectures are compared run by run against M1 and M2. A study resumes
 where it stopped.
 
-``report`` prints, per benchmark and architecture, the median Fit and the paired
+``keep`` copies each finished study's ``fits.csv`` and ``fits.study.json`` (and its
+configuration) to ``docs/reproduction/architectures``, the committed records; ``report
+--root`` reads them there. ``report`` prints, per benchmark and architecture, the median Fit and the paired
 median minus M2's and minus M1's with their 95% BCa bootstrap intervals
 (``momentmatch.study.claims.median_difference``), and the median CPU seconds a task.
 """
@@ -19,6 +26,7 @@ median minus M2's and minus M1's with their 95% BCa bootstrap intervals
 from __future__ import annotations
 
 import argparse
+import shutil
 import subprocess
 import sys
 from dataclasses import replace
@@ -28,9 +36,11 @@ import numpy as np
 
 from momentmatch.estimators.neural.architectures import ARCHITECTURES
 from momentmatch.study.claims import median_cpu_seconds, median_difference
+from momentmatch.study.config import load_config
 from momentmatch.study.records import read_fits_csv
 
 ROOT = Path("results/architectures")
+KEPT = Path("docs/reproduction/architectures")
 #: The fast preset's M3 search, written out (src/momentmatch/study/presets/fast.toml).
 FAST_SEARCH = """[methods.m3.search]
 kind = "fast"
@@ -57,19 +67,30 @@ def run(args) -> None:
     folder = ROOT / f"seed-{args.seed}"
     folder.mkdir(parents=True, exist_ok=True)
     for name in args.architectures:
-        config = folder / f"{name}.toml"
+        label = f"{name}-{args.part}" if args.part else name
+        config = folder / f"{label}.toml"
         config.write_text(study_toml(args.seed, args.runs, args.benchmarks, name))
         command = [sys.executable, "-m", "momentmatch", "reproduce", "--config", str(config),
-                   "--out", str(folder / name), "--workers", str(args.workers)]
+                   "--out", str(folder / label), "--workers", str(args.workers)]
         print(" ".join(command), flush=True)
         subprocess.run(command, check=True)
 
 
-def rows_of(seed: int):
+def keep(args) -> None:
+    for fits in sorted((ROOT / f"seed-{args.seed}").glob("*/fits.csv")):
+        target = KEPT / fits.parent.relative_to(ROOT)
+        target.mkdir(parents=True, exist_ok=True)
+        for path in (fits, fits.with_name("fits.study.json")):
+            shutil.copy2(path, target / path.name)
+        shutil.copy2(fits.parent.with_suffix(".toml"), target.with_suffix(".toml"))
+        print(target)
+
+
+def rows_of(seed: int, root: Path = ROOT):
     """Every finished or failed task of the seed's studies; ``m3`` renamed to its architecture."""
     rows = []
-    for fits in sorted((ROOT / f"seed-{seed}").glob("*/fits.csv")):
-        name = fits.parent.name
+    for fits in sorted((root / f"seed-{seed}").glob("*/fits.csv")):
+        name = load_config(fits.parent.with_suffix(".toml")).methods["m3"]["architecture"]
         rows += [replace(r, method=name) if r.method == "m3" else r for _, r in read_fits_csv(fits)]
     return rows
 
@@ -79,7 +100,7 @@ def _interval(d) -> str:
 
 
 def report(args) -> None:
-    rows = rows_of(args.seed)
+    rows = rows_of(args.seed, Path(args.root))
     benchmarks = list(dict.fromkeys(r.benchmark for r in rows))
     names = [m for m in ("m1", "m2", *ARCHITECTURES) if any(r.method == m for r in rows)]
     print(f"Study seed {args.seed}.\n")
@@ -107,10 +128,14 @@ def main() -> None:
     p.add_argument("--benchmarks", nargs="+", default=["s2", "s1-periodic", "rl-ladder-100", "duffing-two-tone"])
     p.add_argument("--architectures", nargs="+", default=list(ARCHITECTURES), choices=list(ARCHITECTURES))
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--part", default="", help="a label of the study's folder, for more benchmarks of an architecture")
     p = sub.add_parser("report")
     p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--root", default=str(ROOT))
+    p = sub.add_parser("keep")
+    p.add_argument("--seed", type=int, required=True)
     args = parser.parse_args()
-    (run if args.command == "run" else report)(args)
+    {"run": run, "report": report, "keep": keep}[args.command](args)
 
 
 if __name__ == "__main__":
