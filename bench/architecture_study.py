@@ -5,6 +5,7 @@
         --benchmarks rl-ladder-100
     python bench/architecture_study.py report --seed 1
     python bench/architecture_study.py keep --seed 1
+    python bench/architecture_study.py timing --runs 0 1 2 3 4
     python bench/architecture_study.py report --seed 1 --root docs/reproduction/architectures
 
 ``run`` writes one study per architecture, ``m3`` (GeLU, the fast tuner with the
@@ -18,7 +19,13 @@ where it stopped.
 
 ``keep`` copies each finished study's ``fits.csv`` and ``fits.study.json`` (and its
 configuration) to ``docs/reproduction/architectures``, the committed records; ``report
---root`` reads them there. ``report`` prints, per benchmark and architecture, the median Fit and the paired
+--root`` reads them there. ``timing`` measures each architecture's fit on s2 (the fast search as in the studies)
+in a fresh process of its own with an empty compilation cache: the first fit is
+the cold one; then one fit on each of ``--runs``, already compiled, with the cache
+on, and M2's on the same runs in the same process (warm: the median of those). A
+quiet machine is the caller's part.
+
+``report`` prints, per benchmark and architecture, the median Fit and the paired
 median minus M2's and minus M1's with their 95% BCa bootstrap intervals
 (``momentmatch.study.claims.median_difference``), and the median CPU seconds a task.
 """
@@ -26,6 +33,8 @@ median minus M2's and minus M1's with their 95% BCa bootstrap intervals
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import shutil
 import subprocess
 import sys
@@ -42,15 +51,8 @@ from momentmatch.study.records import read_fits_csv
 ROOT = Path("results/architectures")
 KEPT = Path("docs/reproduction/architectures")
 #: The fast preset's M3 search, written out (src/momentmatch/study/presets/fast.toml).
-FAST_SEARCH = """[methods.m3.search]
-kind = "fast"
-n_trainings = 45
-ensemble = 1
-splits = 9
-candidates = 3
-screen_splits = 2
-ema_decay = 0.9
-"""
+FAST_SEARCH = {"kind": "fast", "n_trainings": 45, "ensemble": 1, "splits": 9, "candidates": 3, "screen_splits": 2,
+               "ema_decay": 0.9}
 
 
 def study_toml(seed: int, runs: int, benchmarks: list[str], name: str) -> str:
@@ -59,8 +61,9 @@ def study_toml(seed: int, runs: int, benchmarks: list[str], name: str) -> str:
              "benchmarks = [" + ", ".join(f'"{b}"' for b in benchmarks) + "]", ""]
     if name == "mlp":
         lines += ["[methods.m1]", "degree = 5", "", "[methods.m2]", "n_folds = 10", "n_repeats = 5", ""]
-    lines += ["[methods.m3]", f'architecture = "{name}"', "", FAST_SEARCH]
-    return "\n".join(lines)
+    lines += ["[methods.m3]", f'architecture = "{name}"', "", "[methods.m3.search]"]
+    lines += [f"{key} = {json.dumps(value)}" for key, value in FAST_SEARCH.items()]
+    return "\n".join(lines) + "\n"
 
 
 def run(args) -> None:
@@ -74,6 +77,49 @@ def run(args) -> None:
                    "--out", str(folder / label), "--workers", str(args.workers)]
         print(" ".join(command), flush=True)
         subprocess.run(command, check=True)
+
+
+def timing_child(name: str, runs: list[int]) -> dict:
+    """One process: the cold fit of ``name`` on s2 (study seed 2, run 20), then warm fits of it and of M2."""
+    import time
+    import warnings
+
+    import momentmatch as mm
+    from momentmatch.methods import get_method
+    from momentmatch.study.runner import run_seed
+
+    mm.runtime.configure()
+    warnings.simplefilter("ignore", mm.MomentMatchWarning)
+    table = {"architecture": name, "search": FAST_SEARCH}
+    bench = mm.benchmarks.get("s2")
+
+    def seconds(method: str, params: dict, run: int) -> float:
+        seed = run_seed(2, "s2", run)
+        data = bench.sample_run(seed).data
+        estimator = get_method(method).build(params, seed=seed % 2**32)
+        start = time.perf_counter()
+        estimator.fit(data)
+        return time.perf_counter() - start
+
+    cold = seconds("m3", table, 20)
+    warm = [seconds("m3", table, run) for run in runs]
+    m2 = [seconds("m2", {"n_folds": 10, "n_repeats": 5}, run) for run in runs]
+    return {"architecture": name, "cold": cold, "warm": warm, "m2": m2}
+
+
+def timing(args) -> None:
+    import statistics
+    import tempfile
+
+    print("| architecture | cold fit s | warm fit s, median of 5 | M2 beside it, median | warm fits |")
+    print("| --- | ---: | ---: | ---: | --- |")
+    for name in args.architectures:
+        with tempfile.TemporaryDirectory() as cache:
+            out = subprocess.run([sys.executable, __file__, "timing-child", name, *map(str, args.runs)], check=True,
+                                 capture_output=True, text=True, env={**os.environ, "MOMENTMATCH_CACHE_DIR": cache})
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(f"| `{name}` | {r['cold']:.1f} | {statistics.median(r['warm']):.2f} | {statistics.median(r['m2']):.2f} | "
+              + ", ".join(f"{t:.2f}" for t in r["warm"]) + " |", flush=True)
 
 
 def keep(args) -> None:
@@ -134,8 +180,17 @@ def main() -> None:
     p.add_argument("--root", default=str(ROOT))
     p = sub.add_parser("keep")
     p.add_argument("--seed", type=int, required=True)
+    p = sub.add_parser("timing")
+    p.add_argument("--runs", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    p.add_argument("--architectures", nargs="+", default=list(ARCHITECTURES), choices=list(ARCHITECTURES))
+    p = sub.add_parser("timing-child")
+    p.add_argument("name")
+    p.add_argument("runs", type=int, nargs="+")
     args = parser.parse_args()
-    {"run": run, "report": report, "keep": keep}[args.command](args)
+    if args.command == "timing-child":
+        print(json.dumps(timing_child(args.name, args.runs)))
+        return
+    {"run": run, "report": report, "keep": keep, "timing": timing}[args.command](args)
 
 
 if __name__ == "__main__":
