@@ -13,14 +13,14 @@ iterations each. Prints trainings per second (median of the repetitions) for
 the ratios a/c and b/c, and the achieved GFLOP/s of the trainer on the widest
 configuration against a measured float32 GEMM peak (numpy 2048 x 2048 matmul).
 
-``--architectures`` times each architecture instead (``estimators.neural.architectures``):
+``--architectures [NAME ...]`` times each architecture (or those named) instead (``estimators.neural.architectures``):
 the configurations with that architecture, and each with an MLP of as many
 parameters in its place (the same L, rho 1, the n1 nearest in parameters), one at a
 time on one thread as (b); it prints microseconds per configuration-iteration of
 both and their ratio.
 
     python bench/train_throughput.py [--repeats 3] [--iterations 5000] [--configs 24]
-                                          [--skip-torch] [--library-defaults] [--architectures]
+                                          [--skip-torch] [--library-defaults] [--architectures [NAME ...]]
 """
 
 from __future__ import annotations
@@ -84,10 +84,8 @@ def mlp_of_as_many_parameters(config: TrainingConfig) -> TrainingConfig:
     return dataclasses.replace(config, n1=n1, rho=1.0, architecture="mlp")
 
 
-def architecture_throughput(split, configs, iterations: int, repeats: int) -> None:
-    """Per architecture: microseconds per configuration-iteration, against MLPs of as many parameters."""
-    from momentmatch.estimators.neural.architectures import ARCHITECTURES
-
+def architecture_throughput(split, configs, iterations: int, repeats: int, names) -> None:
+    """Per architecture of ``names``: microseconds per configuration-iteration, against MLPs of as many parameters."""
     trainer = BatchedTrainer(*split, "gelu", max_iter=iterations, n_threads=1, configs_per_call=1)
     count = len(configs) * trainer.iterations
 
@@ -98,7 +96,7 @@ def architecture_throughput(split, configs, iterations: int, repeats: int) -> No
 
     print("| architecture | parameters (median) | us per configuration-iteration | MLP of as many | ratio |")
     print("| --- | ---: | ---: | ---: | ---: |")
-    for name in ARCHITECTURES:
+    for name in names:
         own = [dataclasses.replace(c, architecture=name) for c in configs]
         mlps = [mlp_of_as_many_parameters(c) for c in own]
         mine, theirs = microseconds(own), microseconds(mlps)
@@ -161,17 +159,20 @@ def main() -> None:
     parser.add_argument("--skip-torch", action="store_true")
     parser.add_argument("--library-defaults", action="store_true",
                         help="skip momentmatch.runtime.configure(): what a library user who does not opt in gets")
-    parser.add_argument("--architectures", action="store_true",
-                        help="each architecture against an MLP of as many parameters, one at a time on one thread")
+    parser.add_argument("--architectures", nargs="*", default=None, metavar="NAME",
+                        help="each architecture (all, or those named) against an MLP of as many parameters, one at "
+                             "a time on one thread")
     args = parser.parse_args()
     if not args.library_defaults:
         mm.runtime.configure()
     split = s2_split()
     configs = lhd_configs(args.configs)
-    if args.architectures:
+    if args.architectures is not None:
+        from momentmatch.estimators.neural.architectures import ARCHITECTURES
+
         print(f"{args.configs} LHD configurations from Gamma, {args.iterations} iterations each, one thread; "
               f"median of {args.repeats}")
-        architecture_throughput(split, configs, args.iterations, args.repeats)
+        architecture_throughput(split, configs, args.iterations, args.repeats, args.architectures or list(ARCHITECTURES))
         return
     print(f"{args.configs} LHD configurations from Gamma, {args.iterations} iterations each, "
           f"{os.cpu_count()} cores; repeats {args.repeats}")
