@@ -50,6 +50,7 @@ def test_the_presets_keep_their_hash_and_meaning_when_a_default_changes(name):
             # a table without search is the paper's GLIS-r protocol
             expected = search_from_table(table["search"]) if "search" in table else mm.GLISrSearch()
             assert built.search == expected and built.activation == ("gelu" if key == "m3" else "tanh")
+            assert built.architecture == "mlp"  # the paper's network, whatever NeuralMoment's default
             assert type(built.search) is (mm.FastSearch if name in ("fast", "suite") else mm.GLISrSearch)
     # Outside a table (momentmatch fit --method m3 without --config) the estimator's own default counts.
     assert get_method("m3").build({}, seed=7, from_table=False).search == mm.FastSearch() == mm.NeuralMoment().search
