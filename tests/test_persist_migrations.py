@@ -153,3 +153,14 @@ def test_a_fast_search_saved_with_0_2s_aliases_loads_as_it_trained():
     assert state["params"]["search"]["kind"] == "fast"
     assert (state["params"]["search"]["n_trainings"], state["params"]["search"]["n_random"]) == (12, 6)
     assert state["params"]["search"]["space"]["layers"] == [2]
+
+
+def test_a_neural_model_of_format_2_0_stays_the_papers_network_whatever_the_default(monkeypatch):
+    monkeypatch.setattr(mm.NeuralMoment.__init__, "__kwdefaults__",  # a new default architecture
+                        mm.NeuralMoment.__init__.__kwdefaults__ | {"architecture": "highway"})
+    est = mm.load(FIXTURES / "before-architecture" / "m3")
+    assert est.architecture == est.architecture_ == "mlp" and set(est.member_architectures_) == {"mlp"}
+    state = est.to_state()
+    del state["learned"]
+    state["params"].pop("architecture")
+    assert persist.upgraded("NeuralMoment", state, "2.0")["params"]["architecture"] == "mlp"  # unfitted too

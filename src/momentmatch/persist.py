@@ -353,13 +353,16 @@ def _from_1_1(class_name: str, state: dict) -> dict:
 
 
 def _from_2_0(class_name: str, state: dict) -> dict:
-    """2.0 -> 2.1: a NeuralMoment saved before ``architecture`` is the paper's network ("mlp"), all its members
-    and trials too."""
+    """2.0 -> 2.1: a NeuralMoment saved before ``architecture`` is the paper's network ("mlp"): its parameter, and
+    if fitted all its members and trials too (so that it stays so whatever NeuralMoment's default)."""
     kinds = {cls.__name__ for cls in class_named(class_name).__mro__}
     if "ReducedModel" in kinds:
         return {**state, "moment": _from_2_0(state["moment_class"], state["moment"])}
+    if "NeuralMoment" not in kinds or "architecture" in state["params"]:
+        return state
+    state = {**state, "params": {**state["params"], "architecture": "mlp"}}
     learned = dict(state.get("learned") or {})
-    if "NeuralMoment" not in kinds or not learned or "architecture_" in learned:
+    if not learned:
         return state
     trials = [{**trial, "architecture": "mlp"} for trial in learned["trials_"]]
     return {**state, "learned": {**learned, "architecture_": "mlp", "member_architectures_": ["mlp"] * len(
