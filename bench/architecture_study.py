@@ -145,13 +145,13 @@ def _interval(d) -> str:
     return f"{d.difference:+.4f} [{d.low:+.4f}, {d.high:+.4f}]"
 
 
-def report(args) -> None:
-    rows = rows_of(args.seed, Path(args.root))
+def report_markdown(seed: int, root: Path = ROOT) -> str:
+    """The table of the seed's studies under ``root``, in Markdown, and a line of what ran."""
+    rows = rows_of(seed, root)
     benchmarks = list(dict.fromkeys(r.benchmark for r in rows))
     names = [m for m in ("m1", "m2", *ARCHITECTURES) if any(r.method == m for r in rows)]
-    print(f"Study seed {args.seed}.\n")
-    print("| benchmark | method | runs | median Fit | minus M2's | minus M1's | median CPU s |")
-    print("| --- | --- | ---: | ---: | --- | --- | ---: |")
+    lines = ["| benchmark | method | runs | median Fit | minus M2's | minus M1's | median CPU s |",
+             "| --- | --- | ---: | ---: | --- | --- | ---: |"]
     for bench in benchmarks:
         for name in names:
             fits = [r.fit for r in rows if r.benchmark == bench and r.method == name and r.status == "done"]
@@ -159,10 +159,16 @@ def report(args) -> None:
                 continue
             cells = [_interval(median_difference(rows, bench, name, ref)) if name != ref else "" for ref in ("m2", "m1")]
             label = name.upper() if name in ("m1", "m2") else f"`{name}`"
-            print(f"| {bench} | {label} | {len(fits)} | {np.median(fits):.4f} | {cells[0]} | {cells[1]} | "
-                  f"{median_cpu_seconds(rows, bench, name):.1f} |")
+            lines.append(f"| {bench} | {label} | {len(fits)} | {np.median(fits):.4f} | {cells[0]} | {cells[1]} | "
+                         f"{median_cpu_seconds(rows, bench, name):.1f} |")
     failed = [r.key for r in rows if r.status == "failed"]
-    print(f"\n{sum(r.status == 'done' for r in rows)} tasks done, {len(failed)} failed {failed or ''}")
+    lines += ["", f"{sum(r.status == 'done' for r in rows)} tasks done, {len(failed)} failed {failed or ''}".rstrip()]
+    return "\n".join(lines)
+
+
+def report(args) -> None:
+    print(f"Study seed {args.seed}.\n")
+    print(report_markdown(args.seed, Path(args.root)))
 
 
 def main() -> None:
