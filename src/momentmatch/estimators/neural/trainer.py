@@ -170,9 +170,9 @@ def _sine_and_cosine_minus_one(p):
 def sine_and_cosine_minus_one(p):
     """``(sin p, cos p - 1)`` as polynomials after reducing ``p`` to [-pi, pi] (float32 accuracy).
 
-    XLA's CPU sine and cosine are not vectorized: they were most of a features
-    training (docs/performance.md, "Architectures' training throughput"). The
-    polynomials are multiply-adds, and ``cos p - 1`` has no constant term, so 0 maps
+    XLA's CPU sine and cosine were most of a features training, three times an MLP
+    of as many parameters (docs/performance.md, "Architectures' training
+    throughput"). The polynomials are multiply-adds, and ``cos p - 1`` has no constant term, so 0 maps
     to 0 exactly and small ``p`` keep their relative precision. The derivative
     reuses the values: ``(cos p, -sin p) = (1 + c, -s)``.
     """
