@@ -50,6 +50,8 @@ from momentmatch.study.records import read_fits_csv
 
 ROOT = Path("results/architectures")
 KEPT = Path("docs/reproduction/architectures")
+#: The issue's benchmarks, in the order of the tables.
+BENCHMARKS = ("s2", "s1-periodic", "rl-ladder-100", "duffing-two-tone")
 #: The fast preset's M3 search, written out (src/momentmatch/study/presets/fast.toml).
 FAST_SEARCH = {"kind": "fast", "n_trainings": 45, "ensemble": 1, "splits": 9, "candidates": 3, "screen_splits": 2,
                "ema_decay": 0.9}
@@ -148,7 +150,8 @@ def _interval(d) -> str:
 def report_markdown(seed: int, root: Path = ROOT) -> str:
     """The table of the seed's studies under ``root``, in Markdown, and a line of what ran."""
     rows = rows_of(seed, root)
-    benchmarks = list(dict.fromkeys(r.benchmark for r in rows))
+    seen = {r.benchmark for r in rows}
+    benchmarks = [b for b in BENCHMARKS if b in seen] + sorted(seen - set(BENCHMARKS))
     names = [m for m in ("m1", "m2", *ARCHITECTURES) if any(r.method == m for r in rows)]
     lines = ["| benchmark | method | runs | median Fit | minus M2's | minus M1's | median CPU s |",
              "| --- | --- | ---: | ---: | --- | --- | ---: |"]
@@ -177,7 +180,7 @@ def main() -> None:
     p = sub.add_parser("run")
     p.add_argument("--seed", type=int, required=True)
     p.add_argument("--runs", type=int, default=21)
-    p.add_argument("--benchmarks", nargs="+", default=["s2", "s1-periodic", "rl-ladder-100", "duffing-two-tone"])
+    p.add_argument("--benchmarks", nargs="+", default=list(BENCHMARKS))
     p.add_argument("--architectures", nargs="+", default=list(ARCHITECTURES), choices=list(ARCHITECTURES))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--part", default="", help="a label of the study's folder, for more benchmarks of an architecture")
