@@ -56,8 +56,10 @@ class NeuralMoment(MomentEstimator):
         The network of every training (``estimators/neural/architectures.py``):
         ``"mlp"``, the paper's (default); ``"residual"``, with identity skips
         (every hidden layer ``n1`` wide, ``rho`` unused); ``"linear-plus"``, a
-        linear map plus the paper's network; ``"features"``, ``n1`` learned sine
-        and cosine features (``L``, ``rho`` and the activation unused); or
+        linear map, started at the least-squares fit, plus the paper's network
+        (the study method ``m5``); ``"features"``, ``n1`` learned sine and cosine
+        features, their output weights started in closed form (``L``, ``rho``
+        and the activation unused); or
         ``"highway"``, gated skips (``rho`` unused). Each keeps ``W_hat(0) = 0``
         exactly. A list or tuple of several: the search chooses among them, one
         more categorical dimension of the fast search, one GLIS-r run per
