@@ -153,8 +153,8 @@ def report_markdown(seed: int, root: Path = ROOT) -> str:
     seen = {r.benchmark for r in rows}
     benchmarks = [b for b in BENCHMARKS if b in seen] + sorted(seen - set(BENCHMARKS))
     names = [m for m in ("m1", "m2", *ARCHITECTURES) if any(r.method == m for r in rows)]
-    lines = ["| benchmark | method | runs | median Fit | minus M2's | minus M1's | median CPU s |",
-             "| --- | --- | ---: | ---: | --- | --- | ---: |"]
+    lines = ["| benchmark | method | runs | median Fit [IQR] | minus M2's | minus M1's | median CPU s |",
+             "| --- | --- | ---: | --- | --- | --- | ---: |"]
     for bench in benchmarks:
         for name in names:
             fits = [r.fit for r in rows if r.benchmark == bench and r.method == name and r.status == "done"]
@@ -162,7 +162,9 @@ def report_markdown(seed: int, root: Path = ROOT) -> str:
                 continue
             cells = [_interval(median_difference(rows, bench, name, ref)) if name != ref else "" for ref in ("m2", "m1")]
             label = name.upper() if name in ("m1", "m2") else f"`{name}`"
-            lines.append(f"| {bench} | {label} | {len(fits)} | {np.median(fits):.4f} | {cells[0]} | {cells[1]} | "
+            low, high = np.percentile(fits, [25, 75])
+            lines.append(f"| {bench} | {label} | {len(fits)} | {np.median(fits):.4f} [{low:.4f}, {high:.4f}] | "
+                         f"{cells[0]} | {cells[1]} | "
                          f"{median_cpu_seconds(rows, bench, name):.1f} |")
     failed = [r.key for r in rows if r.status == "failed"]
     lines += ["", f"{sum(r.status == 'done' for r in rows)} tasks done, {len(failed)} failed {failed or ''}".rstrip()]
