@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import momentmatch as mm
+from momentmatch.estimators.neural import features
 from momentmatch.estimators.neural import trainer as T
 from momentmatch.estimators.neural.architectures import ARCHITECTURES, architecture
 from momentmatch.estimators.neural.features import ridge_output
@@ -85,10 +86,11 @@ def test_each_trains_through_the_batched_trainer_padded_as_unpadded(name):
                                rtol=1e-6, atol=1e-6)
     if name == "linear-plus":  # C starts at the least-squares fit of the training data
         np.testing.assert_array_equal(start[-1], least_squares_map(data[0], data[1]))
-    if name == "features":  # B starts at the minimizer of (13) for the drawn frequencies
-        drawn = T.initial_weights(config, 2, 1)
-        np.testing.assert_array_equal(start[0], drawn[0])
-        for got, want in zip(start[1:], ridge_output(drawn[0], data[0], data[1], config.lam)):
+    if name == "features":  # F uniform on +-FREQUENCY_BOUND; B the minimizer of (13) for it
+        drawn = T.initial_weights(config, 2, 1)[0]
+        np.testing.assert_allclose(start[0], drawn * features.FREQUENCY_BOUND / np.sqrt(6.0 / (20 + 2)), rtol=1e-6)
+        assert 0.8 * features.FREQUENCY_BOUND < np.max(np.abs(start[0])) <= features.FREQUENCY_BOUND
+        for got, want in zip(start[1:], ridge_output(start[0], data[0], data[1], config.lam)):
             np.testing.assert_array_equal(got, want)
     (result,) = trainer.train([config])
     assert [w.shape for w in result.weights] == config.weight_shapes(2, 1)

@@ -2,8 +2,10 @@
 
 A random-feature counterpart of M2's kernel that vanishes at 0: ``sin(0) = 0`` and
 ``cos(0) - 1 = 0`` exactly, so ``W_hat(0) = 0`` bitwise. The frequencies ``F``
-(``n1`` of them) start at the trainer's Glorot-uniform draw; ``B`` starts in closed
-form, the minimizer of the loss (13) for the drawn ``F`` (:func:`ridge_output`), a
+(``n1`` of them) start uniform on [-:data:`FREQUENCY_BOUND`, +:data:`FREQUENCY_BOUND`]
+(the trainer's Glorot-uniform draw, stretched): Glorot's bound, about 0.5 for 20
+frequencies of a 2-D ``q``, gives features close to a quadratic of the scaled
+input, which has unit standard deviation. ``B`` starts in closed form, the minimizer of the loss (13) for the drawn ``F`` (:func:`ridge_output`), a
 random-feature regression. Both are then learned, as in the Fourier-feature networks
 of Tancik et al., "Fourier features let networks learn high frequency functions in
 low dimensional domains", NeurIPS 2020; ``L``, ``rho`` and the activation are not
@@ -19,6 +21,11 @@ from typing import Callable, Sequence
 
 import numpy as np
 import scipy.special
+
+#: The bound of the frequencies' uniform start, per unit of the scaled input. Chosen on
+#: study seed 1, s2 runs 0 to 2, among Glorot's bound times 1, 2, 4, 8, 16 and 32 (8
+#: times, about 4, was best: Fit 0.93 to 0.95 against 0.80 to 0.81 at Glorot's).
+FREQUENCY_BOUND = 4.0
 
 
 def forward(weights: Sequence, x, activation: str, xp: ModuleType = np, special: ModuleType = scipy.special,
@@ -53,8 +60,10 @@ def ridge_output(frequencies: np.ndarray, x: np.ndarray, y: np.ndarray, lam: flo
 
 
 def start(weights: Sequence[np.ndarray], x: np.ndarray, y: np.ndarray, lam: float) -> list[np.ndarray]:
-    """The drawn ``F`` with ``B_s, B_c`` at :func:`ridge_output` of the training data."""
-    return [weights[0], *ridge_output(weights[0], x, y, lam)]
+    """``F`` stretched from Glorot's bound to :data:`FREQUENCY_BOUND`, and ``B_s, B_c`` at :func:`ridge_output`."""
+    n1, d_q = weights[0].shape
+    frequencies = (weights[0] * np.float32(FREQUENCY_BOUND / math.sqrt(6.0 / (n1 + d_q)))).astype(np.float32)
+    return [frequencies, *ridge_output(frequencies, x, y, lam)]
 
 
 def weight_shapes(widths: Sequence[int]) -> list[tuple[int, int]]:
