@@ -1,4 +1,4 @@
-"""The comparison's methods, M1 (and M1 as printed) to M4, and M5 beyond the paper: one registry of what a study needs to know of each."""
+"""The comparison's methods, M1 (and M1 as printed) to M4 and M5: one registry of what a study needs to know of each."""
 
 from __future__ import annotations
 

@@ -5,8 +5,9 @@ A random-feature counterpart of M2's kernel that vanishes at 0: ``sin(0) = 0`` a
 (``n1`` of them) start uniform on [-:data:`FREQUENCY_BOUND`, +:data:`FREQUENCY_BOUND`]
 (the trainer's Glorot-uniform draw, stretched): Glorot's bound, about 0.5 for 20
 frequencies of a 2-D ``q``, gives features close to a quadratic of the scaled
-input, which has unit standard deviation. ``B`` starts in closed form, the minimizer of the loss (13) for the drawn ``F`` (:func:`ridge_output`), a
-random-feature regression. Both are then learned, as in the Fourier-feature networks
+input, which has unit standard deviation. ``B`` starts in closed form, the minimizer
+of the loss (13) for the drawn ``F`` (:func:`ridge_output`), a random-feature
+regression. Both are then learned, as in the Fourier-feature networks
 of Tancik et al., "Fourier features let networks learn high frequency functions in
 low dimensional domains", NeurIPS 2020; ``L``, ``rho`` and the activation are not
 used. ``B`` is kept as its sine and cosine halves, ``B_s`` and ``B_c``, so that the

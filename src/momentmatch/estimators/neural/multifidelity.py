@@ -94,9 +94,9 @@ def _quiet(optuna):
 def _suggest(trial, space: SearchSpace, seed: int, architectures: Sequence[str]) -> TrainingConfig:
     """A configuration from ``trial``: the dimensions of Gamma that its architecture uses, and those only.
 
-    An architecture of constant width ignores rho, the features L too; they are not
-    suggested for it (so that the sampler does not model dimensions that change
-    nothing), and the configuration takes rho = 1 and L = 2. The paper's network
+    An architecture of constant width ignores rho, and the features ignore L as
+    well; they are not suggested for it (so that the sampler does not model
+    dimensions that change nothing), and the configuration takes rho = 1 (and L = 2). The paper's network
     and linear plus network use them all, in the order of the paper's search.
     """
     layers, widths = sorted(space.layers), sorted(space.widths)
