@@ -4,8 +4,10 @@ An architecture is a list of bias-free weight matrices and a forward pass that m
 0 to 0, written once for NumPy (prediction) and JAX (training), as
 :func:`.network.forward` is. ``"mlp"`` is the paper's network (11)-(12);
 ``"residual"`` (:mod:`.residual`), ``"linear-plus"`` (:mod:`.linear_plus`),
-``"features"`` (:mod:`.features`) and ``"highway"`` (:mod:`.highway`) go beyond it. The batched trainer pads every architecture's matrices alike, so that
-configurations of one architecture and one padded shape share a compiled program.
+``"features"`` (:mod:`.features`) and ``"highway"`` (:mod:`.highway`) go beyond it.
+Some start partly in closed form (:attr:`Architecture.start`). The batched trainer
+pads every architecture's matrices alike, so that configurations of one
+architecture and one padded shape share a compiled program.
 """
 
 from __future__ import annotations
