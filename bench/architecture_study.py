@@ -21,8 +21,9 @@ where it stopped.
 configuration) to ``docs/reproduction/architectures``, the committed records; ``report
 --root`` reads them there. ``timing`` measures each architecture's fit on s2 (the fast search as in the studies)
 in a fresh process of its own with an empty compilation cache: the first fit is
-the cold one; then one fit on each of ``--runs``, already compiled, with the cache
-on, and M2's on the same runs in the same process (warm: the median of those). A
+the cold one; then one fit on each of ``--runs``, untimed, to compile what they
+need, and one more on each, already compiled, with the cache on, and M2's on the
+same runs in the same process (warm: the median of those). A
 quiet machine is the caller's part.
 
 ``report`` prints, per benchmark and architecture, the median Fit and the paired
@@ -82,7 +83,7 @@ def run(args) -> None:
 
 
 def timing_child(name: str, runs: list[int]) -> dict:
-    """One process: the cold fit of ``name`` on s2 (study seed 2, run 20), then warm fits of it and of M2."""
+    """One process: the cold fit of ``name`` on s2 (study seed 2, run 20), then warm fits of it and of M2 on ``runs``."""
     import time
     import warnings
 
@@ -104,6 +105,8 @@ def timing_child(name: str, runs: list[int]) -> dict:
         return time.perf_counter() - start
 
     cold = seconds("m3", table, 20)
+    for run in runs:  # compiles what the runs' shapes need: the timed fits below are already compiled
+        seconds("m3", table, run)
     warm = [seconds("m3", table, run) for run in runs]
     m2 = [seconds("m2", {"n_folds": 10, "n_repeats": 5}, run) for run in runs]
     return {"architecture": name, "cold": cold, "warm": warm, "m2": m2}
