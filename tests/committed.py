@@ -1,6 +1,7 @@
 """The committed studies behind the docs: a fits.csv with its provenance, read as the pages' tests need it."""
 
 import json
+import re
 from pathlib import Path
 
 from momentmatch.study.claims import claims_markdown
@@ -9,6 +10,16 @@ from momentmatch.study.report import fit_table_markdown, provenance_path
 from momentmatch.study.summary import summarize
 
 ROOT = Path(__file__).resolve().parents[1]
+#: The heading of docs/reproduction.md's section on the architectures, from which on its figures are its own studies'.
+ARCHITECTURES_SECTION = "\n## What the paper's future work finds"
+#: An interval as the pages quote one: +0.0012 [-0.0003, +0.0041].
+INTERVAL = r"[+-]\d\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
+
+
+def prose_intervals(text: str) -> list[str]:
+    """Every interval that ``text`` quotes outside its tables."""
+    prose = " ".join(line.strip() for line in text.splitlines() if not line.startswith("|"))
+    return re.findall(INTERVAL, prose)  # lines joined: an interval may be wrapped
 
 
 def read_study(fits: Path) -> tuple[dict, list]:

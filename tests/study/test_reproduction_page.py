@@ -1,12 +1,11 @@
 """docs/reproduction.md against the committed study: its numbers are those of fits.csv, and rows recompute."""
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
 import pytest
-from committed import page_tables, read_study
+from committed import ARCHITECTURES_SECTION, page_tables, prose_intervals, read_study
 
 from momentmatch.study.records import read_fits_csv
 from momentmatch.study.report import provenance_path
@@ -67,8 +66,7 @@ def test_the_protocol_table_is_that_of_both_studies_records(study):
 
 def test_every_interval_the_prose_quotes_is_one_of_the_claims_tables(study):
     claims = page_tables(*study)[1]
-    prose = [line for line in PAGE.read_text().splitlines() if not line.startswith("|")]
-    quoted = re.findall(r"[+-]\d\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]", "\n".join(prose))
+    quoted = prose_intervals(PAGE.read_text().split(ARCHITECTURES_SECTION)[0])  # that section: its own studies'
     assert len(quoted) >= 6
     for interval in quoted:
         assert interval in claims, interval
