@@ -39,11 +39,12 @@ from .systems import SignalGenerator
 
 #: Written into every ``model.json``. The minor version goes up whenever a model's
 #: learned attributes are added to, the major version when a parameter is removed or
-#: renamed (2.0: NeuralMoment's ``search``; 2.1 adds its ``architecture_``), and :data:`MIGRATIONS` upgrades each older
+#: renamed (2.0: NeuralMoment's ``search``; 2.1 adds its ``architecture_``; 2.2 what ``return_std`` needs),
+#: and :data:`MIGRATIONS` upgrades each older
 #: one; a newer minor version adds to them, and is read as it is; another major version
 #: is refused, unless it is an older one that :data:`MIGRATIONS` upgrades.
 FORMAT = "momentmatch-model"
-FORMAT_VERSION = "2.1"
+FORMAT_VERSION = "2.2"
 METADATA_FILE = "model.json"
 ARRAYS_FILE = "arrays.npz"
 
@@ -369,6 +370,13 @@ def _from_2_0(class_name: str, state: dict) -> dict:
         learned["members_"]), "trials_": trials}}
 
 
+def _from_2_1(class_name: str, state: dict) -> dict:
+    """2.1 -> 2.2: nothing to upgrade. What ``predict(return_std=True)`` needs (M1's residual variance and
+    covariance factor, M2's prior variance) comes from the data, which a model file does not hold: such a
+    model predicts as before, and ``return_std`` asks for a new fit (``MomentEstimator.predict``)."""
+    return state
+
+
 #: Each older format version: the next one, and the step that upgrades a state to it
 #: (the class's name, the state as ``model.json`` holds it), as the study store migrates
 #: its schema. ``load`` applies them in turn, and the estimators know only the current one.
@@ -376,6 +384,7 @@ MIGRATIONS: dict[str, tuple[str, Callable[[str, dict], dict]]] = {
     "1.0": ("1.1", _from_1_0),
     "1.1": ("2.0", _from_1_1),
     "2.0": ("2.1", _from_2_0),
+    "2.1": ("2.2", _from_2_1),
 }
 
 

@@ -199,6 +199,7 @@ class MomentEstimator:
                      SteadyStateWarning if check.verdict == "transient" else SteadyStateUnknownWarning)
         elif hasattr(self, "steady_state_"):
             del self.steady_state_  # an earlier fit's verdict says nothing of these data
+        self.__dict__.pop("_std_cache", None)  # an earlier fit's: never the next one's
         self.input_scale_ = input_scale(dataset.q)
         self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
@@ -227,13 +228,19 @@ class MomentEstimator:
             raise ValidationError("y", f"expected {omega.shape[0]} rows (one per row of X), got {z.shape[0]}")
         return Dataset(np.arange(omega.shape[0], dtype=float), omega, z), z.ndim
 
-    def predict(self, omega, *, check_extrapolation: bool = True) -> np.ndarray:
-        """Estimated moment ``W_hat(w) = mu_hat(q(w))``, shape ``(n, d_y)``.
+    def predict(self, omega, *, return_std: bool = False, check_extrapolation: bool = True):
+        """Estimated moment ``W_hat(w) = mu_hat(q(w))``, shape ``(n, d_y)``; with its standard deviation.
 
         Parameters
         ----------
         omega : array_like, shape (n, d_omega) or (d_omega,)
             Generator states; ``q(w)`` of (10) is built here when needed.
+        return_std : bool
+            Also return the standard deviation of ``W_hat(w)`` as an estimate of
+            ``W(w)`` (docs/design.md, "Uncertainty bands"): M1's least-squares
+            prediction covariance, M2's Gaussian-process posterior, M3/M4's
+            calibrated ensemble spread. What it needs is computed at the first
+            call that asks for it, and cached.
         check_extrapolation : bool
             Whether to warn when the states lie far from the data. False skips the
             check, and its cost, where the caller checks :meth:`coverage` itself
@@ -241,14 +248,21 @@ class MomentEstimator:
 
         Returns
         -------
-        ndarray, shape (n, d_y)
+        mean : ndarray, shape (n, d_y)
             Or ``(n,)`` after ``fit(X, y)`` with a 1-D ``y``, as scikit-learn's
-            regressors return.
+            regressors return. The same numbers, bit for bit, with or without
+            ``return_std``.
+        std : ndarray, of ``mean``'s shape
+            Only with ``return_std=True``; ``mean +- 1.96 std`` is the nominal 95%
+            band of ``W(w)``.
 
         Raises
         ------
         NotFittedError
             Before ``fit``.
+        ValidationError
+            On ``return_std`` where the model cannot give one (a network search
+            that kept one network; a model saved before format 2.2), saying what to do.
 
         Warns
         -----
@@ -260,8 +274,16 @@ class MomentEstimator:
         q = self._scaled_input(omega)
         if check_extrapolation:
             warn_if_extrapolated(distances(self.data_points_, self.data_spacings_, q), f"{type(self).__name__}.predict")
-        out = self._predict(q)
-        return out[:, 0] if self.y_ndim_ == 1 else out
+        if not return_std:
+            out = self._predict(q)
+            return out[:, 0] if self.y_ndim_ == 1 else out
+        missing = [name for name in self._std_attributes() if not hasattr(self, name)]
+        if missing:
+            raise ValidationError("return_std", f"{type(self).__name__} was saved without {', '.join(missing)}, "
+                                  "which the standard deviation needs (a model file of format 2.1 or older); "
+                                  "fit it again")
+        mean, std = self._predict_std(q)
+        return (mean[:, 0], std[:, 0]) if self.y_ndim_ == 1 else (mean, std)
 
     def score(self, X, y) -> float:
         """Coefficient of determination ``R^2`` of :meth:`predict` on ``X`` against ``y``.
@@ -400,3 +422,11 @@ class MomentEstimator:
 
     def _predict(self, q: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
+
+    def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
+        """``(_predict(q), std)``, both ``(n, d_y)``: the mean bit for bit as ``_predict`` gives it."""
+        raise NotImplementedError
+
+    def _std_attributes(self) -> tuple[str, ...]:
+        """The learned attributes ``_predict_std`` needs, which a model of an older format may lack."""
+        return ()

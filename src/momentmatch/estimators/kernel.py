@@ -121,13 +121,18 @@ def low_rank_factor(kernel_matrix: np.ndarray) -> np.ndarray:
     Gaussian kernels on generator orbits have fast-decaying spectra, so the rank is
     far below N and everything built on ``F`` is cheap.
     """
+    return pivoted_low_rank_factor(kernel_matrix)[0]
+
+
+def pivoted_low_rank_factor(kernel_matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`low_rank_factor` and its pivots: ``F[pivots]`` is lower triangular."""
     n = kernel_matrix.shape[0]
     upper, piv, rank, info = lapack.dpstrf(kernel_matrix, lower=0)
     if info < 0:  # pragma: no cover - LAPACK argument error
         raise MomentMatchError(f"dpstrf: illegal argument {-info}")
     factor = np.zeros((n, rank))
     factor[piv[:n] - 1] = np.triu(upper[:rank]).T
-    return factor
+    return factor, (piv[:rank] - 1).astype(np.intp)
 
 
 def pivoted_cholesky(q: np.ndarray, sigma: float, rank_tol: float, max_rank: int) -> tuple[np.ndarray, np.ndarray]:
@@ -413,8 +418,10 @@ class KernelMoment(MomentEstimator):
             gram[np.diag_indices(n)] += n * gamma
             self.coef_ = _solve_regularized(gram, z, n, sigma, gamma)
             self.centers_ = q
+            self.prior_variance_ = np.sum(z * self.coef_, axis=0) / n  # z^T (K + N gamma I)^-1 z / N
         self.solver_ = "low-rank" if low_rank else "exact"
-        self.sigma_, self.gamma_ = sigma, gamma
+        self.sigma_, self.gamma_, self.n_samples_ = sigma, gamma, q.shape[0]
+        self.noise_variance_ = self.prior_variance_ * (q.shape[0] * gamma)
 
     def _fit_low_rank(self, q: np.ndarray, z: np.ndarray, sigma: float, gamma: float, params: dict) -> None:
         """``alpha`` and the pivots of the low-rank predictor (class docstring), in ``O(N r)`` memory."""
@@ -425,9 +432,14 @@ class KernelMoment(MomentEstimator):
                  f"rank_tol={params['rank_tol']:g}; pass a larger max_rank= for a closer fit", MomentMatchWarning)
         gram = factor.T @ factor
         gram[np.diag_indices(rank)] += n * gamma
-        beta = _solve_regularized(gram, factor.T @ z, n, sigma, gamma) if rank else np.zeros((0, z.shape[1]))
+        projected = factor.T @ z
+        beta = _solve_regularized(gram, projected, n, sigma, gamma) if rank else np.zeros((0, z.shape[1]))
         self.coef_ = solve_triangular(factor[pivots], beta, trans="T", lower=True)
         self.centers_ = q[pivots]
+        # What the variance needs and no later call can rebuild without the data (_posterior_variance).
+        self.posterior_factor_ = np.linalg.cholesky(gram) if rank else np.zeros((0, 0))
+        # z^T (F F^T + lambda I)^-1 z = (|z|^2 - (F^T z)^T beta) / lambda, by Woodbury.
+        self.prior_variance_ = (np.sum(z * z, axis=0) - np.sum(projected * beta, axis=0)) / (n * gamma * n)
 
     def _cross_validate(self, q: np.ndarray, z: np.ndarray, sigmas: np.ndarray, gammas: np.ndarray,
                         params: dict, factorize) -> dict:
@@ -548,6 +560,49 @@ class KernelMoment(MomentEstimator):
             rows = slice(start, start + _PREDICT_CHUNK)
             out[rows] = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_) @ self.coef_
         return out
+
+    def _std_attributes(self) -> tuple[str, ...]:
+        return ("n_samples_", "prior_variance_") + (("posterior_factor_",) if self.solver_ == "low-rank" else ())
+
+    def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        mean = np.empty((q.shape[0], self.coef_.shape[1]))
+        variance = np.empty(q.shape[0])
+        pivots, lower, posterior = self._posterior()
+        lam = self.n_samples_ * self.gamma_
+        for start in range(0, q.shape[0], _PREDICT_CHUNK):
+            rows = slice(start, start + _PREDICT_CHUNK)
+            cross = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_)
+            mean[rows] = cross @ self.coef_  # the expression of _predict: the same numbers, bit for bit
+            features = solve_triangular(lower, cross[:, pivots].T, lower=True, check_finite=False)
+            shrunk = solve_triangular(posterior, features, lower=True, check_finite=False)
+            prior = -np.expm1(np.einsum("ij,ij->i", q[rows], q[rows]) / -(self.sigma_**2))  # k(x, x)
+            variance[rows] = prior - np.sum(features**2, axis=0) + lam * np.sum(shrunk**2, axis=0)
+        np.maximum(variance, 0.0, out=variance)
+        return mean, np.sqrt(variance[:, None] * self.prior_variance_[None, :])
+
+    def _posterior(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The pivots ``P`` of ``centers_``, ``L = F_P`` and the Cholesky factor of ``F^T F + N gamma I``.
+
+        Computed at the first call that asks for a standard deviation, and cached
+        (never saved). On the exact path from the kernel matrix of ``centers_``
+        (the training inputs), factored at its numerical rank; on the low-rank
+        path ``centers_`` are the pivots and the factor was kept by the fit.
+        """
+        cached = getattr(self, "_std_cache", None)
+        if cached is not None:
+            return cached
+        if self.solver_ == "exact":
+            factor, pivots = pivoted_low_rank_factor(vanishing_gaussian_kernel(self.centers_, self.centers_,
+                                                                               self.sigma_))
+            gram = factor.T @ factor
+            gram[np.diag_indices(gram.shape[0])] += self.n_samples_ * self.gamma_
+            cached = (pivots, factor[pivots], np.linalg.cholesky(gram))
+        else:
+            pivots = np.arange(self.centers_.shape[0])
+            lower = np.linalg.cholesky(vanishing_gaussian_kernel(self.centers_, self.centers_, self.sigma_))
+            cached = (pivots, lower, self.posterior_factor_)
+        self._std_cache = cached
+        return cached
 
 
 def _eigh(matrix: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:

@@ -99,6 +99,41 @@ def graded_independent(phi: np.ndarray, tol: float = DEPENDENCE_TOL) -> tuple[np
     return np.array(kept, dtype=int), np.array(basis).T.reshape(phi.shape[0], len(kept))
 
 
+def _inverse_r_factor(phi: np.ndarray, used: np.ndarray) -> np.ndarray:
+    """``G`` with ``G G^T = (Phi_u^T Phi_u)^-1`` on the used columns ``u``, zero rows elsewhere.
+
+    ``Phi_u = Q R`` gives ``(Phi_u^T Phi_u)^-1 = R^-1 R^-T``: ``G = R^-1`` on the used rows.
+    The used columns are independent (BIC keeps only those; backslash's basic
+    solution solves on as many as the rank), so ``R`` is invertible.
+    """
+    factor = np.zeros((phi.shape[1], int(np.count_nonzero(used))))
+    if factor.shape[1]:
+        r = np.linalg.qr(phi[:, used], mode="r")
+        factor[used] = solve_triangular(r, np.eye(r.shape[0]))
+    return factor
+
+
+def _pseudo_inverse_factor(phi: np.ndarray, rcond: float) -> np.ndarray:
+    """``G`` with ``G G^T = Phi^+ Phi^+T``, the covariance over ``s^2`` of lstsq's minimum-norm solution.
+
+    ``Phi = U S V^T`` truncated where lstsq truncates (``rcond``): ``G = V_r S_r^-1``.
+    """
+    _, singular, vt = np.linalg.svd(phi, full_matrices=False)
+    kept = singular > rcond * (singular[0] if singular.size else 0.0)
+    return vt[kept].T / singular[kept]
+
+
+def _residual_variance(fitted: np.ndarray, z: np.ndarray, rank: int) -> np.ndarray:
+    """The noise variance per output from the residuals: ``RSS / (n - rank)``, the unbiased estimate.
+
+    Zero degrees of freedom (as many coefficients as samples) leave no residual to
+    estimate it from: then ``inf``, so that no band claims a certainty the data cannot give.
+    """
+    dof = z.shape[0] - rank
+    rss = np.sum((z - fitted) ** 2, axis=0)
+    return rss / dof if dof > 0 else np.full(z.shape[1], np.inf)
+
+
 class PolynomialMoment(MomentEstimator):
     """M1: ``W_hat(w) = Theta^T phi(q(w))`` with monomials ``phi`` of degree 1..``degree``.
 
@@ -151,6 +186,14 @@ class PolynomialMoment(MomentEstimator):
     rank_ : int or None
         The rank of the feature matrix the solver found (with ``selection="bic"``,
         the monomials kept); None where the model's file did not record it.
+    noise_variance_ : ndarray, shape (d_y,)
+        The noise variance per output, ``s^2 = RSS / (n - k)`` of the residuals
+        with ``k`` coefficients fitted (``rank_``; the monomials used with BIC).
+    covariance_factor_ : ndarray, shape (n_features, k)
+        ``G`` with the coefficients' covariance ``s^2 G G^T`` (the least-squares
+        ``(Phi^T Phi)^-1`` on the monomials used, or the minimum-norm solution's
+        ``Phi^+ Phi^+T``): ``predict(omega, return_std=True)`` gives
+        ``std(w) = s |phi(q(w))^T G|``.
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
@@ -218,9 +261,13 @@ class PolynomialMoment(MomentEstimator):
                 raw, self.rank_ = backslash(polynomial_features(q * self.input_scale_, self.exponents_), z)
                 self.coef_[:] = raw * monomial_scales[:, None]
                 self.used_ = np.any(raw != 0, axis=1)
+                # The basic solution is least squares on its columns: their own covariance.
+                self.covariance_factor_ = _inverse_r_factor(phi, self.used_)
             else:
                 self.coef_[:], _, self.rank_, _ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
                 self.rank_, self.used_ = int(self.rank_), np.ones(phi.shape[1], bool)
+                self.covariance_factor_ = _pseudo_inverse_factor(phi, params["rcond"])
+            self.noise_variance_ = _residual_variance(phi @ self.coef_, z, self.rank_)
             return
         kept, basis = graded_independent(phi)
         degrees = self.exponents_[kept].sum(axis=1)
@@ -238,9 +285,20 @@ class PolynomialMoment(MomentEstimator):
         self.used_ = np.zeros(phi.shape[1], bool)
         self.used_[used] = True
         self.coef_[used], *_ = np.linalg.lstsq(phi[:, used], z, rcond=None)
+        self.covariance_factor_ = _inverse_r_factor(phi, self.used_)
+        self.noise_variance_ = _residual_variance(phi @ self.coef_, z, len(used))
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_
+
+    def _std_attributes(self) -> tuple[str, ...]:
+        return ("noise_variance_", "covariance_factor_")
+
+    def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        phi = polynomial_features(q, self.exponents_)
+        # var(x) = s^2 phi(x)^T G G^T phi(x), G G^T the coefficients' covariance over s^2.
+        leverage = np.sum((phi @ self.covariance_factor_) ** 2, axis=1)
+        return phi @ self.coef_, np.sqrt(leverage[:, None] * self.noise_variance_[None, :])
 
     @property
     def user_coef_(self) -> np.ndarray:

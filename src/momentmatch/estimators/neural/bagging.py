@@ -41,6 +41,13 @@ from .training import TrainingConfig, TrainingResult
 #: A twin is kept when its validation MSE is at most this many times its finalist's.
 TWIN_TOLERANCE = 2.0
 
+#: ``NeuralMoment.predict(return_std=True)`` is this times the members' sample spread
+#: (docs/design.md, "Uncertainty bands"): the members share the error of their common
+#: data, which their spread does not see. Calibrated on the validation runs of study
+#: seed 1 (bench/uncertainty_study.py calibrate): the pooled 95% quantile of
+#: ``|W - W_hat| / spread`` over 1.96, for the fast search's 9 splits.
+SPREAD_FACTOR = 1.64
+
 
 def validation_split(n: int, val_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
     """Indices ``(train, validation)`` of ``n`` samples: a permutation drawn from ``seed``, at least 2 in each."""

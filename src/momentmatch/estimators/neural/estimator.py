@@ -13,7 +13,7 @@ from ...extras import require_extra
 from ...optim import GLISr
 from ...progress import Reporter, check_verbose
 from ..base import MomentEstimator
-from .bagging import screened_order, train_on_splits, twin_trained, validation_split
+from .bagging import SPREAD_FACTOR, screened_order, train_on_splits, twin_trained, validation_split
 from .multifidelity import fast_search
 from .architectures import PAPER_ARCHITECTURE, architecture, check_architectures
 from .network import check_activation
@@ -406,10 +406,22 @@ class NeuralMoment(MomentEstimator):
                 "candidates": int(self.candidates_), "screen_splits": int(self.screen_splits_),
                 "ema_decay": float(self.ema_decay_)}
 
+    def _member_outputs(self, q: np.ndarray) -> list[np.ndarray]:
+        return [architecture(name).forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
+                for weights, name in zip(self.members_, self.member_architectures_, strict=True)]
+
     def _predict(self, q: np.ndarray) -> np.ndarray:
-        outputs = [architecture(name).forward([np.asarray(w, dtype=float) for w in weights], q, self.activation_)
-                   for weights, name in zip(self.members_, self.member_architectures_, strict=True)]
+        outputs = self._member_outputs(q)
         return outputs[0] if len(outputs) == 1 else np.mean(outputs, axis=0)
+
+    def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if len(self.members_) < 2:
+            raise ValidationError("return_std", "this NeuralMoment averages one network, so there is no spread to "
+                                  "give a standard deviation; fit it with search=FastSearch() (its 9 splits), or "
+                                  "a search with splits >= 2 or ensemble >= 2")
+        outputs = self._member_outputs(q)
+        # The sample spread of the members, scaled by the factor calibrated on validation runs.
+        return np.mean(outputs, axis=0), SPREAD_FACTOR * np.std(outputs, axis=0, ddof=1)
 
 
 class _Reporting:
