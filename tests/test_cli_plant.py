@@ -86,6 +86,18 @@ def test_fit_then_predict_equals_the_library(plant, capsys, method, config, figu
     assert header == ["omega_1", "omega_2", "y_hat_1"]
     assert np.array_equal(table[:, :2], query) and np.array_equal(table[:, 2:], library.predict(query))
 
+    with_std = ["predict", str(out), "--omega", str(tmp / "omega.csv"), "--out", str(tmp / "y_std.csv"), "--std"]
+    if method == "m3":  # GLIS-r keeps one network: no spread, and the page says so
+        _one_line_error(capsys, with_std, "one network")
+        assert "no band: " in report
+    else:
+        assert main(with_std) == 0
+        header, table = _read(tmp / "y_std.csv")
+        assert header == ["omega_1", "omega_2", "y_hat_1", "y_std_1"]
+        mean, std = library.predict(query, return_std=True)
+        assert np.array_equal(table[:, 2:3], mean) and np.array_equal(table[:, 3:], std) and np.all(std > 0)
+        assert "95% band" in report
+
     rom = mm.load(out / "reduced_model", allow_imports=True)
     assert rom.delta(query[0]).tolist() == [2.0, 0.0] and rom.generator.s is module.s
     assert np.array_equal(rom.steady_state_output(query), library.predict(query))

@@ -53,7 +53,7 @@ _FLAGS: dict[str, dict[tuple, str]] = {
     "fit_csv": {("generator",): "--generator", ("delta",): "--delta", ("config",): "--config", ("out",): "--out",
                 ("methods",): "--method", ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
     "predict_csv": {("generator",): "--generator", ("out",): "--out", ("path",): "MODEL", ("omega",): "--omega",
-                    ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
+                    ("delimiter",): "--delimiter", ("decimal",): "--decimal", ("return_std",): "--std"},
 }
 
 #: The flag of each setting that an error's advice names (``exc.settings``).
@@ -177,6 +177,9 @@ def _parser() -> argparse.ArgumentParser:
                          help="CSV with the model's columns omega_1..omega_d; an omega_k the model lacks is refused, "
                               "other columns (t, z_1, ...) are ignored")
     predict.add_argument("--out", type=Path, required=True, help="CSV to write: omega_1.., y_hat_1..")
+    predict.add_argument("--std", action="store_true",
+                         help="add a y_std_k column after each y_hat_k: the standard deviation of the estimate "
+                              "(mean +- 1.96 std is the nominal 95%% band)")
     predict.add_argument("--generator", default=None, help="MODULE:ATTR, for a model that needs its generator")
     predict.add_argument("--allow-imports", action="store_true",
                          help="import the MODULE:ATTR references saved in the model")
@@ -464,7 +467,7 @@ def _predict(args: argparse.Namespace) -> int:
 
     try:
         rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports,
-                           delimiter=args.delimiter, decimal=args.decimal)
+                           delimiter=args.delimiter, decimal=args.decimal, std=args.std)
     except ObjectNeeded as exc:
         raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:

@@ -207,8 +207,24 @@ class ReducedModel:
         # A constant gain, shaped once: the right-hand side is evaluated thousands of times.
         self._gain = delta_fn.value.reshape(generator.d_omega, -1) if isinstance(delta_fn, ConstantDelta) else None
 
-    def steady_state_output(self, omega) -> np.ndarray:
+    def steady_state_output(self, omega, return_std: bool = False):
         """``W_hat(w)``, shape ``(n, d_y)``: the output on the invariant manifold ``xi = w``.
+
+        Parameters
+        ----------
+        omega : array_like, shape (n, d_omega) or (d_omega,)
+        return_std : bool
+            Also return the standard deviation of ``W_hat(w)`` as an estimate of the
+            plant's steady-state output ``W(w)``, of the same shape
+            (:meth:`MomentEstimator.predict`): the reduced model's output on its
+            invariant manifold is ``W_hat``, so the band of the one is the band of
+            the other. ``mean +- 1.96 std`` is the nominal 95% band.
+
+        Raises
+        ------
+        ValidationError
+            On ``return_std`` where the moment is a plain function, which has no
+            standard deviation, or an estimator that cannot give one.
 
         Warns
         -----
@@ -216,7 +232,14 @@ class ReducedModel:
             When the moment is an estimator and too many states lie far from its
             data (:meth:`MomentEstimator.coverage`).
         """
-        return self._output(omega)
+        if not return_std:
+            return self._output(omega)
+        if not isinstance(self.moment, MomentEstimator):
+            raise ValidationError("return_std", f"the moment is a {type(self.moment).__name__}, which gives no "
+                                  "standard deviation; pass a fitted estimator (PolynomialMoment, KernelMoment, "
+                                  "NeuralMoment)")
+        mean, std = self.moment.predict(omega, return_std=True)
+        return mean.reshape(mean.shape[0], -1), std.reshape(std.shape[0], -1)
 
     def _output(self, omega) -> np.ndarray:
         if isinstance(self.moment, MomentEstimator):

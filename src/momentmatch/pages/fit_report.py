@@ -41,12 +41,22 @@ def write_fit_report(folder: Path, estimator, data, method: str, label: str, sou
     plt = pyplot()
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # on its own data the moment is not extrapolated; nothing to tell
-        y_hat = estimator.predict(data.omega)
-    figures = {"fit_moment.png": "The data z and the estimated moment along them",
+        try:
+            y_hat, std = estimator.predict(data.omega, return_std=True)
+            band = "<li>shaded: the nominal 95% band of the reduced model's steady-state output, W_hat +- 1.96 std</li>"
+        except ValueError as exc:  # one network, or a model saved without what the band needs
+            y_hat, std = estimator.predict(data.omega), None
+            band = f"<li>no band: {html.escape(str(exc))}</li>"
+    y_hat = y_hat.reshape(data.n_samples, -1)
+    figures = {"fit_moment.png": "The data z and the estimated moment along them, with its 95% band",
                "fit_residuals.png": "Residuals z - W_hat(w)"}
     fig, axes = plt.subplots(data.n_outputs, 1, figsize=(9, 2.6 * data.n_outputs), squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(data.t, data.z[:, j], ".", ms=2, color="0.6", label=f"z_{j + 1} (data)")
+        if std is not None:
+            half = 1.96 * std.reshape(data.n_samples, -1)[:, j]
+            ax.fill_between(data.t, y_hat[:, j] - half, y_hat[:, j] + half, color="#1f4e9c", alpha=0.25, lw=0,
+                            label="95% band")
         ax.plot(data.t, y_hat[:, j], color="#1f4e9c", lw=1.2, label=f"W_hat_{j + 1}")
         ax.set_ylabel(data.label(f"z_{j + 1}"))
         ax.legend(loc="upper right", fontsize=8)
@@ -81,7 +91,7 @@ def write_fit_report(folder: Path, estimator, data, method: str, label: str, sou
     return write_page(folder / "fit_report.html", f"momentmatch fit: {method} on {source}", f"""<h1>{esc(label)} on {esc(source)}</h1>
 <p>{esc(repr(estimator))}</p>
 <ul><li>samples: {data.n_samples}, d_omega = {data.d_omega}, outputs: {data.n_outputs}</li>
-<li>RMS residual: {rms:.4g}</li>{items}{steady}</ul>
+<li>RMS residual: {rms:.4g}</li>{band}{items}{steady}</ul>
 <p>Load it with <code>momentmatch.load("{esc(str(shown_as or folder))}")</code>.</p>
 {images}""")
 
