@@ -29,3 +29,17 @@ def test_the_table_schema_derives_from_the_record():
     for name in COLUMNS:
         assert f" {name} " in sql or f"({name} " in sql
     assert "PRIMARY KEY (benchmark, method, run)" in sql
+
+
+def test_a_fits_csv_of_schema_6_reads_with_the_bands_unknown(tmp_path):
+    from momentmatch.study.records import SCHEMA_6_LAST, read_fits_csv
+
+    record = TaskRecord("s2", "m1", 0, 5, "done", fit=0.96, band_coverage=0.95, band_reliability={"0.95": 0.95},
+                        std_per_error=1.2)
+    old = COLUMNS[:COLUMNS.index(SCHEMA_6_LAST) + 1]
+    with open(tmp_path / "fits.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=old, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerow(to_csv(record))
+    ((_, back),) = read_fits_csv(tmp_path / "fits.csv")
+    assert back.fit == 0.96 and back.band_coverage is None and back.band_reliability == {} and back.std_per_error is None

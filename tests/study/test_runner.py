@@ -74,6 +74,9 @@ def test_non_finite_prediction_is_never_stored(monkeypatch):
         def _predict(self, q):
             return np.full((q.shape[0], 1), np.nan)
 
+        def _predict_std(self, q):
+            return self._predict(q), np.ones((q.shape[0], 1))
+
     monkeypatch.setitem(METHODS, "m1", Method("m1", "M1", "always NaN", Broken))
     record = run_task(_task("m1")).record
     assert record.status == "failed" and record.fit is None
@@ -99,3 +102,37 @@ def test_a_failed_simulation_fails_the_task(monkeypatch):
     monkeypatch.setattr(mm.Benchmark, "sample_run", explode)
     record = run_task(_task("m2")).record
     assert record.status == "failed" and record.error.startswith("simulation: SimulationError: solver 'LSODA' failed")
+
+
+def test_the_record_keeps_the_observed_coverage_of_the_bands():
+    result = run_task(_task("m1"))
+    record, y_hat = result.record, result.y_hat
+    mean, std = mm.PolynomialMoment().fit(mm.benchmarks.get("s2").sample_run(result.task.seed).data).predict(
+        mm.benchmarks.get("s2").sample_run(result.task.seed).test.omega, return_std=True)
+    np.testing.assert_array_equal(mean, y_hat)  # the Fit is the band's mean, bit for bit
+    error = np.abs(result.y_test - y_hat)
+    assert record.band_coverage == np.mean(error <= 1.96 * std)
+    levels = [record.band_reliability[k] for k in sorted(record.band_reliability, key=float)]
+    assert list(map(float, sorted(record.band_reliability, key=float))) == [0.5, 0.68, 0.8, 0.9, 0.95, 0.99]
+    assert levels == sorted(levels) and record.band_reliability["0.95"] == pytest.approx(record.band_coverage, abs=1e-3)
+    assert record.std_per_error == np.median(std / error)
+
+
+def test_a_std_that_is_not_finite_records_no_band_and_says_so(monkeypatch):
+    class NoBand(mm.PolynomialMoment):
+        def _predict_std(self, q):
+            mean, std = super()._predict_std(q)
+            return mean, np.full_like(std, np.nan)
+
+    monkeypatch.setitem(METHODS, "m1", Method("m1", "M1", "NaN std", NoBand))
+    record = run_task(_task("m1")).record
+    assert record.status == "done" and record.band_coverage is None and record.std_per_error is None
+    assert "std is not finite" in record.warnings
+
+
+def test_a_network_without_spread_records_no_band_and_still_its_fit():
+    params = {"max_iter": 20, "search": {"kind": "fixed", "L": 2, "n1": 8, "rho": 1.0, "lam": 1e-6,
+                                          "learning_rate": 1e-3}}
+    record = run_task(_task("m3", params)).record
+    assert record.status == "done" and record.fit is not None
+    assert record.band_coverage is None and record.band_reliability == {} and record.std_per_error is None

@@ -12,7 +12,7 @@ from ..pages import pyplot
 from .figure_runs import FigureRun
 from .records import TaskRecord
 from .store import ResultStore
-from .summary import benchmark_label, fits_of, format_fit, method_label, tuner_of
+from .summary import BandSummary, benchmark_label, fits_of, format_fit, method_label, tuner_of
 
 #: Below this Fit, box plots switch to a symmetric-log axis.
 _FIT_FLOOR = -1.0
@@ -60,6 +60,37 @@ def boxplot_figure(rows: Sequence[TaskRecord], benchmarks: Sequence[str], method
         ax.set_title(benchmark_label(bench))
         ax.grid(axis="y", alpha=0.3)
     fig.suptitle("Fit over the Monte Carlo runs (median on each box)")
+    fig.tight_layout()
+    return fig
+
+
+def plot_reliability(paths: Sequence[Path], bands: Sequence[BandSummary]) -> None:
+    """Reliability diagram: per benchmark, the observed coverage of each method's bands against the nominal level."""
+    fig = reliability_figure(bands)
+    for path in paths:
+        fig.savefig(path, dpi=130)
+    pyplot().close(fig)
+
+
+def reliability_figure(bands: Sequence[BandSummary]):
+    """The figure of :func:`plot_reliability`, not yet saved: the median over the runs at each level."""
+    plt = pyplot()
+    benchmarks = list(dict.fromkeys(b.benchmark for b in bands))
+    fig, axes = plt.subplots(1, len(benchmarks), figsize=(max(3.4 * len(benchmarks), 4.5), 3.6), squeeze=False,
+                             sharey=True)
+    for ax, bench in zip(axes[0], benchmarks):
+        ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, ls="--", label="calibrated")
+        for b in (b for b in bands if b.benchmark == bench):
+            levels = sorted(b.reliability, key=float)
+            ax.plot([float(level) for level in levels], [b.reliability[level] for level in levels], marker="o",
+                    ms=3.5, color=registry.colour(b.method), label=b.label)
+        ax.set_title(benchmark_label(bench))
+        ax.set_xlabel("nominal coverage")
+        ax.set_xlim(0.4, 1.0)
+        ax.set_ylim(0.0, 1.02)
+        ax.grid(alpha=0.3)
+    axes[0][0].set_ylabel("observed coverage (median of runs)")
+    axes[0][-1].legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig
 

@@ -71,6 +71,13 @@ class TaskRecord:
     floquet_radius: Optional[float] = _column("REAL", "real", default=None)
     #: The same with design_delta's delta, for comparison (the Fit always uses the benchmark's delta).
     designed_floquet_radius: Optional[float] = _column("REAL", "real", default=None)
+    #: Share of the test states where the noise-free W lies in the nominal 95% band W_hat +- 1.96 std
+    #: (estimator.predict(..., return_std=True)); None where the estimator gives no std.
+    band_coverage: Optional[float] = _column("REAL", "real", default=None)
+    #: The observed coverage at each nominal level of BAND_LEVELS, {"0.5": share, ...}: a reliability diagram.
+    band_reliability: dict = _column("TEXT", "json", default_factory=dict)
+    #: Median over the test states of std / |W - W_hat|: above 1/1.96 where the band holds the error.
+    std_per_error: Optional[float] = _column("REAL", "real", default=None)
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -79,6 +86,12 @@ class TaskRecord:
 
 #: Field names in order: the store's columns and the header of fits.csv.
 COLUMNS: tuple[str, ...] = tuple(f.name for f in fields(TaskRecord))
+
+#: The last column of a fits.csv of schema 6: a file that ends there is read, the later fields at their defaults.
+SCHEMA_6_LAST = "designed_floquet_radius"
+
+#: The nominal levels of a record's ``band_reliability``.
+BAND_LEVELS = (0.5, 0.68, 0.8, 0.9, 0.95, 0.99)
 
 #: The primary key of the runs table.
 KEY_COLUMNS = ("benchmark", "method", "run")
@@ -191,7 +204,8 @@ def read_fits_csv(path: str | os.PathLike) -> list[tuple[int, TaskRecord]]:
         raise ValidationError("records", f"{path} is not UTF-8 text; expected a fits.csv") from None
     except ValidationError as exc:
         raise exc.at("records") from exc
-    if tuple(header) != COLUMNS:
+    older = tuple(header) == COLUMNS[:COLUMNS.index(SCHEMA_6_LAST) + 1]
+    if tuple(header) != COLUMNS and not older:
         missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in COLUMNS]
         raise ValidationError("records", f"{path} is not a fits.csv of this version: expected the columns "
                               f"{', '.join(COLUMNS)}; missing {', '.join(missing) or 'none'}, unknown "
@@ -201,7 +215,7 @@ def read_fits_csv(path: str | os.PathLike) -> list[tuple[int, TaskRecord]]:
         if len(row) != len(header):
             raise ValidationError("records", f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
         values = {}
-        for name, text in zip(COLUMNS, row):
+        for name, text in zip(header, row):
             try:
                 values[name] = _from_cell(name, text)
             except ValueError as exc:

@@ -23,10 +23,11 @@ from ..errors import ValidationError
 from ..pages import figure_section, write_page
 from .claims import claims_markdown
 from .figure_runs import figure_runs
-from .figures import plot_boxplots, plot_time_histories
+from .figures import plot_boxplots, plot_reliability, plot_time_histories
 from .records import COLUMNS, TaskRecord, to_csv
 from .store import ResultStore
-from .summary import FitSummary, benchmark_label, best_medians, format_fit, format_share, summarize
+from .summary import (BandSummary, FitSummary, benchmark_label, best_medians, format_fit, format_share, summarize,
+                      summarize_bands)
 
 
 def print_table(summaries: Sequence[FitSummary], console=None) -> None:
@@ -112,6 +113,16 @@ def fit_table_markdown(summaries: Sequence[FitSummary]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def band_table_markdown(bands: Sequence[BandSummary]) -> str:
+    """The bands' table in Markdown: the observed coverage of the nominal 95% band, median [IQR] over the runs."""
+    lines = ["| benchmark | method | runs | 95% band coverage, median [IQR] | median std / abs error |",
+             "| --- | --- | ---: | --- | ---: |"]
+    for b in bands:
+        lines.append(f"| {benchmark_label(b.benchmark)} | {b.label} | {b.runs} | {b.median:.3f} "
+                     f"[{b.lower:.3f}, {b.upper:.3f}] | {b.std_per_error:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
 def _write_table_csv(path: Path, summaries: Sequence[FitSummary]) -> None:
     best = best_medians(summaries)
     header = ["benchmark", "method", "tuner", "median", "min", "max", "runs_done", "failed", "rom_attractive",
@@ -162,6 +173,12 @@ def write_report(folder: str | os.PathLike, store: ResultStore, recompute: bool 
     md = [f"# Study {config.get('name', '')}\n", table, "\n## The paper's claims\n\n", claims,
           "\n## ROM attractivity\n"]
     md += [f"- {b}: {a}/{n} runs attractive\n" for b, a, n in attract]
+    bands = summarize_bands(rows, benchmarks, methods)
+    if bands:
+        plot_reliability([out / "reliability.png", out / "reliability.svg"], bands)
+        md += ["\n## Uncertainty bands\n\nThe share of the test states where the noise-free output lies in the "
+               "estimate's nominal 95% band, W_hat +- 1.96 std (`predict(omega, return_std=True)`); "
+               "reliability.png has every nominal level.\n\n", band_table_markdown(bands)]
     md.append("\n## Time histories computed again\n")
     md += [f"- {b} {m} run {run} ({v['role']}): recorded Fit {v['recorded_fit']!r}, "
            + (f"failed when run again: {v['error']}" if v["recomputed_fit"] is None else

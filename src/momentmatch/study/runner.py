@@ -18,17 +18,18 @@ from functools import lru_cache
 from typing import Any, Mapping, Optional
 
 import numpy as np
+from scipy.stats import norm
 
 from .. import benchmarks, interrupts
 from ..delta import design_delta, floquet_radius
-from ..errors import MomentMatchError, SteadyStateUnknownWarning
+from ..errors import MomentMatchError, MomentMatchWarning, SteadyStateUnknownWarning, ValidationError
 from ..estimators.coverage import EXTRAPOLATION_DISTANCE
 from ..metrics import fit_index
 from ..rom import ReducedModel
 from ..seeds import derive_seed
 from .config import StudyConfig
 from ..methods import METHODS, get_method
-from .records import TaskRecord
+from .records import BAND_LEVELS, TaskRecord
 
 
 def run_seed(study_seed: int, benchmark: str, run: int) -> int:
@@ -168,7 +169,15 @@ def run_task(task: Task) -> TaskResult:
             record.tuner = "" if kind == "fixed" else kind  # as best_params_ says: None for Fixed
             estimator.fit(data)
             rom = ReducedModel(bench.generator, estimator, bench.delta)
-            y_hat = rom.steady_state_output(test.omega)
+            try:  # the mean is the same, bit for bit, with or without the std
+                y_hat, std = rom.steady_state_output(test.omega, return_std=True)
+            except ValidationError:  # one network: no spread, and no band to record
+                y_hat, std = rom.steady_state_output(test.omega), None
+            if std is not None and not np.all(np.isfinite(std)):
+                warnings.warn(f"{task.method}: the estimate's std is not finite at every test state; no band "
+                              "recorded", MomentMatchWarning)
+            elif std is not None:
+                _record_band(record, np.asarray(test.y, dtype=float).reshape(y_hat.shape), y_hat, std)
             record.outside_share = float(np.mean(estimator.coverage(test.omega) > EXTRAPOLATION_DISTANCE))
             record.fit = fit_index(test.y, y_hat)
             record.rom_attractive = rom.is_attractive(float(bench.test_times[-1]), seed=task.seed)
@@ -184,6 +193,16 @@ def run_task(task: Task) -> TaskResult:
         record.tuner = str(record.hyperparameters["tuner"] or "")
     record.warnings = " | ".join(sorted({str(w.message) for w in caught}))
     return finish(out)
+
+
+def _record_band(record: TaskRecord, y: np.ndarray, y_hat: np.ndarray, std: np.ndarray) -> None:
+    """The observed coverage of the estimate's bands on the noise-free test output ``y``."""
+    error = np.abs(y - y_hat)
+    record.band_coverage = float(np.mean(error <= 1.96 * std))
+    record.band_reliability = {f"{level:g}": float(np.mean(error <= norm.ppf(0.5 + level / 2) * std))
+                               for level in BAND_LEVELS}
+    ratio = np.divide(std, error, out=np.full_like(std, np.inf), where=error > 0)
+    record.std_per_error = float(np.median(ratio))
 
 
 def plan(config: StudyConfig) -> list[Task]:

@@ -30,8 +30,9 @@ DB_NAME = "study.sqlite"
 #: the ``tuner`` column; 4: adds ``outside_share``; 5: ``hyperparameters`` holds the estimator's
 #: ``best_params_``, so M1's ``degree`` is the one the fit chose. Before 5 it was the degree asked
 #: for, and the chosen one cannot be recovered: migration sets it to null (unknown); 6: adds
-#: ``floquet_radius`` and ``designed_floquet_radius``.
-SCHEMA_VERSION = 6
+#: ``floquet_radius`` and ``designed_floquet_radius``; 7: ``band_coverage``, ``band_reliability`` and
+#: ``std_per_error`` (null in the records of an older store).
+SCHEMA_VERSION = 7
 
 _DEPENDENCIES = ("momentmatch", "numpy", "scipy", "jax", "jaxlib", "optax", "matplotlib", "rich", "dask", "distributed")
 

@@ -120,3 +120,48 @@ def format_fit(value: float) -> str:
     if value is None or not np.isfinite(value):
         return "-"
     return f"{value:.4f}" if abs(value) < 1e4 else f"{value:.3e}"
+
+
+@dataclass(frozen=True)
+class BandSummary:
+    """The observed coverage of the nominal 95% bands of one (benchmark, method) over its runs (issue 37).
+
+    ``runs`` counts the finished runs whose estimator gave a standard deviation.
+    """
+
+    benchmark: str
+    method: str
+    runs: int
+    #: Median and quartiles over the runs of the share of test states inside the 95% band.
+    median: float
+    lower: float
+    upper: float
+    #: Median over the runs of each run's median std / |W - W_hat|.
+    std_per_error: float
+    #: Per nominal level (records.BAND_LEVELS, as text), the median observed coverage.
+    reliability: dict
+    tuner: str = ""
+
+    @property
+    def label(self) -> str:
+        return method_label(self.method, self.tuner)
+
+
+def summarize_bands(rows: Sequence[TaskRecord], benchmarks: Sequence[str], methods: Sequence[str]) -> list[BandSummary]:
+    """One :class:`BandSummary` per (benchmark, method) with at least one run that recorded a band."""
+    out = []
+    for bench in benchmarks:
+        for method in methods:
+            mine = [r for r in rows if r.benchmark == bench and r.method == method and r.status == "done"
+                    and r.band_coverage is not None]
+            if not mine:
+                continue
+            shares = np.array([r.band_coverage for r in mine])
+            ratios = np.array([r.std_per_error for r in mine], dtype=float)
+            levels = sorted({level for r in mine for level in r.band_reliability}, key=float)
+            reliability = {level: float(np.median([r.band_reliability[level] for r in mine
+                                                   if level in r.band_reliability])) for level in levels}
+            out.append(BandSummary(bench, method, len(mine), float(np.median(shares)),
+                                   float(np.quantile(shares, 0.25)), float(np.quantile(shares, 0.75)),
+                                   float(np.median(ratios)), reliability, tuner_of(rows, bench, method)))
+    return out
