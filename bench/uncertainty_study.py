@@ -63,7 +63,7 @@ def study_toml(seed: int, runs: int) -> str:
 
 def calibrate(args) -> None:
     import momentmatch as mm
-    from momentmatch.estimators.neural.architectures import architecture
+    from momentmatch.estimators.neural.bagging import SPREAD_FACTOR
     from momentmatch.methods import get_method
     from momentmatch.study.config import load_preset
     from momentmatch.study.runner import run_seed
@@ -81,14 +81,12 @@ def calibrate(args) -> None:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 est = get_method("m3").build(params, seed=seed % 2**32).fit(data)
-            q = test.omega / est.input_scale_
-            outputs = np.array([architecture(name).forward([np.asarray(w, dtype=float) for w in weights], q, est.activation_)
-                                for weights, name in zip(est.members_, est.member_architectures_)])
-            error = np.abs(np.asarray(test.y).reshape(outputs.shape[1:]) - outputs.mean(axis=0))
-            ratios = (error / outputs.std(axis=0, ddof=1)).ravel()
-            append_record(store, {"benchmark": bench, "run": run, "members": len(outputs),
+            mean, std = est.predict(test.omega, return_std=True, check_extrapolation=False)
+            spread = std / SPREAD_FACTOR  # the members' own spread, whatever factor is set now
+            ratios = (np.abs(np.asarray(test.y).reshape(mean.shape) - mean) / spread).ravel()
+            append_record(store, {"benchmark": bench, "run": run, "members": len(est.members_),
                                   "ratios": ratios.tolist()})
-            print(f"{bench} run {run}: {len(outputs)} members, factor {np.quantile(ratios, 0.95) / 1.96:.3f}",
+            print(f"{bench} run {run}: {len(est.members_)} members, factor {np.quantile(ratios, 0.95) / 1.96:.3f}",
                   flush=True)
     records = [r for r in read_records(store) if r["benchmark"] in args.benchmarks and r["run"] < args.runs]
     pooled = np.concatenate([r["ratios"] for r in records])

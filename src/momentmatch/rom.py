@@ -207,7 +207,7 @@ class ReducedModel:
         # A constant gain, shaped once: the right-hand side is evaluated thousands of times.
         self._gain = delta_fn.value.reshape(generator.d_omega, -1) if isinstance(delta_fn, ConstantDelta) else None
 
-    def steady_state_output(self, omega, return_std: bool = False):
+    def steady_state_output(self, omega, *, return_std: bool = False):
         """``W_hat(w)``, shape ``(n, d_y)``: the output on the invariant manifold ``xi = w``.
 
         Parameters

@@ -228,3 +228,38 @@ def test_m3_with_one_network_says_what_to_set(lti_data):
     est = mm.NeuralMoment(search=search, **NETWORK).fit(lti_data)
     with pytest.raises(mm.ValidationError, match="return_std.*one network.*FastSearch.*splits >= 2"):
         est.predict(lti_data.omega[:3], return_std=True)
+
+
+@pytest.mark.parametrize("solver", ["exact", "low-rank"])
+def test_m2s_mean_is_predicts_bit_for_bit_across_chunks_and_outputs(solver, data):
+    two = mm.Dataset(data.t, data.omega, np.column_stack((data.z[:, 0], -data.z[:, 0] ** 2)))
+    est = _fixed_m2(solver=solver).fit(two)
+    omega = np.random.default_rng(3).uniform(-1.2, 1.2, (5000, 2))  # more than one chunk of 2048
+    mean, std = est.predict(omega, return_std=True, check_extrapolation=False)
+    np.testing.assert_array_equal(mean, est.predict(omega, check_extrapolation=False))
+    assert std.shape == mean.shape and np.all(np.isfinite(std)) and np.all(std >= 0)
+
+
+def test_m2_at_gammas_floor_keeps_a_finite_band_that_opens_away_from_the_data(data):
+    est = mm.KernelMoment(sigmas=[0.8], gammas=[1e-12]).fit(data)
+    mean, std = est.predict(QUERIES, return_std=True, check_extrapolation=False)
+    _, closed, a2 = _closed_form_posterior(est, data, QUERIES)
+    assert np.all(np.isfinite(std)) and std[0, 0] == 0.0
+    assert a2[0] > 1e4 * est.noise_variance_[0]  # a^2 = s^2 / (N gamma): the prior is wide
+    _, on_orbit = est.predict(data.omega[:20], return_std=True)
+    assert std[-1, 0] > 100 * on_orbit.max()
+
+
+def test_a_low_rank_fit_after_an_exact_one_keeps_only_its_own_factors(data):
+    est = _fixed_m2(solver="low-rank").fit(data)
+    assert est.pivot_factor_.shape == est.posterior_factor_.shape
+    est.set_params(solver="exact").fit(data)
+    assert not hasattr(est, "pivot_factor_") and not hasattr(est, "posterior_factor_")
+    assert "posterior_factor_" not in est.to_state()["learned"]
+
+
+def test_m1_with_no_degree_of_freedom_left_gives_an_unknown_band_but_zero_at_the_origin():
+    omega = np.random.default_rng(2).uniform(-1.0, 1.0, (5, 2))
+    est = mm.PolynomialMoment(degree=2, selection=None).fit(omega, omega[:, 0] ** 2)  # 5 monomials, 5 samples
+    _, std = est.predict(np.array([[0.0, 0.0], [0.5, 0.1]]), return_std=True, check_extrapolation=False)
+    assert std[0] == 0.0 and std[1] == np.inf

@@ -239,7 +239,7 @@ class MomentEstimator:
             Also return the standard deviation of ``W_hat(w)`` as an estimate of
             ``W(w)`` (docs/design.md, "Uncertainty bands"): M1's least-squares
             prediction covariance, M2's Gaussian-process posterior, M3/M4's
-            calibrated ensemble spread. What it needs is computed at the first
+            calibrated ensemble spread. M2's factor is computed at the first
             call that asks for it, and cached.
         check_extrapolation : bool
             Whether to warn when the states lie far from the data. False skips the

@@ -161,7 +161,7 @@ def pivoted_cholesky(q: np.ndarray, sigma: float, rank_tol: float, max_rank: int
     pivots : ndarray of int, shape (r,)
     """
     n = q.shape[0]
-    residual = -np.expm1(np.einsum("ij,ij->i", q, q) / -(sigma**2))  # k(a, a)
+    residual = kernel_diagonal(q, sigma)
     stop = rank_tol * residual.sum()
     factor = np.empty((n, min(n, max_rank)), order="F")  # pages are touched column by column
     pivots: list[int] = []
@@ -178,6 +178,11 @@ def pivoted_cholesky(q: np.ndarray, sigma: float, rank_tol: float, max_rank: int
         np.maximum(residual, 0.0, out=residual)
         pivots.append(p)
     return factor[:, :len(pivots)], np.array(pivots, dtype=np.intp)
+
+
+def kernel_diagonal(q: np.ndarray, sigma: float) -> np.ndarray:
+    """``k(a, a)`` for each row ``a`` of ``q``: ``1 - exp(-|a|^2 / sigma^2)``, 0 at the origin exactly."""
+    return -np.expm1(np.einsum("ij,ij->i", q, q) / -(sigma**2))
 
 
 def _extension(grid: np.ndarray, side: int, floor: float) -> np.ndarray:
@@ -296,6 +301,19 @@ class KernelMoment(MomentEstimator):
         ``c`` on the exact path (N centers), ``alpha`` on the low-rank one (r centers).
     centers_ : ndarray, shape (n_centers, d_q)
         Scaled training inputs: all of them (exact), the pivots (low-rank).
+    n_samples_ : int
+        N, the samples fitted.
+    prior_variance_ : ndarray, shape (d_y,)
+        ``a^2`` per output, the marginal-likelihood estimate
+        ``z^T (K + N gamma I)^-1 z / N`` of the Gaussian process ``f ~ GP(0, a^2 k)``
+        whose posterior mean ``W_hat`` is; ``predict(omega, return_std=True)``
+        gives its posterior standard deviation (docs/design.md, "Uncertainty bands").
+    noise_variance_ : ndarray, shape (d_y,)
+        ``s^2 = a^2 N gamma``, the noise variance the fit implies.
+    pivot_factor_, posterior_factor_ : ndarray, shape (r, r)
+        Low-rank path only: ``L = F_P``, the factor's rows at the pivots, and the
+        Cholesky factor of ``F^T F + N gamma I``, which the std needs and no later
+        call could rebuild without the data.
     cv_results_ : dict
         ``sigma``, ``gamma`` (grids, extensions included), ``mean_mse`` and
         ``std_mse`` (shape ``(n_sigma, n_gamma)``), ``rank`` (of the factor of K
@@ -418,7 +436,9 @@ class KernelMoment(MomentEstimator):
             gram[np.diag_indices(n)] += n * gamma
             self.coef_ = _solve_regularized(gram, z, n, sigma, gamma)
             self.centers_ = q
-            self.prior_variance_ = np.sum(z * self.coef_, axis=0) / n  # z^T (K + N gamma I)^-1 z / N
+            for name in ("pivot_factor_", "posterior_factor_"):  # an earlier low-rank fit's
+                self.__dict__.pop(name, None)
+            self.prior_variance_ = np.maximum(np.sum(z * self.coef_, axis=0), 0.0) / n  # z^T (K + N gamma I)^-1 z / N
         self.solver_ = "low-rank" if low_rank else "exact"
         self.sigma_, self.gamma_, self.n_samples_ = sigma, gamma, q.shape[0]
         self.noise_variance_ = self.prior_variance_ * (q.shape[0] * gamma)
@@ -432,14 +452,17 @@ class KernelMoment(MomentEstimator):
                  f"rank_tol={params['rank_tol']:g}; pass a larger max_rank= for a closer fit", MomentMatchWarning)
         gram = factor.T @ factor
         gram[np.diag_indices(rank)] += n * gamma
-        projected = factor.T @ z
-        beta = _solve_regularized(gram, projected, n, sigma, gamma) if rank else np.zeros((0, z.shape[1]))
+        beta = _solve_regularized(gram, factor.T @ z, n, sigma, gamma) if rank else np.zeros((0, z.shape[1]))
         self.coef_ = solve_triangular(factor[pivots], beta, trans="T", lower=True)
         self.centers_ = q[pivots]
-        # What the variance needs and no later call can rebuild without the data (_posterior_variance).
+        # What the variance needs and no later call can rebuild without the data (_posterior).
+        self.pivot_factor_ = factor[pivots]
         self.posterior_factor_ = np.linalg.cholesky(gram) if rank else np.zeros((0, 0))
-        # z^T (F F^T + lambda I)^-1 z = (|z|^2 - (F^T z)^T beta) / lambda, by Woodbury.
-        self.prior_variance_ = (np.sum(z * z, axis=0) - np.sum(projected * beta, axis=0)) / (n * gamma * n)
+        # z^T (F F^T + lambda I)^-1 z = (|r|^2 + lambda |beta|^2) / lambda with r = z - F beta (Woodbury, and
+        # F^T r = lambda beta): a sum of non-negative terms, where |z|^2 - (F^T z)^T beta would cancel.
+        lam = n * gamma
+        residual = z - factor @ beta
+        self.prior_variance_ = (np.sum(residual**2, axis=0) + lam * np.sum(beta**2, axis=0)) / (lam * n)
 
     def _cross_validate(self, q: np.ndarray, z: np.ndarray, sigmas: np.ndarray, gammas: np.ndarray,
                         params: dict, factorize) -> dict:
@@ -562,7 +585,8 @@ class KernelMoment(MomentEstimator):
         return out
 
     def _std_attributes(self) -> tuple[str, ...]:
-        return ("n_samples_", "prior_variance_") + (("posterior_factor_",) if self.solver_ == "low-rank" else ())
+        low_rank = getattr(self, "solver_", "exact") == "low-rank"
+        return ("n_samples_", "prior_variance_") + (("pivot_factor_", "posterior_factor_") if low_rank else ())
 
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         mean = np.empty((q.shape[0], self.coef_.shape[1]))
@@ -575,7 +599,7 @@ class KernelMoment(MomentEstimator):
             mean[rows] = cross @ self.coef_  # the expression of _predict: the same numbers, bit for bit
             features = solve_triangular(lower, cross[:, pivots].T, lower=True, check_finite=False)
             shrunk = solve_triangular(posterior, features, lower=True, check_finite=False)
-            prior = -np.expm1(np.einsum("ij,ij->i", q[rows], q[rows]) / -(self.sigma_**2))  # k(x, x)
+            prior = kernel_diagonal(q[rows], self.sigma_)
             variance[rows] = prior - np.sum(features**2, axis=0) + lam * np.sum(shrunk**2, axis=0)
         np.maximum(variance, 0.0, out=variance)
         return mean, np.sqrt(variance[:, None] * self.prior_variance_[None, :])
@@ -586,7 +610,7 @@ class KernelMoment(MomentEstimator):
         Computed at the first call that asks for a standard deviation, and cached
         (never saved). On the exact path from the kernel matrix of ``centers_``
         (the training inputs), factored at its numerical rank; on the low-rank
-        path ``centers_`` are the pivots and the factor was kept by the fit.
+        path ``centers_`` are the pivots and both factors were kept by the fit.
         """
         cached = getattr(self, "_std_cache", None)
         if cached is not None:
@@ -598,9 +622,7 @@ class KernelMoment(MomentEstimator):
             gram[np.diag_indices(gram.shape[0])] += self.n_samples_ * self.gamma_
             cached = (pivots, factor[pivots], np.linalg.cholesky(gram))
         else:
-            pivots = np.arange(self.centers_.shape[0])
-            lower = np.linalg.cholesky(vanishing_gaussian_kernel(self.centers_, self.centers_, self.sigma_))
-            cached = (pivots, lower, self.posterior_factor_)
+            cached = (np.arange(self.centers_.shape[0]), self.pivot_factor_, self.posterior_factor_)
         self._std_cache = cached
         return cached
 

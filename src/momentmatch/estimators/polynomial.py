@@ -56,7 +56,7 @@ SELECTIONS = ("bic", None)
 SOLVERS = ("lstsq", "backslash")
 
 
-def backslash(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
+def backslash(a: np.ndarray, b: np.ndarray, return_columns: bool = False):
     """MATLAB's ``a \\ b`` for a rectangular ``a`` (m x n, m > n) and a 2-D ``b``: the basic solution, and its rank.
 
     QR with column pivoting (LAPACK's geqp3, which MATLAB calls); the rank ``r`` is
@@ -65,7 +65,7 @@ def backslash(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
     coefficient. Written out because numpy and scipy give the minimum-norm solution
     (``lstsq``), which differs from this one when ``a`` is rank-deficient. (For a
     square ``a`` MATLAB solves by LU instead; for a nonsingular one both give the
-    one solution.)
+    one solution.) ``return_columns`` adds the columns solved for, ``perm[:r]``.
     """
     m, n = a.shape
     q, r, perm = qr(a, mode="economic", pivoting=True)
@@ -75,7 +75,7 @@ def backslash(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, int]:
     x = np.zeros((n, b.shape[1]))
     if rank:
         x[perm[:rank]] = solve_triangular(r[:rank, :rank], q[:, :rank].T @ b)
-    return x, rank
+    return (x, rank, np.sort(perm[:rank])) if return_columns else (x, rank)
 
 
 def graded_independent(phi: np.ndarray, tol: float = DEPENDENCE_TOL) -> tuple[np.ndarray, np.ndarray]:
@@ -258,11 +258,12 @@ class PolynomialMoment(MomentEstimator):
             if params["solver"] == "backslash":
                 # On the monomials of the unscaled q, as printed; coef_ is for those of the scaled q.
                 monomial_scales = np.prod(self.input_scale_[None, :] ** self.exponents_, axis=1)
-                raw, self.rank_ = backslash(polynomial_features(q * self.input_scale_, self.exponents_), z)
+                raw, self.rank_, solved = backslash(polynomial_features(q * self.input_scale_, self.exponents_), z,
+                                                    return_columns=True)
                 self.coef_[:] = raw * monomial_scales[:, None]
                 self.used_ = np.any(raw != 0, axis=1)
-                # The basic solution is least squares on its columns: their own covariance.
-                self.covariance_factor_ = _inverse_r_factor(phi, self.used_)
+                # The basic solution is least squares on the columns it solves for: their own covariance.
+                self.covariance_factor_ = _inverse_r_factor(phi, np.isin(np.arange(phi.shape[1]), solved))
             else:
                 self.coef_[:], _, self.rank_, _ = np.linalg.lstsq(phi, z, rcond=params["rcond"])
                 self.rank_, self.used_ = int(self.rank_), np.ones(phi.shape[1], bool)
@@ -297,8 +298,11 @@ class PolynomialMoment(MomentEstimator):
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi = polynomial_features(q, self.exponents_)
         # var(x) = s^2 phi(x)^T G G^T phi(x), G G^T the coefficients' covariance over s^2.
-        leverage = np.sum((phi @ self.covariance_factor_) ** 2, axis=1)
-        return phi @ self.coef_, np.sqrt(leverage[:, None] * self.noise_variance_[None, :])
+        leverage = np.sum((phi @ self.covariance_factor_) ** 2, axis=1)[:, None]
+        # Where every used monomial vanishes (the origin) the std is 0, even at an unknown (inf) noise.
+        variance = np.zeros((phi.shape[0], self.noise_variance_.size))
+        np.multiply(leverage, self.noise_variance_[None, :], out=variance, where=leverage > 0)
+        return phi @ self.coef_, np.sqrt(variance)
 
     @property
     def user_coef_(self) -> np.ndarray:

@@ -13,6 +13,7 @@ from typing import Any, Mapping, Optional
 
 import numpy as np
 
+from ..errors import ValidationError
 from .skeleton import figure_section, pyplot, write_page
 
 #: The files of ``fit_report.html`` and its figures; a fit with ``overwrite`` replaces
@@ -44,7 +45,7 @@ def write_fit_report(folder: Path, estimator, data, method: str, label: str, sou
         try:
             y_hat, std = estimator.predict(data.omega, return_std=True)
             band = "<li>shaded: the nominal 95% band of the reduced model's steady-state output, W_hat +- 1.96 std</li>"
-        except ValueError as exc:  # one network, or a model saved without what the band needs
+        except ValidationError as exc:  # one network, or a model saved without what the band needs
             y_hat, std = estimator.predict(data.omega), None
             band = f"<li>no band: {html.escape(str(exc))}</li>"
     y_hat = y_hat.reshape(data.n_samples, -1)

@@ -208,7 +208,7 @@ def read_fits_csv(path: str | os.PathLike) -> list[tuple[int, TaskRecord]]:
     if tuple(header) != COLUMNS and not older:
         missing, unknown = [c for c in COLUMNS if c not in header], [c for c in header if c not in COLUMNS]
         raise ValidationError("records", f"{path} is not a fits.csv of this version: expected the columns "
-                              f"{', '.join(COLUMNS)}; missing {', '.join(missing) or 'none'}, unknown "
+                              f"{', '.join(COLUMNS)} (or those up to {SCHEMA_6_LAST}, schema 6's); missing {', '.join(missing) or 'none'}, unknown "
                               f"{', '.join(unknown) or 'none'}")
     out = []
     for line, row in body:

@@ -201,8 +201,8 @@ def _record_band(record: TaskRecord, y: np.ndarray, y_hat: np.ndarray, std: np.n
     record.band_coverage = float(np.mean(error <= 1.96 * std))
     record.band_reliability = {f"{level:g}": float(np.mean(error <= norm.ppf(0.5 + level / 2) * std))
                                for level in BAND_LEVELS}
-    ratio = np.divide(std, error, out=np.full_like(std, np.inf), where=error > 0)
-    record.std_per_error = float(np.median(ratio))
+    wrong = error > 0  # an exact estimate has no ratio to give
+    record.std_per_error = float(np.median(std[wrong] / error[wrong])) if wrong.any() else None
 
 
 def plan(config: StudyConfig) -> list[Task]:

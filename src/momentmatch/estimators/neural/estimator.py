@@ -112,6 +112,9 @@ class NeuralMoment(MomentEstimator):
         The architecture of ``weights_``, the best training's.
     member_architectures_ : list of str
         The architecture of each of ``members_`` (a twin has its finalist's).
+        ``predict(omega, return_std=True)`` gives their sample spread times
+        ``bagging.SPREAD_FACTOR`` (docs/design.md, "Uncertainty bands"); it needs
+        two members or more.
     ensemble_, splits_ : int
         The finalists averaged (``ensemble``, or fewer where fewer trainings
         converged) and the splits each was trained on.
