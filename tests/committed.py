@@ -1,5 +1,6 @@
 """The committed studies behind the docs: a fits.csv with its provenance, read as the pages' tests need it."""
 
+import importlib.util
 import json
 import re
 from pathlib import Path
@@ -14,6 +15,14 @@ ROOT = Path(__file__).resolve().parents[1]
 ARCHITECTURES_SECTION = "\n## What the paper's future work finds"
 #: An interval as the pages quote one: +0.0012 [-0.0003, +0.0041].
 INTERVAL = r"[+-]\d\.\d{4} \[[+-]\d\.\d{4}, [+-]\d\.\d{4}\]"
+
+
+def bench_script(name: str):
+    """The performance script ``bench/NAME.py`` as a module, for the pages that show its tables."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "bench" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def prose_intervals(text: str) -> list[str]:

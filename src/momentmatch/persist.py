@@ -371,8 +371,8 @@ def _from_2_0(class_name: str, state: dict) -> dict:
 
 
 def _from_2_1(class_name: str, state: dict) -> dict:
-    """2.1 -> 2.2: nothing to upgrade. What ``predict(return_std=True)`` needs (M1's ``noise_variance_`` and
-    ``covariance_factor_``; M2's ``n_samples_``, ``prior_variance_`` and, on the low-rank path, ``pivot_factor_``
+    """2.1 -> 2.2: nothing to upgrade. What ``predict(return_std=True)`` needs (M1's ``noise_variance_``,
+    ``covariance_factor_`` and ``bias_coef_``; M2's ``n_samples_``, ``prior_variance_`` and, on the low-rank path, ``pivot_factor_``
     and ``posterior_factor_``) comes from the data, which a model file does not hold: such a model predicts as
     before, and ``return_std`` asks for a new fit (``MomentEstimator.predict``)."""
     return state

@@ -9,7 +9,7 @@ from momentmatch import persist
 from momentmatch.estimators.kernel import vanishing_gaussian_kernel
 from momentmatch.estimators.neural import bagging
 from momentmatch.estimators.neural.architectures import architecture
-from momentmatch.estimators.polynomial import polynomial_features
+from momentmatch.estimators.polynomial import graded_independent, polynomial_features
 
 S = np.array([[0.0, 1.0], [-1.0, 0.0]])
 GEN = mm.SignalGenerator(lambda w: S @ w, lambda w: w[:1], [1.0, 0.0])
@@ -104,13 +104,21 @@ def test_m2_std_is_cached_after_the_first_call_and_forgotten_by_the_next_fit(dat
     assert not hasattr(est, "_std_cache")
 
 
-def _normal_equations_std(est, data, omega, columns):
-    phi = polynomial_features(data.q / est.input_scale_, est.exponents_)[:, columns]
-    x = polynomial_features(np.asarray(omega) / est.input_scale_, est.exponents_)[:, columns]
-    residual = data.z - phi @ np.linalg.solve(phi.T @ phi, phi.T @ data.z)
-    s2 = np.sum(residual**2, axis=0) / (len(phi) - phi.shape[1])
+def _normal_equations_std(est, data, omega, columns, largest=None):
+    """s^2 phi^T (Phi^T Phi)^-1 phi on ``columns``, plus the squared gap to the fit on ``largest`` (BIC's bias)."""
+    def fitted(cols):
+        phi = polynomial_features(data.q / est.input_scale_, est.exponents_)[:, cols]
+        x = polynomial_features(np.asarray(omega) / est.input_scale_, est.exponents_)[:, cols]
+        return phi, x, np.linalg.solve(phi.T @ phi, phi.T @ data.z)
+
+    phi, x, theta = fitted(columns)
+    s2 = np.sum((data.z - phi @ theta) ** 2, axis=0) / (len(phi) - phi.shape[1])
     leverage = np.sum(x * np.linalg.solve(phi.T @ phi, x.T).T, axis=1)
-    return np.sqrt(leverage[:, None] * s2[None, :]), s2
+    variance = leverage[:, None] * s2[None, :]
+    if largest is not None:
+        _, x_all, theta_all = fitted(largest)
+        variance = variance + (x @ theta - x_all @ theta_all) ** 2
+    return np.sqrt(variance), s2
 
 
 @pytest.mark.parametrize("kwargs", [{}, {"degree": 3, "selection": None}])
@@ -121,7 +129,10 @@ def test_m1_std_is_the_least_squares_prediction_covariance(kwargs):
     z = (omega[:, :1] - 0.5 * omega[:, 1:] ** 3 + 0.01 * rng.standard_normal((200, 1)))
     data = mm.Dataset(np.arange(200.0), omega, z)
     est = mm.PolynomialMoment(**kwargs).fit(data)
-    expected, s2 = _normal_equations_std(est, data, QUERIES[:4], est.used_)
+    # With BIC, the gap to the largest candidate (all 20 monomials, independent on a cloud) is its bias.
+    largest = np.arange(len(est.exponents_)) if kwargs.get("selection", "bic") else None
+    expected, s2 = _normal_equations_std(est, data, QUERIES[:4], est.used_, largest)
+    assert (largest is None) == (not est.bias_coef_.any())
     np.testing.assert_allclose(est.noise_variance_, s2, rtol=1e-9)
     mean, std = est.predict(QUERIES[:4], return_std=True, check_extrapolation=False)
     np.testing.assert_array_equal(mean, est.predict(QUERIES[:4], check_extrapolation=False))
@@ -145,7 +156,8 @@ def test_m1_as_printed_and_on_an_orbit_uses_the_columns_it_solves_for(data):
     _, on_orbit = printed.predict(data.omega[:50], return_std=True)
     assert std[-1, 0] > 1e3 * on_orbit.max()
     bic = mm.PolynomialMoment().fit(data)
-    expected, _ = _normal_equations_std(bic, data, QUERIES, bic.used_)
+    kept, _ = graded_independent(polynomial_features(data.q / bic.input_scale_, bic.exponents_))
+    expected, _ = _normal_equations_std(bic, data, QUERIES, bic.used_, kept)
     np.testing.assert_allclose(bic.predict(QUERIES, return_std=True, check_extrapolation=False)[1], expected,
                                rtol=1e-6)
     # lstsq's minimum-norm solution on dependent monomials: the covariance Phi^+ Phi^+T.
@@ -183,7 +195,7 @@ def test_save_and_load_keep_what_return_std_needs(make, data, tmp_path):
 def test_a_model_of_format_2_1_predicts_and_asks_for_a_new_fit_for_its_std(data):
     est = mm.PolynomialMoment().fit(data)
     state = est.to_state()
-    for name in ("noise_variance_", "covariance_factor_"):  # what a 2.1 file lacks
+    for name in ("noise_variance_", "covariance_factor_", "bias_coef_"):  # what a 2.1 file lacks
         del state["learned"][name]
     est = mm.PolynomialMoment.from_state(persist.upgraded("PolynomialMoment", state, "2.1"))
     with pytest.raises(mm.ValidationError, match="return_std.*noise_variance_.*fit it again"):

@@ -1,11 +1,10 @@
 """docs/reproduction.md's comparison of the architectures against its committed records (issue 36)."""
 
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
-from committed import ARCHITECTURES_SECTION, INTERVAL, page_tables, prose_intervals, read_study
+from committed import ARCHITECTURES_SECTION, INTERVAL, bench_script, page_tables, prose_intervals, read_study
 
 ROOT = Path(__file__).resolve().parents[2]
 KEPT = ROOT / "docs" / "reproduction" / "architectures"
@@ -13,10 +12,7 @@ KEPT = ROOT / "docs" / "reproduction" / "architectures"
 
 @pytest.fixture(scope="module")
 def study():
-    spec = importlib.util.spec_from_file_location("architecture_study", ROOT / "bench" / "architecture_study.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return bench_script("architecture_study")
 
 
 @pytest.mark.parametrize("seed", [1, 2])

@@ -193,7 +193,13 @@ class PolynomialMoment(MomentEstimator):
         ``G`` with the coefficients' covariance ``s^2 G G^T`` (the least-squares
         ``(Phi^T Phi)^-1`` on the monomials used, or the minimum-norm solution's
         ``Phi^+ Phi^+T``): ``predict(omega, return_std=True)`` gives
-        ``std(w) = s |phi(q(w))^T G|``.
+        ``std(w)^2 = s^2 |phi(q(w))^T G|^2 + (phi(q(w))^T B)^2`` with ``B = bias_coef_``.
+    bias_coef_ : ndarray, shape (n_features, d_y)
+        With ``selection="bic"``: ``coef_`` minus the coefficients of the least-squares
+        fit on every kept monomial up to the largest degree the data support, so
+        that ``phi(q)^T bias_coef_`` estimates the bias of BIC's truncation at ``q``
+        (zero where BIC chose that degree, and with ``selection=None``): the band
+        counts it (docs/design.md, "Uncertainty bands").
     best_params_ : dict
         What the fit chose, in plain Python values (JSON-ready):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
@@ -269,6 +275,7 @@ class PolynomialMoment(MomentEstimator):
                 self.rank_, self.used_ = int(self.rank_), np.ones(phi.shape[1], bool)
                 self.covariance_factor_ = _pseudo_inverse_factor(phi, params["rcond"])
             self.noise_variance_ = _residual_variance(phi @ self.coef_, z, self.rank_)
+            self.bias_coef_ = np.zeros_like(self.coef_)  # no degree was chosen: no selection's bias
             return
         kept, basis = graded_independent(phi)
         degrees = self.exponents_[kept].sum(axis=1)
@@ -288,12 +295,19 @@ class PolynomialMoment(MomentEstimator):
         self.coef_[used], *_ = np.linalg.lstsq(phi[:, used], z, rcond=None)
         self.covariance_factor_ = _inverse_r_factor(phi, self.used_)
         self.noise_variance_ = _residual_variance(phi @ self.coef_, z, len(used))
+        # BIC's truncation bias, against the largest candidate (every kept monomial): zero where BIC chose it.
+        largest = np.zeros_like(self.coef_)
+        if len(used) < len(kept):
+            largest[kept], *_ = np.linalg.lstsq(phi[:, kept], z, rcond=None)
+            self.bias_coef_ = self.coef_ - largest
+        else:
+            self.bias_coef_ = largest
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_
 
     def _std_attributes(self) -> tuple[str, ...]:
-        return ("noise_variance_", "covariance_factor_")
+        return ("noise_variance_", "covariance_factor_", "bias_coef_")
 
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi = polynomial_features(q, self.exponents_)
@@ -302,7 +316,7 @@ class PolynomialMoment(MomentEstimator):
         # Where every used monomial vanishes (the origin) the std is 0, even at an unknown (inf) noise.
         variance = np.zeros((phi.shape[0], self.noise_variance_.size))
         np.multiply(leverage, self.noise_variance_[None, :], out=variance, where=leverage > 0)
-        return phi @ self.coef_, np.sqrt(variance)
+        return phi @ self.coef_, np.sqrt(variance + (phi @ self.bias_coef_) ** 2)
 
     @property
     def user_coef_(self) -> np.ndarray:
