@@ -23,9 +23,10 @@ nominal level and the median std / |error| (``momentmatch.study.runner``). ``kee
 copies its records to ``docs/uncertainty``; ``report`` prints the tables and draws the
 reliability diagram there.
 
-``cost`` times M2's predict on 10^4 test points of s2 run 0 (N = 1500): without the
-std, the first call with it (which builds and caches the factor) and later calls,
-each in a fresh estimator, medians of ``--repeats``, with the saved model's size.
+``cost`` times M2's predict on 10^4 test points of s2 run 0 (N = 1500): the first
+call with the std, which builds and caches the factor, in a fresh estimator each
+of ``--repeats`` times (their median), then later calls with and without it,
+alternated, three of each per repeat (medians); and the saved model's size.
 """
 
 from __future__ import annotations
@@ -49,6 +50,7 @@ KEPT = Path("docs/uncertainty")
 #: Steady data: the runs that calibrate M3's factor.
 CALIBRATION_BENCHMARKS = ("s2", "rl-ladder-100", "duffing-two-tone")
 BENCHMARKS = ("s2", "s1-periodic", "rl-ladder-100", "duffing-two-tone", "s1")
+METHODS = ("m1", "m1-printed", "m2", "m3")
 #: The fast preset's M3 search, written out (src/momentmatch/study/presets/fast.toml).
 FAST_SEARCH = ('kind = "fast"\nn_trainings = 45\nensemble = 1\nsplits = 9\ncandidates = 3\nscreen_splits = 2\n'
                "ema_decay = 0.9\n")
@@ -115,15 +117,20 @@ def keep(args) -> None:
     shutil.copy(ROOT / f"seed-{args.seed}.toml", KEPT / "study.toml")
 
 
+def _order(rows) -> tuple[list[str], list[str]]:
+    """The benchmarks and methods of ``rows`` in the study's order (fits.csv sorts them by name)."""
+    benchmarks = [b for b in BENCHMARKS if any(r.benchmark == b for r in rows)]
+    methods = [m for m in METHODS if any(r.method == m for r in rows)]
+    return benchmarks, methods
+
+
 def report_markdown(records) -> str:
     """The coverage table: per benchmark and method, the 95% band's coverage and the median std / |error|."""
     from momentmatch.study.report import band_table_markdown
     from momentmatch.study.summary import summarize_bands
 
     rows = [r for _, r in records]
-    benchmarks = list(dict.fromkeys(r.benchmark for r in rows))
-    methods = list(dict.fromkeys(r.method for r in rows))
-    bands = summarize_bands(rows, benchmarks, methods)
+    bands = summarize_bands(rows, *_order(rows))
     done = sum(r.status == "done" for r in rows)
     return band_table_markdown(bands) + f"\n{done} tasks done, {len(rows) - done} failed\n"
 
@@ -137,15 +144,16 @@ def report(args) -> None:
     records = read_fits_csv(root / "fits.csv")
     print(report_markdown(records))
     rows = [r for _, r in records]
-    bands = summarize_bands(rows, list(dict.fromkeys(r.benchmark for r in rows)),
-                            list(dict.fromkeys(r.method for r in rows)))
+    bands = summarize_bands(rows, *_order(rows))
     plot_reliability([root / "reliability.png"], bands)
     print(f"wrote {root / 'reliability.png'}")
 
 
 def cost(args) -> None:
     import momentmatch as mm
+    from momentmatch.estimators.kernel import _PREDICT_CHUNK, vanishing_gaussian_kernel
 
+    warnings.simplefilter("ignore")  # the steady-state test's verdicts: not what is timed
     run = mm.benchmarks.get("s2").sample_run(0)
     est = mm.KernelMoment().fit(run.data)
     omega = np.random.default_rng(0).permutation(run.test.omega)[:10_000]
@@ -158,19 +166,36 @@ def cost(args) -> None:
         fn()
         return time.perf_counter() - start
 
-    plain, first, later = [], [], []
+    def as_before() -> np.ndarray:
+        """predict's loop before issue 37, the kernel chunk a temporary: the baseline."""
+        q = fresh._scaled_input(omega)
+        out = np.empty((q.shape[0], fresh.coef_.shape[1]))
+        for start in range(0, q.shape[0], _PREDICT_CHUNK):
+            rows = slice(start, start + _PREDICT_CHUNK)
+            out[rows] = vanishing_gaussian_kernel(q[rows], fresh.centers_, fresh.sigma_) @ fresh.coef_
+        return out
+
+    plain, first, later, before = [], [], [], []
+    est.predict(omega, check_extrapolation=False)  # the process's own first call: pages, caches
     for _ in range(args.repeats):
         fresh = mm.KernelMoment.from_state(est.to_state())
-        plain.append(timed(lambda: fresh.predict(omega, check_extrapolation=False)))
         first.append(timed(lambda: fresh.predict(omega, return_std=True, check_extrapolation=False)))
-        later.append(timed(lambda: fresh.predict(omega, return_std=True, check_extrapolation=False)))
+        for _ in range(3):  # alternated, so that none gains from going first
+            plain.append(timed(lambda: fresh.predict(omega, check_extrapolation=False)))
+            later.append(timed(lambda: fresh.predict(omega, return_std=True, check_extrapolation=False)))
+            before.append(timed(as_before))
     rank = fresh._std_cache[1].shape[0]
     print(f"M2 on s2 run 0: N = {est.n_samples_}, sigma = {est.sigma_:.3g}, gamma = {est.gamma_:.3g}, "
-          f"the factor's rank {rank}; 10^4 test points, medians of {args.repeats}")
+          f"the factor's rank {rank}; 10^4 test points, medians of {args.repeats} first calls and "
+          f"{len(plain)} later ones")
+    print(f"predict as before issue 37:     {np.median(before):.3f} s")
     print(f"predict:                        {np.median(plain):.3f} s")
     print(f"first predict(return_std=True): {np.median(first):.3f} s ({np.median(first) / np.median(plain):.2f}x)")
     print(f"later predict(return_std=True): {np.median(later):.3f} s ({np.median(later) / np.median(plain):.2f}x)")
     print(f"saved model: {size} bytes")
+    for name, make in (("M1", mm.PolynomialMoment), ("M2", mm.KernelMoment)):
+        fits = [timed(lambda: make().fit(run.data)) for _ in range(args.repeats)]
+        print(f"{name} fit: {np.median(fits):.3f} s (median of {args.repeats})")
 
 
 def main() -> None:

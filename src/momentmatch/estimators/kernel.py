@@ -32,6 +32,9 @@ DEFAULT_GAMMAS = np.logspace(-12.0, 0.0, 25)
 
 _PREDICT_CHUNK = 2048
 
+#: Query points per triangular solve of the std: r x this many floats at once.
+_SOLVE_BLOCK = 65536
+
 #: N x N float64 matrices alive at once on the exact path, at its peak inside
 #: :func:`vanishing_gaussian_kernel`: the inner products, the squared distances, and
 #: three temporaries of its last expression. The rest holds fewer: ``low_rank_factor``
@@ -581,7 +584,9 @@ class KernelMoment(MomentEstimator):
         out = np.empty((q.shape[0], self.coef_.shape[1]))
         for start in range(0, q.shape[0], _PREDICT_CHUNK):
             rows = slice(start, start + _PREDICT_CHUNK)
-            out[rows] = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_) @ self.coef_
+            # Named, not a temporary: measured faster so (docs/performance.md, "The bands' cost"), same numbers.
+            cross = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_)
+            out[rows] = cross @ self.coef_
         return out
 
     def _std_attributes(self) -> tuple[str, ...]:
@@ -590,17 +595,21 @@ class KernelMoment(MomentEstimator):
 
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         mean = np.empty((q.shape[0], self.coef_.shape[1]))
-        variance = np.empty(q.shape[0])
         pivots, lower, posterior = self._posterior()
-        lam = self.n_samples_ * self.gamma_
+        at_pivots = np.empty((pivots.size, q.shape[0]))
         for start in range(0, q.shape[0], _PREDICT_CHUNK):
             rows = slice(start, start + _PREDICT_CHUNK)
             cross = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_)
             mean[rows] = cross @ self.coef_  # the expression of _predict: the same numbers, bit for bit
-            features = solve_triangular(lower, cross[:, pivots].T, lower=True, check_finite=False)
+            at_pivots[:, rows] = cross[:, pivots].T
+        variance = kernel_diagonal(q, self.sigma_)
+        lam = self.n_samples_ * self.gamma_
+        # The triangular solves in blocks far larger than the kernel's chunks: each BLAS call has its overhead.
+        for start in range(0, q.shape[0], _SOLVE_BLOCK):
+            rows = slice(start, start + _SOLVE_BLOCK)
+            features = solve_triangular(lower, at_pivots[:, rows], lower=True, check_finite=False)
             shrunk = solve_triangular(posterior, features, lower=True, check_finite=False)
-            prior = kernel_diagonal(q[rows], self.sigma_)
-            variance[rows] = prior - np.sum(features**2, axis=0) + lam * np.sum(shrunk**2, axis=0)
+            variance[rows] += lam * np.sum(shrunk**2, axis=0) - np.sum(features**2, axis=0)
         np.maximum(variance, 0.0, out=variance)
         return mean, np.sqrt(variance[:, None] * self.prior_variance_[None, :])
 

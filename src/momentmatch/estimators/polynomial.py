@@ -99,17 +99,20 @@ def graded_independent(phi: np.ndarray, tol: float = DEPENDENCE_TOL) -> tuple[np
     return np.array(kept, dtype=int), np.array(basis).T.reshape(phi.shape[0], len(kept))
 
 
-def _inverse_r_factor(phi: np.ndarray, used: np.ndarray) -> np.ndarray:
+def _inverse_r_factor(phi: np.ndarray, used: np.ndarray, basis: np.ndarray | None = None) -> np.ndarray:
     """``G`` with ``G G^T = (Phi_u^T Phi_u)^-1`` on the used columns ``u``, zero rows elsewhere.
 
     ``Phi_u = Q R`` gives ``(Phi_u^T Phi_u)^-1 = R^-1 R^-T``: ``G = R^-1`` on the used rows.
     The used columns are independent (BIC keeps only those; backslash's basic
-    solution solves on as many as the rank), so ``R`` is invertible.
+    solution solves on as many as the rank), so ``R`` is invertible. ``basis``, an
+    orthonormal basis of the used columns in their order (BIC's), gives
+    ``R = Q^T Phi_u`` without a second factorization.
     """
     factor = np.zeros((phi.shape[1], int(np.count_nonzero(used))))
     if factor.shape[1]:
-        r = np.linalg.qr(phi[:, used], mode="r")
-        factor[used] = solve_triangular(r, np.eye(r.shape[0]))
+        r = np.triu(basis.T @ phi[:, used]) if basis is not None else np.linalg.qr(phi[:, used], mode="r")
+        # Column by column (trsm), not LAPACK's trtri: as printed, backslash's R can be near singular.
+        factor[used] = solve_triangular(r, np.eye(r.shape[0]), check_finite=False)
     return factor
 
 
@@ -293,7 +296,7 @@ class PolynomialMoment(MomentEstimator):
         self.used_ = np.zeros(phi.shape[1], bool)
         self.used_[used] = True
         self.coef_[used], *_ = np.linalg.lstsq(phi[:, used], z, rcond=None)
-        self.covariance_factor_ = _inverse_r_factor(phi, self.used_)
+        self.covariance_factor_ = _inverse_r_factor(phi, self.used_, basis[:, :len(used)])
         self.noise_variance_ = _residual_variance(phi @ self.coef_, z, len(used))
         # BIC's truncation bias, against the largest candidate (every kept monomial): zero where BIC chose it.
         largest = np.zeros_like(self.coef_)

@@ -73,7 +73,7 @@ def plot_reliability(paths: Sequence[Path], bands: Sequence[BandSummary]) -> Non
 
 
 def reliability_figure(bands: Sequence[BandSummary]):
-    """The figure of :func:`plot_reliability`, not yet saved: the median over the runs at each level."""
+    """The figure of :func:`plot_reliability`, not yet saved: the coverage pooled over the runs at each level."""
     plt = pyplot()
     benchmarks = list(dict.fromkeys(b.benchmark for b in bands))
     fig, axes = plt.subplots(1, len(benchmarks), figsize=(max(3.4 * len(benchmarks), 4.5), 3.6), squeeze=False,
@@ -89,7 +89,7 @@ def reliability_figure(bands: Sequence[BandSummary]):
         ax.set_xlim(0.4, 1.0)
         ax.set_ylim(0.0, 1.02)
         ax.grid(alpha=0.3)
-    axes[0][0].set_ylabel("observed coverage (median of runs)")
+    axes[0][0].set_ylabel("observed coverage (all runs)")
     axes[0][-1].legend(loc="lower right", fontsize=8)
     fig.tight_layout()
     return fig

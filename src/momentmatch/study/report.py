@@ -114,11 +114,11 @@ def fit_table_markdown(summaries: Sequence[FitSummary]) -> str:
 
 
 def band_table_markdown(bands: Sequence[BandSummary]) -> str:
-    """The bands' table in Markdown: the observed coverage of the nominal 95% band, median [IQR] over the runs."""
-    lines = ["| benchmark | method | runs | 95% band coverage, median [IQR] | median std / abs error |",
-             "| --- | --- | ---: | --- | ---: |"]
+    """The bands' table in Markdown: the observed coverage of the nominal 95% band, pooled and per run."""
+    lines = ["| benchmark | method | runs | 95% band coverage | per run, median [IQR] | median std / abs error |",
+             "| --- | --- | ---: | ---: | --- | ---: |"]
     for b in bands:
-        lines.append(f"| {benchmark_label(b.benchmark)} | {b.label} | {b.runs} | {b.median:.3f} "
+        lines.append(f"| {benchmark_label(b.benchmark)} | {b.label} | {b.runs} | {b.pooled:.3f} | {b.median:.3f} "
                      f"[{b.lower:.3f}, {b.upper:.3f}] | {b.std_per_error:.2f} |")
     return "\n".join(lines) + "\n"
 

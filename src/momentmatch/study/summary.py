@@ -132,13 +132,15 @@ class BandSummary:
     benchmark: str
     method: str
     runs: int
+    #: The share of all the runs' test states inside the 95% band (every run has as many): the mean of the runs'.
+    pooled: float
     #: Median and quartiles over the runs of the share of test states inside the 95% band.
     median: float
     lower: float
     upper: float
     #: Median over the runs of each run's median std / |W - W_hat|.
     std_per_error: float
-    #: Per nominal level (records.BAND_LEVELS, as text), the median observed coverage.
+    #: Per nominal level (records.BAND_LEVELS, as text), the observed coverage pooled over the runs.
     reliability: dict
     tuner: str = ""
 
@@ -159,9 +161,9 @@ def summarize_bands(rows: Sequence[TaskRecord], benchmarks: Sequence[str], metho
             shares = np.array([r.band_coverage for r in mine])
             ratios = np.array([r.std_per_error for r in mine], dtype=float)
             levels = sorted({level for r in mine for level in r.band_reliability}, key=float)
-            reliability = {level: float(np.median([r.band_reliability[level] for r in mine
-                                                   if level in r.band_reliability])) for level in levels}
-            out.append(BandSummary(bench, method, len(mine), float(np.median(shares)),
+            reliability = {level: float(np.mean([r.band_reliability[level] for r in mine
+                                                 if level in r.band_reliability])) for level in levels}
+            out.append(BandSummary(bench, method, len(mine), float(np.mean(shares)), float(np.median(shares)),
                                    float(np.quantile(shares, 0.25)), float(np.quantile(shares, 0.75)),
                                    float(np.median(ratios)), reliability, tuner_of(rows, bench, method)))
     return out
