@@ -5,6 +5,7 @@
     python bench/uncertainty_study.py keep
     python bench/uncertainty_study.py report --root docs/uncertainty
     python bench/uncertainty_study.py cost --repeats 7
+    PYTHONPATH=CHECKOUT/src python bench/uncertainty_study.py fit-cost
 
 ``calibrate`` fits M3 (the fast preset's search) on runs 0 to ``--runs - 1`` of
 study seed 1 of the benchmarks whose data are steady (s2, ``rl-ladder-100``,
@@ -27,6 +28,8 @@ reliability diagram there.
 call with the std, which builds and caches the factor, in a fresh estimator each
 of ``--repeats`` times (their median), then later calls with and without it,
 alternated, three of each per repeat (medians); and the saved model's size.
+``fit-cost`` times M1's and M2's fits there and gives their saved sizes, with the
+momentmatch that ``PYTHONPATH`` names: run it in turn with two checkouts to compare.
 """
 
 from __future__ import annotations
@@ -193,9 +196,24 @@ def cost(args) -> None:
     print(f"first predict(return_std=True): {np.median(first):.3f} s ({np.median(first) / np.median(plain):.2f}x)")
     print(f"later predict(return_std=True): {np.median(later):.3f} s ({np.median(later) / np.median(plain):.2f}x)")
     print(f"saved model: {size} bytes")
+
+
+def fit_cost(args) -> None:
+    """M1's and M2's fit on s2 run 0 and their saved size, with whichever momentmatch is imported."""
+    import momentmatch as mm
+
+    warnings.simplefilter("ignore")
+    run = mm.benchmarks.get("s2").sample_run(0)
     for name, make in (("M1", mm.PolynomialMoment), ("M2", mm.KernelMoment)):
-        fits = [timed(lambda: make().fit(run.data)) for _ in range(args.repeats)]
-        print(f"{name} fit: {np.median(fits):.3f} s (median of {args.repeats})")
+        times = []
+        for _ in range(args.repeats):
+            start = time.perf_counter()
+            est = make().fit(run.data)
+            times.append(time.perf_counter() - start)
+        with tempfile.TemporaryDirectory() as folder:
+            est.save(Path(folder) / "model")
+            size = sum(p.stat().st_size for p in (Path(folder) / "model").iterdir())
+        print(f"{name} fit {np.median(times):.3f} s (median of {args.repeats}), saved {size} bytes", flush=True)
 
 
 def main() -> None:
@@ -215,8 +233,11 @@ def main() -> None:
     p.add_argument("--root", default=None)
     t = sub.add_parser("cost")
     t.add_argument("--repeats", type=int, default=7)
+    f = sub.add_parser("fit-cost")
+    f.add_argument("--repeats", type=int, default=7)
     args = parser.parse_args()
-    {"calibrate": calibrate, "run": run, "keep": keep, "report": report, "cost": cost}[args.command](args)
+    commands = {"calibrate": calibrate, "run": run, "keep": keep, "report": report, "cost": cost, "fit-cost": fit_cost}
+    commands[args.command](args)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ def test_the_page_shows_the_table_of_its_records(study):
 def test_every_coverage_the_prose_quotes_is_in_the_table(study):
     table = study.report_markdown(read_fits_csv(KEPT / "fits.csv"))
     prose = " ".join(line.strip() for line in PAGE.read_text().splitlines() if not line.startswith("|"))
-    quoted = re.findall(r"0\.\d{3} \[0\.\d{3}, [01]\.\d{3}\]", prose)
+    quoted = re.findall(r"[01]\.\d{3} \[[01]\.\d{3}, [01]\.\d{3}\]", prose)
     assert quoted
     for interval in quoted:
         assert interval in table, interval

@@ -80,10 +80,12 @@ def reliability_figure(bands: Sequence[BandSummary]):
                              sharey=True)
     for ax, bench in zip(axes[0], benchmarks):
         ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, ls="--", label="calibrated")
-        for b in (b for b in bands if b.benchmark == bench):
+        for k, b in enumerate(b for b in bands if b.benchmark == bench):
             levels = sorted(b.reliability, key=float)
-            ax.plot([float(level) for level in levels], [b.reliability[level] for level in levels], marker="o",
-                    ms=3.5, color=registry.colour(b.method), label=b.label)
+            # A marker and a dash of its own as well: M1's and M2's colours are near.
+            ax.plot([float(level) for level in levels], [b.reliability[level] for level in levels],
+                    marker="osD^v"[k % 5], ls=("-", "--", "-.", ":")[k % 4], ms=3.5, color=registry.colour(b.method),
+                    label=b.label)
         ax.set_title(benchmark_label(bench))
         ax.set_xlabel("nominal coverage")
         ax.set_xlim(0.4, 1.0)
