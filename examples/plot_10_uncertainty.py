@@ -63,6 +63,7 @@ plt.show()
 # %%
 # On the data's orbit the bands are narrow and hold the truth at about the nominal
 # share (docs/uncertainty.md measures it over 21 runs of four benchmarks). On the
-# wider orbit M2's band opens towards its prior, the honest answer to a state it
-# has no data near; M1's polynomial and M3's networks extrapolate, and their bands
-# say less: they grow only as far as the features or the members disagree.
+# wider orbit, M2's band opens towards its prior, the honest answer to a state it
+# has no data near. M1's polynomial extrapolates wildly, and its band grows with
+# it, but not quite as far as its error. M3's networks agree with each other there
+# more than with the plant, so their band misses a share of the states.
