@@ -23,7 +23,7 @@ autosummary_generate = True
 numpydoc_show_class_members = False
 numpydoc_xref_param_type = True
 # Type words of the docstrings that are not objects.
-numpydoc_xref_ignore = {"optional", "shape", "of", "or", "as", "n", "d_y", "d_omega", "d_q", "n_features", "n_inputs",
+numpydoc_xref_ignore = {"optional", "shape", "of", "or", "as", "n", "k", "d_y", "d_omega", "d_q", "n_features", "n_inputs",
                         "n_centers", "n_states", "n_outputs", "array_like", "callable", "default", "same", "True",
                         "False", "mapping", "estimator", "path"}
 # Type words that name the package's own classes, from modules that document them under other names.

@@ -313,8 +313,8 @@ class KernelMoment(MomentEstimator):
         gives its posterior standard deviation (docs/design.md, "Uncertainty bands").
     noise_variance_ : ndarray, shape (d_y,)
         ``s^2 = a^2 N gamma``, the noise variance the fit implies.
-    pivot_factor_, posterior_factor_ : ndarray, shape (r, r)
-        Low-rank path only: ``L = F_P``, the factor's rows at the pivots, and the
+    pivot_factor_, posterior_factor_ : ndarray, shape (n_centers, n_centers)
+        Low-rank path only (``n_centers`` is the rank ``r``): ``L = F_P``, the factor's rows at the pivots, and the
         Cholesky factor of ``F^T F + N gamma I``, which the std needs and no later
         call could rebuild without the data.
     cv_results_ : dict
