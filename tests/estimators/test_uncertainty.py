@@ -275,3 +275,15 @@ def test_m1_with_no_degree_of_freedom_left_gives_an_unknown_band_but_zero_at_the
     est = mm.PolynomialMoment(degree=2, selection=None).fit(omega, omega[:, 0] ** 2)  # 5 monomials, 5 samples
     _, std = est.predict(np.array([[0.0, 0.0], [0.5, 0.1]]), return_std=True, check_extrapolation=False)
     assert std[0] == 0.0 and std[1] == np.inf
+
+
+def test_m2s_std_is_the_same_in_any_block_of_the_solves(data, monkeypatch):
+    from momentmatch.estimators import kernel
+
+    est = _fixed_m2().fit(data)
+    omega = np.random.default_rng(4).uniform(-1.2, 1.2, (5000, 2))
+    mean, std = est.predict(omega, return_std=True, check_extrapolation=False)
+    monkeypatch.setattr(kernel, "_SOLVE_FLOATS", 1)  # one predict chunk a block: three blocks, the last short
+    small_mean, small_std = est.predict(omega, return_std=True, check_extrapolation=False)
+    np.testing.assert_array_equal(small_mean, mean)
+    np.testing.assert_allclose(small_std, std, rtol=1e-9, atol=1e-12)

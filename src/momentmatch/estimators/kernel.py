@@ -32,8 +32,10 @@ DEFAULT_GAMMAS = np.logspace(-12.0, 0.0, 25)
 
 _PREDICT_CHUNK = 2048
 
-#: Query points per triangular solve of the std: r x this many floats at once.
+#: The std's triangular solves take the queries in blocks of whole predict chunks, at most this many,
+#: and at most :data:`_SOLVE_FLOATS` kernel values at the pivots (r per query) at once.
 _SOLVE_BLOCK = 65536
+_SOLVE_FLOATS = 2**23
 
 #: N x N float64 matrices alive at once on the exact path, at its peak inside
 #: :func:`vanishing_gaussian_kernel`: the inner products, the squared distances, and
@@ -596,20 +598,21 @@ class KernelMoment(MomentEstimator):
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         mean = np.empty((q.shape[0], self.coef_.shape[1]))
         pivots, lower, posterior = self._posterior()
-        at_pivots = np.empty((pivots.size, q.shape[0]))
-        for start in range(0, q.shape[0], _PREDICT_CHUNK):
-            rows = slice(start, start + _PREDICT_CHUNK)
-            cross = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_)
-            mean[rows] = cross @ self.coef_  # the expression of _predict: the same numbers, bit for bit
-            at_pivots[:, rows] = cross[:, pivots].T
         variance = kernel_diagonal(q, self.sigma_)
         lam = self.n_samples_ * self.gamma_
-        # The triangular solves in blocks far larger than the kernel's chunks: each BLAS call has its overhead.
-        for start in range(0, q.shape[0], _SOLVE_BLOCK):
-            rows = slice(start, start + _SOLVE_BLOCK)
-            features = solve_triangular(lower, at_pivots[:, rows], lower=True, check_finite=False)
+        # The solves take blocks far larger than the kernel's chunks: each BLAS call has its overhead.
+        chunks = max(1, min(_SOLVE_BLOCK, _SOLVE_FLOATS // max(pivots.size, 1)) // _PREDICT_CHUNK)
+        for block in range(0, q.shape[0], chunks * _PREDICT_CHUNK):
+            end = min(block + chunks * _PREDICT_CHUNK, q.shape[0])
+            at_pivots = np.empty((pivots.size, end - block))
+            for start in range(block, end, _PREDICT_CHUNK):  # predict's chunks, so the mean is its, bit for bit
+                rows = slice(start, min(start + _PREDICT_CHUNK, end))
+                cross = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_)
+                mean[rows] = cross @ self.coef_
+                at_pivots[:, start - block:rows.stop - block] = cross[:, pivots].T
+            features = solve_triangular(lower, at_pivots, lower=True, check_finite=False)
             shrunk = solve_triangular(posterior, features, lower=True, check_finite=False)
-            variance[rows] += lam * np.sum(shrunk**2, axis=0) - np.sum(features**2, axis=0)
+            variance[block:end] += lam * np.sum(shrunk**2, axis=0) - np.sum(features**2, axis=0)
         np.maximum(variance, 0.0, out=variance)
         return mean, np.sqrt(variance[:, None] * self.prior_variance_[None, :])
 
