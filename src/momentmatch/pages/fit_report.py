@@ -50,7 +50,7 @@ def write_fit_report(folder: Path, estimator, data, method: str, label: str, sou
             band = f"<li>no band: {html.escape(str(exc))}</li>"
     y_hat = y_hat.reshape(data.n_samples, -1)
     figures = {"fit_moment.png": "The data z and the estimated moment along them, with its 95% band",
-               "fit_residuals.png": "Residuals z - W_hat(w)"}
+               "fit_residuals.png": "Residuals z - W_hat(w), and the band's half-width around 0"}
     fig, axes = plt.subplots(data.n_outputs, 1, figsize=(9, 2.6 * data.n_outputs), squeeze=False)
     for j, ax in enumerate(axes[:, 0]):
         ax.plot(data.t, data.z[:, j], ".", ms=2, color="0.6", label=f"z_{j + 1} (data)")
@@ -66,6 +66,11 @@ def write_fit_report(folder: Path, estimator, data, method: str, label: str, sou
     fig.savefig(folder / "fit_moment.png", dpi=110)
     plt.close(fig)
     fig, ax = plt.subplots(figsize=(9, 2.6))
+    if std is not None:  # the band's half-width around 0: where W may lie, against the noise around it
+        for j, half in enumerate((1.96 * std.reshape(data.n_samples, -1)).T):
+            ax.fill_between(data.t, -half, half, color=f"C{j}", alpha=0.3, lw=0,
+                            label="95% band of W_hat" if j == 0 else None)
+        ax.legend(loc="upper right", fontsize=8)
     ax.plot(data.t, data.z - y_hat, ".", ms=2)
     ax.set_xlabel(data.label("t"))
     unit = {data.units.get(f"z_{j + 1}") for j in range(data.n_outputs)}
