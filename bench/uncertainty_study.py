@@ -26,8 +26,9 @@ reliability diagram there.
 
 ``cost`` times M2's predict on 10^4 test points of s2 run 0 (N = 1500): the first
 call with the std, which builds and caches the factor, in a fresh estimator each
-of ``--repeats`` times (their median), then later calls with and without it,
-alternated, three of each per repeat (medians); and the saved model's size.
+of ``--repeats`` times (their median), then later calls with and without it and
+the loop as it was before, three of each per repeat in a seeded random order
+(medians); and the saved model's size.
 ``fit-cost`` times M1's and M2's fits there and gives their saved sizes, with the
 momentmatch that ``PYTHONPATH`` names: run it in turn with two checkouts to compare.
 """
@@ -179,14 +180,18 @@ def cost(args) -> None:
         return out
 
     plain, first, later, before = [], [], [], []
+    calls = {"plain": (plain, lambda: fresh.predict(omega, check_extrapolation=False)),
+             "later": (later, lambda: fresh.predict(omega, return_std=True, check_extrapolation=False)),
+             "before": (before, as_before)}
+    order = np.random.default_rng(0)
     est.predict(omega, check_extrapolation=False)  # the process's own first call: pages, caches
     for _ in range(args.repeats):
         fresh = mm.KernelMoment.from_state(est.to_state())
         first.append(timed(lambda: fresh.predict(omega, return_std=True, check_extrapolation=False)))
-        for _ in range(3):  # alternated, so that none gains from going first
-            plain.append(timed(lambda: fresh.predict(omega, check_extrapolation=False)))
-            later.append(timed(lambda: fresh.predict(omega, return_std=True, check_extrapolation=False)))
-            before.append(timed(as_before))
+        for _ in range(3):  # in a seeded random order each time, so that none gains from its place
+            for name in order.permutation(list(calls)):
+                times, call = calls[name]
+                times.append(timed(call))
     rank = fresh._std_cache[1].shape[0]
     print(f"M2 on s2 run 0: N = {est.n_samples_}, sigma = {est.sigma_:.3g}, gamma = {est.gamma_:.3g}, "
           f"the factor's rank {rank}; 10^4 test points, medians of {args.repeats} first calls and "

@@ -4,7 +4,8 @@ How wrong can the reduced model be? Uncertainty bands
 
 ``predict(omega, return_std=True)`` gives, beside the estimate ``W_hat(w)``, its
 standard deviation as an estimate of the plant's ``W(w)``; ``W_hat +- 1.96 std`` is
-the nominal 95% band. M1's band is the least-squares prediction covariance, M2's
+the nominal 95% band. M1's band is the least-squares prediction covariance, with
+BIC's truncation bias, M2's
 the posterior of the Gaussian process whose mean it is, and M3's the spread of
 the networks of its nine splits, times a factor calibrated on other runs
 (docs/design.md, "Uncertainty bands"). Here are the three on one run of S2: on the
@@ -62,7 +63,7 @@ plt.show()
 
 # %%
 # On the data's orbit the bands are narrow and hold the truth at about the nominal
-# share (docs/uncertainty.md measures it over 21 runs of four benchmarks). On the
+# share (docs/uncertainty.md measures it over 21 runs of five benchmarks). On the
 # wider orbit, M2's band opens towards its prior, the honest answer to a state it
 # has no data near. M1's polynomial extrapolates wildly, and its band grows with
 # it, but not quite as far as its error. M3's networks agree with each other there

@@ -176,7 +176,8 @@ def _parser() -> argparse.ArgumentParser:
     predict.add_argument("--omega", type=Path, required=True,
                          help="CSV with the model's columns omega_1..omega_d; an omega_k the model lacks is refused, "
                               "other columns (t, z_1, ...) are ignored")
-    predict.add_argument("--out", type=Path, required=True, help="CSV to write: omega_1.., y_hat_1..")
+    predict.add_argument("--out", type=Path, required=True,
+                         help="CSV to write: omega_1.., y_hat_1.. (and y_std_1.. with --std)")
     predict.add_argument("--std", action="store_true",
                          help="add a y_std_k column after each y_hat_k: the standard deviation of the estimate "
                               "(mean +- 1.96 std is the nominal 95%% band)")
@@ -467,7 +468,7 @@ def _predict(args: argparse.Namespace) -> int:
 
     try:
         rows = predict_csv(args.model, args.omega, args.out, generator=args.generator, allow_imports=args.allow_imports,
-                           delimiter=args.delimiter, decimal=args.decimal, std=args.std)
+                           delimiter=args.delimiter, decimal=args.decimal, return_std=args.std)
     except ObjectNeeded as exc:
         raise _FlagError(_object_advice(exc)) from exc
     except ValidationError as exc:

@@ -235,28 +235,28 @@ def _move_into_place(staging: Path, folder: Path) -> None:
 
 def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_path: str | os.PathLike,
                 generator: Optional[str] = None, allow_imports: bool = False, delimiter: str = ",",
-                decimal: str = ".", std: bool = False) -> int:
+                decimal: str = ".", *, return_std: bool = False) -> int:
     """Evaluate a saved model on the ``omega_1..omega_d`` columns of a CSV; write them back with ``y_hat_*``.
 
     Returns the number of rows written. Numbers are written with ``repr``, so they
     read back bit for bit. ``delimiter`` and ``decimal`` are as for
     :meth:`Dataset.from_csv`; the file written has commas and decimal points.
-    ``std`` adds a ``y_std_k`` column after each ``y_hat_k``: the standard deviation
-    of ``predict(omega, return_std=True)``.
+    ``return_std`` adds a ``y_std_k`` column after each ``y_hat_k``: the standard
+    deviation of ``predict(omega, return_std=True)``.
     """
     loaded = persist.load(model, generator=_generator(generator) if generator else None, allow_imports=allow_imports)
     reduced = isinstance(loaded, ReducedModel)
     d = loaded.generator.d_omega if reduced else loaded.d_omega_
     omega = _read_omega(omega_path, d, delimiter, decimal)
     evaluate = loaded.steady_state_output if reduced else loaded.predict
-    y_hat, y_std = evaluate(omega, return_std=True) if std else (evaluate(omega), None)
+    y_hat, y_std = evaluate(omega, return_std=True) if return_std else (evaluate(omega), None)
     y_hat = y_hat.reshape(len(omega), -1)
     names = [f"omega_{i + 1}" for i in range(d)]
     columns = [omega]
     for k in range(y_hat.shape[1]):
         names.append(f"y_hat_{k + 1}")
         columns.append(y_hat[:, k:k + 1])
-        if std:
+        if return_std:
             names.append(f"y_std_{k + 1}")
             columns.append(y_std.reshape(len(omega), -1)[:, k:k + 1])
     write_csv(out_path, names, np.hstack(columns), field="out")

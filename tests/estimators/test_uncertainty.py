@@ -287,3 +287,12 @@ def test_m2s_std_is_the_same_in_any_block_of_the_solves(data, monkeypatch):
     small_mean, small_std = est.predict(omega, return_std=True, check_extrapolation=False)
     np.testing.assert_array_equal(small_mean, mean)
     np.testing.assert_allclose(small_std, std, rtol=1e-9, atol=1e-12)
+
+
+def test_an_estimator_without_a_std_says_so_in_a_validation_error(data):
+    class NoBand(mm.PolynomialMoment):
+        _predict_std = mm.MomentEstimator._predict_std
+
+    est = NoBand().fit(data)
+    with pytest.raises(mm.ValidationError, match="return_std.*NoBand gives no standard deviation"):
+        est.predict(data.omega[:2], return_std=True)

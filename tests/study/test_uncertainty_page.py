@@ -21,7 +21,7 @@ def study():
 def test_the_page_shows_the_table_of_its_records(study):
     table = study.report_markdown(read_fits_csv(KEPT / "fits.csv"))
     assert "0 failed" in table.splitlines()[-1]
-    assert table in PAGE.read_text()
+    assert table in PAGE.read_text() and PAGE.read_text().count(table.splitlines()[-1]) == 1
     assert (KEPT / "reliability.png").stat().st_size > 10_000
 
 

@@ -60,9 +60,11 @@ class MomentEstimator:
     A subclass lists its hyperparameters as ``__init__`` arguments and stores
     them unchanged. It implements ``_validated()``, which checks them and returns
     the values ``fit`` uses, ``_fit(q, z, params)`` on scaled inputs,
-    ``_predict(q)`` and ``_best_params()`` (from the learned attributes), and may
-    override ``_min_samples(d_q, params)`` (the count, and the parameter that asks
-    for it) and ``_check_memory(n_samples, params)``.
+    ``_predict(q)``, ``_predict_std(q)`` (the mean and its standard deviation)
+    and ``_best_params()`` (from the learned attributes), and may override
+    ``_min_samples(d_q, params)`` (the count, and the parameter that asks for it),
+    ``_check_memory(n_samples, params)`` and ``_std_attributes()`` (what
+    ``_predict_std`` needs that an older model file may lack).
 
     Attributes
     ----------
@@ -238,9 +240,10 @@ class MomentEstimator:
         return_std : bool
             Also return the standard deviation of ``W_hat(w)`` as an estimate of
             ``W(w)`` (docs/design.md, "Uncertainty bands"): M1's least-squares
-            prediction covariance, M2's Gaussian-process posterior, M3/M4's
-            calibrated ensemble spread. M2's factor is computed at the first
-            call that asks for it, and cached.
+            prediction covariance with BIC's truncation bias, M2's
+            Gaussian-process posterior, M3/M4's calibrated ensemble spread. On
+            M2's exact path its factor is computed at the first call that asks
+            for it, and cached.
         check_extrapolation : bool
             Whether to warn when the states lie far from the data. False skips the
             check, and its cost, where the caller checks :meth:`coverage` itself
@@ -423,9 +426,14 @@ class MomentEstimator:
     def _predict(self, q: np.ndarray) -> np.ndarray:  # pragma: no cover - abstract
         raise NotImplementedError
 
-    def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - abstract
-        """``(_predict(q), std)``, both ``(n, d_y)``: the mean bit for bit as ``_predict`` gives it."""
-        raise NotImplementedError
+    def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(_predict(q), std)``, both ``(n, d_y)``: the mean bit for bit as ``_predict`` gives it.
+
+        An estimator of another package that does not implement it gives no band:
+        a ValidationError, which a study and the fit report take as "no std".
+        """
+        raise ValidationError("return_std", f"{type(self).__name__} gives no standard deviation: it does not "
+                              "implement _predict_std; call predict(omega) without return_std")
 
     def _std_attributes(self) -> tuple[str, ...]:
         """The learned attributes ``_predict_std`` needs, which a model of an older format may lack."""

@@ -33,7 +33,8 @@ DEFAULT_GAMMAS = np.logspace(-12.0, 0.0, 25)
 _PREDICT_CHUNK = 2048
 
 #: The std's triangular solves take the queries in blocks of whole predict chunks, at most this many,
-#: and at most :data:`_SOLVE_FLOATS` kernel values at the pivots (r per query) at once.
+#: and at most :data:`_SOLVE_FLOATS` kernel values at the pivots (r per query) at once, but never
+#: less than one chunk.
 _SOLVE_BLOCK = 65536
 _SOLVE_FLOATS = 2**23
 

@@ -318,7 +318,7 @@ class PolynomialMoment(MomentEstimator):
         leverage = np.sum((phi @ self.covariance_factor_) ** 2, axis=1)[:, None]
         # Where every used monomial vanishes (the origin) the std is 0, even at an unknown (inf) noise.
         variance = np.zeros((phi.shape[0], self.noise_variance_.size))
-        np.multiply(leverage, self.noise_variance_[None, :], out=variance, where=leverage > 0)
+        np.multiply(leverage, self.noise_variance_[None, :], out=variance, where=leverage != 0)  # NaN stays NaN
         return phi @ self.coef_, np.sqrt(variance + (phi @ self.bias_coef_) ** 2)
 
     @property

@@ -76,7 +76,8 @@ class TaskRecord:
     band_coverage: Optional[float] = _column("REAL", "real", default=None)
     #: The observed coverage at each nominal level of BAND_LEVELS, {"0.5": share, ...}: a reliability diagram.
     band_reliability: dict = _column("TEXT", "json", default_factory=dict)
-    #: Median over the test states of std / abs(W - W_hat): above 1/1.96 where the band holds the error.
+    #: Median over the test states of std / abs(W - W_hat): above 1/1.96 where more than half the errors
+    #: lie inside the 95% band.
     std_per_error: Optional[float] = _column("REAL", "real", default=None)
 
     @property

@@ -232,5 +232,6 @@ data the moment was fitted on, where it is extrapolated.</p>
 def copy_figures(folder: str | os.PathLike) -> None:
     """Also put the PNG figures at the top of the output folder, next to fits.csv."""
     report = Path(folder) / "report"
-    for name in ("boxplots.png", "time_histories.png"):
-        shutil.copyfile(report / name, Path(folder) / name)
+    for name in ("boxplots.png", "time_histories.png", "reliability.png"):
+        if (report / name).exists():  # the reliability diagram only where a method gave a band
+            shutil.copyfile(report / name, Path(folder) / name)

@@ -159,11 +159,12 @@ def summarize_bands(rows: Sequence[TaskRecord], benchmarks: Sequence[str], metho
             if not mine:
                 continue
             shares = np.array([r.band_coverage for r in mine])
-            ratios = np.array([r.std_per_error for r in mine], dtype=float)
+            ratios = np.array([r.std_per_error for r in mine if r.std_per_error is not None], dtype=float)
             levels = sorted({level for r in mine for level in r.band_reliability}, key=float)
             reliability = {level: float(np.mean([r.band_reliability[level] for r in mine
                                                  if level in r.band_reliability])) for level in levels}
             out.append(BandSummary(bench, method, len(mine), float(np.mean(shares)), float(np.median(shares)),
                                    float(np.quantile(shares, 0.25)), float(np.quantile(shares, 0.75)),
-                                   float(np.median(ratios)), reliability, tuner_of(rows, bench, method)))
+                                   float(np.median(ratios)) if ratios.size else float("nan"), reliability,
+                                   tuner_of(rows, bench, method)))
     return out

@@ -420,8 +420,9 @@ class NeuralMoment(MomentEstimator):
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if len(self.members_) < 2:
             raise ValidationError("return_std", "this NeuralMoment averages one network, so there is no spread to "
-                                  "give a standard deviation; fit it with search=FastSearch() (its 9 splits), or "
-                                  "a search with splits >= 2 or ensemble >= 2")
+                                  "give a standard deviation; fit it with search=FastSearch() (its 9 splits, for "
+                                  "which the band is calibrated), or a search with splits >= 2 or ensemble >= 2 "
+                                  "(a band whose factor was calibrated for 9 splits)")
         outputs = self._member_outputs(q)
         # The sample spread of the members, scaled by the factor calibrated on validation runs.
         return np.mean(outputs, axis=0), SPREAD_FACTOR * np.std(outputs, axis=0, ddof=1)
