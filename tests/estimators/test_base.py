@@ -111,9 +111,11 @@ def test_predict_validation(lti_data):
 
 
 def test_get_params():
-    assert mm.PolynomialMoment(3).get_params() == {"degree": 3, "selection": "bic", "rcond": 1e-10, "solver": "lstsq"}
+    assert mm.PolynomialMoment(3).get_params() == {"degree": 3, "selection": "bic", "rcond": 1e-10, "solver": "lstsq",
+                                                   "terms": None}
     assert mm.KernelMoment(seed=2).get_params()["seed"] == 2
-    assert repr(mm.PolynomialMoment(3)) == "PolynomialMoment(degree=3, selection='bic', rcond=1e-10, solver='lstsq')"
+    assert repr(mm.PolynomialMoment(3)) == ("PolynomialMoment(degree=3, selection='bic', rcond=1e-10, solver='lstsq', "
+                                            "terms=None)")
 
 
 def test_fit_with_arrays_x_y_fits_a_strictly_proper_dataset_of_them(lti_data):

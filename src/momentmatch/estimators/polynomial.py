@@ -137,6 +137,27 @@ def _residual_variance(fitted: np.ndarray, z: np.ndarray, rank: int) -> np.ndarr
     return rss / dof if dof > 0 else np.full(z.shape[1], np.inf)
 
 
+def _check_terms(terms) -> np.ndarray | None:
+    """``terms`` as an (n_terms, d_q) array of exponents, each a non-constant monomial, none twice; None stays None."""
+    if terms is None:
+        return None
+    try:
+        array = np.asarray(terms)
+    except ValueError:
+        array = None
+    if (array is None or array.ndim != 2 or array.size == 0 or array.dtype.kind not in "iu"
+            and not (array.dtype.kind == "f" and np.all(array == np.round(array)))):
+        raise ValidationError("terms", "expected a non-empty list of exponent lists of one length each, such as "
+                              f"[[1, 0], [0, 1], [3, 0]] (best_params_['terms']), got {terms!r}")
+    array = array.astype(int)
+    if np.any(array < 0) or np.any(array.sum(axis=1) == 0):
+        raise ValidationError("terms", "expected non-negative exponents and no constant term (every monomial must "
+                              f"vanish at 0, so that W_hat(0) = 0), got {array.tolist()}")
+    if len(np.unique(array, axis=0)) < len(array):
+        raise ValidationError("terms", f"expected each monomial once, got {array.tolist()}")
+    return array
+
+
 class PolynomialMoment(MomentEstimator):
     """M1: ``W_hat(w) = Theta^T phi(q(w))`` with monomials ``phi`` of degree 1..``degree``.
 
@@ -172,6 +193,11 @@ class PolynomialMoment(MomentEstimator):
         MATLAB's backslash (``backslash``) on the monomials of the user's
         ``q(w)``, unscaled. On a generator orbit the monomials are dependent, and
         then the two differ.
+    terms : list of list of int, optional
+        The monomials to fit, each its exponents of ``q_1..q_dq`` (a batch fit's
+        ``best_params_["terms"]``, say): least squares on them, with ``degree``,
+        ``selection`` and ``solver`` unused. They must be independent on the data;
+        a ValidationError names those that are not.
 
     Attributes
     ----------
@@ -227,11 +253,13 @@ class PolynomialMoment(MomentEstimator):
     (2, 1)
     """
 
-    def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10, solver: str = "lstsq"):
+    def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10, solver: str = "lstsq",
+                 terms=None):
         self.degree = degree
         self.selection = selection
         self.rcond = rcond
         self.solver = solver
+        self.terms = terms
 
     def _validated(self) -> dict:
         if self.selection not in SELECTIONS:
@@ -242,15 +270,21 @@ class PolynomialMoment(MomentEstimator):
             raise ValidationError("solver", "'backslash' solves for every monomial, so it needs selection=None, "
                                   f"got selection={self.selection!r}")
         return {"degree": positive_int("degree", self.degree), "selection": self.selection,
-                "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver}
+                "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver,
+                "terms": _check_terms(self.terms)}
 
     def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
+        if params["terms"] is not None:
+            return len(params["terms"]), f"terms= ({len(params['terms'])} monomials)"
         # With BIC the data need only support degree 1; _fit lowers the cap to what they support.
         degree = params["degree"] if params["selection"] is None else 1
         terms = len(monomial_exponents(d_q, degree))
         return terms, f"degree={degree} ({terms} monomials of d_q = {d_q})"
 
     def _fit(self, q: np.ndarray, z: np.ndarray, params: dict) -> None:
+        if params["terms"] is not None:
+            self._fit_terms(q, z, params["terms"])
+            return
         degree = params["degree"]
         if params["selection"] is not None:
             degree = supported_degree(q.shape[0], q.shape[1], degree)
@@ -308,6 +342,29 @@ class PolynomialMoment(MomentEstimator):
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         return polynomial_features(q, self.exponents_) @ self.coef_
+
+    def _fit_terms(self, q: np.ndarray, z: np.ndarray, terms: np.ndarray) -> None:
+        """Least squares on the given monomials, which must be independent on the data."""
+        if terms.shape[1] != q.shape[1]:
+            raise ValidationError("terms", f"each term has {terms.shape[1]} exponents, but the data's q(w) has "
+                                  f"d_q = {q.shape[1]} columns; expected {q.shape[1]} exponents a term")
+        self.exponents_ = terms
+        phi = polynomial_features(q, terms)
+        kept, _ = graded_independent(phi)
+        if kept.size < len(terms):
+            dependent = [terms[j].tolist() for j in sorted(set(range(len(terms))) - set(kept.tolist()))]
+            raise ValidationError(
+                "terms", f"{len(dependent)} of the {len(terms)} terms depend on the others on these data (they span "
+                f"{kept.size} functions): {dependent[:5]}{' ...' if len(dependent) > 5 else ''}. A generator's orbit "
+                "satisfies polynomial identities (on a circle the 20 monomials of degree 1 to 5 span only 11 "
+                "functions), so no window of samples gives such terms full rank; expected independent terms, such "
+                "as a batch fit's best_params_['terms']")
+        self.coef_, *_ = np.linalg.lstsq(phi, z, rcond=None)
+        self.degree_ = int(terms.sum(axis=1).max())
+        self.rank_, self.used_ = len(terms), np.ones(len(terms), bool)
+        self.covariance_factor_ = _inverse_r_factor(phi, self.used_)
+        self.noise_variance_ = _residual_variance(phi @ self.coef_, z, len(terms))
+        self.bias_coef_ = np.zeros_like(self.coef_)  # no degree was chosen: no selection's bias
 
     def _std_attributes(self) -> tuple[str, ...]:
         return ("noise_variance_", "covariance_factor_", "bias_coef_")
