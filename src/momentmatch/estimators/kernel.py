@@ -447,7 +447,6 @@ class KernelMoment(MomentEstimator):
             self.prior_variance_ = np.maximum(np.sum(z * self.coef_, axis=0), 0.0) / n  # z^T (K + N gamma I)^-1 z / N
         self.solver_ = "low-rank" if low_rank else "exact"
         self.sigma_, self.gamma_, self.n_samples_ = sigma, gamma, q.shape[0]
-        self.noise_variance_ = self.prior_variance_ * (q.shape[0] * gamma)
 
     def _fit_low_rank(self, q: np.ndarray, z: np.ndarray, sigma: float, gamma: float, params: dict) -> None:
         """``alpha`` and the pivots of the low-rank predictor (class docstring), in ``O(N r)`` memory."""
@@ -591,6 +590,12 @@ class KernelMoment(MomentEstimator):
             cross = vanishing_gaussian_kernel(q[rows], self.centers_, self.sigma_)
             out[rows] = cross @ self.coef_
         return out
+
+    @property
+    def noise_variance_(self) -> np.ndarray:
+        """``s^2 = a^2 N gamma`` per output, the noise variance the fit implies (derived, never saved)."""
+        self.check_fitted()
+        return self.prior_variance_ * (self.n_samples_ * self.gamma_)
 
     def _std_attributes(self) -> tuple[str, ...]:
         low_rank = getattr(self, "solver_", "exact") == "low-rank"
