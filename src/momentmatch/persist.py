@@ -44,7 +44,7 @@ from .systems import SignalGenerator
 #: one; a newer minor version adds to them, and is read as it is; another major version
 #: is refused, unless it is an older one that :data:`MIGRATIONS` upgrades.
 FORMAT = "momentmatch-model"
-FORMAT_VERSION = "2.2"
+FORMAT_VERSION = "2.3"
 METADATA_FILE = "model.json"
 ARRAYS_FILE = "arrays.npz"
 
@@ -378,6 +378,13 @@ def _from_2_1(class_name: str, state: dict) -> dict:
     return state
 
 
+def _from_2_2(class_name: str, state: dict) -> dict:
+    """2.2 -> 2.3: nothing to upgrade. The new hyperparameters (``input_scale`` on every estimator; M1's and
+    M2's ``window``, ``period``, ``convergence_tol`` and ``convergence_periods``) take their defaults, which
+    are what a 2.2 model was fitted with."""
+    return state
+
+
 #: Each older format version: the next one, and the step that upgrades a state to it
 #: (the class's name, the state as ``model.json`` holds it), as the study store migrates
 #: its schema. ``load`` applies them in turn, and the estimators know only the current one.
@@ -386,6 +393,7 @@ MIGRATIONS: dict[str, tuple[str, Callable[[str, dict], dict]]] = {
     "1.1": ("2.0", _from_1_1),
     "2.0": ("2.1", _from_2_0),
     "2.1": ("2.2", _from_2_1),
+    "2.2": ("2.3", _from_2_2),
 }
 
 

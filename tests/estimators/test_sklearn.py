@@ -66,3 +66,14 @@ def test_grid_search_cv_picks_the_sigma_of_least_cv_error(lti):
     assert best.best_params_ == {"sigma": sigmas[int(np.argmin(cv_error))][0], "gamma": 1e-6}
     test = mm.simulate(lti.system, lti.generator, np.linspace(60.0, 70.0, 200))
     assert best.predict(test.omega).shape == (200,) and best.score(test.omega, test.y[:, 0]) > 0.99
+
+
+@pytest.mark.filterwarnings("ignore::momentmatch.MomentMatchWarning")  # the blobs have no period, nor steady state
+@pytest.mark.parametrize("estimator", [mm.PolynomialMoment(window=20),
+                                       mm.KernelMoment(sigmas=[1.0], gammas=[1e-3], window=20)])
+def test_partial_fit_checks_of_scikit_learn(estimator):
+    from sklearn.utils.estimator_checks import check_estimators_partial_fit_n_features
+
+    # The check returns at once where partial_fit is missing: window= makes it exist.
+    assert hasattr(estimator, "partial_fit")
+    check_estimators_partial_fit_n_features(type(estimator).__name__, estimator)

@@ -75,6 +75,8 @@ class MomentEstimator:
         The scale of each input: a fit divides ``q(w)`` by it, and never shifts it,
         so the origin stays the origin and ``W_hat(0) = 0`` holds exactly. Learned
         parameters such as M1's ``coef_`` are in these scaled inputs, ``q / input_scale_``.
+        It is the data's own (:func:`input_scale`) unless the estimator's ``input_scale``
+        hyperparameter fixes it, so that fits of different data can be compared.
     steady_state_ : dict
         The verdict of the steady-state test on the fitted Dataset
         (``momentmatch.steady_state``); absent after ``fit(X, y)``.
@@ -201,11 +203,25 @@ class MomentEstimator:
                      SteadyStateWarning if check.verdict == "transient" else SteadyStateUnknownWarning)
         elif hasattr(self, "steady_state_"):
             del self.steady_state_  # an earlier fit's verdict says nothing of these data
-        self.__dict__.pop("_std_cache", None)  # an earlier fit's: never the next one's
-        self.input_scale_ = input_scale(dataset.q)
+        # An earlier fit's band cache, and a partial_fit stream's state (estimators.window): the fit ends it.
+        for name in ("_std_cache", "_stream", "history_", "converged_"):
+            self.__dict__.pop(name, None)
+        fixed = self._fixed_input_scale(dataset.q.shape[1])
+        self.input_scale_ = input_scale(dataset.q) if fixed is None else fixed
         self.data_points_, self.data_spacings_ = data_region(dataset.q / self.input_scale_)
         self._fit(dataset.q / self.input_scale_, np.asarray(dataset.z), params)
         return self
+
+    def _fixed_input_scale(self, d_q: int) -> np.ndarray | None:
+        """The ``input_scale`` hyperparameter checked against ``d_q`` columns of ``q(w)``: None, or positive scales."""
+        value = getattr(self, "input_scale", None)
+        if value is None:
+            return None
+        scale = dense_float_array("input_scale", value, (0, 1)).reshape(-1)
+        if scale.shape != (d_q,) or not np.all(scale > 0):
+            raise ValidationError("input_scale", f"expected None or {d_q} positive numbers, one per column of "
+                                  f"q(w) (a fit's input_scale_), got {np.asarray(value).tolist()!r}")
+        return scale.copy()
 
     def _dataset(self, X, y) -> tuple[Dataset, int]:
         """The Dataset that ``fit(X, y)`` fits, and the number of dimensions of its outputs as given."""

@@ -20,6 +20,8 @@ from .._checks import as_float_array, check_memory, is_real_number, positive_int
 from ..errors import GridBoundaryWarning, MomentMatchError, MomentMatchWarning, ValidationError, warn
 from ..progress import Step, check_verbose, report
 from .base import MomentEstimator
+from .window import (CONVERGENCE_PERIODS, CONVERGENCE_TOL, MovingWindow, SlidingCholesky, checked_period,
+                     checked_tolerance, checked_window)
 
 #: Default log grid of the Gaussian width, in units of the scaled inputs (each
 #: coordinate of q is divided by its standard deviation).
@@ -245,7 +247,7 @@ def _check_grid(name: str, values, default: np.ndarray) -> np.ndarray:
     return np.sort(grid)
 
 
-class KernelMoment(MomentEstimator):
+class KernelMoment(MovingWindow, MomentEstimator):
     """M2: ``W_hat(w) = sum_i c_i k(q(w), q_i)`` with ``c = (K + N gamma I)^-1 z``.
 
     ``sigma`` and ``gamma`` are chosen by Monte Carlo k-fold cross-validation
@@ -293,6 +295,21 @@ class KernelMoment(MomentEstimator):
         Samples from which ``solver="auto"`` takes the low-rank path.
     verbose : int
         0 (default) is silent; 1 reports each CV fold (``momentmatch.progress``).
+    input_scale : array_like, shape (d_q,), optional
+        Fixes ``input_scale_`` in place of the data's own, so that fits of
+        different data (a moving window and a batch fit, say) share their scaled inputs.
+    window : int, optional
+        Enables :meth:`partial_fit`: the on-line estimate of the latest ``window``
+        samples at fixed ``sigma`` and ``gamma``: single-value grids, or those a
+        batch fit of its first full window chose (``estimators.window``;
+        docs/design.md, "On-line estimation").
+        ``fit`` does not use it.
+    period : float, optional
+        The period, in the units of ``t``, at which :meth:`partial_fit` measures the
+        estimate's change; default: the Dataset's ``generator.period()``.
+    convergence_tol, convergence_periods : float, int
+        ``converged_`` holds while the change per period has stayed below
+        ``convergence_tol`` for the last ``convergence_periods`` periods.
 
     Attributes
     ----------
@@ -325,7 +342,14 @@ class KernelMoment(MomentEstimator):
         ``std_mse`` (shape ``(n_sigma, n_gamma)``), ``rank`` (of the factor of K
         per sigma), ``best_index``, and ``extensions`` (``{"sigma": [lower,
         upper], "gamma": [lower, upper]}``, the points added per side); empty
-        when no CV ran.
+        when no CV ran. A moving window keeps those of its first full window.
+    history_ : ndarray, shape (n_periods, 3)
+        After :meth:`partial_fit`: once a period from the first estimate on, the
+        time, the samples seen so far and the relative change of ``W_hat`` on fixed
+        orbit points over the period (``window.ChangeMonitor``).
+    converged_ : bool
+        After :meth:`partial_fit`: whether the last ``convergence_periods`` changes
+        in ``history_`` are all below ``convergence_tol``.
 
     Raises
     ------
@@ -364,9 +388,12 @@ class KernelMoment(MomentEstimator):
     array([[0.]])
     """
 
+    _window_attributes = ("coef_", "prior_variance_")
+
     def __init__(self, sigmas=None, gammas=None, n_folds: int = 10, n_repeats: int = 5, seed: int = 0,
                  solver: str = "auto", rank_tol: float = DEFAULT_RANK_TOL, max_rank: int = DEFAULT_MAX_RANK,
-                 low_rank_from: int = LOW_RANK_FROM, verbose: int = 0):
+                 low_rank_from: int = LOW_RANK_FROM, verbose: int = 0, *, input_scale=None, window=None, period=None,
+                 convergence_tol=CONVERGENCE_TOL, convergence_periods=CONVERGENCE_PERIODS):
         self.sigmas = sigmas
         self.gammas = gammas
         self.n_folds = n_folds
@@ -377,6 +404,11 @@ class KernelMoment(MomentEstimator):
         self.max_rank = max_rank
         self.low_rank_from = low_rank_from
         self.verbose = verbose
+        self.input_scale = input_scale
+        self.window = window
+        self.period = period
+        self.convergence_tol = convergence_tol
+        self.convergence_periods = convergence_periods
 
     def _validated(self) -> dict:
         return {
@@ -390,6 +422,10 @@ class KernelMoment(MomentEstimator):
             "max_rank": positive_int("max_rank", self.max_rank),
             "low_rank_from": positive_int("low_rank_from", self.low_rank_from),
             "verbose": check_verbose(self.verbose),
+            "window": checked_window(self.window),
+            "period": checked_period(self.period),
+            "convergence_tol": checked_tolerance(self.convergence_tol),
+            "convergence_periods": positive_int("convergence_periods", self.convergence_periods),
         }
 
     def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
@@ -401,6 +437,10 @@ class KernelMoment(MomentEstimator):
         return params["solver"] == "low-rank" or (params["solver"] == "auto" and n_samples >= params["low_rank_from"])
 
     def _check_memory(self, n_samples: int, params: dict) -> None:
+        if params["window"] is not None and n_samples == params["window"]:  # partial_fit's window: exact
+            check_memory("window", n_samples, lambda n: EXACT_PATH_MATRICES * 8 * n * n,
+                         f"KernelMoment's moving window ({EXACT_PATH_MATRICES} w x w kernel matrices)")
+            return
         if self._low_rank(n_samples, params):
             rank = params["max_rank"]
             check_memory("dataset", n_samples, lambda n: LOW_RANK_PATH_MATRICES * 8 * n * min(n, rank),
@@ -581,6 +621,44 @@ class KernelMoment(MomentEstimator):
 
     def _best_params(self) -> dict:
         return {"sigma": float(self.sigma_), "gamma": float(self.gamma_)}
+
+    def _window_fixed_choices(self, params: dict, d_q: int) -> dict | None:
+        fixed = self._fixed_input_scale(d_q)
+        if params["sigmas"].size != 1 or params["gammas"].size != 1 or fixed is None:
+            return None
+        return {"sigma": float(params["sigmas"][0]), "gamma": float(params["gammas"][0]), "input_scale": fixed,
+                "cv_results": {}}
+
+    def _window_batch_choices(self, batch: "KernelMoment") -> dict:
+        return {"sigma": batch.sigma_, "gamma": batch.gamma_, "input_scale": batch.input_scale_,
+                "cv_results": batch.cv_results_}
+
+    def _window_min_samples(self, choices: dict) -> int:
+        # The batch fit of w samples regularizes by w gamma: a shorter window would be another fit.
+        return self._stream.window
+
+    def _window_factor(self, q: np.ndarray, z: np.ndarray, choices: dict) -> SlidingCholesky:
+        sigma, gamma = choices["sigma"], choices["gamma"]
+        self.sigma_, self.gamma_, self.cv_results_ = sigma, gamma, choices["cv_results"]
+        self.solver_, self.n_samples_ = "exact", q.shape[0]
+        for name in ("pivot_factor_", "posterior_factor_"):
+            self.__dict__.pop(name, None)
+        factor = SlidingCholesky(lambda a, b: vanishing_gaussian_kernel(a, b, sigma), q.shape[0] * gamma,
+                                 refresh_after=q.shape[0])
+        factor.reset(np.ascontiguousarray(q))
+        return factor
+
+    def _window_update(self, stream, count: int) -> None:
+        new = stream.q[-count:] / self.input_scale_
+        stream.factor.update(new, stream.factor.inputs.shape[0] + count - stream.n_samples)
+
+    def _window_estimate(self, stream, final: bool) -> bool:
+        """``c = (K + w gamma I)^-1 z`` from the window's factor: the exact path's fit of the same samples."""
+        z = stream.z
+        self.centers_ = stream.factor.inputs
+        self.coef_ = stream.factor.solve(z)
+        self.prior_variance_ = np.maximum(np.sum(z * self.coef_, axis=0), 0.0) / z.shape[0]
+        return True
 
     def _predict(self, q: np.ndarray) -> np.ndarray:
         out = np.empty((q.shape[0], self.coef_.shape[1]))

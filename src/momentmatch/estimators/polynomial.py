@@ -5,11 +5,13 @@ from __future__ import annotations
 from itertools import combinations_with_replacement
 
 import numpy as np
-from scipy.linalg import qr, solve_triangular
+from scipy.linalg import lapack, qr, solve_triangular
 
 from .._checks import nonnegative_float, positive_int
 from ..errors import MomentMatchWarning, ValidationError, warn
 from .base import MomentEstimator
+from .window import (CONVERGENCE_PERIODS, CONVERGENCE_TOL, MovingWindow, SlidingQR, checked_period, checked_tolerance,
+                     checked_window)
 
 
 def monomial_exponents(d_q: int, degree: int) -> np.ndarray:
@@ -158,7 +160,18 @@ def _check_terms(terms) -> np.ndarray | None:
     return array
 
 
-class PolynomialMoment(MomentEstimator):
+def _dependent_terms_error(terms: np.ndarray, kept) -> ValidationError:
+    """The error for terms of which only those at ``kept`` are independent on the data."""
+    dependent = [terms[j].tolist() for j in sorted(set(range(len(terms))) - set(np.asarray(kept).tolist()))]
+    return ValidationError(
+        "terms", f"{len(dependent)} of the {len(terms)} terms depend on the others on these data (they span "
+        f"{len(terms) - len(dependent)} functions): {dependent[:5]}{' ...' if len(dependent) > 5 else ''}. A "
+        "generator's orbit satisfies polynomial identities (on a circle the 20 monomials of degree 1 to 5 span only "
+        "11 functions), so no window of samples gives such terms full rank; expected independent terms, such as a "
+        "batch fit's best_params_['terms']")
+
+
+class PolynomialMoment(MovingWindow, MomentEstimator):
     """M1: ``W_hat(w) = Theta^T phi(q(w))`` with monomials ``phi`` of degree 1..``degree``.
 
     ``Theta`` minimizes ``sum_i ||z_i - Theta^T phi(q_i)||^2``. Inputs are scaled,
@@ -197,7 +210,21 @@ class PolynomialMoment(MomentEstimator):
         The monomials to fit, each its exponents of ``q_1..q_dq`` (a batch fit's
         ``best_params_["terms"]``, say): least squares on them, with ``degree``,
         ``selection`` and ``solver`` unused. They must be independent on the data;
-        a ValidationError names those that are not.
+        a ValidationError names those that are not. A moving window without them
+        keeps the terms of a batch fit of its first full window.
+    input_scale : array_like, shape (d_q,), optional
+        Fixes ``input_scale_`` in place of the data's own, so that fits of
+        different data (a moving window and a batch fit, say) share their scaled inputs.
+    window : int, optional
+        Enables :meth:`partial_fit`: the on-line estimate of the latest ``window``
+        samples (``estimators.window``; docs/design.md, "On-line estimation").
+        ``fit`` does not use it.
+    period : float, optional
+        The period, in the units of ``t``, at which :meth:`partial_fit` measures the
+        estimate's change; default: the Dataset's ``generator.period()``.
+    convergence_tol, convergence_periods : float, int
+        ``converged_`` holds while the change per period has stayed below
+        ``convergence_tol`` for the last ``convergence_periods`` periods.
 
     Attributes
     ----------
@@ -234,6 +261,13 @@ class PolynomialMoment(MomentEstimator):
         ``{"degree": degree_, "terms": [...]}``, the terms being the exponent
         lists of the monomials used, e.g. ``[[1, 0], [0, 1], [3, 0]]``.
         Read-only, computed from the attributes above.
+    history_ : ndarray, shape (n_periods, 3)
+        After :meth:`partial_fit`: once a period from the first estimate on, the
+        time, the samples seen so far and the relative change of ``W_hat`` on fixed
+        orbit points over the period (``window.ChangeMonitor``).
+    converged_ : bool
+        After :meth:`partial_fit`: whether the last ``convergence_periods`` changes
+        in ``history_`` are all below ``convergence_tol``.
 
     Examples
     --------
@@ -253,13 +287,21 @@ class PolynomialMoment(MomentEstimator):
     (2, 1)
     """
 
+    _window_attributes = ("coef_", "rank_", "noise_variance_", "covariance_factor_", "bias_coef_")
+
     def __init__(self, degree: int = 5, selection: str | None = "bic", rcond: float = 1e-10, solver: str = "lstsq",
-                 terms=None):
+                 terms=None, *, input_scale=None, window=None, period=None, convergence_tol=CONVERGENCE_TOL,
+                 convergence_periods=CONVERGENCE_PERIODS):
         self.degree = degree
         self.selection = selection
         self.rcond = rcond
         self.solver = solver
         self.terms = terms
+        self.input_scale = input_scale
+        self.window = window
+        self.period = period
+        self.convergence_tol = convergence_tol
+        self.convergence_periods = convergence_periods
 
     def _validated(self) -> dict:
         if self.selection not in SELECTIONS:
@@ -271,7 +313,9 @@ class PolynomialMoment(MomentEstimator):
                                   f"got selection={self.selection!r}")
         return {"degree": positive_int("degree", self.degree), "selection": self.selection,
                 "rcond": nonnegative_float("rcond", self.rcond), "solver": self.solver,
-                "terms": _check_terms(self.terms)}
+                "terms": _check_terms(self.terms), "window": checked_window(self.window),
+                "period": checked_period(self.period), "convergence_tol": checked_tolerance(self.convergence_tol),
+                "convergence_periods": positive_int("convergence_periods", self.convergence_periods)}
 
     def _min_samples(self, d_q: int, params: dict) -> tuple[int, str]:
         if params["terms"] is not None:
@@ -352,13 +396,7 @@ class PolynomialMoment(MomentEstimator):
         phi = polynomial_features(q, terms)
         kept, _ = graded_independent(phi)
         if kept.size < len(terms):
-            dependent = [terms[j].tolist() for j in sorted(set(range(len(terms))) - set(kept.tolist()))]
-            raise ValidationError(
-                "terms", f"{len(dependent)} of the {len(terms)} terms depend on the others on these data (they span "
-                f"{kept.size} functions): {dependent[:5]}{' ...' if len(dependent) > 5 else ''}. A generator's orbit "
-                "satisfies polynomial identities (on a circle the 20 monomials of degree 1 to 5 span only 11 "
-                "functions), so no window of samples gives such terms full rank; expected independent terms, such "
-                "as a batch fit's best_params_['terms']")
+            raise _dependent_terms_error(terms, kept)
         self.coef_, *_ = np.linalg.lstsq(phi, z, rcond=None)
         self.degree_ = int(terms.sum(axis=1).max())
         self.rank_, self.used_ = len(terms), np.ones(len(terms), bool)
@@ -368,6 +406,56 @@ class PolynomialMoment(MomentEstimator):
 
     def _std_attributes(self) -> tuple[str, ...]:
         return ("noise_variance_", "covariance_factor_", "bias_coef_")
+
+    def _window_fixed_choices(self, params: dict, d_q: int) -> dict | None:
+        fixed = self._fixed_input_scale(d_q)
+        if params["terms"] is None or fixed is None:
+            return None
+        if params["terms"].shape[1] != d_q:
+            raise ValidationError("terms", f"each term has {params['terms'].shape[1]} exponents, but the samples' "
+                                  f"q(w) has d_q = {d_q} columns; expected {d_q} exponents a term")
+        return {"terms": params["terms"], "input_scale": fixed}
+
+    def _window_batch_choices(self, batch: "PolynomialMoment") -> dict:
+        # With selection=None every monomial up to degree: the window's factor then checks that they are independent.
+        return {"terms": batch.exponents_[batch.used_], "input_scale": batch.input_scale_}
+
+    def _window_min_samples(self, choices: dict) -> int:
+        return len(choices["terms"])
+
+    def _window_factor(self, q: np.ndarray, z: np.ndarray, choices: dict) -> SlidingQR:
+        terms = choices["terms"]
+        self.exponents_, self.used_ = terms, np.ones(len(terms), bool)
+        self.degree_ = int(terms.sum(axis=1).max())
+        factor = SlidingQR(len(terms) + z.shape[1])
+        factor.append(np.hstack([polynomial_features(q, terms), z]))
+        return factor
+
+    def _window_update(self, stream, count: int) -> None:
+        q = stream.q[-count:] / self.input_scale_
+        stream.factor.append(np.hstack([polynomial_features(q, self.exponents_), stream.z[-count:]]))
+        stream.factor.remove_oldest(stream.factor.n_rows - stream.n_samples)
+
+    def _window_estimate(self, stream, final: bool) -> bool:
+        """Least squares on the terms from the window's ``R`` of ``[Phi Z]`` (``_fit_terms`` on the same samples)."""
+        k = len(self.exponents_)
+        r = stream.factor.factor()  # upper triangular: merge_triangular leaves the zeros below
+        upper = r[:k, :k]
+        # |R_jj| over the column's norm: the relative residual of monomial j on the earlier ones, graded_independent's test.
+        kept = np.abs(np.diag(upper)) > DEPENDENCE_TOL * np.linalg.norm(upper, axis=0)
+        if not np.all(kept):
+            if final:
+                raise _dependent_terms_error(self.exponents_, np.flatnonzero(kept))
+            return False
+        # LAPACK directly: scipy's checking wrappers cost more than these k x k solves.
+        self.coef_, _ = lapack.dtrtrs(upper, r[:k, k:])
+        self.covariance_factor_, _ = lapack.dtrtri(upper)
+        dof = stream.n_samples - k
+        rss = np.sum(r[k:, k:] ** 2, axis=0)
+        self.noise_variance_ = rss / dof if dof > 0 else np.full(rss.size, np.inf)
+        self.rank_ = k
+        self.bias_coef_ = np.zeros_like(self.coef_)  # no degree was chosen: no selection's bias
+        return True
 
     def _predict_std(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         phi = polynomial_features(q, self.exponents_)

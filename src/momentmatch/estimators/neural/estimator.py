@@ -85,6 +85,9 @@ class NeuralMoment(MomentEstimator):
     verbose : int
         0 (default): silent; 1: a line on stderr at most once a second with the
         trainings done and the best validation MSE so far (``momentmatch.progress``).
+    input_scale : array_like, shape (d_q,), optional
+        Fixes ``input_scale_`` in place of the data's own, so that fits of
+        different data share their scaled inputs.
     layers, widths, rho_bounds, lambda_bounds, lr_bounds, budget, n_initial, n_trainings, n_random, tuner, ensemble, splits, candidates, screen_splits, ema_decay, hyperparameters
         0.2's keywords, deprecated since 0.3.0 and removed in 0.4.0: they warn,
         and stand for the search they named with 0.2's defaults
@@ -176,6 +179,7 @@ class NeuralMoment(MomentEstimator):
         seed: int = 0,
         n_threads: Optional[int] = None,
         verbose: int = 0,
+        input_scale=None,
         layers=DEPRECATED,
         widths=DEPRECATED,
         rho_bounds=DEPRECATED,
@@ -202,6 +206,7 @@ class NeuralMoment(MomentEstimator):
         self.seed = seed
         self.n_threads = n_threads
         self.verbose = verbose
+        self.input_scale = input_scale
         self.layers = layers
         self.widths = widths
         self.rho_bounds = rho_bounds

@@ -1,0 +1,665 @@
+"""On-line moment estimation: ``partial_fit`` over a moving window (Scarciotti & Astolfi 2017).
+
+At each sample time ``t_k`` the estimate is the batch fit of the last ``window``
+samples, the reduced model a family indexed by ``k``. The window is updated, never
+refitted:
+
+- M1 keeps the triangular factor ``R`` of the window's rows ``[phi(q_i)^T, z_i^T]``
+  in two stacks (:class:`SlidingQR`), so that no row is ever subtracted;
+- M2 keeps the Cholesky factor of the window's ``K + N gamma I``
+  (:class:`SlidingCholesky`): the oldest sample leaves by an orthogonal
+  re-triangularization, the newest enters as a bordered column.
+
+Both are at most one window's worth of updates away from a factor of the raw rows,
+so that rounding cannot accumulate (docs/design.md, "On-line estimation").
+
+Samples are buffered and enter the factor in blocks of :data:`BLOCK`, or sooner when
+the estimate is read (``predict``, a learned attribute, ``save``, a convergence
+check): the estimate is always the one of the samples given so far.
+
+:class:`ChangeMonitor` follows the estimate's relative change per generator period
+on a fixed set of orbit points (``history_``), and says when it has converged
+(``converged_``).
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import types
+import warnings
+from typing import Any, Callable, Optional
+
+import numpy as np
+from scipy.linalg import cho_solve, cholesky, lapack, solve_triangular
+from threadpoolctl import ThreadpoolController
+
+from .._checks import is_real_number, positive_int
+from ..data import Dataset, checked_moment_input
+from ..errors import MomentMatchWarning, SteadyStateWarning, ValidationError, not_fitted_error, warn
+from .base import dense_float_array
+from .coverage import data_region
+
+#: Samples buffered before they enter the window's factor (a read of the estimate flushes sooner):
+#: M2's removal of the oldest samples costs one LAPACK call per block, about 30 times less per
+#: sample in blocks of 32 than one by one (docs/performance.md, "On-line estimation").
+BLOCK = 32
+
+#: The orbit points on which the change per period is measured: the first estimate's window
+#: states, thinned to at most this many.
+MAX_CHANGE_POINTS = 256
+
+#: Default ``convergence_tol``: the relative change of ``W_hat`` per period below which a period counts
+#: as converged (docs/design.md, "On-line estimation", chose it from measurement).
+CONVERGENCE_TOL = 0.01
+
+#: Default ``convergence_periods``: how many periods in a row the change must stay below the tolerance.
+CONVERGENCE_PERIODS = 3
+
+#: The columns of ``history_``.
+HISTORY_COLUMNS = ("t", "samples", "change")
+
+
+@functools.lru_cache(maxsize=1)
+def _controller() -> ThreadpoolController:
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context with one BLAS thread: the window's small LAPACK calls took 4 ms instead of 20 us at
+    times with two, as idle threads woke. A cached controller enters in microseconds."""
+    return _controller().limit(limits=1, user_api="blas")
+
+
+def merge_triangular(top: np.ndarray, rows: np.ndarray, triangular_rows: bool = False) -> np.ndarray:
+    """``R`` of ``[top; rows]`` for an upper triangular ``top`` (m x m): an orthogonal re-triangularization.
+
+    LAPACK's ``dtpqrt`` (Householder, backward stable), which uses the triangle of
+    ``top``, and of ``rows`` when ``triangular_rows`` (an m x m upper triangle); R's
+    diagonal may be negative. ``top`` is overwritten when it is Fortran-ordered;
+    ``rows`` never is (LAPACK leaves its reflectors there, in a copy).
+    """
+    if rows.shape[0] == 0:
+        return top
+    a = np.asfortranarray(top)
+    b = np.array(rows, order="F")
+    m = a.shape[0]
+    lower = min(b.shape[0], m) if triangular_rows else 0
+    a, _, _, info = lapack.dtpqrt(lower, max(1, min(BLOCK, m, b.shape[0])), a, b, overwrite_a=1, overwrite_b=1)
+    if info != 0:  # pragma: no cover - only for invalid arguments, which the callers rule out
+        raise RuntimeError(f"LAPACK dtpqrt failed with info={info}")
+    return a
+
+
+class SlidingQR:
+    """The triangular factor ``R`` of a window's rows under appends and removals of the oldest.
+
+    Two stacks: the newer rows' ``R`` (the back) absorbs each block of new rows;
+    the older rows (the front) hold ``R`` of their suffixes from each block of
+    :data:`BLOCK` rows on, computed once when the back's rows move to the front.
+    The window's ``R`` merges the front's current suffix, its rows up to the next
+    block, and the back's ``R``. Every factor is an orthogonal re-triangularization
+    of the very rows it covers, and rows leave by dropping a factor, never by a
+    downdate, which loses accuracy (a hyperbolic rotation can amplify rounding
+    without bound); each row enters at most two factors between reads. Written out
+    because no maintained library keeps a sliding window's QR.
+    """
+
+    def __init__(self, n_columns: int):
+        self.m = n_columns
+        self._back = np.zeros((n_columns, n_columns), order="F")
+        self._back_rows: list[np.ndarray] = []
+        self._front_rows = np.zeros((0, n_columns))
+        self._suffix = np.zeros((n_columns, n_columns, 1), order="F")  # [:, :, j]: R of front rows j*BLOCK..
+        self._top = 0
+        self.n_rows = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        """Add rows (p x m) as the newest."""
+        self._back = merge_triangular(self._back, rows)
+        self._back_rows.append(rows)
+        self.n_rows += rows.shape[0]
+
+    def remove_oldest(self, count: int) -> None:
+        """Drop the ``count`` oldest rows."""
+        while count > 0:
+            left = self._front_rows.shape[0] - self._top
+            if left == 0:
+                self._move_back_to_front()
+                left = self._front_rows.shape[0]
+            step = min(count, left)
+            self._top += step
+            self.n_rows -= step
+            count -= step
+
+    def _move_back_to_front(self) -> None:
+        if not self._back_rows:
+            raise ValueError("no rows left to remove")
+        rows = np.concatenate(self._back_rows)
+        blocks = -(-rows.shape[0] // BLOCK)
+        suffix = np.zeros((self.m, self.m, blocks + 1), order="F")
+        for j in range(blocks - 1, -1, -1):
+            suffix[:, :, j] = merge_triangular(suffix[:, :, j + 1].copy(order="F"), rows[j * BLOCK:(j + 1) * BLOCK])
+        self._front_rows, self._suffix, self._top = rows, suffix, 0
+        self._back = np.zeros((self.m, self.m), order="F")
+        self._back_rows = []
+
+    def factor(self) -> np.ndarray:
+        """``R`` (m x m, upper triangular) of the window's rows: ``R^T R = A^T A`` for the rows ``A``."""
+        if self._top == self._front_rows.shape[0]:
+            return self._back.copy(order="F")
+        block = -(-self._top // BLOCK)
+        rows = self._front_rows[self._top:block * BLOCK]
+        if self._back_rows:  # one call: the front's rows up to its next suffix, and the back's R, as rows
+            rows = np.concatenate([rows, self._back])
+        return merge_triangular(self._suffix[:, :, block].copy(order="F"), rows)
+
+
+class Recent:
+    """The latest ``keep`` rows of a stream, appended in place into a buffer of twice that (amortized O(1) a row)."""
+
+    def __init__(self, keep: int, width: int):
+        self.keep = keep
+        self._buffer = np.empty((2 * keep, width))
+        self._start = self._end = 0
+
+    def append(self, rows: np.ndarray) -> None:
+        count = rows.shape[0]
+        if count >= self.keep:
+            self._buffer[:self.keep] = rows[-self.keep:]
+            self._start, self._end = 0, self.keep
+            return
+        if self._end + count > self._buffer.shape[0]:
+            kept = min(self._end - self._start, self.keep - count)
+            self._buffer[:kept] = self._buffer[self._end - kept:self._end]
+            self._start, self._end = 0, kept
+        self._buffer[self._end:self._end + count] = rows
+        self._end += count
+        self._start = max(self._start, self._end - self.keep)
+
+    @property
+    def rows(self) -> np.ndarray:
+        """The rows, oldest first (a view: valid until the next ``append``)."""
+        return self._buffer[self._start:self._end]
+
+
+class SlidingCholesky:
+    """The upper Cholesky factor ``R`` of ``k(Q, Q) + lam I`` over a window's inputs ``Q``, in time order.
+
+    Removing the ``b`` oldest inputs leaves ``R22^T R22 + R12^T R12`` for the rest,
+    whose factor is the ``R`` of ``[R22; R12]``: an orthogonal re-triangularization
+    (:func:`merge_triangular`), which unlike a downdate is backward stable. New
+    inputs border it: ``R^T X = k(Q, Q_new)`` and ``S^T S = k(Q_new, Q_new) + lam I -
+    X^T X``. After a window's worth of removals the factor is computed afresh from
+    ``Q``, which bounds the rounding that updates accumulate. Written out because no
+    maintained library updates a Cholesky factor (LINPACK's ``dchud``/``dchdd`` are
+    not in LAPACK).
+    """
+
+    def __init__(self, kernel: Callable[[np.ndarray, np.ndarray], np.ndarray], lam: float, refresh_after: int):
+        self.kernel, self.lam, self.refresh_after = kernel, lam, refresh_after
+        self.inputs = np.zeros((0, 0))
+        self.factor = np.zeros((0, 0), order="F")
+        self._removed = 0
+
+    def reset(self, inputs: np.ndarray) -> None:
+        """The factor of ``inputs`` computed afresh."""
+        gram = self.kernel(inputs, inputs)
+        gram[np.diag_indices(inputs.shape[0])] += self.lam
+        self.factor = np.asfortranarray(cholesky(gram, lower=False, check_finite=False))
+        self.inputs, self._removed = inputs, 0
+
+    def update(self, new_inputs: np.ndarray, remove: int) -> None:
+        """Remove the ``remove`` oldest inputs, then add ``new_inputs`` as the newest."""
+        kept = self.inputs.shape[0] - remove
+        if kept <= 0 or self._removed + remove >= self.refresh_after:
+            self.reset(np.concatenate([self.inputs[remove:], new_inputs]))
+            return
+        factor = self.factor
+        if remove:
+            factor = merge_triangular(np.asfortranarray(factor[remove:, remove:]),
+                                      np.asfortranarray(factor[:remove, remove:]))
+        old = self.inputs[remove:]
+        cross = solve_triangular(factor, self.kernel(old, new_inputs), trans="T", check_finite=False)
+        corner = self.kernel(new_inputs, new_inputs) - cross.T @ cross
+        corner[np.diag_indices(new_inputs.shape[0])] += self.lam
+        try:
+            border = cholesky(corner, lower=False, check_finite=False)
+        except np.linalg.LinAlgError:  # rounding at a tiny lam: start again from the inputs
+            self.reset(np.concatenate([old, new_inputs]))
+            return
+        grown = np.zeros((kept + new_inputs.shape[0],) * 2, order="F")
+        grown[:kept, :kept] = factor
+        grown[:kept, kept:] = cross
+        grown[kept:, kept:] = border
+        self.factor, self.inputs = grown, np.concatenate([old, new_inputs])
+        self._removed += remove
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """``(k(Q, Q) + lam I)^-1 rhs``."""
+        return cho_solve((self.factor, False), rhs, check_finite=False)
+
+
+class ChangeMonitor:
+    """The estimate's relative change per period on fixed orbit points, and whether it has converged.
+
+    At the first estimate the window's states (thinned to :data:`MAX_CHANGE_POINTS`)
+    become the points; then, once a period, the change is
+    ``|W_hat_k - W_hat_{k-1}|_F / |W_hat_k|_F`` over them. ``converged`` holds while the
+    last ``periods`` changes are all below ``tol``.
+    """
+
+    def __init__(self, period: float, tol: float, periods: int):
+        self.period, self.tol, self.periods = period, tol, periods
+        self.points: Optional[np.ndarray] = None
+        self.values: Optional[np.ndarray] = None
+        self.next_check = np.inf
+        self.rows: list[tuple[float, int, float]] = []
+
+    def start(self, points: np.ndarray, values: np.ndarray, t: float) -> None:
+        self.points, self.values, self.next_check = points, values, t + self.period
+
+    def record(self, values: np.ndarray, t: float, samples: int) -> None:
+        size = np.linalg.norm(values)
+        change = float(np.linalg.norm(values - self.values) / size) if size > 0 else float("inf")
+        self.rows.append((t, samples, change))
+        self.values = values
+        while self.next_check <= t:
+            self.next_check += self.period
+
+    @property
+    def history(self) -> np.ndarray:
+        return np.array(self.rows, dtype=float).reshape(-1, len(HISTORY_COLUMNS))
+
+    @property
+    def converged(self) -> bool:
+        changes = [row[2] for row in self.rows[-self.periods:]]
+        return len(changes) == self.periods and max(changes) < self.tol
+
+
+def checked_window(value) -> Optional[int]:
+    """``window``: None or an int of at least 2."""
+    return None if value is None else positive_int("window", value, minimum=2)
+
+
+def checked_period(value) -> Optional[float]:
+    """``period``: None or a positive number, in the units of ``t``."""
+    if value is None:
+        return None
+    if not is_real_number(value) or not np.isfinite(value) or value <= 0:
+        raise ValidationError("period", f"expected None or a positive number of the units of t, got {value!r}")
+    return float(value)
+
+
+def checked_tolerance(value) -> float:
+    """``convergence_tol``: a number in (0, 1)."""
+    if not is_real_number(value) or not 0 < value < 1:
+        raise ValidationError("convergence_tol", f"expected a number in (0, 1), got {value!r}")
+    return float(value)
+
+
+def _samples(name: str, value, ndim: tuple[int, ...]) -> np.ndarray:
+    """``dense_float_array``, with a lean path for what a stream passes most: float64 arrays and numbers."""
+    if type(value) is float or type(value) is np.float64:
+        array = np.array([value]) if 0 not in ndim else np.array(value)
+    elif type(value) is np.ndarray and value.dtype == np.float64:
+        array = value
+    else:
+        return dense_float_array(name, value, ndim)
+    if array.ndim in ndim and np.isfinite(array).all():
+        return array
+    return dense_float_array(name, value, ndim)  # the error, in its words
+
+
+class _WithWindow:
+    """A method that exists only where ``window`` is set, so that ``hasattr(est, "partial_fit")`` tells.
+
+    scikit-learn's ``available_if`` does the same, and its checks of ``partial_fit``
+    run only where it exists; written here because scikit-learn is optional.
+    """
+
+    def __init__(self, method):
+        self.method = method
+        functools.update_wrapper(self, method)
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self.method
+        if getattr(obj, "window", None) is None:
+            raise AttributeError(f"{type(obj).__name__} has no partial_fit without a moving window: pass window=w, "
+                                 "the number of latest samples that the on-line estimate fits")
+        return types.MethodType(self.method, obj)
+
+
+class Stream:
+    """A moving window's samples, its factor, and its change monitor (:class:`MovingWindow`'s state)."""
+
+    def __init__(self, params: dict, period: Optional[float], d_omega: int, d_q: int, d_y: int):
+        self.params, self.window = params, params["window"]
+        self._omega, self._q = Recent(self.window, d_omega), Recent(self.window, d_q)
+        self._z, self._t = Recent(self.window, d_y), Recent(self.window, 1)
+        self.pending = 0  # the newest samples that are not yet in the factor
+        self.seen = 0
+        self.factor: Any = None
+        self.choices: Optional[dict] = None
+        self.has_estimate = False
+        self.current = False  # whether the learned attributes are the estimate of the samples given
+        self.explicit_time: Optional[bool] = None
+        self.monitor = ChangeMonitor(period, params["convergence_tol"],
+                                     params["convergence_periods"]) if period else None
+
+    def append(self, omega: np.ndarray, q: np.ndarray, z: np.ndarray, t: np.ndarray) -> None:
+        self._omega.append(omega)
+        self._q.append(q)
+        self._z.append(z)
+        self._t.append(t[:, None])
+        self.pending = min(self.pending + omega.shape[0], self.window)
+        self.seen += omega.shape[0]
+
+    @property
+    def omega(self) -> np.ndarray:
+        return self._omega.rows
+
+    @property
+    def q(self) -> np.ndarray:
+        """The unscaled ``q(w)`` of the window's samples."""
+        return self._q.rows
+
+    @property
+    def z(self) -> np.ndarray:
+        return self._z.rows
+
+    @property
+    def t(self) -> np.ndarray:
+        return self._t.rows[:, 0]
+
+    @property
+    def n_samples(self) -> int:
+        return self._t.rows.shape[0]
+
+    @property
+    def last_time(self) -> Optional[float]:
+        return float(self._t.rows[-1, 0]) if self.n_samples else None
+
+
+class MovingWindow:
+    """``partial_fit`` over a moving window of the latest samples: the mixin of M1 and M2.
+
+    A subclass's ``_validated`` gives ``window``, ``period``, ``convergence_tol`` and
+    ``convergence_periods``, and it implements ``_window_fixed_choices`` (what the
+    hyperparameters fix up front, or None), ``_window_batch_choices`` (what a batch
+    fit of the first full window fixes), ``_window_min_samples``,
+    ``_window_factor``, ``_window_update`` and ``_window_estimate`` (which
+    returns False where the window's samples do not yet give an estimate, and
+    raises with ``final``);
+    ``_window_attributes`` lists the learned attributes that the estimate sets.
+    """
+
+    _window_attributes: tuple[str, ...] = ()
+
+    @_WithWindow
+    def partial_fit(self, X, y=None, *, t=None):
+        """Add samples, in time order, to the moving window; the estimate is the batch fit of its last ``window``.
+
+        At the first full window a batch fit of it fixes what the window keeps from
+        then on, unless the hyperparameters fix it up front: the input scale
+        (``input_scale``), M1's terms and M2's ``sigma`` and ``gamma``. Every later
+        sample updates the window's factor, and the estimate equals the batch fit of
+        the same last ``window`` samples with those choices. ``fit`` ends the stream;
+        ``partial_fit`` after ``fit`` (or ``load``) starts a new one, and forgets that
+        fit.
+
+        Parameters
+        ----------
+        X : Dataset or array_like, shape (n, d_omega) or (d_omega,)
+            A :class:`Dataset` (its times, and its generator's period unless
+            ``period`` is given), or generator states ``w_i``: one sample, 1-D, or a batch.
+        y : None or array_like, shape (n,), (n, d_y) or (d_y,)
+            The outputs with states ``X``; None with a Dataset.
+        t : None or array_like, shape (n,)
+            The sample times with states ``X``, increasing across calls. Without
+            them the samples are numbered 0, 1, 2, ..., and ``period`` counts samples.
+
+        Returns
+        -------
+        self
+
+        Raises
+        ------
+        ValidationError
+            On bad samples, on times that do not increase, or on shapes that differ
+            from the stream's first call.
+
+        Warns
+        -----
+        MomentMatchWarning
+            At the stream's start when no period is known (no ``period``, and no
+            generator with one): ``history_`` then stays empty and ``converged_`` False.
+        """
+        stream = self.__dict__.get("_stream")
+        if isinstance(X, Dataset):
+            if y is not None or t is not None:
+                raise ValidationError("y" if y is not None else "t", "expected None with a momentmatch.Dataset, "
+                                      "which carries its outputs and times")
+            omega, z, times, explicit = X.omega, X.z, X.t, True
+            generator, strictly_proper = X.generator, X.strictly_proper
+        else:
+            omega, z, times = self._stream_arrays(X, y, t)
+            generator, strictly_proper, explicit = None, True, t is not None
+        if stream is not None:
+            generator, strictly_proper = self.generator_, stream.params["strictly_proper"]
+            self._check_stream_samples(stream, omega, z, times, explicit)
+        q = omega if strictly_proper else checked_moment_input(omega, generator, False)
+        if stream is None:
+            stream = self._start_stream(omega.shape[1], q.shape[1], z.shape[1], generator, strictly_proper)
+            self._check_stream_samples(stream, omega, z, times, explicit)
+        if times is None:
+            last = stream.last_time
+            times = (0.0 if last is None else last + 1.0) + np.arange(omega.shape[0], dtype=float)
+        self._add_samples(stream, omega, q, z, times)
+        return self
+
+    @staticmethod
+    def _stream_arrays(X, y, t):
+        """Samples given as arrays: ``(omega (n, d), z (n, d_y), t (n,) or None)``, checked."""
+        omega = _samples("X", X, (1, 2))
+        if omega.ndim == 1:
+            omega = omega[None, :]  # one generator state, as predict reads it
+        if y is None:
+            raise ValidationError("y", "partial_fit requires y, the outputs, with states X")
+        z = _samples("y", y, (0, 1, 2))
+        if z.ndim < 2 and z.size and z.size % omega.shape[0] == 0:
+            z = z.reshape(omega.shape[0], -1)
+        if z.ndim != 2 or z.shape[0] != omega.shape[0]:
+            raise ValidationError("y", f"expected {omega.shape[0]} rows of outputs, one per row of X, got shape "
+                                  f"{np.shape(y)}")
+        times = None
+        if t is not None:
+            times = _samples("t", t, (0, 1)).reshape(-1)
+            if times.size != omega.shape[0]:
+                raise ValidationError("t", f"expected {omega.shape[0]} times, one per row of X, got {times.size}")
+        return omega, z, times
+
+    def _start_stream(self, d_omega: int, d_q: int, d_y: int, generator, strictly_proper: bool) -> Stream:
+        params = {**self._validated(), "strictly_proper": strictly_proper}
+        self._check_memory(params["window"], params)
+        for name in list(vars(self)):
+            if name.endswith("_") and not name.startswith("_"):
+                delattr(self, name)  # an earlier fit's or stream's
+        self.__dict__.pop("_std_cache", None)
+        period = params["period"]
+        if period is None and generator is not None:
+            try:
+                period = generator.period()
+            except ValidationError as exc:
+                warn(f"{type(self).__name__}.partial_fit: the generator has no period ({exc}); pass period= for "
+                     "history_ and converged_", MomentMatchWarning)
+        elif period is None:
+            warn(f"{type(self).__name__}.partial_fit: no period is known; pass period= (in the units of t), or a "
+                 "Dataset whose generator has one, for history_ and converged_", MomentMatchWarning)
+        stream = Stream(params, period, d_omega, d_q, d_y)
+        stream.choices = self._window_fixed_choices(params, d_q)
+        self.generator_, self.strictly_proper_ = generator, strictly_proper
+        self.d_omega_, self.n_outputs_, self.y_ndim_ = d_omega, d_y, 2
+        self.history_, self.converged_ = np.zeros((0, len(HISTORY_COLUMNS))), False
+        self._stream = stream
+        return stream
+
+    @staticmethod
+    def _check_stream_samples(stream: Stream, omega, z, times, explicit: bool) -> None:
+        if omega.shape[1] != stream.omega.shape[1]:
+            raise ValidationError("X", f"expected {stream.omega.shape[1]} columns, as in the stream's first call, "
+                                  f"got shape {omega.shape}")
+        if z.shape[1] != stream.z.shape[1]:
+            raise ValidationError("y", f"expected {stream.z.shape[1]} outputs a sample, as in the stream's first "
+                                  f"call, got shape {z.shape}")
+        if stream.explicit_time is None:
+            stream.explicit_time = explicit
+        elif stream.explicit_time != explicit:
+            raise ValidationError("t", "expected sample times in every call of the stream or in none, as in its "
+                                  "first call")
+        last = stream.last_time
+        if times is not None and ((last is not None and times[0] <= last)
+                                  or (times.size > 1 and np.any(np.diff(times) <= 0))):
+            raise ValidationError("t", "expected increasing sample times, later than the stream's last one "
+                                  f"({'none yet' if last is None else last}); got {times[:5].tolist()}")
+
+    def _needed(self, stream: Stream) -> int:
+        """Samples still needed before the first estimate (at least 1 while there is none)."""
+        if stream.has_estimate:
+            return 0
+        if stream.choices is None:
+            return max(stream.window - stream.n_samples, 1)
+        return max(self._window_min_samples(stream.choices) - stream.n_samples, 1)
+
+    def _add_samples(self, stream: Stream, omega, q, z, times) -> None:
+        """Append in segments that end at the first estimate and at each convergence check."""
+        start = 0
+        while start < omega.shape[0]:
+            stop = omega.shape[0]
+            if not stream.has_estimate:
+                stop = min(stop, start + self._needed(stream))
+            elif stream.monitor is not None:
+                due = int(np.searchsorted(times[start:], stream.monitor.next_check, side="left"))
+                stop = min(stop, start + due + 1)
+            self._append(stream, omega[start:stop], q[start:stop], z[start:stop], times[start:stop])
+            start = stop
+            if not stream.has_estimate:
+                self._try_first_estimate(stream)
+            elif stream.monitor is not None and stream.last_time >= stream.monitor.next_check:
+                stream.monitor.record(self._predict_window(stream.monitor.points), stream.last_time, stream.seen)
+                self.history_, self.converged_ = stream.monitor.history, stream.monitor.converged
+
+    def _append(self, stream: Stream, omega, q, z, times) -> None:
+        stream.append(omega, q, z, times)
+        if stream.current:
+            self._forget_estimate()
+        if stream.factor is not None and stream.pending >= BLOCK:
+            with one_blas_thread():
+                self._update_factor(stream)
+
+    def _window_dataset(self, stream: Stream) -> Dataset:
+        return Dataset(stream.t, stream.omega, stream.z, generator=self.generator_,
+                       strictly_proper=self.strictly_proper_)
+
+    def _try_first_estimate(self, stream: Stream) -> None:
+        """At the first full window (or, with every choice fixed up front, once the samples suffice)."""
+        if stream.choices is None:
+            if stream.n_samples < stream.window:
+                return
+            batch = type(self)(**{**self.get_params(deep=False), "window": None})
+            with warnings.catch_warnings():
+                # The verdict on one window says nothing of the stream; the change per period does.
+                warnings.simplefilter("ignore", SteadyStateWarning)
+                batch.fit(self._window_dataset(stream))
+            stream.choices = self._window_batch_choices(batch)
+        if stream.n_samples < self._window_min_samples(stream.choices):
+            return
+        self.input_scale_ = stream.choices["input_scale"]
+        with one_blas_thread():
+            if stream.factor is None:
+                stream.factor = self._window_factor(stream.q / self.input_scale_, stream.z, stream.choices)
+                stream.pending = 0
+            else:
+                self._update_factor(stream)
+            estimated = self._window_estimate(stream, final=stream.n_samples >= stream.window)
+        if not estimated:
+            self._forget_estimate()  # rank-deficient so far: wait for more samples
+            return
+        stream.has_estimate = stream.current = True
+        if stream.monitor is not None:
+            step = max(1, -(-stream.n_samples // MAX_CHANGE_POINTS))
+            points = np.ascontiguousarray(stream.q[::step] / self.input_scale_)
+            stream.monitor.start(points, self._predict_window(points), stream.last_time)
+
+    def _predict_window(self, points: np.ndarray) -> np.ndarray:
+        self._flush()
+        return self._predict(points)
+
+    def _update_factor(self, stream: Stream) -> None:
+        """Bring the factor up to the samples given (with one BLAS thread)."""
+        count, stream.pending = stream.pending, 0
+        if count >= stream.window:
+            stream.factor = self._window_factor(stream.q / self.input_scale_, stream.z, stream.choices)
+        elif count:
+            self._window_update(stream, count)
+
+    def _flush(self) -> None:
+        """Bring the factor and the estimate up to the samples given."""
+        stream = self.__dict__.get("_stream")
+        if stream is None or not stream.has_estimate:
+            return
+        if stream.pending or not stream.current:
+            with one_blas_thread():
+                self._update_factor(stream)
+                if not stream.current:
+                    self._window_estimate(stream, final=True)
+            stream.current = True
+
+    def _forget_estimate(self) -> None:
+        for name in self._window_attributes + ("data_points_", "data_spacings_", "_std_cache"):
+            self.__dict__.pop(name, None)
+        stream = self.__dict__.get("_stream")
+        if stream is not None:
+            stream.current = False
+
+    def __getattr__(self, name: str):
+        # Only for attributes not found: a learned one that the latest samples made stale is computed now.
+        stream = self.__dict__.get("_stream")
+        if stream is not None and stream.has_estimate:
+            if name in self._window_attributes:
+                self._flush()
+            elif name in ("data_points_", "data_spacings_"):  # for coverage and the extrapolation check only
+                self.data_points_, self.data_spacings_ = data_region(stream.q / self.input_scale_)
+            if name in self.__dict__:
+                return self.__dict__[name]
+        declared = inspect.getattr_static(type(self), name, None)
+        if isinstance(declared, (property, _WithWindow)):  # it raised AttributeError (NotFittedError is one): again
+            return declared.__get__(self, type(self))
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+
+    def check_fitted(self) -> None:
+        """Raise :class:`NotFittedError` unless ``fit`` has run or the moving window holds an estimate."""
+        stream = self.__dict__.get("_stream")
+        if stream is not None and not stream.has_estimate:
+            needed = self._needed(stream)
+            why = ("; its first full window fixes the input scale and the fit's choices (input_scale= and fixed "
+                   "choices estimate sooner)" if stream.choices is None else "")
+            raise not_fitted_error(
+                f"{type(self).__name__}: the moving window needs {needed} more sample{'s' if needed != 1 else ''} "
+                f"before its first estimate ({stream.n_samples} so far, window={stream.window}{why})")
+        self._flush()
+        super().check_fitted()
+
+    def __sklearn_is_fitted__(self) -> bool:
+        stream = self.__dict__.get("_stream")
+        return stream.has_estimate if stream is not None else super().__sklearn_is_fitted__()
+
+    def to_state(self) -> dict:
+        self._flush()
+        return super().to_state()
+
+    def __getstate__(self):
+        # A pickle or deep copy keeps the estimate, not the stream (its buffers and factor).
+        self._flush()
+        return {key: value for key, value in self.__dict__.items() if key != "_stream"}
