@@ -21,7 +21,7 @@ REPO = PACKAGE.parents[1]
 # "": the package's __init__, the public API.
 LAYERS = ["errors", "extras", "_checks", "interrupts", "progress", "seeds", "references", "runtime", "pages", "systems", "simulation",
           "trajectory_check", "csv_io", "data", "collect", "steady_state", "metrics", "persist", "optim", "estimators", "delta", "rom",
-          "methods", "benchmarks", "fit_predict", "study", "", "cli", "__main__"]
+          "methods", "benchmarks", "fit_predict", "follow", "study", "", "cli", "__main__"]
 
 
 def module_names(root: Path) -> dict[str, Path]:

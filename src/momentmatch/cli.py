@@ -1,4 +1,4 @@
-"""Command-line interface: ``momentmatch reproduce | status | export | report | list | fit | predict``."""
+"""Command-line interface: ``momentmatch reproduce | status | export | report | list | fit | predict | follow``."""
 
 from __future__ import annotations
 
@@ -54,7 +54,14 @@ _FLAGS: dict[str, dict[tuple, str]] = {
                 ("methods",): "--method", ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
     "predict_csv": {("generator",): "--generator", ("out",): "--out", ("path",): "MODEL", ("omega",): "--omega",
                     ("delimiter",): "--delimiter", ("decimal",): "--decimal", ("return_std",): "--std"},
+    "follow_csv": {("generator",): "--generator", ("config",): "--config", ("out",): "--out", ("data",): "FILE",
+                   ("methods",): "--method", ("method",): "--method", ("window",): "--window",
+                   ("period",): "--period", ("idle_timeout",): "--idle-timeout", ("poll",): "--poll",
+                   ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
 }
+
+#: The exit status of ``momentmatch follow`` that ended after --idle-timeout, before the estimate converged.
+FOLLOW_IDLE_STATUS = 3
 
 #: The flag of each setting that an error's advice names (``exc.settings``).
 _SETTING_FLAGS = {"delimiter": "--delimiter", "decimal": "--decimal", "trajectory_rtol": "--trajectory-rtol",
@@ -185,7 +192,36 @@ def _parser() -> argparse.ArgumentParser:
     predict.add_argument("--allow-imports", action="store_true",
                          help="import the MODULE:ATTR references saved in the model")
     _csv_format_flags(predict)
+    _follow_parser(sub)
     return parser
+
+
+def _follow_parser(sub) -> None:
+    from .follow import FOLLOW_METHODS, IDLE_TIMEOUT, POLL_SECONDS
+
+    follow = sub.add_parser(
+        "follow", help="follow a CSV file as an experiment appends to it; write the on-line moment when it converges",
+        epilog=f"Exit status: 0 once converged, {FOLLOW_IDLE_STATUS} after --idle-timeout without convergence, 130 "
+               "on Ctrl-C, 143 on SIGTERM; each writes the model that the window holds (none before its first "
+               "estimate); 2 on an error.")
+    follow.add_argument("data", type=Path, metavar="FILE", help="a CSV as Dataset.to_csv writes it, growing")
+    follow.add_argument("--generator", required=True, help="MODULE:ATTR of the SignalGenerator that drives it")
+    follow.add_argument("--method", required=True, choices=list(FOLLOW_METHODS))
+    follow.add_argument("--window", type=int, required=True, help="the samples of the moving window")
+    follow.add_argument("--out", type=Path, required=True, help="output folder DIR (new or empty, unless --force)")
+    follow.add_argument("--force", action="store_true", help="write the model into a DIR that holds files")
+    follow.add_argument("--config", type=Path, default=None,
+                        help="TOML with a [methods.mX] table: M1's terms, M2's single-value sigmas and gammas")
+    follow.add_argument("--period", type=float, default=None,
+                        help="the period at which the change is measured (default: the generator's)")
+    follow.add_argument("--idle-timeout", type=float, default=IDLE_TIMEOUT, metavar="SECONDS",
+                        help=f"end after this long without a new row (default {IDLE_TIMEOUT:g})")
+    follow.add_argument("--poll", type=float, default=POLL_SECONDS, metavar="SECONDS",
+                        help=f"seconds between reads of the file (default {POLL_SECONDS:g})")
+    follow.add_argument("--not-strictly-proper", action="store_true", help="the output depends on u: q(w) = (w, l(w))")
+    follow.add_argument("--trajectory-rtol", type=_rtol, default=TRAJECTORY_RTOL, metavar="RTOL",
+                        help="how far omega may miss the generator's flow (default 1e-2; 'none' skips the check)")
+    _csv_format_flags(follow)
 
 
 def _csv_format_flags(command: argparse.ArgumentParser) -> None:
@@ -477,6 +513,95 @@ def _predict(args: argparse.Namespace) -> int:
     return 0
 
 
+class _FollowLine:
+    """The live line of ``momentmatch follow``: samples, the change per period, convergence.
+
+    On a terminal one line, rewritten; elsewhere a plain line at each period's
+    check, and once the first estimate says what it fixed.
+    """
+
+    def __init__(self, console, path: Path, window: int, config: Optional[Path]):
+        self.console, self.path, self.window, self.config = console, path, window, config
+        self.checks, self.announced, self.width = 0, False, 0
+
+    def __call__(self, estimator, samples: int) -> None:
+        if estimator.__sklearn_is_fitted__() and not self.announced:
+            self.announced = True
+            self._print(self._choices(estimator))
+        history = estimator.history_
+        if not estimator.__sklearn_is_fitted__():
+            line = f"{self.path.name}: {samples} samples, {max(self.window - samples, 0)} more to the first full window"
+        elif not len(history):
+            line = f"{self.path.name}: {samples} samples; first estimate, its first change after one period"
+        else:
+            t, _, change, significance = history[-1]
+            below = 0
+            for value in history[::-1, 3]:
+                if not value <= estimator.convergence_tol:
+                    break
+                below += 1
+            line = (f"{self.path.name}: {samples} samples, t = {t:g}; change per period {change:.3g} (significance "
+                    f"{significance:.2f}, tolerance {estimator.convergence_tol:g}); below it "
+                    f"{min(below, estimator.convergence_periods)} of {estimator.convergence_periods} periods")
+        if self.console.is_terminal:
+            self.console.file.write("\r" + line.ljust(self.width))
+            self.console.file.flush()
+            self.width = len(line)
+        elif len(history) > self.checks:
+            self.checks = len(history)
+            print(line, file=sys.stderr, flush=True)
+
+    def _print(self, text: str) -> None:
+        if self.console.is_terminal and self.width:
+            self.console.file.write("\n")
+            self.width = 0
+        print(text, file=sys.stderr, flush=True)
+
+    def _choices(self, estimator) -> str:
+        """What the first estimate fixed, and where from (the issue's "say which it used")."""
+        if hasattr(estimator, "sigma_"):
+            fixed = f"sigma = {estimator.sigma_:.4g}, gamma = {estimator.gamma_:.4g}"
+            source = ("from --config" if not estimator.cv_results_ else
+                      "from the cross-validation of the first full window")
+        else:
+            fixed = f"{len(estimator.exponents_)} terms up to degree {estimator.degree_}"
+            source = "from --config" if estimator.terms is not None else "from BIC on the first full window"
+        return f"{type(estimator).__name__}: {fixed}, {source}; fixed from now on"
+
+    def close(self) -> None:
+        if self.console.is_terminal and self.width:
+            self.console.file.write("\n")
+            self.console.file.flush()
+
+
+def _follow(args: argparse.Namespace) -> int:
+    from .follow import follow_csv
+
+    from rich.console import Console
+
+    runtime.configure()
+    line = _FollowLine(Console(stderr=True), args.data, args.window, args.config)
+    try:
+        outcome = follow_csv(args.data, args.generator, args.method, args.window, args.out, config=args.config,
+                             period=args.period, idle_timeout=args.idle_timeout, poll=args.poll,
+                             strictly_proper=not args.not_strictly_proper, trajectory_rtol=args.trajectory_rtol,
+                             overwrite=args.force, delimiter=args.delimiter, decimal=args.decimal, on_rows=line)
+    except FolderNotEmpty as exc:
+        raise _FlagError(f"--out: {exc.folder} exists and is not empty (it holds {listed(exc.entries)}); --force "
+                         "replaces the model files in it (no other file is deleted), or name a new folder") from exc
+    except (ValidationError, MissingExtraError) as exc:
+        raise _as_flags(exc, "follow_csv") from exc
+    finally:
+        line.close()
+    what = {"converged": "converged", "idle": f"no new row for {args.idle_timeout:g} s, before convergence",
+            "interrupted": "interrupted", "terminated": "terminated"}[outcome.reason]
+    wrote = (f"wrote {args.out}" if outcome.written else
+             f"no estimate yet ({outcome.samples} of --window {args.window} samples): nothing written")
+    print(f"{what} after {outcome.samples} samples; {wrote}", file=sys.stderr if outcome.reason != "converged"
+          else sys.stdout)
+    return {"converged": 0, "idle": FOLLOW_IDLE_STATUS, "interrupted": 130, "terminated": 143}[outcome.reason]
+
+
 def _one_line_warning(message, category, filename, lineno, file=None, line=None) -> str:
     return f"momentmatch: warning: {message}\n"
 
@@ -485,7 +610,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``momentmatch`` command."""
     args = _parser().parse_args(argv)
     commands = {"reproduce": _reproduce, "status": _status, "export": _export, "report": _report, "fit": _fit,
-                "predict": _predict}
+                "predict": _predict, "follow": _follow}
     saved_format, warnings.formatwarning = warnings.formatwarning, _one_line_warning  # warnings for a user, one line
     try:
         with interrupts.terminate_as_interrupt():  # SIGTERM stops a command as Ctrl-C does

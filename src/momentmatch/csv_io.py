@@ -214,7 +214,7 @@ class CsvTable:
             if len(row) != len(header):
                 raise ValidationError(f"{path}, line {line}: expected {len(header)} cells, got {len(row)}")
             for i, j in enumerate(numbers):
-                floats[k, i] = _number(path, line, header[j], row[j], decimal)
+                floats[k, i] = cell_number(path, line, header[j], row[j], decimal)
             for i, j in enumerate(integers):
                 try:
                     ints[k, i] = int(row[j].strip())
@@ -224,7 +224,7 @@ class CsvTable:
         return floats, ints
 
 
-def _number(path, line: int, column: str, cell: str, decimal: str) -> float:
+def cell_number(path, line: int, column: str, cell: str, decimal: str) -> float:
     """One cell as a finite float, or the error that names its file, line and column."""
     try:
         # With decimal commas a point can only be a thousands separator, which float would misread.

@@ -84,7 +84,8 @@ def load_fit_config(path: str | os.PathLike, method: str) -> dict[str, Any]:
     return dict(params)
 
 
-def _generator(spec: str) -> SignalGenerator:
+def resolve_generator(spec: str) -> SignalGenerator:
+    """The :class:`SignalGenerator` that ``module:attribute`` names (``momentmatch.references``), checked."""
     generator = resolve_reference(spec, "generator")
     if not isinstance(generator, SignalGenerator):
         raise ValidationError("generator", f"{spec!r} is a {type(generator).__name__}, expected a SignalGenerator")
@@ -169,7 +170,7 @@ def fit_csv(data_path: str | os.PathLike | Sequence[str | os.PathLike], generato
     if not overwrite:
         persist.check_empty(folder, "out")
     params = load_fit_config(config, method) if config else {}
-    gen = _generator(generator)
+    gen = resolve_generator(generator)
     gain, delta_ref = parse_delta(delta, gen) if delta is not None else (None, None)
     paths = [data_path] if isinstance(data_path, (str, os.PathLike)) else list(data_path)
     parts = [Dataset.from_csv(path, generator=gen, strictly_proper=strictly_proper, trajectory_rtol=trajectory_rtol,
@@ -244,7 +245,7 @@ def predict_csv(model: str | os.PathLike, omega_path: str | os.PathLike, out_pat
     ``return_std`` adds a ``y_std_k`` column after each ``y_hat_k``: the standard
     deviation of ``predict(omega, return_std=True)``.
     """
-    loaded = persist.load(model, generator=_generator(generator) if generator else None, allow_imports=allow_imports)
+    loaded = persist.load(model, generator=resolve_generator(generator) if generator else None, allow_imports=allow_imports)
     reduced = isinstance(loaded, ReducedModel)
     d = loaded.generator.d_omega if reduced else loaded.d_omega_
     omega = _read_omega(omega_path, d, delimiter, decimal)

@@ -111,14 +111,14 @@ def test_predict_validation(lti_data):
 
 
 def test_get_params():
-    on_line = {"input_scale": None, "window": None, "period": None, "convergence_tol": 0.01, "convergence_periods": 3}
+    on_line = {"input_scale": None, "window": None, "period": None, "convergence_tol": 2.0, "convergence_periods": 3}
     assert mm.PolynomialMoment(3).get_params() == {"degree": 3, "selection": "bic", "rcond": 1e-10, "solver": "lstsq",
                                                    "terms": None, **on_line}
     assert mm.KernelMoment(seed=2).get_params()["seed"] == 2
     assert mm.NeuralMoment().get_params()["input_scale"] is None
     assert repr(mm.PolynomialMoment(3)) == ("PolynomialMoment(degree=3, selection='bic', rcond=1e-10, solver='lstsq', "
                                             "terms=None, input_scale=None, window=None, period=None, "
-                                            "convergence_tol=0.01, convergence_periods=3)")
+                                            "convergence_tol=2.0, convergence_periods=3)")
 
 
 def test_fit_with_arrays_x_y_fits_a_strictly_proper_dataset_of_them(lti_data):

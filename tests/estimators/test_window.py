@@ -61,8 +61,8 @@ def test_m1_after_1e5_single_samples_equals_the_batch_fit_of_the_last_window():
     np.testing.assert_allclose(est.predict(POINTS, return_std=True, check_extrapolation=False)[1],
                                twin.predict(POINTS, return_std=True, check_extrapolation=False)[1], rtol=1e-9)
     assert est.best_params_ == twin.best_params_
-    # The transient has decayed: the estimate's change per period is the noise's, far below the tolerance.
-    assert est.converged_ and est.history_[-1, 2] < 1e-3
+    # The transient has decayed: the estimate's change per period is the noise's own size.
+    assert est.converged_ and est.history_[-1, 2] < 1e-3 and est.history_[-1, 3] < 1.5
     np.testing.assert_allclose(np.diff(est.history_[:, 0]), PERIOD, atol=0.05)  # once a period, at a sample
 
 
@@ -192,7 +192,7 @@ def test_partial_fit_exists_only_with_a_window():
 @pytest.mark.parametrize("params, calls, message", [
     ({"window": 1}, [], "window: expected an integer >= 2"),
     ({"window": 10, "period": -1.0}, [], "period: expected None or a positive number"),
-    ({"window": 10, "convergence_tol": 1.5}, [], r"convergence_tol: expected a number in \(0, 1\)"),
+    ({"window": 10, "convergence_tol": 0.0}, [], "convergence_tol: expected a positive number"),
     ({"window": 10, "input_scale": [1.0]}, [], "input_scale: expected None or 2 positive numbers"),
     ({"window": 10}, [dict(t=[1.0])], r"t: expected increasing sample times, later than the stream's last one \(1.0\)"),
     ({"window": 10}, [dict(t=None)], "t: expected sample times in every call of the stream or in none"),
@@ -213,7 +213,7 @@ def test_no_period_warns_and_leaves_the_history_empty():
     est = mm.PolynomialMoment(terms=TERMS, window=50)
     with pytest.warns(mm.MomentMatchWarning, match="no period is known"):
         est.partial_fit(omega, z, t=t)
-    assert est.history_.shape == (0, 3) and est.converged_ is False
+    assert est.history_.shape == (0, 4) and est.converged_ is False
     assert est.predict(POINTS[:2], check_extrapolation=False).shape == (2, 1)
 
 

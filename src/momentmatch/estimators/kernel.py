@@ -309,7 +309,8 @@ class KernelMoment(MovingWindow, MomentEstimator):
         estimate's change; default: the Dataset's ``generator.period()``.
     convergence_tol, convergence_periods : float, int
         ``converged_`` holds while the change per period has stayed below
-        ``convergence_tol`` for the last ``convergence_periods`` periods.
+        ``convergence_tol`` times what the noise alone gives (its significance,
+        from the bands) for the last ``convergence_periods`` periods.
 
     Attributes
     ----------
@@ -343,13 +344,14 @@ class KernelMoment(MovingWindow, MomentEstimator):
         per sigma), ``best_index``, and ``extensions`` (``{"sigma": [lower,
         upper], "gamma": [lower, upper]}``, the points added per side); empty
         when no CV ran. A moving window keeps those of its first full window.
-    history_ : ndarray, shape (n_periods, 3)
+    history_ : ndarray, shape (n_periods, 4)
         After :meth:`partial_fit`: once a period from the first estimate on, the
-        time, the samples seen so far and the relative change of ``W_hat`` on fixed
-        orbit points over the period (``window.ChangeMonitor``).
+        time, the samples seen so far, the relative change of ``W_hat`` on fixed
+        orbit points over the period, and its significance: that change over the
+        one the noise alone gives (``window.ChangeMonitor``).
     converged_ : bool
-        After :meth:`partial_fit`: whether the last ``convergence_periods`` changes
-        in ``history_`` are all below ``convergence_tol``.
+        After :meth:`partial_fit`: whether the last ``convergence_periods``
+        significances in ``history_`` are all below ``convergence_tol``.
 
     Raises
     ------

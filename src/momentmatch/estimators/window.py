@@ -49,15 +49,16 @@ BLOCK = 32
 #: states, thinned to at most this many.
 MAX_CHANGE_POINTS = 256
 
-#: Default ``convergence_tol``: the relative change of ``W_hat`` per period below which a period counts
-#: as converged (docs/design.md, "On-line estimation", chose it from measurement).
-CONVERGENCE_TOL = 0.01
+#: Default ``convergence_tol``: the significance of the change per period (its size over the size that
+#: the noise alone gives, from the bands) below which a period counts as converged; docs/design.md,
+#: "On-line estimation", chose it from measurement.
+CONVERGENCE_TOL = 2.0
 
-#: Default ``convergence_periods``: how many periods in a row the change must stay below the tolerance.
+#: Default ``convergence_periods``: how many periods in a row the significance must stay below the tolerance.
 CONVERGENCE_PERIODS = 3
 
 #: The columns of ``history_``.
-HISTORY_COLUMNS = ("t", "samples", "change")
+HISTORY_COLUMNS = ("t", "samples", "change", "significance")
 
 
 @functools.lru_cache(maxsize=1)
@@ -241,28 +242,38 @@ class SlidingCholesky:
 
 
 class ChangeMonitor:
-    """The estimate's relative change per period on fixed orbit points, and whether it has converged.
+    """The estimate's change per period on fixed orbit points, its significance, and whether it has converged.
 
     At the first estimate the window's states (thinned to :data:`MAX_CHANGE_POINTS`)
-    become the points; then, once a period, the change is
-    ``|W_hat_k - W_hat_{k-1}|_F / |W_hat_k|_F`` over them. ``converged`` holds while the
-    last ``periods`` changes are all below ``tol``.
+    become the points; then, once a period, it records the relative change
+    ``|W_k - W_{k-1}|_F / |W_k|_F`` over them, and its significance: the RMS over the
+    points of ``|W_k - W_{k-1}| / sqrt(std_k^2 + std_{k-1}^2)``, the change in units
+    of what the noise alone would give, from the two estimates' bands (about 1 or
+    less at a steady state, where the windows overlap; large while a transient
+    leaves the data). ``converged`` holds while the last ``periods``
+    significances are all below ``tol``; NaN, where a band is unknown, never is.
     """
 
     def __init__(self, period: float, tol: float, periods: int):
         self.period, self.tol, self.periods = period, tol, periods
         self.points: Optional[np.ndarray] = None
-        self.values: Optional[np.ndarray] = None
+        self.values: Optional[tuple[np.ndarray, np.ndarray]] = None
         self.next_check = np.inf
-        self.rows: list[tuple[float, int, float]] = []
+        self.rows: list[tuple[float, int, float, float]] = []
 
-    def start(self, points: np.ndarray, values: np.ndarray, t: float) -> None:
+    def start(self, points: np.ndarray, values: tuple[np.ndarray, np.ndarray], t: float) -> None:
         self.points, self.values, self.next_check = points, values, t + self.period
 
-    def record(self, values: np.ndarray, t: float, samples: int) -> None:
-        size = np.linalg.norm(values)
-        change = float(np.linalg.norm(values - self.values) / size) if size > 0 else float("inf")
-        self.rows.append((t, samples, change))
+    def record(self, values: tuple[np.ndarray, np.ndarray], t: float, samples: int) -> None:
+        (mean, std), (before, std_before) = values, self.values
+        step = mean - before
+        size = np.linalg.norm(mean)
+        change = float(np.linalg.norm(step) / size) if size > 0 else float("inf")
+        noise = std**2 + std_before**2
+        judged = noise > 0  # not at the origin, where W_hat and its std vanish
+        significance = (float(np.sqrt(np.mean(step[judged] ** 2 / noise[judged])))
+                        if np.any(judged) and np.all(np.isfinite(noise)) else float("nan"))
+        self.rows.append((t, samples, change, significance))
         self.values = values
         while self.next_check <= t:
             self.next_check += self.period
@@ -273,8 +284,8 @@ class ChangeMonitor:
 
     @property
     def converged(self) -> bool:
-        changes = [row[2] for row in self.rows[-self.periods:]]
-        return len(changes) == self.periods and max(changes) < self.tol
+        recent = [row[3] for row in self.rows[-self.periods:]]
+        return len(recent) == self.periods and all(value <= self.tol for value in recent)
 
 
 def checked_window(value) -> Optional[int]:
@@ -292,9 +303,10 @@ def checked_period(value) -> Optional[float]:
 
 
 def checked_tolerance(value) -> float:
-    """``convergence_tol``: a number in (0, 1)."""
-    if not is_real_number(value) or not 0 < value < 1:
-        raise ValidationError("convergence_tol", f"expected a number in (0, 1), got {value!r}")
+    """``convergence_tol``: a positive number (a significance: 1 is the noise's own size)."""
+    if not is_real_number(value) or not np.isfinite(value) or value <= 0:
+        raise ValidationError("convergence_tol", f"expected a positive number, the significance below which a "
+                              f"period's change counts as noise (1 is the noise's size), got {value!r}")
     return float(value)
 
 
@@ -547,7 +559,7 @@ class MovingWindow:
             if not stream.has_estimate:
                 self._try_first_estimate(stream)
             elif stream.monitor is not None and stream.last_time >= stream.monitor.next_check:
-                stream.monitor.record(self._predict_window(stream.monitor.points), stream.last_time, stream.seen)
+                stream.monitor.record(self._band_at(stream.monitor.points), stream.last_time, stream.seen)
                 self.history_, self.converged_ = stream.monitor.history, stream.monitor.converged
 
     def _append(self, stream: Stream, omega, q, z, times) -> None:
@@ -590,11 +602,13 @@ class MovingWindow:
         if stream.monitor is not None:
             step = max(1, -(-stream.n_samples // MAX_CHANGE_POINTS))
             points = np.ascontiguousarray(stream.q[::step] / self.input_scale_)
-            stream.monitor.start(points, self._predict_window(points), stream.last_time)
+            stream.monitor.start(points, self._band_at(points), stream.last_time)
 
-    def _predict_window(self, points: np.ndarray) -> np.ndarray:
+    def _band_at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The current estimate and its std at the (scaled) points."""
         self._flush()
-        return self._predict(points)
+        with one_blas_thread():
+            return self._predict_std(points)
 
     def _update_factor(self, stream: Stream) -> None:
         """Bring the factor up to the samples given (with one BLAS thread)."""
