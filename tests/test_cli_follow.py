@@ -151,7 +151,7 @@ def test_ctrl_c_before_the_first_estimate_writes_nothing(lab):
     (tmp / "lab.csv").write_text("t,omega_1,omega_2,z_1\n")
     follow = subprocess.Popen(interruptible(_follow_command("--out", "model")), cwd=tmp, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True)
-    time.sleep(1.5)
+    assert "following lab.csv: waiting for rows" in follow.stderr.readline()
     follow.send_signal(signal.SIGINT)
     _, err = follow.communicate(timeout=60)
     assert follow.returncode == 130

@@ -11,6 +11,8 @@ import warnings
 from pathlib import Path
 from typing import Optional, Sequence
 
+import numpy as np
+
 from . import __version__, benchmarks, interrupts, progress, runtime
 from .errors import FolderNotEmpty, MissingExtraError, MomentMatchError, ObjectNeeded, StudyNotFound, ValidationError
 from .interrupts import Terminated, exit_status, stop_name
@@ -528,7 +530,7 @@ class _FollowLine:
         if estimator.__sklearn_is_fitted__() and not self.announced:
             self.announced = True
             self._print(self._choices(estimator))
-        history = estimator.history_
+        history = getattr(estimator, "history_", np.zeros((0, 4)))  # none before the first sample
         if not estimator.__sklearn_is_fitted__():
             line = f"{self.path.name}: {samples} samples, {max(self.window - samples, 0)} more to the first full window"
         elif not len(history):
@@ -547,6 +549,8 @@ class _FollowLine:
             self.console.file.write("\r" + line.ljust(self.width))
             self.console.file.flush()
             self.width = len(line)
+        elif not samples:
+            print(f"following {self.path}: waiting for rows", file=sys.stderr, flush=True)
         elif len(history) > self.checks:
             self.checks = len(history)
             print(line, file=sys.stderr, flush=True)

@@ -158,7 +158,8 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
     idle_timeout, poll : float
         Seconds without a new row after which the run ends, and between reads.
     on_rows : callable, optional
-        Called as ``on_rows(estimator, samples)`` after each read that brought rows.
+        Called as ``on_rows(estimator, samples)`` once the file is open, and after
+        each read that brought rows.
 
     Returns
     -------
@@ -198,6 +199,8 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
     quiet_since = time.monotonic()
     reason = "idle"
     try:
+        if on_rows is not None:
+            on_rows(estimator, 0)  # following from now on
         while True:
             rows = reader.read()
             if rows is not None and len(rows):

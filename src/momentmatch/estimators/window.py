@@ -67,8 +67,9 @@ def _controller() -> ThreadpoolController:
 
 
 def one_blas_thread():
-    """A context with one BLAS thread: the window's small LAPACK calls took 4 ms instead of 20 us at
-    times with two, as idle threads woke. A cached controller enters in microseconds."""
+    """A context with one BLAS thread, for the window's block updates: their small LAPACK calls took 4 ms
+    instead of 20 us at times with two, as idle threads woke. Entering it costs about 20 us, which a
+    block of samples shares, and a read of the estimate would not."""
     return _controller().limit(limits=1, user_api="blas")
 
 
@@ -86,7 +87,10 @@ def merge_triangular(top: np.ndarray, rows: np.ndarray, triangular_rows: bool = 
     b = np.array(rows, order="F")
     m = a.shape[0]
     lower = min(b.shape[0], m) if triangular_rows else 0
-    a, _, _, info = lapack.dtpqrt(lower, max(1, min(BLOCK, m, b.shape[0])), a, b, overwrite_a=1, overwrite_b=1)
+    # The block of columns: measured best at 8 for M1's few columns, and at 32 for M2's w (1 for a
+    # row at w = 1000 took 16 ms, its row-wise access strided, where 32 took 4.4 ms).
+    block = min(8, m) if m < 256 else 32
+    a, _, _, info = lapack.dtpqrt(lower, block, a, b, overwrite_a=1, overwrite_b=1)
     if info != 0:  # pragma: no cover - only for invalid arguments, which the callers rule out
         raise RuntimeError(f"LAPACK dtpqrt failed with info={info}")
     return a
@@ -607,8 +611,7 @@ class MovingWindow:
     def _band_at(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The current estimate and its std at the (scaled) points."""
         self._flush()
-        with one_blas_thread():
-            return self._predict_std(points)
+        return self._predict_std(points)
 
     def _update_factor(self, stream: Stream) -> None:
         """Bring the factor up to the samples given (with one BLAS thread)."""
@@ -623,11 +626,10 @@ class MovingWindow:
         stream = self.__dict__.get("_stream")
         if stream is None or not stream.has_estimate:
             return
-        if stream.pending or not stream.current:
-            with one_blas_thread():
-                self._update_factor(stream)
-                if not stream.current:
-                    self._window_estimate(stream, final=True)
+        if stream.pending or not stream.current:  # unpinned: entering one_blas_thread costs more than a read
+            self._update_factor(stream)
+            if not stream.current:
+                self._window_estimate(stream, final=True)
             stream.current = True
 
     def _forget_estimate(self) -> None:
