@@ -2,6 +2,7 @@
 
     python bench/online_estimation.py cost --repeats 5
     python bench/online_estimation.py converge --runs 21
+    python bench/online_estimation.py table
 
 ``cost`` streams s2 (its data's sampling, 1/30 s, from t = 400 s, where the runs'
 data begin) one sample at a time into M1 (the terms that BIC keeps from degree 5 on
@@ -14,11 +15,16 @@ same terms, or sigma and gamma, and the window's input scale), and that refit's
 core alone (the least squares, or the kernel matrix and its Cholesky factor).
 Medians over the repeats.
 
-``converge`` streams runs from t = 0 (s2, s1-periodic, and a plant of our own, the
-two-tone Duffing oscillator) into M1 with the window of the batch data, and
-reports per run when ``converged_`` turns true, beside the batch steady-state test
-on a transient and a steady window of the same run (``momentmatch.steady_state``),
-and on the case where the batch test missed a transient: S2's window [25, 75] s.
+``converge`` streams runs from t = 0 (s2, s1-periodic, and a plant of our own, a
+Duffing oscillator under one tone) into M1 (and M2 on s2), and records per run the
+history of the change per period, and, on a transient and a steady window of the
+same run, the batch steady-state test (``momentmatch.steady_state``) against
+``converged_`` at the window's end, with the transient's size there (the clean
+output less the one 40 periods later, at the same generator states) and the band of
+a batch M1 fit of the window. S2's transient window is [25, 75] s, where the batch
+test missed transients (guide/data.md). Each run's record is appended to
+``--out`` as it finishes, and a rerun skips those done; ``table`` prints the
+summary from them.
 """
 
 from __future__ import annotations
@@ -155,7 +161,7 @@ def duffing_one_tone():
 
 
 def study_cases():
-    """Per case: (name, benchmark, period, dt, t_end, window, the transient and the steady windows)."""
+    """Per case: (name, benchmark, method, period, dt, t_end, window, the transient and the steady windows)."""
     import momentmatch as mm
 
     s2 = mm.benchmarks.get("s2")
@@ -163,11 +169,15 @@ def study_cases():
     own = duffing_one_tone()
     t_s1 = s1p.generator.period()
     t_own = 2 * np.pi / DUFFING_OMEGA
+    t_s2 = s2.generator.period()
+    s2_windows = ((25.0, 75.0), (400.0, 450.0))
     return [
-        ("s2", s2, s2.generator.period(), S2_DT, 450.0, 500, (25.0, 75.0), (400.0, 450.0)),
-        ("s2, window 1500", s2, s2.generator.period(), S2_DT, 450.0, 1500, (25.0, 75.0), (400.0, 450.0)),
-        ("s1-periodic", s1p, t_s1, 5.0 / 1499, 2.0 + 8 * t_s1, 1500, (2.0, 7.0), (2.0 + 7 * t_s1, 7.0 + 7 * t_s1)),
-        ("duffing-one-tone", own, t_own, 4 * t_own / 1499, 300.0 + 4 * t_own, 375, (10.0, 10.0 + 4 * t_own),
+        ("s2", s2, "m1", t_s2, S2_DT, 450.0, 500, *s2_windows),
+        ("s2, window 1500", s2, "m1", t_s2, S2_DT, 450.0, 1500, *s2_windows),
+        ("s2, M2", s2, "m2", t_s2, S2_DT, 450.0, 500, *s2_windows),
+        ("s1-periodic", s1p, "m1", t_s1, 5.0 / 1499, 2.0 + 19 * t_s1, 1500, (2.0, 7.0),
+         (2.0 + 18 * t_s1, 7.0 + 18 * t_s1)),
+        ("duffing-one-tone", own, "m1", t_own, 4 * t_own / 1499, 300.0 + 4 * t_own, 375, (10.0, 10.0 + 4 * t_own),
          (300.0, 300.0 + 4 * t_own)),
     ]
 
@@ -202,15 +212,16 @@ def converge(args) -> None:
     done = set()
     if out.exists():
         done = {(r["case"], r["run"]) for r in map(json.loads, out.read_text().splitlines())}
-    for name, benchmark, period, dt, t_end, window, transient, steady in study_cases():
+    estimators = {"m1": mm.PolynomialMoment, "m2": mm.KernelMoment}
+    for name, benchmark, method, period, dt, t_end, window, transient, steady in study_cases():
         for run in range(args.runs):
             if (name, run) in done:
                 continue
             data = stream_of(benchmark, run, 0.0, t_end, dt)
-            est = mm.PolynomialMoment(window=window, period=period)
+            est = estimators[method](window=window, period=period)
             est.partial_fit(data)
-            record = {"case": name, "run": run, "window": window, "period": period,
-                      "history": est.history_.tolist(), "terms": len(est.best_params_["terms"])}
+            record = {"case": name, "run": run, "method": method, "window": window, "period": period,
+                      "history": est.history_.tolist(), "best_params": est.best_params_}
             for label, (t0, t1) in (("transient", transient), ("steady", steady)):
                 rows = (data.t >= t0) & (data.t <= t1)
                 verdict = steady_state(data.t[rows], data.omega[rows], data.z[rows],
@@ -231,6 +242,53 @@ def converge(args) -> None:
             print(name, run, record["transient"], record["steady"], flush=True)
 
 
+def _first_convergence(history: np.ndarray, tol: float, periods: int) -> float:
+    """The time at which ``converged_`` first turned true (NaN if it never did)."""
+    for k in range(periods - 1, len(history)):
+        if np.all(history[k + 1 - periods:k + 1, 3] <= tol):
+            return float(history[k, 0])
+    return float("nan")
+
+
+def table(args) -> None:
+    """The convergence table of docs/design.md ("On-line estimation") from ``--out``'s records."""
+    import json
+
+    from momentmatch.estimators.window import CONVERGENCE_PERIODS, CONVERGENCE_TOL
+
+    records = [json.loads(line) for line in Path(args.out).read_text().splitlines()]
+    print("| case | window | runs | transient > band | batch test: transient / steady / unknown | on-line: "
+          "not converged | batch misses | on-line misses | on-line false alarms |")
+    print("| --- | --- | ---: | ---: | --- | ---: | ---: | ---: | ---: |")
+    cases = list(dict.fromkeys(r["case"] for r in records))
+    for case in cases:
+        runs = [r for r in records if r["case"] == case]
+        for label in ("transient", "steady"):
+            rows = [r[label] for r in runs]
+            matters = [w["transient_rms"] > w["band_rms"] for w in rows]
+            verdicts = [w["batch"] for w in rows]
+            counts = " / ".join(str(verdicts.count(v)) for v in ("transient", "steady", "unknown"))
+            waiting = [not w["converged"] for w in rows]
+            batch_miss = sum(m and v == "steady" for m, v in zip(matters, verdicts))
+            online_miss = sum(m and not w for m, w in zip(matters, waiting))
+            false_alarm = sum((not m) and w for m, w in zip(matters, waiting))
+            t0, t1 = rows[0]["window"]
+            print(f"| {case} | {label} [{t0:.4g}, {t1:.4g}] | {len(rows)} | {sum(matters)} | {counts} | "
+                  f"{sum(waiting)} | {batch_miss} | {online_miss} | {false_alarm} |")
+    print()
+    print("| case | method, window | converged_ first true at t (median [IQR] of runs) | never |")
+    print("| --- | --- | --- | ---: |")
+    for case in cases:
+        runs = [r for r in records if r["case"] == case]
+        times = np.array([_first_convergence(np.array(r["history"]).reshape(-1, 4), CONVERGENCE_TOL,
+                                              CONVERGENCE_PERIODS) for r in runs])
+        found = times[np.isfinite(times)]
+        spread = (f"{np.median(found):.1f} [{np.percentile(found, 25):.1f}, {np.percentile(found, 75):.1f}]"
+                  if found.size else "-")
+        print(f"| {case} | {runs[0]['method'].upper()}, {runs[0]['window']} | {spread} | "
+              f"{int(np.sum(~np.isfinite(times)))} |")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
@@ -241,6 +299,9 @@ def main() -> None:
     study.add_argument("--runs", type=int, default=21)
     study.add_argument("--out", default="results/online/converge.jsonl")
     study.set_defaults(run=converge)
+    summary = commands.add_parser("table", help="the convergence table from the records of converge")
+    summary.add_argument("--out", default="results/online/converge.jsonl")
+    summary.set_defaults(run=table)
     args = parser.parse_args()
     args.run(args)
 

@@ -102,17 +102,22 @@ def test_m1_rank_deficient_start_says_how_many_samples_are_still_needed():
                         twin.predict(POINTS, check_extrapolation=False)) < 1e-9
 
 
-def test_m1_without_a_scale_waits_for_its_first_full_window_and_takes_a_batch_fits_terms():
+def test_m1_without_a_scale_waits_for_its_first_full_window_and_keeps_its_independent_monomials():
+    from momentmatch.estimators.polynomial import graded_independent, monomial_exponents, polynomial_features
+
     t, omega, z = stream(400)
-    est = mm.PolynomialMoment(window=200, period=PERIOD)  # BIC on the first full window chooses the terms
+    est = mm.PolynomialMoment(window=200, period=PERIOD)
     est.partial_fit(omega[:150], z[:150], t=t[:150])
     with pytest.raises(mm.NotFittedError, match=r"needs 50 more samples .*first full window fixes the input scale"):
         est.predict(POINTS)
     est.partial_fit(omega[150:], z[150:], t=t[150:])
     first = mm.PolynomialMoment().fit(mm.Dataset(t[:200], omega[:200], z[:200]))
-    assert est.best_params_["terms"] == first.best_params_["terms"]
     np.testing.assert_array_equal(est.input_scale_, first.input_scale_)
-    twin = batch_twin(est, t, omega, z, terms=first.best_params_["terms"])
+    # Every monomial of degree 1 to 5 that is independent on the circle: 11 of the 20, in order of degree.
+    exponents = monomial_exponents(2, 5)
+    kept, _ = graded_independent(polynomial_features(omega[:200] / first.input_scale_, exponents))
+    assert est.best_params_["terms"] == exponents[kept].tolist() and len(kept) == 11
+    twin = batch_twin(est, t, omega, z, terms=est.best_params_["terms"])
     assert relative_gap(est.predict(POINTS, check_extrapolation=False),
                         twin.predict(POINTS, check_extrapolation=False)) < 1e-9
 

@@ -631,7 +631,7 @@ class KernelMoment(MovingWindow, MomentEstimator):
         return {"sigma": float(params["sigmas"][0]), "gamma": float(params["gammas"][0]), "input_scale": fixed,
                 "cv_results": {}}
 
-    def _window_batch_choices(self, batch: "KernelMoment") -> dict:
+    def _window_batch_choices(self, batch: "KernelMoment", q: np.ndarray) -> dict:
         return {"sigma": batch.sigma_, "gamma": batch.gamma_, "input_scale": batch.input_scale_,
                 "cv_results": batch.cv_results_}
 

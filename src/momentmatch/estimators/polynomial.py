@@ -211,7 +211,8 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         ``best_params_["terms"]``, say): least squares on them, with ``degree``,
         ``selection`` and ``solver`` unused. They must be independent on the data;
         a ValidationError names those that are not. A moving window without them
-        keeps the terms of a batch fit of its first full window.
+        keeps every monomial up to ``degree`` that is independent on its first full
+        window (with ``selection=None``, every one).
     input_scale : array_like, shape (d_q,), optional
         Fixes ``input_scale_`` in place of the data's own, so that fits of
         different data (a moving window and a batch fit, say) share their scaled inputs.
@@ -418,9 +419,21 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
                                   f"q(w) has d_q = {d_q} columns; expected {d_q} exponents a term")
         return {"terms": params["terms"], "input_scale": fixed}
 
-    def _window_batch_choices(self, batch: "PolynomialMoment") -> dict:
-        # With selection=None every monomial up to degree: the window's factor then checks that they are independent.
-        return {"terms": batch.exponents_[batch.used_], "input_scale": batch.input_scale_}
+    def _window_batch_choices(self, batch: "PolynomialMoment", q: np.ndarray) -> dict:
+        """Every monomial up to ``degree`` that is independent on the first full window (BIC's candidates).
+
+        Not BIC's choice: a stream that starts in a transient would fix the degree
+        that the transient supports (degree 3 on S2 from t = 0, a Fit of 0.81 on
+        the steady state, where every independent monomial gave 0.93; docs/design.md,
+        "On-line estimation"). Independence is the orbit's, which the transient
+        does not change. With ``selection=None`` every monomial, whose independence
+        the window's factor checks.
+        """
+        if batch.terms is not None or batch.selection is None:  # the terms given, or every monomial
+            return {"terms": batch.exponents_, "input_scale": batch.input_scale_}
+        exponents = monomial_exponents(q.shape[1], supported_degree(q.shape[0], q.shape[1], batch.degree))
+        kept, _ = graded_independent(polynomial_features(q, exponents))
+        return {"terms": exponents[kept], "input_scale": batch.input_scale_}
 
     def _window_min_samples(self, choices: dict) -> int:
         return len(choices["terms"])

@@ -404,7 +404,8 @@ class MovingWindow:
     A subclass's ``_validated`` gives ``window``, ``period``, ``convergence_tol`` and
     ``convergence_periods``, and it implements ``_window_fixed_choices`` (what the
     hyperparameters fix up front, or None), ``_window_batch_choices`` (what a batch
-    fit of the first full window fixes), ``_window_min_samples``,
+    fit of the first full window fixes, given it and the window's scaled inputs),
+    ``_window_min_samples``,
     ``_window_factor``, ``_window_update`` and ``_window_estimate`` (which
     returns False where the window's samples do not yet give an estimate, and
     raises with ``final``);
@@ -588,7 +589,7 @@ class MovingWindow:
                 # The verdict on one window says nothing of the stream; the change per period does.
                 warnings.simplefilter("ignore", SteadyStateWarning)
                 batch.fit(self._window_dataset(stream))
-            stream.choices = self._window_batch_choices(batch)
+            stream.choices = self._window_batch_choices(batch, stream.q / batch.input_scale_)
         if stream.n_samples < self._window_min_samples(stream.choices):
             return
         self.input_scale_ = stream.choices["input_scale"]
