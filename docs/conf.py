@@ -25,7 +25,7 @@ numpydoc_xref_param_type = True
 # Type words of the docstrings that are not objects.
 numpydoc_xref_ignore = {"optional", "shape", "of", "or", "as", "n", "k", "d_y", "d_omega", "d_q", "n_features", "n_inputs",
                         "n_centers", "n_states", "n_outputs", "array_like", "callable", "default", "same", "True",
-                        "False", "mapping", "estimator", "path"}
+                        "False", "mapping", "estimator", "path", "n_periods"}
 # Type words that name the package's own classes, from modules that document them under other names.
 numpydoc_xref_aliases = {name: f"momentmatch.{name}" for name in ("NonlinearSystem", "SignalGenerator", "ValidationError",
                                                                    "MomentMatchError")}

@@ -240,10 +240,11 @@ def test_fit_ends_the_stream_and_save_load_keeps_the_estimate(tmp_path):
     est.save(tmp_path / "m1")
     loaded = mm.load(tmp_path / "m1")
     np.testing.assert_array_equal(loaded.predict(POINTS, check_extrapolation=False), expected)
+    np.testing.assert_array_equal(loaded.coverage(POINTS), est.coverage(POINTS))  # the window's data region
     np.testing.assert_array_equal(loaded.history_, est.history_)
     assert loaded.converged_ == est.converged_
     copy = pickle.loads(pickle.dumps(est))
-    np.testing.assert_array_equal(copy.predict(POINTS, check_extrapolation=False), expected)
+    np.testing.assert_array_equal(copy.predict(POINTS), expected)
     est.fit(mm.Dataset(t, omega, z))
     assert not hasattr(est, "history_") and not hasattr(est, "_stream")
     twin = mm.PolynomialMoment(terms=TERMS).fit(mm.Dataset(t, omega, z))

@@ -439,7 +439,8 @@ class MovingWindow:
 
         Returns
         -------
-        self
+        MomentEstimator
+            The estimator itself.
 
         Raises
         ------
@@ -665,6 +666,9 @@ class MovingWindow:
             raise not_fitted_error(
                 f"{type(self).__name__}: the moving window needs {needed} more sample{'s' if needed != 1 else ''} "
                 f"before its first estimate ({stream.n_samples} so far, window={stream.window}{why})")
+        if stream is None and self.window is not None and not hasattr(self, "input_scale_"):
+            raise not_fitted_error(f"{type(self).__name__}: not fitted yet; call partial_fit(omega, z, t=t) with "
+                                   "the samples as they arrive, or fit(dataset)")
         self._flush()
         super().check_fitted()
 
@@ -674,9 +678,13 @@ class MovingWindow:
 
     def to_state(self) -> dict:
         self._flush()
+        if self.__sklearn_is_fitted__():
+            self.data_points_  # noqa: B018 - computed when read: a saved model needs it for coverage
         return super().to_state()
 
     def __getstate__(self):
         # A pickle or deep copy keeps the estimate, not the stream (its buffers and factor).
         self._flush()
+        if self.__sklearn_is_fitted__():
+            self.data_points_  # noqa: B018
         return {key: value for key, value in self.__dict__.items() if key != "_stream"}
