@@ -39,6 +39,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _timing import median_seconds  # noqa: E402
 
 #: s2's sampling interval: 1500 samples on its 50 s data window.
 S2_DT = 50.0 / 1499
@@ -80,15 +81,6 @@ def _per_sample(make, data, window: int, passes: int, read_each: bool) -> list[f
     return times
 
 
-def _median_time(fn, repeats: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        began = time.perf_counter()
-        fn()
-        samples.append(time.perf_counter() - began)
-    return statistics.median(samples)
-
-
 def cost(args) -> None:
     import momentmatch as mm
     from momentmatch.estimators.kernel import vanishing_gaussian_kernel
@@ -118,7 +110,7 @@ def cost(args) -> None:
         est.partial_fit(data.omega[:window], data.z[:window], t=data.t[:window])
         scale = est.input_scale_
         om, z = data.omega[-window:], data.z[-window:]
-        refit = _median_time(lambda: make_batch(scale).fit(om, z), args.repeats)
+        refit, _ = median_seconds(lambda: make_batch(scale).fit(om, z), args.repeats)
         q = om / scale
         if name == "M1":
             exponents = np.array(terms)
@@ -130,7 +122,7 @@ def cost(args) -> None:
                 gram = vanishing_gaussian_kernel(q, q, sigma)
                 gram[np.diag_indices(window)] += window * gamma
                 np.linalg.cholesky(gram)
-        core_time = _median_time(core, args.repeats)
+        core_time, _ = median_seconds(core, args.repeats)
         print(f"{name}, window {window}:")
         print(f"  partial_fit, estimate read at the checks and the end: {1e6 * lazy:8.1f} us a sample "
               f"({refit / lazy:6.0f}x faster than the refit, {core_time / lazy:6.0f}x than its core)")

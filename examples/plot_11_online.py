@@ -27,7 +27,7 @@ trajectory = mm.simulate(b.system, b.generator, t, b.sample_x0(rng), **b.solver)
 stream = mm.Dataset.from_trajectory(trajectory, b.noise_variance, rng, b.generator)
 
 period = b.generator.period()
-est = mm.PolynomialMoment(window=500, period=period)  # its terms: BIC's on the first full window
+est = mm.PolynomialMoment(window=500, period=period)  # its terms: those independent on the first full window
 times, fits, converged_at = [], [], None
 for start in range(0, stream.n_samples, 100):  # as a data-acquisition program delivers them: 100 at a time
     rows = slice(start, start + 100)
@@ -37,8 +37,8 @@ for start in range(0, stream.n_samples, 100):  # as a data-acquisition program d
         fits.append(mm.fit_index(run.test.y, est.predict(run.test.omega, check_extrapolation=False)))
     if est.converged_ and converged_at is None:
         converged_at = stream.t[rows][-1]  # where momentmatch follow would stop and write the model
-print(f"period {period:.2f} s; converged at t = {converged_at:.1f} s; the final Fit on the test window "
-      f"{fits[-1]:.4f}")
+when = "never" if converged_at is None else f"at t = {converged_at:.1f} s"
+print(f"period {period:.2f} s; converged {when}; the final Fit on the test window {fits[-1]:.4f}")
 
 # %%
 # Top: the measured output, its transient dying out. Middle: the Fit of the

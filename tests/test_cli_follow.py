@@ -89,7 +89,7 @@ def test_follow_a_file_that_another_process_writes_until_it_converges(lab):
     assert done.returncode == 0, done.stderr
     samples = int(done.stdout.split("converged after ")[1].split(" samples")[0])
     assert 200 < samples < 3000  # before the writer was done
-    assert "from BIC on the first full window" in done.stderr
+    assert "every monomial independent on the first full window" in done.stderr
     model = mm.load(tmp / "model")
     assert model.converged_ and model.history_[-1, 3] <= model.convergence_tol
     twin = _batch_twin(model, data, samples)
@@ -196,3 +196,31 @@ def test_a_file_that_shrinks_is_refused(lab):
     (tmp / "lab.csv").write_text("".join(lines[:10]))
     with pytest.raises(mm.ValidationError, match="became shorter"):
         reader.read()
+
+
+def test_crlf_lines_split_between_reads_and_a_byte_order_mark(tmp_path):
+    path = tmp_path / "lab.csv"
+    path.write_bytes("\ufefft [s],omega_1,omega_2,y (V)\r\n0.0,1.0,0.0,0.5\r".encode())
+    reader = GrowingCsv(path)
+    assert reader.read().shape == (0, 4)  # the CR may be half of a CRLF: the row waits for what follows
+    assert reader.header == ["t", "omega_1", "omega_2", "z_1"] and reader.units == {"t": "s", "y": "V"}
+    with open(path, "ab") as out:
+        out.write(b"\n0.1,0.9,0.1,x\r\n")
+    with pytest.raises(mm.ValidationError, match=r"lab.csv, line 3, column z_1: expected a finite number, got 'x'"):
+        reader.read()  # row 1 of this read is line 2, which ended in the earlier one
+
+
+def test_rows_that_the_window_refuses_name_the_rows_and_keep_the_estimate(lab):
+    data, tmp = lab
+    lines = (tmp / "full.csv").read_text().splitlines(keepends=True)
+    (tmp / "lab.csv").write_text("".join(lines[:601]))
+
+    def then_a_row_from_the_past(estimator, samples):  # after the first read: time runs back
+        if samples == 600:
+            with open(tmp / "lab.csv", "a") as out:
+                out.write(lines[5])
+    with pytest.raises(mm.ValidationError, match=r"lab.csv, rows 601 to 601; the estimate before them was written"
+                                                 r".*t: expected increasing sample times"):
+        follow_csv(tmp / "lab.csv", "my_plant:generator", "m1", 200, tmp / "model", config=_terms_config(tmp),
+                   idle_timeout=5.0, poll=0.05, trajectory_rtol=None, on_rows=then_a_row_from_the_past)
+    assert mm.load(tmp / "model").__sklearn_is_fitted__()

@@ -58,6 +58,8 @@ _FLAGS: dict[str, dict[tuple, str]] = {
                     ("delimiter",): "--delimiter", ("decimal",): "--decimal", ("return_std",): "--std"},
     "follow_csv": {("generator",): "--generator", ("config",): "--config", ("out",): "--out", ("data",): "FILE",
                    ("methods",): "--method", ("method",): "--method", ("window",): "--window",
+                   ("terms",): "--config", ("selection",): "--config", ("sigmas",): "--config",
+                   ("gammas",): "--config",
                    ("period",): "--period", ("idle_timeout",): "--idle-timeout", ("poll",): "--poll",
                    ("delimiter",): "--delimiter", ("decimal",): "--decimal"},
 }
@@ -569,7 +571,8 @@ class _FollowLine:
                       "from the cross-validation of the first full window")
         else:
             fixed = f"{len(estimator.exponents_)} terms up to degree {estimator.degree_}"
-            source = "from --config" if estimator.terms is not None else "from BIC on the first full window"
+            source = ("from --config" if estimator.terms is not None else
+                      "every monomial independent on the first full window")
         return f"{type(estimator).__name__}: {fixed}, {source}; fixed from now on"
 
     def close(self) -> None:

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import csv
 import os
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,6 +38,9 @@ POLL_SECONDS = 0.2
 
 #: Default ``idle_timeout``: seconds without a new row after which the run ends.
 IDLE_TIMEOUT = 60.0
+
+#: What ends a line of the file, as the csv module reads one (str.splitlines knows more, such as form feeds).
+_LINE_END = re.compile(r"\r\n|\r|\n")
 
 
 class GrowingCsv:
@@ -69,10 +73,11 @@ class GrowingCsv:
             new = handle.read(size - self._offset)
         self._offset += len(new)
         text = self._rest + new
-        end = max(text.rfind(b"\n"), text.rfind(b"\r")) + 1
+        # A line ends at LF, CRLF or CR. A CR at the very end may be the first half of a CRLF: it waits.
+        end = max(text.rfind(b"\n"), text.rfind(b"\r", 0, len(text) - 1)) + 1
         complete, self._rest = text[:end], text[end:]
         try:
-            lines = complete.decode("utf-8").splitlines()
+            lines = _LINE_END.split(complete.decode("utf-8"))[:-1]  # the text after the last line end is ""
         except UnicodeDecodeError as exc:
             raise ValidationError("data", f"{self.path}: not UTF-8 text ({exc})") from None
         if self.header is None:
@@ -144,9 +149,10 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
     generator : str
         ``module:attribute`` of the :class:`SignalGenerator` that drives the experiment.
     method : {"m1", "m2"}
-        M1 keeps the terms (``[methods.m1] terms``, or those BIC keeps on the first
-        full window); M2 keeps ``sigma`` and ``gamma`` (single-value grids in
-        ``config``, or the cross-validation of the first full window).
+        M1 keeps its terms (``[methods.m1] terms``, or every monomial up to
+        ``degree`` independent on the first full window); M2 keeps ``sigma`` and
+        ``gamma`` (single-value grids in ``config``, or the cross-validation of the
+        first full window).
     window : int
         The samples of the moving window.
     out : path-like
@@ -169,8 +175,9 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
     ------
     ValidationError
         On a malformed argument or file (named by field, or by file, line and
-        column), a generator without a period and no ``period``, or samples whose
-        omega misses the generator's flow.
+        column), a generator without a period and no ``period``, or rows that the
+        window refuses, such as an omega that misses the generator's flow (named by
+        the file and the rows; the estimate before them is written first).
     """
     if method not in FOLLOW_METHODS:
         raise ValidationError("method", f"expected one of {', '.join(FOLLOW_METHODS)} (the methods with a moving "
@@ -205,12 +212,19 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
             rows = reader.read()
             if rows is not None and len(rows):
                 t, omega, z = reader.split(rows)
-                if trajectory_rtol is not None:  # each new row against the flow from the row before it
-                    joined = (t, omega, z) if last is None else [np.concatenate([a, b]) for a, b in zip(last, (t, omega, z))]
-                    Dataset(*joined, generator=gen, strictly_proper=strictly_proper, trajectory_rtol=trajectory_rtol)
+                try:
+                    if trajectory_rtol is not None:  # each new row against the flow from the row before it
+                        joined = (t, omega, z) if last is None else [np.concatenate([a, b])
+                                                                     for a, b in zip(last, (t, omega, z))]
+                        Dataset(*joined, generator=gen, strictly_proper=strictly_proper,
+                                trajectory_rtol=trajectory_rtol)
+                    estimator.partial_fit(Dataset(t, omega, z, generator=gen, strictly_proper=strictly_proper,
+                                                  trajectory_rtol=None))
+                except ValidationError as exc:  # these rows are at fault: the estimate before them is kept
+                    written = _write(estimator, folder, generator, overwrite)
+                    kept = f"; the estimate before them was written to {folder}" if written else ""
+                    raise exc.within(f"{reader.path}, rows {samples + 1} to {samples + len(rows)}{kept}") from None
                 last = (t[-1:], omega[-1:], z[-1:])
-                estimator.partial_fit(Dataset(t, omega, z, generator=gen, strictly_proper=strictly_proper,
-                                              trajectory_rtol=None))
                 samples += len(rows)
                 quiet_since = time.monotonic()
                 if on_rows is not None:

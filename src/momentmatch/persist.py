@@ -381,7 +381,8 @@ def _from_2_1(class_name: str, state: dict) -> dict:
 def _from_2_2(class_name: str, state: dict) -> dict:
     """2.2 -> 2.3: nothing to upgrade. The new hyperparameters (``input_scale`` on every estimator; M1's and
     M2's ``window``, ``period``, ``convergence_tol`` and ``convergence_periods``) take their defaults, which
-    are what a 2.2 model was fitted with."""
+    are what a 2.2 model was fitted with. A 2.3 model saves them only where they are set
+    (``estimators.base.PARAMS_ADDED_IN_2_3``), so that a reader of 2.2 reads the others as they are."""
     return state
 
 

@@ -89,7 +89,7 @@ def test_m1_rank_deficient_start_says_how_many_samples_are_still_needed():
     est.partial_fit(omega[:2], z[:2], t=t[:2])
     with pytest.raises(mm.NotFittedError, match="needs 2 more samples"):
         est.predict(POINTS)
-    assert not hasattr(est, "coef_") and not hasattr(est, "partial_fit") is False
+    assert not hasattr(est, "coef_") and not est.__sklearn_is_fitted__()
     # Four samples at one state give the four terms rank 1: still no estimate, one sample at a time.
     same = mm.PolynomialMoment(terms=TERMS, window=20, input_scale=[1.0, 1.0], period=PERIOD)
     same.partial_fit(np.repeat(omega[:1], 6, axis=0), np.repeat(z[:1], 6, axis=0), t=t[:6])
@@ -125,7 +125,7 @@ def test_m1_without_a_scale_waits_for_its_first_full_window_and_keeps_its_indepe
 def test_m1_terms_that_depend_on_each_other_on_the_orbit_are_refused_at_the_first_full_window():
     t, omega, z = stream(300)
     est = mm.PolynomialMoment(degree=5, selection=None, window=100, period=PERIOD)
-    with pytest.raises(mm.ValidationError, match="span 11 functions"):
+    with pytest.raises(mm.ValidationError, match="selection: selection=None keeps every monomial .*span 11 functions"):
         est.partial_fit(omega, z, t=t)
 
 
@@ -258,3 +258,59 @@ def test_input_scale_fixes_the_scale_of_a_batch_fit(lti_data):
     np.testing.assert_allclose(est.predict(lti_data.omega), own.predict(lti_data.omega), rtol=1e-8, atol=1e-10)
     with pytest.raises(mm.ValidationError, match="input_scale: expected None or 2 positive numbers"):
         mm.KernelMoment(input_scale=[1.0, 0.0]).fit(lti_data)
+
+
+def test_m2_learned_attributes_read_between_samples_are_the_current_windows():
+    t, omega, z = stream(400)
+    est = mm.KernelMoment(sigmas=[1.0], gammas=[1e-6], window=60, period=PERIOD)
+    for i in range(t.size):
+        est.partial_fit(omega[i], z[i], t=t[i])
+        if i in (100, 205, 399):  # mid-block: the factor catches up when read
+            np.testing.assert_array_equal(est.centers_, omega[i - 59:i + 1] / est.input_scale_)
+            twin = batch_twin(est, t[:i + 1], omega[:i + 1], z[:i + 1], sigmas=[1.0], gammas=[1e-6])
+            np.testing.assert_allclose(est.coef_, twin.coef_, rtol=1e-7, atol=1e-9)
+
+
+def test_an_interrupt_inside_an_update_is_mended_at_the_next_one(monkeypatch):
+    t, omega, z = stream(2000)
+    est = mm.PolynomialMoment(terms=TERMS, window=300, period=PERIOD)
+    est.partial_fit(omega[:500], z[:500], t=t[:500])
+    update = type(est)._window_update
+
+    def interrupted(self, stream, count):
+        stream.factor.append(np.ones((1, 5)))  # half done: a row that is no sample
+        raise KeyboardInterrupt
+    monkeypatch.setattr(type(est), "_window_update", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        est.partial_fit(omega[500:540], z[500:540], t=t[500:540])  # a block: the factor's update is interrupted
+    monkeypatch.setattr(type(est), "_window_update", update)
+    for i in range(540, t.size):
+        est.partial_fit(omega[i], z[i], t=t[i])
+    twin = batch_twin(est, t, omega, z, terms=TERMS)
+    assert relative_gap(est.predict(POINTS, check_extrapolation=False),
+                        twin.predict(POINTS, check_extrapolation=False)) < 1e-9
+
+
+def test_a_window_that_cannot_estimate_the_noise_is_refused():
+    t, omega, z = stream(50)
+    with pytest.raises(mm.ValidationError, match="window: window=4 does not exceed the 4 terms it fits"):
+        mm.PolynomialMoment(terms=TERMS, input_scale=[1.0, 1.0], window=4).partial_fit(omega, z, t=t)
+    with pytest.raises(mm.ValidationError, match="window: window=5 is shorter than n_folds=10"):
+        mm.KernelMoment(window=5).partial_fit(omega, z, t=t)
+
+
+def test_a_failed_first_call_keeps_the_earlier_fit():
+    t, omega, z = stream(300)
+    est = mm.PolynomialMoment(terms=TERMS, window=100, period=PERIOD).fit(mm.Dataset(t, omega, z))
+    coef = est.coef_.copy()
+    with pytest.raises(mm.ValidationError, match="t: expected increasing sample times"):
+        est.partial_fit(omega[:3], z[:3], t=[0.0, 2.0, 1.0])
+    np.testing.assert_array_equal(est.coef_, coef)
+    assert not hasattr(est, "_stream")
+
+
+def test_a_period_below_the_times_resolution_is_refused_not_looped_on():
+    t, omega, z = stream(400)
+    est = mm.PolynomialMoment(terms=TERMS, window=100, period=1e-9)
+    with pytest.raises(mm.ValidationError, match="period: 1e-09 is below the resolution of the sample times"):
+        est.partial_fit(omega, z, t=t + 1.7e9)

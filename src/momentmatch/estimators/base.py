@@ -54,6 +54,22 @@ def dense_float_array(name: str, value: Any, ndim: int | tuple[int, ...]) -> np.
     return as_float_array(name, value, ndim)
 
 
+#: The hyperparameters that model format 2.3 added, with the value at which they change nothing: a model
+#: saves them only where they are set, so that momentmatch of format 2.2 reads every other model.
+PARAMS_ADDED_IN_2_3 = {"input_scale": None, "window": None}
+
+#: Those that matter only with a moving window (``window`` set).
+WINDOW_PARAMS = ("period", "convergence_tol", "convergence_periods")
+
+
+def _params_to_save(params: dict[str, Any]) -> dict[str, Any]:
+    """``params`` without those of :data:`PARAMS_ADDED_IN_2_3` at their unset value (and the window's without one)."""
+    unset = {name for name, value in PARAMS_ADDED_IN_2_3.items() if name in params and params[name] is value}
+    if "window" in unset:
+        unset |= set(WINDOW_PARAMS) & set(params)
+    return {name: value for name, value in params.items() if name not in unset}
+
+
 class MomentEstimator:
     """Base class of the moment estimators.
 
@@ -134,6 +150,9 @@ class MomentEstimator:
     def check_params(self) -> None:
         """Raise a ValidationError naming the first invalid hyperparameter; ``fit`` does the same."""
         self._validated()
+        scale = getattr(self, "input_scale", None)
+        if scale is not None:  # its length is checked against the data's q(w) at the fit
+            self._fixed_input_scale(np.size(scale))
 
     def _validated(self) -> dict[str, Any]:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -402,7 +421,7 @@ class MomentEstimator:
         """
         learned = {k: v for k, v in vars(self).items() if k.endswith("_") and not k.startswith("_")}
         generator = learned.pop("generator_", None)
-        state: dict[str, Any] = {"params": self.get_params(deep=False), "learned": learned}
+        state: dict[str, Any] = {"params": _params_to_save(self.get_params(deep=False)), "learned": learned}
         if learned:
             state["generator"] = persist.ObjectSlot("generator", generator, needed=not self.strictly_proper_)
         return state

@@ -390,7 +390,7 @@ class KernelMoment(MovingWindow, MomentEstimator):
     array([[0.]])
     """
 
-    _window_attributes = ("coef_", "prior_variance_")
+    _window_attributes = ("coef_", "centers_", "prior_variance_")
 
     def __init__(self, sigmas=None, gammas=None, n_folds: int = 10, n_repeats: int = 5, seed: int = 0,
                  solver: str = "auto", rank_tol: float = DEFAULT_RANK_TOL, max_rank: int = DEFAULT_MAX_RANK,
@@ -626,7 +626,12 @@ class KernelMoment(MovingWindow, MomentEstimator):
 
     def _window_fixed_choices(self, params: dict, d_q: int) -> dict | None:
         fixed = self._fixed_input_scale(d_q)
-        if params["sigmas"].size != 1 or params["gammas"].size != 1 or fixed is None:
+        cross_validated = params["sigmas"].size != 1 or params["gammas"].size != 1
+        if cross_validated and params["window"] < params["n_folds"]:
+            raise ValidationError("window", f"window={params['window']} is shorter than n_folds="
+                                  f"{params['n_folds']}, which the cross-validation of the first full window needs; "
+                                  "expected a longer window, or single-value sigmas and gammas")
+        if cross_validated or fixed is None:
             return None
         return {"sigma": float(params["sigmas"][0]), "gamma": float(params["gammas"][0]), "input_scale": fixed,
                 "cv_results": {}}
@@ -651,7 +656,7 @@ class KernelMoment(MovingWindow, MomentEstimator):
         return factor
 
     def _window_update(self, stream, count: int) -> None:
-        new = stream.q[-count:] / self.input_scale_
+        new = stream.q[-count:] / stream.choices["input_scale"]
         stream.factor.update(new, stream.factor.inputs.shape[0] + count - stream.n_samples)
 
     def _window_estimate(self, stream, final: bool) -> bool:

@@ -160,15 +160,23 @@ def _check_terms(terms) -> np.ndarray | None:
     return array
 
 
-def _dependent_terms_error(terms: np.ndarray, kept) -> ValidationError:
-    """The error for terms of which only those at ``kept`` are independent on the data."""
+def _dependent_terms_error(terms: np.ndarray, kept, field: str = "terms", lead: str = "") -> ValidationError:
+    """The error for terms of which only those at ``kept`` are independent on the data, on ``field``."""
     dependent = [terms[j].tolist() for j in sorted(set(range(len(terms))) - set(np.asarray(kept).tolist()))]
     return ValidationError(
-        "terms", f"{len(dependent)} of the {len(terms)} terms depend on the others on these data (they span "
+        field, f"{lead}{len(dependent)} of the {len(terms)} terms depend on the others on these data (they span "
         f"{len(terms) - len(dependent)} functions): {dependent[:5]}{' ...' if len(dependent) > 5 else ''}. A "
         "generator's orbit satisfies polynomial identities (on a circle the 20 monomials of degree 1 to 5 span only "
         "11 functions), so no window of samples gives such terms full rank; expected independent terms, such as a "
         "batch fit's best_params_['terms']")
+
+
+def _window_terms(terms: np.ndarray, window: int) -> np.ndarray:
+    """``terms``, which a moving window of ``window`` samples must outnumber (its residuals estimate the noise)."""
+    if window <= len(terms):
+        raise ValidationError("window", f"window={window} does not exceed the {len(terms)} terms it fits; expected "
+                              f"at least {len(terms) + 1}, so that the residuals estimate the noise and the band")
+    return terms
 
 
 class PolynomialMoment(MovingWindow, MomentEstimator):
@@ -417,7 +425,7 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         if params["terms"].shape[1] != d_q:
             raise ValidationError("terms", f"each term has {params['terms'].shape[1]} exponents, but the samples' "
                                   f"q(w) has d_q = {d_q} columns; expected {d_q} exponents a term")
-        return {"terms": params["terms"], "input_scale": fixed}
+        return {"terms": _window_terms(params["terms"], params["window"]), "input_scale": fixed}
 
     def _window_batch_choices(self, batch: "PolynomialMoment", q: np.ndarray) -> dict:
         """Every monomial up to ``degree`` that is independent on the first full window (BIC's candidates).
@@ -430,10 +438,10 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         the window's factor checks.
         """
         if batch.terms is not None or batch.selection is None:  # the terms given, or every monomial
-            return {"terms": batch.exponents_, "input_scale": batch.input_scale_}
-        exponents = monomial_exponents(q.shape[1], supported_degree(q.shape[0], q.shape[1], batch.degree))
+            return {"terms": _window_terms(batch.exponents_, q.shape[0]), "input_scale": batch.input_scale_}
+        exponents = monomial_exponents(q.shape[1], supported_degree(q.shape[0] - 1, q.shape[1], batch.degree))
         kept, _ = graded_independent(polynomial_features(q, exponents))
-        return {"terms": exponents[kept], "input_scale": batch.input_scale_}
+        return {"terms": _window_terms(exponents[kept], q.shape[0]), "input_scale": batch.input_scale_}
 
     def _window_min_samples(self, choices: dict) -> int:
         return len(choices["terms"])
@@ -447,7 +455,7 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         return factor
 
     def _window_update(self, stream, count: int) -> None:
-        q = stream.q[-count:] / self.input_scale_
+        q = stream.q[-count:] / stream.choices["input_scale"]
         stream.factor.append(np.hstack([polynomial_features(q, self.exponents_), stream.z[-count:]]))
         stream.factor.remove_oldest(stream.factor.n_rows - stream.n_samples)
 
@@ -460,7 +468,12 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         kept = np.abs(np.diag(upper)) > DEPENDENCE_TOL * np.linalg.norm(upper, axis=0)
         if not np.all(kept):
             if final:
-                raise _dependent_terms_error(self.exponents_, np.flatnonzero(kept))
+                if self.terms is not None:
+                    raise _dependent_terms_error(self.exponents_, np.flatnonzero(kept))
+                # Every monomial up to degree, as selection=None asks: that is the setting to change.
+                raise _dependent_terms_error(self.exponents_, np.flatnonzero(kept), "selection",
+                                             f"selection=None keeps every monomial up to degree={self.degree}, and "
+                                             "selection='bic' (the default) keeps the independent ones: ")
             return False
         # LAPACK directly: scipy's checking wrappers cost more than these k x k solves.
         self.coef_, _ = lapack.dtrtrs(upper, r[:k, k:])

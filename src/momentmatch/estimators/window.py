@@ -161,31 +161,43 @@ class SlidingQR:
 
 
 class Recent:
-    """The latest ``keep`` rows of a stream, appended in place into a buffer of twice that (amortized O(1) a row)."""
+    """The latest ``keep`` rows of a stream, appended in place into a buffer of twice that (amortized O(1) a row).
+
+    Its extent is one tuple, ``(start, end, total)``, replaced by one assignment
+    after the rows are written: a Ctrl-C between any two statements leaves the rows
+    either in or out, never half in.
+    """
 
     def __init__(self, keep: int, width: int):
         self.keep = keep
         self._buffer = np.empty((2 * keep, width))
-        self._start = self._end = 0
+        self.extent = (0, 0, 0)  # the rows buffer[start:end]; total, the rows ever appended
 
     def append(self, rows: np.ndarray) -> None:
+        start, end, total = self.extent
         count = rows.shape[0]
         if count >= self.keep:
             self._buffer[:self.keep] = rows[-self.keep:]
-            self._start, self._end = 0, self.keep
+            self.extent = (0, self.keep, total + count)
             return
-        if self._end + count > self._buffer.shape[0]:
-            kept = min(self._end - self._start, self.keep - count)
-            self._buffer[:kept] = self._buffer[self._end - kept:self._end]
-            self._start, self._end = 0, kept
-        self._buffer[self._end:self._end + count] = rows
-        self._end += count
-        self._start = max(self._start, self._end - self.keep)
+        if end + count > self._buffer.shape[0]:  # move the rows kept to the front: into the free half
+            kept = min(end - start, self.keep - count)
+            moved = self._buffer[end - kept:end].copy()
+            self.extent = (0, 0, total)  # nothing, for a moment, rather than rows half moved
+            self._buffer[:kept] = moved
+            start, end = 0, kept
+        self._buffer[end:end + count] = rows
+        self.extent = (max(start, end + count - self.keep), end + count, total + count)
 
     @property
     def rows(self) -> np.ndarray:
         """The rows, oldest first (a view: valid until the next ``append``)."""
-        return self._buffer[self._start:self._end]
+        start, end, _ = self.extent
+        return self._buffer[start:end]
+
+    @property
+    def total(self) -> int:
+        return self.extent[2]
 
 
 class SlidingCholesky:
@@ -211,7 +223,12 @@ class SlidingCholesky:
         """The factor of ``inputs`` computed afresh."""
         gram = self.kernel(inputs, inputs)
         gram[np.diag_indices(inputs.shape[0])] += self.lam
-        self.factor = np.asfortranarray(cholesky(gram, lower=False, check_finite=False))
+        try:
+            self.factor = np.asfortranarray(cholesky(gram, lower=False, check_finite=False))
+        except np.linalg.LinAlgError as exc:  # as the batch fit says it (kernel._solve_regularized)
+            raise ValidationError("window", f"KernelMoment could not factor the window's {inputs.shape[0]} samples: "
+                                  f"its regularized kernel matrix is not positive definite in floating point "
+                                  f"({exc}); pass larger gammas=") from None
         self.inputs, self._removed = inputs, 0
 
     def update(self, new_inputs: np.ndarray, remove: int) -> None:
@@ -279,8 +296,11 @@ class ChangeMonitor:
                         if np.any(judged) and np.all(np.isfinite(noise)) else float("nan"))
         self.rows.append((t, samples, change, significance))
         self.values = values
-        while self.next_check <= t:
-            self.next_check += self.period
+        if self.next_check + self.period == self.next_check:
+            raise ValidationError("period", f"{self.period:g} is below the resolution of the sample times "
+                                  f"(t = {t:g}); expected a period longer than that")
+        # The next period's end after t, in one step: a gap of many periods costs no loop.
+        self.next_check += (np.floor((t - self.next_check) / self.period) + 1) * self.period
 
     @property
     def history(self) -> np.ndarray:
@@ -289,7 +309,7 @@ class ChangeMonitor:
     @property
     def converged(self) -> bool:
         recent = [row[3] for row in self.rows[-self.periods:]]
-        return len(recent) == self.periods and all(value <= self.tol for value in recent)
+        return len(recent) == self.periods and all(value < self.tol for value in recent)
 
 
 def checked_window(value) -> Optional[int]:
@@ -341,22 +361,28 @@ class _WithWindow:
     def __get__(self, obj, owner=None):
         if obj is None:
             return self.method
-        if getattr(obj, "window", None) is None:
+        if getattr(obj, "window", None) is None:  # getattr: an estimator pickled before it had one
             raise AttributeError(f"{type(obj).__name__} has no partial_fit without a moving window: pass window=w, "
                                  "the number of latest samples that the on-line estimate fits")
         return types.MethodType(self.method, obj)
 
 
 class Stream:
-    """A moving window's samples, its factor, and its change monitor (:class:`MovingWindow`'s state)."""
+    """A moving window's samples, its factor, and its change monitor (:class:`MovingWindow`'s state).
+
+    The samples are one buffer of the columns ``[omega, q, z, t]``, so that they
+    enter together. The factor covers the first ``factored`` of the ``total`` samples
+    ever appended; ``factor_ok`` is False while it is being updated, so that one
+    interrupted by Ctrl-C is rebuilt from the samples at its next use.
+    """
 
     def __init__(self, params: dict, period: Optional[float], d_omega: int, d_q: int, d_y: int):
         self.params, self.window = params, params["window"]
-        self._omega, self._q = Recent(self.window, d_omega), Recent(self.window, d_q)
-        self._z, self._t = Recent(self.window, d_y), Recent(self.window, 1)
-        self.pending = 0  # the newest samples that are not yet in the factor
-        self.seen = 0
+        self._columns = np.cumsum([0, d_omega, d_q, d_y, 1])
+        self._samples = Recent(self.window, int(self._columns[-1]))
+        self.factored = 0
         self.factor: Any = None
+        self.factor_ok = True
         self.choices: Optional[dict] = None
         self.has_estimate = False
         self.current = False  # whether the learned attributes are the estimate of the samples given
@@ -365,37 +391,46 @@ class Stream:
                                      params["convergence_periods"]) if period else None
 
     def append(self, omega: np.ndarray, q: np.ndarray, z: np.ndarray, t: np.ndarray) -> None:
-        self._omega.append(omega)
-        self._q.append(q)
-        self._z.append(z)
-        self._t.append(t[:, None])
-        self.pending = min(self.pending + omega.shape[0], self.window)
-        self.seen += omega.shape[0]
+        self._samples.append(np.hstack([omega, q, z, t[:, None]]))
+
+    def _part(self, k: int) -> np.ndarray:
+        return self._samples.rows[:, self._columns[k]:self._columns[k + 1]]
 
     @property
     def omega(self) -> np.ndarray:
-        return self._omega.rows
+        return self._part(0)
 
     @property
     def q(self) -> np.ndarray:
         """The unscaled ``q(w)`` of the window's samples."""
-        return self._q.rows
+        return self._part(1)
 
     @property
     def z(self) -> np.ndarray:
-        return self._z.rows
+        return self._part(2)
 
     @property
     def t(self) -> np.ndarray:
-        return self._t.rows[:, 0]
+        return self._samples.rows[:, -1]
 
     @property
     def n_samples(self) -> int:
-        return self._t.rows.shape[0]
+        start, end, _ = self._samples.extent
+        return end - start
+
+    @property
+    def seen(self) -> int:
+        return self._samples.total
+
+    @property
+    def pending(self) -> int:
+        """The newest samples that are not yet in the factor (at most the window)."""
+        return min(self._samples.total - self.factored, self.window)
 
     @property
     def last_time(self) -> Optional[float]:
-        return float(self._t.rows[-1, 0]) if self.n_samples else None
+        rows = self._samples.rows
+        return float(rows[-1, -1]) if rows.shape[0] else None
 
 
 class MovingWindow:
@@ -468,9 +503,10 @@ class MovingWindow:
             generator, strictly_proper = self.generator_, stream.params["strictly_proper"]
             self._check_stream_samples(stream, omega, z, times, explicit)
         q = omega if strictly_proper else checked_moment_input(omega, generator, False)
-        if stream is None:
-            stream = self._start_stream(omega.shape[1], q.shape[1], z.shape[1], generator, strictly_proper)
+        if stream is None:  # checked in full before it replaces an earlier fit
+            stream = self._new_stream(omega.shape[1], q.shape[1], z.shape[1], generator)
             self._check_stream_samples(stream, omega, z, times, explicit)
+            self._start_stream(stream, generator, strictly_proper)
         if times is None:
             last = stream.last_time
             times = (0.0 if last is None else last + 1.0) + np.arange(omega.shape[0], dtype=float)
@@ -485,9 +521,10 @@ class MovingWindow:
             omega = omega[None, :]  # one generator state, as predict reads it
         if y is None:
             raise ValidationError("y", "partial_fit requires y, the outputs, with states X")
+        one_state = np.ndim(X) == 1
         z = _samples("y", y, (0, 1, 2))
-        if z.ndim < 2 and z.size and z.size % omega.shape[0] == 0:
-            z = z.reshape(omega.shape[0], -1)
+        if z.ndim == 0 or (z.ndim == 1 and (one_state or z.size == omega.shape[0])):
+            z = z.reshape(omega.shape[0], -1)  # one output per sample, or one sample's outputs
         if z.ndim != 2 or z.shape[0] != omega.shape[0]:
             raise ValidationError("y", f"expected {omega.shape[0]} rows of outputs, one per row of X, got shape "
                                   f"{np.shape(y)}")
@@ -498,13 +535,10 @@ class MovingWindow:
                 raise ValidationError("t", f"expected {omega.shape[0]} times, one per row of X, got {times.size}")
         return omega, z, times
 
-    def _start_stream(self, d_omega: int, d_q: int, d_y: int, generator, strictly_proper: bool) -> Stream:
-        params = {**self._validated(), "strictly_proper": strictly_proper}
+    def _new_stream(self, d_omega: int, d_q: int, d_y: int, generator) -> Stream:
+        """A stream for samples of these shapes, its hyperparameters checked; the estimator is not changed yet."""
+        params = {**self._validated(), "strictly_proper": True}
         self._check_memory(params["window"], params)
-        for name in list(vars(self)):
-            if name.endswith("_") and not name.startswith("_"):
-                delattr(self, name)  # an earlier fit's or stream's
-        self.__dict__.pop("_std_cache", None)
         period = params["period"]
         if period is None and generator is not None:
             try:
@@ -517,11 +551,19 @@ class MovingWindow:
                  "Dataset whose generator has one, for history_ and converged_", MomentMatchWarning)
         stream = Stream(params, period, d_omega, d_q, d_y)
         stream.choices = self._window_fixed_choices(params, d_q)
+        return stream
+
+    def _start_stream(self, stream: Stream, generator, strictly_proper: bool) -> None:
+        """Make ``stream`` the estimator's, forgetting an earlier fit's or stream's learned state."""
+        for name in list(vars(self)):
+            if name.endswith("_") and not name.startswith("_"):
+                delattr(self, name)
+        self.__dict__.pop("_std_cache", None)
+        stream.params["strictly_proper"] = strictly_proper
         self.generator_, self.strictly_proper_ = generator, strictly_proper
-        self.d_omega_, self.n_outputs_, self.y_ndim_ = d_omega, d_y, 2
+        self.d_omega_, self.n_outputs_, self.y_ndim_ = stream.omega.shape[1], stream.z.shape[1], 2
         self.history_, self.converged_ = np.zeros((0, len(HISTORY_COLUMNS))), False
         self._stream = stream
-        return stream
 
     @staticmethod
     def _check_stream_samples(stream: Stream, omega, z, times, explicit: bool) -> None:
@@ -577,8 +619,9 @@ class MovingWindow:
                 self._update_factor(stream)
 
     def _window_dataset(self, stream: Stream) -> Dataset:
+        # trajectory_rtol=None: the caller's Dataset, or its own check, judged these samples already.
         return Dataset(stream.t, stream.omega, stream.z, generator=self.generator_,
-                       strictly_proper=self.strictly_proper_)
+                       strictly_proper=self.strictly_proper_, trajectory_rtol=None)
 
     def _try_first_estimate(self, stream: Stream) -> None:
         """At the first full window (or, with every choice fixed up front, once the samples suffice)."""
@@ -593,17 +636,15 @@ class MovingWindow:
             stream.choices = self._window_batch_choices(batch, stream.q / batch.input_scale_)
         if stream.n_samples < self._window_min_samples(stream.choices):
             return
-        self.input_scale_ = stream.choices["input_scale"]
+        if stream.factor is None:
+            stream.factor_ok = False  # built from the samples at the update below
         with one_blas_thread():
-            if stream.factor is None:
-                stream.factor = self._window_factor(stream.q / self.input_scale_, stream.z, stream.choices)
-                stream.pending = 0
-            else:
-                self._update_factor(stream)
+            self._update_factor(stream)
             estimated = self._window_estimate(stream, final=stream.n_samples >= stream.window)
         if not estimated:
             self._forget_estimate()  # rank-deficient so far: wait for more samples
             return
+        self.input_scale_ = stream.choices["input_scale"]  # fitted from now on, and not before
         stream.has_estimate = stream.current = True
         if stream.monitor is not None:
             step = max(1, -(-stream.n_samples // MAX_CHANGE_POINTS))
@@ -616,12 +657,18 @@ class MovingWindow:
         return self._predict_std(points)
 
     def _update_factor(self, stream: Stream) -> None:
-        """Bring the factor up to the samples given (with one BLAS thread)."""
-        count, stream.pending = stream.pending, 0
-        if count >= stream.window:
-            stream.factor = self._window_factor(stream.q / self.input_scale_, stream.z, stream.choices)
-        elif count:
+        """Bring the factor up to the samples given; one that an interrupt left half updated is rebuilt."""
+        count, total = stream.pending, stream.seen
+        if not count and stream.factor_ok:
+            return
+        rebuild = not stream.factor_ok or count >= stream.window
+        stream.factor_ok = False
+        if rebuild:
+            stream.factor = self._window_factor(stream.q / stream.choices["input_scale"], stream.z, stream.choices)
+        else:
             self._window_update(stream, count)
+        stream.factored = total
+        stream.factor_ok = True
 
     def _flush(self) -> None:
         """Bring the factor and the estimate up to the samples given."""
@@ -666,7 +713,7 @@ class MovingWindow:
             raise not_fitted_error(
                 f"{type(self).__name__}: the moving window needs {needed} more sample{'s' if needed != 1 else ''} "
                 f"before its first estimate ({stream.n_samples} so far, window={stream.window}{why})")
-        if stream is None and self.window is not None and not hasattr(self, "input_scale_"):
+        if stream is None and getattr(self, "window", None) is not None and not hasattr(self, "input_scale_"):
             raise not_fitted_error(f"{type(self).__name__}: not fitted yet; call partial_fit(omega, z, t=t) with "
                                    "the samples as they arrive, or fit(dataset)")
         self._flush()
@@ -677,14 +724,18 @@ class MovingWindow:
         return stream.has_estimate if stream is not None else super().__sklearn_is_fitted__()
 
     def to_state(self) -> dict:
+        """As :meth:`MomentEstimator.to_state`; a stream with no estimate yet is saved as an unfitted estimator."""
+        if not self.__sklearn_is_fitted__():
+            return {"params": self.get_params(deep=False), "learned": {}}
         self._flush()
-        if self.__sklearn_is_fitted__():
-            self.data_points_  # noqa: B018 - computed when read: a saved model needs it for coverage
+        self.data_points_  # noqa: B018 - computed when read: a saved model needs it for coverage
         return super().to_state()
 
     def __getstate__(self):
-        # A pickle or deep copy keeps the estimate, not the stream (its buffers and factor).
+        # A pickle or deep copy keeps the estimate, not the stream (its buffers and factor); without an
+        # estimate yet, the hyperparameters alone.
+        if not self.__sklearn_is_fitted__():
+            return {key: value for key, value in self.__dict__.items() if not key.endswith("_") and key != "_stream"}
         self._flush()
-        if self.__sklearn_is_fitted__():
-            self.data_points_  # noqa: B018
+        self.data_points_  # noqa: B018
         return {key: value for key, value in self.__dict__.items() if key != "_stream"}
