@@ -188,7 +188,7 @@ def _clean_output(benchmark, seed: int, times: np.ndarray) -> np.ndarray:
 def _converged_at(history: np.ndarray, t: float, tol: float, periods: int) -> bool:
     """Whether ``converged_`` held at time ``t``: the last ``periods`` significances before it all below ``tol``."""
     recent = history[history[:, 0] <= t][-periods:, 3]
-    return len(recent) == periods and bool(np.all(recent <= tol))
+    return len(recent) == periods and bool(np.all(recent < tol))
 
 
 def converge(args) -> None:
@@ -237,7 +237,7 @@ def converge(args) -> None:
 def _first_convergence(history: np.ndarray, tol: float, periods: int) -> float:
     """The time at which ``converged_`` first turned true (NaN if it never did)."""
     for k in range(periods - 1, len(history)):
-        if np.all(history[k + 1 - periods:k + 1, 3] <= tol):
+        if np.all(history[k + 1 - periods:k + 1, 3] < tol):
             return float(history[k, 0])
     return float("nan")
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import functools
 import inspect
+import math
 import types
 import warnings
 from typing import Any, Callable, Optional
@@ -337,14 +338,12 @@ def checked_tolerance(value) -> float:
 def _samples(name: str, value, ndim: tuple[int, ...]) -> np.ndarray:
     """``dense_float_array``, with a lean path for what a stream passes most: float64 arrays and numbers."""
     if type(value) is float or type(value) is np.float64:
-        array = np.array([value]) if 0 not in ndim else np.array(value)
+        if math.isfinite(value):
+            return np.array([value]) if 0 not in ndim else np.array(value)
     elif type(value) is np.ndarray and value.dtype == np.float64:
-        array = value
-    else:
-        return dense_float_array(name, value, ndim)
-    if array.ndim in ndim and np.isfinite(array).all():
-        return array
-    return dense_float_array(name, value, ndim)  # the error, in its words
+        if value.ndim in ndim and np.isfinite(value).all():
+            return value
+    return dense_float_array(name, value, ndim)  # the other inputs, and every error in its words
 
 
 class _WithWindow:
@@ -379,6 +378,7 @@ class Stream:
     def __init__(self, params: dict, period: Optional[float], d_omega: int, d_q: int, d_y: int):
         self.params, self.window = params, params["window"]
         self._columns = np.cumsum([0, d_omega, d_q, d_y, 1])
+        self.d_omega, self.d_y = d_omega, d_y
         self._samples = Recent(self.window, int(self._columns[-1]))
         self.factored = 0
         self.factor: Any = None
@@ -391,7 +391,7 @@ class Stream:
                                      params["convergence_periods"]) if period else None
 
     def append(self, omega: np.ndarray, q: np.ndarray, z: np.ndarray, t: np.ndarray) -> None:
-        self._samples.append(np.hstack([omega, q, z, t[:, None]]))
+        self._samples.append(np.concatenate((omega, q, z, t[:, None]), axis=1))
 
     def _part(self, k: int) -> np.ndarray:
         return self._samples.rows[:, self._columns[k]:self._columns[k + 1]]
@@ -429,8 +429,8 @@ class Stream:
 
     @property
     def last_time(self) -> Optional[float]:
-        rows = self._samples.rows
-        return float(rows[-1, -1]) if rows.shape[0] else None
+        start, end, _ = self._samples.extent
+        return float(self._samples._buffer[end - 1, -1]) if end > start else None
 
 
 class MovingWindow:
@@ -567,11 +567,11 @@ class MovingWindow:
 
     @staticmethod
     def _check_stream_samples(stream: Stream, omega, z, times, explicit: bool) -> None:
-        if omega.shape[1] != stream.omega.shape[1]:
-            raise ValidationError("X", f"expected {stream.omega.shape[1]} columns, as in the stream's first call, "
+        if omega.shape[1] != stream.d_omega:
+            raise ValidationError("X", f"expected {stream.d_omega} columns, as in the stream's first call, "
                                   f"got shape {omega.shape}")
-        if z.shape[1] != stream.z.shape[1]:
-            raise ValidationError("y", f"expected {stream.z.shape[1]} outputs a sample, as in the stream's first "
+        if z.shape[1] != stream.d_y:
+            raise ValidationError("y", f"expected {stream.d_y} outputs a sample, as in the stream's first "
                                   f"call, got shape {z.shape}")
         if stream.explicit_time is None:
             stream.explicit_time = explicit
@@ -599,7 +599,7 @@ class MovingWindow:
             stop = omega.shape[0]
             if not stream.has_estimate:
                 stop = min(stop, start + self._needed(stream))
-            elif stream.monitor is not None:
+            elif stream.monitor is not None and stop - start > 1:
                 due = int(np.searchsorted(times[start:], stream.monitor.next_check, side="left"))
                 stop = min(stop, start + due + 1)
             self._append(stream, omega[start:stop], q[start:stop], z[start:stop], times[start:stop])
