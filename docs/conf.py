@@ -48,6 +48,8 @@ nitpick_ignore = [("py:class", "momentmatch.study.runner.Task")]
 # The benchmark factories' signatures say "-> Benchmark", defined in momentmatch.benchmarks.base and
 # documented as momentmatch.Benchmark: the annotation is not linked (numpy's aliases do not reach signatures).
 nitpick_ignore.append(("py:class", "momentmatch.benchmarks.base.Benchmark"))
+# Internal: M1's and M2's mixin of partial_fit, named in their bases; its method is on their pages.
+nitpick_ignore.append(("py:class", "momentmatch.estimators.window.MovingWindow"))
 
 # The examples run at every build, in one process, each ending in a figure.
 sphinx_gallery_conf = {

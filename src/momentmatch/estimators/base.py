@@ -91,7 +91,7 @@ class MomentEstimator:
         The scale of each input: a fit divides ``q(w)`` by it, and never shifts it,
         so the origin stays the origin and ``W_hat(0) = 0`` holds exactly. Learned
         parameters such as M1's ``coef_`` are in these scaled inputs, ``q / input_scale_``.
-        It is the data's own (:func:`input_scale`) unless the estimator's ``input_scale``
+        It is the data's own (``input_scale(q)``) unless the estimator's ``input_scale``
         hyperparameter fixes it, so that fits of different data can be compared.
     steady_state_ : dict
         The verdict of the steady-state test on the fitted Dataset

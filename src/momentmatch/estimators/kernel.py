@@ -299,13 +299,13 @@ class KernelMoment(MovingWindow, MomentEstimator):
         Fixes ``input_scale_`` in place of the data's own, so that fits of
         different data (a moving window and a batch fit, say) share their scaled inputs.
     window : int, optional
-        Enables :meth:`partial_fit`: the on-line estimate of the latest ``window``
+        Enables ``partial_fit``: the on-line estimate of the latest ``window``
         samples at fixed ``sigma`` and ``gamma``: single-value grids, or those a
         batch fit of its first full window chose (``estimators.window``;
         docs/design.md, "On-line estimation").
         ``fit`` does not use it.
     period : float, optional
-        The period, in the units of ``t``, at which :meth:`partial_fit` measures the
+        The period, in the units of ``t``, at which ``partial_fit`` measures the
         estimate's change; default: the Dataset's ``generator.period()``.
     convergence_tol, convergence_periods : float, int
         ``converged_`` holds while the change per period has stayed below
@@ -345,12 +345,12 @@ class KernelMoment(MovingWindow, MomentEstimator):
         upper], "gamma": [lower, upper]}``, the points added per side); empty
         when no CV ran. A moving window keeps those of its first full window.
     history_ : ndarray, shape (n_periods, 4)
-        After :meth:`partial_fit`: once a period from the first estimate on, the
+        After ``partial_fit``: once a period from the first estimate on, the
         time, the samples seen so far, the relative change of ``W_hat`` on fixed
         orbit points over the period, and its significance: that change over the
         one the noise alone gives (``window.ChangeMonitor``).
     converged_ : bool
-        After :meth:`partial_fit`: whether the last ``convergence_periods``
+        After ``partial_fit``: whether the last ``convergence_periods``
         significances in ``history_`` are all below ``convergence_tol``.
 
     Raises

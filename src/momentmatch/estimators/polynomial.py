@@ -225,11 +225,11 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         Fixes ``input_scale_`` in place of the data's own, so that fits of
         different data (a moving window and a batch fit, say) share their scaled inputs.
     window : int, optional
-        Enables :meth:`partial_fit`: the on-line estimate of the latest ``window``
+        Enables ``partial_fit``: the on-line estimate of the latest ``window``
         samples (``estimators.window``; docs/design.md, "On-line estimation").
         ``fit`` does not use it.
     period : float, optional
-        The period, in the units of ``t``, at which :meth:`partial_fit` measures the
+        The period, in the units of ``t``, at which ``partial_fit`` measures the
         estimate's change; default: the Dataset's ``generator.period()``.
     convergence_tol, convergence_periods : float, int
         ``converged_`` holds while the change per period has stayed below
@@ -272,12 +272,12 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         lists of the monomials used, e.g. ``[[1, 0], [0, 1], [3, 0]]``.
         Read-only, computed from the attributes above.
     history_ : ndarray, shape (n_periods, 4)
-        After :meth:`partial_fit`: once a period from the first estimate on, the
+        After ``partial_fit``: once a period from the first estimate on, the
         time, the samples seen so far, the relative change of ``W_hat`` on fixed
         orbit points over the period, and its significance: that change over the
         one the noise alone gives (``window.ChangeMonitor``).
     converged_ : bool
-        After :meth:`partial_fit`: whether the last ``convergence_periods``
+        After ``partial_fit``: whether the last ``convergence_periods``
         significances in ``history_`` are all below ``convergence_tol``.
 
     Examples
