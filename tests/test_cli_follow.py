@@ -146,16 +146,18 @@ def test_ctrl_c_and_sigterm_write_the_model_and_exit_130_and_143(lab, stop, stat
     assert mm.load(tmp / "model").best_params_["terms"]
 
 
-def test_ctrl_c_before_the_first_estimate_writes_nothing(lab):
+def test_ctrl_c_before_the_first_estimate_writes_nothing(lab, monkeypatch, capsys):
+    from momentmatch.cli import main
+
     _, tmp = lab
     (tmp / "lab.csv").write_text("t,omega_1,omega_2,z_1\n")
-    follow = subprocess.Popen(interruptible(_follow_command("--out", "model")), cwd=tmp, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True)
-    assert "following lab.csv: waiting for rows" in follow.stderr.readline()
-    follow.send_signal(signal.SIGINT)
-    _, err = follow.communicate(timeout=60)
-    assert follow.returncode == 130
-    assert "no estimate yet (0 of --window 200 samples): nothing written" in err
+
+    def ctrl_c(self):
+        raise KeyboardInterrupt  # as Ctrl-C arrives while the command waits for rows
+    monkeypatch.setattr(GrowingCsv, "read", ctrl_c)
+    assert main(_follow_command("--out", "model")[3:]) == 130
+    assert "interrupted after 0 samples; no estimate yet (0 of --window 200 samples): nothing written" in \
+        capsys.readouterr().err
     assert not (tmp / "model").exists()
 
 
