@@ -226,3 +226,24 @@ def test_rows_that_the_window_refuses_name_the_rows_and_keep_the_estimate(lab):
         follow_csv(tmp / "lab.csv", "my_plant:generator", "m1", 200, tmp / "model", config=_terms_config(tmp),
                    idle_timeout=5.0, poll=0.05, trajectory_rtol=None, on_rows=then_a_row_from_the_past)
     assert mm.load(tmp / "model").__sklearn_is_fitted__()
+
+
+def test_m2_from_config_on_a_european_file_equals_the_batch_fit_and_says_where_sigma_came_from(lab, capsys):
+    from momentmatch.cli import main
+
+    data, tmp = lab
+    rows = ["t [s];omega_1;omega_2;y [V]"] + [";".join(repr(float(v)).replace(".", ",") for v in row)
+                                              for row in np.column_stack([data.t, data.omega, data.z])]
+    (tmp / "lab.csv").write_text("\n".join(rows) + "\n")
+    (tmp / "m2.toml").write_text("[methods.m2]\nsigmas = [1.0]\ngammas = [1e-6]\n")
+    assert main(["follow", "lab.csv", "--generator", "my_plant:generator", "--method", "m2", "--window", "200",
+                 "--config", "m2.toml", "--out", "model", "--delimiter", ";", "--decimal", ",",
+                 "--idle-timeout", "0.2"]) == 0
+    captured = capsys.readouterr()
+    assert "KernelMoment: sigma = 1, gamma = 1e-06, from --config" in captured.err
+    assert "converged after 3000 samples" in captured.out  # one read: the whole file
+    model = mm.load(tmp / "model")
+    twin = mm.KernelMoment(sigmas=[1.0], gammas=[1e-6], input_scale=model.input_scale_).fit(
+        mm.Dataset(data.t[-200:], data.omega[-200:], data.z[-200:]))
+    np.testing.assert_allclose(model.predict(data.omega[::9], check_extrapolation=False),
+                               twin.predict(data.omega[::9], check_extrapolation=False), rtol=1e-8, atol=1e-12)

@@ -66,16 +66,20 @@ def test_m1_after_1e5_single_samples_equals_the_batch_fit_of_the_last_window():
     np.testing.assert_allclose(np.diff(est.history_[:, 0]), PERIOD, atol=0.05)  # once a period, at a sample
 
 
-def test_m1_in_batches_of_any_size_equals_single_samples_and_the_batch_fit():
+@pytest.mark.parametrize("make, params", [
+    (mm.PolynomialMoment, {"terms": TERMS}),
+    (mm.KernelMoment, {"sigmas": [1.0], "gammas": [1e-6]}),
+])
+def test_in_batches_of_any_size_equals_single_samples_and_the_batch_fit(make, params):
     t, omega, z = stream(3000)
-    singles = mm.PolynomialMoment(terms=TERMS, window=250, period=PERIOD)
+    singles = make(**params, window=250, period=PERIOD)
     for i in range(t.size):
         singles.partial_fit(omega[i], z[i], t=t[i])
-    batches = mm.PolynomialMoment(terms=TERMS, window=250, period=PERIOD)
+    batches = make(**params, window=250, period=PERIOD)
     edges = np.unique(np.concatenate([[0], np.random.default_rng(1).integers(1, t.size, 40), [t.size]]))
     for lo, hi in zip(edges[:-1], edges[1:]):
         batches.partial_fit(omega[lo:hi], z[lo:hi], t=t[lo:hi])
-    twin = batch_twin(singles, t, omega, z, terms=TERMS)
+    twin = batch_twin(singles, t, omega, z, **params)
     for est in (singles, batches):
         assert relative_gap(est.predict(POINTS, check_extrapolation=False),
                             twin.predict(POINTS, check_extrapolation=False)) < 1e-9
