@@ -6,7 +6,7 @@ refitted:
 
 - M1 keeps the triangular factor ``R`` of the window's rows ``[phi(q_i)^T, z_i^T]``
   in two stacks (:class:`SlidingQR`), so that no row is ever subtracted;
-- M2 keeps the Cholesky factor of the window's ``K + N gamma I``
+- M2 keeps the Cholesky factor of the window's ``K + w gamma I``
   (:class:`SlidingCholesky`): the oldest sample leaves by an orthogonal
   re-triangularization, the newest enters as a bordered column.
 
