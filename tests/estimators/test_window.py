@@ -207,6 +207,8 @@ def test_partial_fit_exists_only_with_a_window():
     ({"window": 10}, [dict(t=None)], "t: expected sample times in every call of the stream or in none"),
     ({"window": 10}, [dict(X=np.zeros((1, 3)), t=[2.0])], "X: expected 2 columns, as in the stream's first call"),
     ({"window": 10}, [dict(y=np.zeros((1, 2)), t=[2.0])], "y: expected 1 outputs a sample"),
+    ({"window": 10}, [dict(X=np.array([np.nan, 1.0]), t=[2.0])], "X: expected finite values"),
+    ({"window": 10}, [dict(y=float("inf"), t=[2.0])], "y: expected finite values"),
 ])
 def test_bad_stream_input_names_the_field(params, calls, message):
     est = mm.PolynomialMoment(terms=TERMS, **params)

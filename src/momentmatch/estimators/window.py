@@ -341,7 +341,9 @@ def _samples(name: str, value, ndim: tuple[int, ...]) -> np.ndarray:
         if math.isfinite(value):
             return np.array([value]) if 0 not in ndim else np.array(value)
     elif type(value) is np.ndarray and value.dtype == np.float64:
-        if value.ndim in ndim and np.isfinite(value).all():
+        # A sample's few numbers: checked as Python floats, ten times faster than numpy's isfinite on them.
+        if value.ndim in ndim and (all(map(math.isfinite, value.ravel().tolist())) if value.size <= 16
+                                   else np.isfinite(value).all()):
             return value
     return dense_float_array(name, value, ndim)  # the other inputs, and every error in its words
 
