@@ -221,8 +221,8 @@ def test_rows_that_the_window_refuses_name_the_rows_and_keep_the_estimate(lab):
         if samples == 600:
             with open(tmp / "lab.csv", "a") as out:
                 out.write(lines[5])
-    with pytest.raises(mm.ValidationError, match=r"lab.csv, rows 601 to 601; the estimate before them was written"
-                                                 r".*t: expected increasing sample times"):
+    with pytest.raises(mm.ValidationError, match=r"lab.csv, rows 601 to 601: t: expected increasing sample times"
+                                                 r".*; the window's estimate before this was written to .*model"):
         follow_csv(tmp / "lab.csv", "my_plant:generator", "m1", 200, tmp / "model", config=_terms_config(tmp),
                    idle_timeout=5.0, poll=0.05, trajectory_rtol=None, on_rows=then_a_row_from_the_past)
     assert mm.load(tmp / "model").__sklearn_is_fitted__()
@@ -247,3 +247,19 @@ def test_m2_from_config_on_a_european_file_equals_the_batch_fit_and_says_where_s
         mm.Dataset(data.t[-200:], data.omega[-200:], data.z[-200:]))
     np.testing.assert_allclose(model.predict(data.omega[::9], check_extrapolation=False),
                                twin.predict(data.omega[::9], check_extrapolation=False), rtol=1e-8, atol=1e-12)
+
+
+def test_a_bad_cell_mid_run_names_its_line_and_keeps_the_estimate(lab):
+    _, tmp = lab
+    lines = (tmp / "full.csv").read_text().splitlines(keepends=True)
+    (tmp / "lab.csv").write_text("".join(lines[:601]))
+
+    def then_a_bad_cell(estimator, samples):
+        if samples == 600:
+            with open(tmp / "lab.csv", "a") as out:
+                out.write("30.0,0.1,0.2,oops\n")
+    with pytest.raises(mm.ValidationError, match=r"lab.csv, line 602, column z_1: expected a finite number, got "
+                                                 r"'oops'; the window's estimate before this was written"):
+        follow_csv(tmp / "lab.csv", "my_plant:generator", "m1", 200, tmp / "model", config=_terms_config(tmp),
+                   idle_timeout=5.0, poll=0.05, on_rows=then_a_bad_cell)
+    assert mm.load(tmp / "model").__sklearn_is_fitted__()

@@ -64,13 +64,16 @@ class GrowingCsv:
 
     def read(self) -> Optional[np.ndarray]:
         """The rows completed since the last call, shape ``(n, columns)``; None until the header is complete."""
-        size = self.path.stat().st_size
-        if size < self._offset:
-            raise ValidationError("data", f"{self.path} became shorter ({size} bytes, {self._offset} read): it was "
-                                  "replaced or truncated; expected a file that is only appended to")
-        with open(self.path, "rb") as handle:
-            handle.seek(self._offset)
-            new = handle.read(size - self._offset)
+        try:
+            size = self.path.stat().st_size
+            if size < self._offset:
+                raise ValidationError("data", f"{self.path} became shorter ({size} bytes, {self._offset} read): it "
+                                      "was replaced or truncated; expected a file that is only appended to")
+            with open(self.path, "rb") as handle:
+                handle.seek(self._offset)
+                new = handle.read(size - self._offset)
+        except OSError as exc:  # removed, or no longer readable, while followed
+            raise ValidationError("data", f"{self.path}: {exc.strerror or exc}") from None
         self._offset += len(new)
         text = self._rest + new
         # A line ends at LF, CRLF or CR. A CR at the very end may be the first half of a CRLF: it waits.
@@ -209,21 +212,26 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
         if on_rows is not None:
             on_rows(estimator, 0)  # following from now on
         while True:
-            rows = reader.read()
+            try:
+                rows = reader.read()
+                if rows is not None and len(rows):
+                    t, omega, z = reader.split(rows)
+                    try:
+                        if trajectory_rtol is not None:  # each new row against the flow from the row before it
+                            joined = (t, omega, z) if last is None else [np.concatenate([a, b])
+                                                                         for a, b in zip(last, (t, omega, z))]
+                            Dataset(*joined, generator=gen, strictly_proper=strictly_proper,
+                                    trajectory_rtol=trajectory_rtol)
+                        estimator.partial_fit(Dataset(t, omega, z, generator=gen, strictly_proper=strictly_proper,
+                                                      trajectory_rtol=None))
+                    except ValidationError as exc:  # these rows are at fault
+                        raise exc.within(f"{reader.path}, rows {samples + 1} to {samples + len(rows)}") from None
+            except ValidationError as exc:  # the estimate before the fault is kept, and said so
+                if _write(estimator, folder, generator, overwrite):
+                    kept = f"; the window's estimate before this was written to {folder}".replace("{", "{{")
+                    raise exc._replaced(advice=(exc.advice or "") + kept.replace("}", "}}")) from None
+                raise
             if rows is not None and len(rows):
-                t, omega, z = reader.split(rows)
-                try:
-                    if trajectory_rtol is not None:  # each new row against the flow from the row before it
-                        joined = (t, omega, z) if last is None else [np.concatenate([a, b])
-                                                                     for a, b in zip(last, (t, omega, z))]
-                        Dataset(*joined, generator=gen, strictly_proper=strictly_proper,
-                                trajectory_rtol=trajectory_rtol)
-                    estimator.partial_fit(Dataset(t, omega, z, generator=gen, strictly_proper=strictly_proper,
-                                                  trajectory_rtol=None))
-                except ValidationError as exc:  # these rows are at fault: the estimate before them is kept
-                    written = _write(estimator, folder, generator, overwrite)
-                    kept = f"; the estimate before them was written to {folder}" if written else ""
-                    raise exc.within(f"{reader.path}, rows {samples + 1} to {samples + len(rows)}{kept}") from None
                 last = (t[-1:], omega[-1:], z[-1:])
                 samples += len(rows)
                 quiet_since = time.monotonic()
