@@ -227,7 +227,8 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
     window : int, optional
         Enables ``partial_fit``: the on-line estimate of the latest ``window``
         samples (``estimators.window``; docs/design.md, "On-line estimation").
-        ``fit`` does not use it.
+        ``fit`` does not use it, and the window does not use ``solver`` and
+        ``rcond``: it solves by its own factor.
     period : float, optional
         The period, in the units of ``t``, at which ``partial_fit`` measures the
         estimate's change; default: the Dataset's ``generator.period()``.
