@@ -28,7 +28,7 @@ from .errors import ValidationError
 from .estimators import MomentEstimator
 from .fit_predict import load_fit_config, resolve_generator
 from .methods import get_method
-from .trajectory_check import TRAJECTORY_RTOL
+from .trajectory_check import TRAJECTORY_RTOL, check_trajectory
 
 #: The methods with a moving window.
 FOLLOW_METHODS = ("m1", "m2")
@@ -218,10 +218,10 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
                     t, omega, z = reader.split(rows)
                     try:
                         if trajectory_rtol is not None:  # each new row against the flow from the row before it
-                            joined = (t, omega, z) if last is None else [np.concatenate([a, b])
-                                                                         for a, b in zip(last, (t, omega, z))]
-                            Dataset(*joined, generator=gen, strictly_proper=strictly_proper,
-                                    trajectory_rtol=trajectory_rtol)
+                            joined_t, joined_omega = ((t, omega) if last is None else
+                                                      (np.concatenate([last[0], t]), np.concatenate([last[1], omega])))
+                            check_trajectory(gen, joined_t, joined_omega, np.zeros(joined_t.size, dtype=int),
+                                             trajectory_rtol)
                         estimator.partial_fit(Dataset(t, omega, z, generator=gen, strictly_proper=strictly_proper,
                                                       trajectory_rtol=None))
                     except ValidationError as exc:  # these rows are at fault
@@ -232,7 +232,7 @@ def follow_csv(data_path: str | os.PathLike, generator: str, method: str, window
                     raise exc._replaced(advice=(exc.advice or "") + kept.replace("}", "}}")) from None
                 raise
             if rows is not None and len(rows):
-                last = (t[-1:], omega[-1:], z[-1:])
+                last = (t[-1:], omega[-1:])
                 samples += len(rows)
                 quiet_since = time.monotonic()
                 if on_rows is not None:

@@ -432,10 +432,9 @@ class PolynomialMoment(MovingWindow, MomentEstimator):
         """Every monomial up to ``degree`` that is independent on the first full window (BIC's candidates).
 
         Not BIC's choice: a stream that starts in a transient would fix the degree
-        that the transient supports (degree 3 on S2 from t = 0, a Fit of 0.81 on
-        the steady state, where every independent monomial gave 0.93; docs/design.md,
-        "On-line estimation"). Independence is the orbit's, which the transient
-        does not change. With ``selection=None`` every monomial, whose independence
+        that the transient supports, too low for the steady state (docs/design.md,
+        "On-line estimation", measured it on S2). Independence is the orbit's, which
+        the transient does not change. With ``selection=None`` every monomial, whose independence
         the window's factor checks.
         """
         if batch.terms is not None or batch.selection is None:  # the terms given, or every monomial

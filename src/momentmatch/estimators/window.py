@@ -42,8 +42,8 @@ from .base import dense_float_array
 from .coverage import data_region
 
 #: Samples buffered before they enter the window's factor (a read of the estimate flushes sooner):
-#: M2's removal of the oldest samples costs one LAPACK call per block, about 30 times less per
-#: sample in blocks of 32 than one by one (docs/performance.md, "On-line estimation").
+#: M2's removal of the oldest samples costs one LAPACK call per block, far less per sample in a
+#: block than one by one (docs/performance.md, "On-line estimation").
 BLOCK = 32
 
 #: The orbit points on which the change per period is measured: the first estimate's window
@@ -68,9 +68,9 @@ def _controller() -> ThreadpoolController:
 
 
 def one_blas_thread():
-    """A context with one BLAS thread, for the window's block updates: their small LAPACK calls took 4 ms
-    instead of 20 us at times with two, as idle threads woke. Entering it costs about 20 us, which a
-    block of samples shares, and a read of the estimate would not."""
+    """A context with one BLAS thread, for the window's block updates: with two, their small LAPACK calls
+    were at times a hundred times slower, as idle threads woke. Entering it costs more than a read of
+    the estimate, so a block of samples shares it and a read does without."""
     return _controller().limit(limits=1, user_api="blas")
 
 
@@ -88,8 +88,8 @@ def merge_triangular(top: np.ndarray, rows: np.ndarray, triangular_rows: bool = 
     b = np.array(rows, order="F")
     m = a.shape[0]
     lower = min(b.shape[0], m) if triangular_rows else 0
-    # The block of columns: measured best at 8 for M1's few columns, and at 32 for M2's w (1 for a
-    # row at w = 1000 took 16 ms, its row-wise access strided, where 32 took 4.4 ms).
+    # The block of columns, measured best at 8 for M1's few columns and at 32 for M2's w: a block
+    # of 1 is much slower there, its row-wise access strided (docs/performance.md).
     block = min(8, m) if m < 256 else 32
     a, _, _, info = lapack.dtpqrt(lower, block, a, b, overwrite_a=1, overwrite_b=1)
     if info != 0:  # pragma: no cover - only for invalid arguments, which the callers rule out
@@ -341,7 +341,7 @@ def _samples(name: str, value, ndim: tuple[int, ...]) -> np.ndarray:
         if math.isfinite(value):
             return np.array([value]) if 0 not in ndim else np.array(value)
     elif type(value) is np.ndarray and value.dtype == np.float64:
-        # A sample's few numbers: checked as Python floats, ten times faster than numpy's isfinite on them.
+        # A sample's few numbers: checked as Python floats, which costs less than numpy's isfinite on them.
         if value.ndim in ndim and (all(map(math.isfinite, value.ravel().tolist())) if value.size <= 16
                                    else np.isfinite(value).all()):
             return value
